@@ -1,0 +1,512 @@
+"""Read and validate a plant data folder (``plants/``) into plain arrays with provenance.
+
+The folder holds the paper's tables as CSV files and a TOML manifest
+(``plant.toml``) that names them; see ``plants/plant.toml``. Nothing here
+knows a model number: every value comes from the folder, every block keeps
+the source table its file names.
+
+Validation is strict because these numbers feed Riccati and LMI solvers: a
+missing block, a wrong shape, a non-number, a NaN or a broken invariant of
+the paper (the elastic block of A22 is symmetric to printing precision) is a
+:class:`~robust_hsv.errors.PlantDataError` naming the file and the block.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import PlantDataError
+
+__all__ = [
+    "PlantData",
+    "FlightCondition",
+    "Vehicle",
+    "Alpha0Schedule",
+    "Block",
+    "load_plant_data",
+    "default_data_dir",
+    "N_MODES",
+    "PROPULSIVE_DERIVATIVES",
+]
+
+N_MODES = 7
+#: The derivatives the alpha0 schedule scales (Table 2 rows that enter the
+#: rigid-body acceleration rows); X_* is axial and does not enter this model.
+PROPULSIVE_DERIVATIVES = ("Z_alpha", "M_alpha") + tuple(
+    f"{f}_eta{j}" for j in range(1, N_MODES + 1) for f in ("Z", "M")
+)
+
+
+@dataclass(frozen=True)
+class Block:
+    """One matrix read from a data file, with where it came from."""
+
+    name: str
+    values: np.ndarray
+    path: Path
+    source: str
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Vehicle constants, in the units the model needs.
+
+    Attributes
+    ----------
+    weight_lb, iyy_lbm_in2, length_ft, g0_ft_s2 : float
+        As printed (g0 is standard gravity).
+    mass_slug : float
+        ``weight_lb / g0``.
+    iyy_slug_ft2 : float
+        ``iyy_lbm_in2 / g0 / 144``.
+    cg_station_in : float
+        Assumed station of the rigid-body reference point (not in the paper).
+    default_sensor_station_in : float
+        Station of the default pitch sensors (an assumption).
+    """
+
+    weight_lb: float
+    iyy_lbm_in2: float
+    length_ft: float
+    g0_ft_s2: float
+    cg_station_in: float
+    default_sensor_station_in: float
+
+    @property
+    def mass_slug(self) -> float:
+        return self.weight_lb / self.g0_ft_s2
+
+    @property
+    def iyy_slug_ft2(self) -> float:
+        return self.iyy_lbm_in2 / self.g0_ft_s2 / 144.0
+
+
+@dataclass(frozen=True)
+class FlightCondition:
+    """One flight condition: its air data and the Mach-dependent blocks of A."""
+
+    mach: float
+    altitude_ft: float
+    dynamic_pressure_psf: float
+    velocity_ft_s: float
+    a21: Block
+    a22: Block
+    a23: Block
+    sensitivities: dict  # name -> value at alpha0 nominal (Table 2), lb or ft-lb per rad / unit eta
+
+
+@dataclass(frozen=True)
+class Alpha0Schedule:
+    """``D(alpha0) = D_Table2 * (1 + kappa * (alpha0 - nominal))`` per Mach and force."""
+
+    path: Path
+    nominal_deg: float
+    min_deg: float
+    max_deg: float
+    grid_deg: tuple
+    kappa_z_per_deg: dict  # mach -> kappa
+    kappa_m_per_deg: dict
+
+    def factor(self, mach: float, alpha0_deg: float, force: str) -> float:
+        """The multiplier ``1 + kappa * (alpha0 - nominal)`` on derivatives of ``force`` ('Z' or 'M')."""
+        kappa = (self.kappa_z_per_deg if force == "Z" else self.kappa_m_per_deg)[mach]
+        return 1.0 + kappa * (alpha0_deg - self.nominal_deg)
+
+
+@dataclass(frozen=True)
+class PlantData:
+    """Everything a plant data folder holds, validated.
+
+    Attributes
+    ----------
+    folder : Path
+    name : str
+    vehicle : Vehicle
+    b19 : float
+        The control input gain on a1dot (rad/s per rad of command).
+    a33 : Block
+        The actuator block (Table 6), common to all flight conditions.
+    stations_in : ndarray, shape (13,)
+        Fuselage stations of the deflection outputs, inches from the nose.
+    mode_shapes : Block
+        ``values`` has shape (13, 7): Table 1, inches per unit eta_j.
+    conditions : dict[float, FlightCondition]
+    schedule : Alpha0Schedule
+    identity : str
+        SHA-256 over the contents of every file read, in a fixed order: a
+        design saved on this data refuses to load on other data.
+    """
+
+    folder: Path
+    name: str
+    vehicle: Vehicle
+    b19: float
+    a33: Block
+    stations_in: np.ndarray
+    mode_shapes: Block
+    conditions: dict
+    schedule: Alpha0Schedule
+    identity: str
+    files: tuple = field(default=())
+
+    @property
+    def machs(self) -> tuple:
+        return tuple(sorted(self.conditions))
+
+    def condition(self, mach) -> FlightCondition:
+        """The flight condition at ``mach``; a :class:`ScheduleError` names the Mach numbers held."""
+        from .errors import ScheduleError
+
+        try:
+            m = float(mach)
+        except (TypeError, ValueError):
+            raise ScheduleError(f"mach must be a number, got {mach!r}; the data holds Mach {_fmt(self.machs)}") from None
+        if m not in self.conditions:
+            raise ScheduleError(
+                f"mach={mach!r} is not in the plant data ({self.folder}); it holds Mach {_fmt(self.machs)} "
+                "and does not interpolate between flight conditions"
+            )
+        return self.conditions[m]
+
+
+def _fmt(values) -> str:
+    return ", ".join(f"{v:g}" for v in values)
+
+
+def default_data_dir() -> Path:
+    """The data folder used when none is given.
+
+    ``$ROBUST_HSV_DATA`` if set, else the ``plants/`` folder of the source tree
+    this package was installed from (``pip install -e .``).
+    """
+    env = os.environ.get("ROBUST_HSV_DATA")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parent.parent / "plants"
+
+
+# ----------------------------------------------------------------------------- reading
+
+def _read_csv(path: Path, block: str, shape: tuple, *, first_col_label: str | None = None):
+    """Read a numeric CSV block with '# key: value' header lines.
+
+    Returns (values, header dict, optional first-column labels).
+    """
+    if not path.is_file():
+        raise PlantDataError(path, block, "file not found (the manifest plant.toml names it)")
+    header = {}
+    rows = []
+    labels = []
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PlantDataError(path, block, f"cannot be read as UTF-8 text: {exc}") from None
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line:
+            continue
+        if line.startswith("#"):
+            key, sep, val = line[1:].partition(":")
+            if sep:
+                header.setdefault(key.strip(), val.strip())
+            continue
+        toks = [t.strip() for t in line.split(",")]
+        if first_col_label is not None:
+            if toks[0] == first_col_label:  # the column-name row
+                continue
+            labels.append(toks[0])
+            toks = toks[1:]
+        vals = []
+        for col, tok in enumerate(toks, start=1):
+            try:
+                v = float(tok)
+            except ValueError:
+                raise PlantDataError(path, block, f"line {lineno}, column {col}: {tok!r} is not a number") from None
+            if not math.isfinite(v):
+                raise PlantDataError(path, block, f"line {lineno}, column {col}: {tok!r} is not finite")
+            vals.append(v)
+        rows.append((lineno, vals))
+    if header.get("block") != block:
+        raise PlantDataError(
+            path, block, f"header '# block: {block}' expected, found {header.get('block')!r}: is this the right file?"
+        )
+    if not header.get("source"):
+        raise PlantDataError(path, block, "header '# source: ...' naming the source table is missing")
+    if len(rows) != shape[0]:
+        raise PlantDataError(path, block, f"expected {shape[0]} rows of numbers, found {len(rows)}")
+    for lineno, vals in rows:
+        if len(vals) != shape[1]:
+            raise PlantDataError(path, block, f"line {lineno}: expected {shape[1]} values, found {len(vals)}")
+    arr = np.array([v for _, v in rows], dtype=float)
+    return arr, header, labels
+
+
+def _read_block(folder: Path, rel: str, block: str, shape: tuple) -> Block:
+    path = folder / rel
+    arr, header, _ = _read_csv(path, block, shape)
+    return Block(block, arr, path, header["source"])
+
+
+def _num(table: dict, key: str, path: Path, section: str) -> float:
+    if key not in table:
+        raise PlantDataError(path, section, f"key '{key}' is missing")
+    v = table[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise PlantDataError(path, section, f"'{key}' must be a finite number, got {v!r}")
+    return float(v)
+
+
+def _str(table: dict, key: str, path: Path, section: str) -> str:
+    v = table.get(key)
+    if not isinstance(v, str) or not v:
+        raise PlantDataError(path, section, f"'{key}' must name a file, got {v!r}")
+    return v
+
+
+def _read_toml(path: Path, block: str) -> dict:
+    if not path.is_file():
+        raise PlantDataError(path, block, "file not found")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise PlantDataError(path, block, f"not valid TOML: {exc}") from None
+
+
+def _print_ulp(x: float) -> float:
+    """One unit in the last printed place of a value printed as d.dddd E+xx."""
+    if x == 0.0:
+        return 0.0
+    return 10.0 ** (math.floor(math.log10(abs(x))) - 4)
+
+
+def _check_elastic_symmetry(block: Block):
+    """The 7x7 elastic block of A22 (aerodynamic damping) is symmetric to printing precision."""
+    e = block.values[2:, 2:]
+    for i in range(N_MODES):
+        for j in range(i + 1, N_MODES):
+            a, b = e[i, j], e[j, i]
+            tol = 1.0001 * max(_print_ulp(a), _print_ulp(b))
+            if abs(a - b) > tol:
+                raise PlantDataError(
+                    block.path, block.name,
+                    f"elastic block not symmetric: row {i + 3} column {j + 3} = {a:.4E} but row {j + 3} "
+                    f"column {i + 3} = {b:.4E} (the paper's block is symmetric to the last printed digit)",
+                )
+
+
+def _read_sensitivities(folder: Path, rel: str, machs) -> dict:
+    path = folder / rel
+    if not path.is_file():
+        raise PlantDataError(path, "sensitivities", "file not found (the manifest plant.toml names it)")
+    lines = [l for l in path.read_text(encoding="utf-8").splitlines() if l.strip() and not l.lstrip().startswith("#")]
+    header_lines = [l for l in path.read_text(encoding="utf-8").splitlines() if l.lstrip().startswith("#")]
+    if not any(l.lstrip("# ").startswith("block: sensitivities") for l in header_lines):
+        raise PlantDataError(path, "sensitivities", "header '# block: sensitivities' expected")
+    if not lines or lines[0].split(",")[0].strip() != "parameter":
+        raise PlantDataError(path, "sensitivities", "first data row must name the columns: parameter,mach6,mach10,...")
+    cols = [c.strip() for c in lines[0].split(",")]
+    out = {}
+    for m in machs:
+        col = f"mach{m:g}"
+        if col not in cols:
+            raise PlantDataError(path, "sensitivities", f"no column '{col}' for the flight condition Mach {m:g}")
+        k = cols.index(col)
+        vals = {}
+        for l in lines[1:]:
+            toks = [t.strip() for t in l.split(",")]
+            if len(toks) != len(cols):
+                raise PlantDataError(path, "sensitivities", f"row {l!r}: expected {len(cols)} fields, found {len(toks)}")
+            try:
+                v = float(toks[k])
+            except ValueError:
+                raise PlantDataError(path, "sensitivities", f"{toks[0]} at {col}: {toks[k]!r} is not a number") from None
+            if not math.isfinite(v):
+                raise PlantDataError(path, "sensitivities", f"{toks[0]} at {col}: {toks[k]!r} is not finite")
+            vals[toks[0]] = v
+        missing = [d for d in PROPULSIVE_DERIVATIVES if d not in vals]
+        if missing:
+            raise PlantDataError(path, "sensitivities", f"missing rows {missing} (needed by the alpha0 schedule)")
+        out[m] = vals
+    return out
+
+
+def _read_schedule(folder: Path, rel: str, machs) -> Alpha0Schedule:
+    path = folder / rel
+    t = _read_toml(path, "alpha0_schedule")
+    sec = "alpha0_schedule"
+    nominal = _num(t, "alpha0_nominal_deg", path, sec)
+    lo = _num(t, "alpha0_min_deg", path, sec)
+    hi = _num(t, "alpha0_max_deg", path, sec)
+    if not lo <= nominal <= hi:
+        raise PlantDataError(path, sec, f"need alpha0_min_deg <= alpha0_nominal_deg <= alpha0_max_deg, got {lo}, {nominal}, {hi}")
+    grid = t.get("alpha0_grid_deg")
+    if not isinstance(grid, list) or not grid or not all(isinstance(g, (int, float)) and not isinstance(g, bool) for g in grid):
+        raise PlantDataError(path, sec, f"'alpha0_grid_deg' must be a list of numbers, got {grid!r}")
+    grid = tuple(float(g) for g in grid)
+    if any(not lo <= g <= hi for g in grid) or nominal not in grid:
+        raise PlantDataError(path, sec, f"alpha0_grid_deg {list(grid)} must lie in [{lo}, {hi}] and contain the nominal {nominal}")
+    kz, km = {}, {}
+    entries = t.get("mach")
+    if not isinstance(entries, list):
+        raise PlantDataError(path, sec, "no [[mach]] tables with kappa_z_per_deg and kappa_m_per_deg")
+    for e in entries:
+        m = _num(e, "mach", path, "mach")
+        kz[m] = _num(e, "kappa_z_per_deg", path, f"mach {m:g}")
+        km[m] = _num(e, "kappa_m_per_deg", path, f"mach {m:g}")
+    for m in machs:
+        if m not in kz:
+            raise PlantDataError(path, sec, f"no [[mach]] entry for Mach {m:g}")
+    return Alpha0Schedule(path, nominal, lo, hi, grid, kz, km)
+
+
+_CACHE: dict = {}
+
+
+def load_plant_data(data=None) -> PlantData:
+    """Read and validate a plant data folder.
+
+    Parameters
+    ----------
+    data : str, Path, PlantData or None
+        The folder (holding ``plant.toml``); ``None`` means
+        :func:`default_data_dir`. A :class:`PlantData` is returned as is.
+
+    Returns
+    -------
+    PlantData
+
+    Raises
+    ------
+    PlantDataError
+        Naming the file, the block and what was wrong.
+
+    Notes
+    -----
+    Results are cached per folder and file modification times, so calling
+    this for every plant is cheap.
+    """
+    if isinstance(data, PlantData):
+        return data
+    if data is not None and not isinstance(data, (str, os.PathLike)):
+        raise TypeError(f"data must be a folder path or PlantData, got {type(data).__name__}")
+    folder = Path(data) if data is not None else default_data_dir()
+    manifest = folder / "plant.toml"
+    if not folder.is_dir():
+        raise PlantDataError(folder, None, "plant data folder not found (pass data=DIR with a plant.toml, or set ROBUST_HSV_DATA)")
+    if not manifest.is_file():
+        raise PlantDataError(manifest, None, "manifest not found: a plant data folder holds plant.toml")
+    stamp = tuple(sorted((str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in folder.rglob("*") if p.is_file()))
+    key = (str(folder.resolve()), stamp)
+    if key in _CACHE:
+        return _CACHE[key]
+    pd = _load(folder, manifest)
+    _CACHE.clear()
+    _CACHE[key] = pd
+    return pd
+
+
+def _load(folder: Path, manifest: Path) -> PlantData:
+    t = _read_toml(manifest, "manifest")
+    if t.get("schema") != 1:
+        raise PlantDataError(manifest, "manifest", f"schema = 1 expected, got {t.get('schema')!r}")
+    files = [manifest]
+    v = t.get("vehicle")
+    if not isinstance(v, dict):
+        raise PlantDataError(manifest, "vehicle", "section [vehicle] is missing")
+    vehicle = Vehicle(
+        weight_lb=_num(v, "weight_lb", manifest, "vehicle"),
+        iyy_lbm_in2=_num(v, "iyy_lbm_in2", manifest, "vehicle"),
+        length_ft=_num(v, "length_ft", manifest, "vehicle"),
+        g0_ft_s2=_num(v, "g0_ft_s2", manifest, "vehicle"),
+        cg_station_in=_num(v, "cg_station_in", manifest, "vehicle"),
+        default_sensor_station_in=_num(v, "default_sensor_station_in", manifest, "vehicle"),
+    )
+    for k in ("weight_lb", "iyy_lbm_in2", "length_ft", "g0_ft_s2"):
+        if getattr(vehicle, k) <= 0:
+            raise PlantDataError(manifest, "vehicle", f"'{k}' must be positive, got {getattr(vehicle, k)}")
+
+    act = t.get("actuator")
+    if not isinstance(act, dict):
+        raise PlantDataError(manifest, "actuator", "section [actuator] is missing")
+    b19 = _num(act, "b19", manifest, "actuator")
+    a33 = _read_block(folder, _str(act, "a33", manifest, "actuator"), "A33", (3, 3))
+    files.append(a33.path)
+
+    ms = t.get("mode_shapes")
+    if not isinstance(ms, dict):
+        raise PlantDataError(manifest, "mode_shapes", "section [mode_shapes] is missing")
+    ms_path = folder / _str(ms, "file", manifest, "mode_shapes")
+    raw, header, _ = _read_csv(ms_path, "mode_shapes", (13, 1 + N_MODES))
+    stations = raw[:, 0].copy()
+    if np.any(np.diff(stations) <= 0):
+        raise PlantDataError(ms_path, "mode_shapes", f"stations must increase strictly, got {stations.tolist()}")
+    mode_shapes = Block("mode_shapes", raw[:, 1:].copy(), ms_path, header["source"])
+    files.append(ms_path)
+
+    fcs = t.get("flight_condition")
+    if not isinstance(fcs, list) or not fcs:
+        raise PlantDataError(manifest, "flight_condition", "no [[flight_condition]] tables")
+    machs = []
+    for fc in fcs:
+        m = _num(fc, "mach", manifest, "flight_condition")
+        if m in machs:
+            raise PlantDataError(manifest, "flight_condition", f"Mach {m:g} is listed twice")
+        machs.append(m)
+
+    sens_sec = t.get("sensitivities")
+    if not isinstance(sens_sec, dict):
+        raise PlantDataError(manifest, "sensitivities", "section [sensitivities] is missing")
+    sens_rel = _str(sens_sec, "file", manifest, "sensitivities")
+    sens = _read_sensitivities(folder, sens_rel, machs)
+    files.append(folder / sens_rel)
+
+    sched_sec = t.get("alpha0_schedule")
+    if not isinstance(sched_sec, dict):
+        raise PlantDataError(manifest, "alpha0_schedule", "section [alpha0_schedule] is missing")
+    sched_rel = _str(sched_sec, "file", manifest, "alpha0_schedule")
+    schedule = _read_schedule(folder, sched_rel, machs)
+    files.append(folder / sched_rel)
+
+    conditions = {}
+    for fc, m in zip(fcs, machs):
+        sec = f"flight_condition Mach {m:g}"
+        blocks = {}
+        for key, name, shape in (("a21", "A21", (9, 9)), ("a22", "A22", (9, 9)), ("a23", "A23", (9, 3))):
+            blocks[key] = _read_block(folder, _str(fc, key, manifest, sec), name, shape)
+            files.append(blocks[key].path)
+        _check_elastic_symmetry(blocks["a22"])
+        conditions[m] = FlightCondition(
+            mach=m,
+            altitude_ft=_num(fc, "altitude_ft", manifest, sec),
+            dynamic_pressure_psf=_num(fc, "dynamic_pressure_psf", manifest, sec),
+            velocity_ft_s=_num(fc, "velocity_ft_s", manifest, sec),
+            sensitivities=sens[m],
+            **blocks,
+        )
+        if conditions[m].velocity_ft_s <= 0:
+            raise PlantDataError(manifest, sec, f"velocity_ft_s must be positive, got {conditions[m].velocity_ft_s}")
+
+    h = hashlib.sha256()
+    for p in files:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return PlantData(
+        folder=folder,
+        name=str(t.get("name", folder.name)),
+        vehicle=vehicle,
+        b19=b19,
+        a33=a33,
+        stations_in=stations,
+        mode_shapes=mode_shapes,
+        conditions=conditions,
+        schedule=schedule,
+        identity=h.hexdigest(),
+        files=tuple(files),
+    )

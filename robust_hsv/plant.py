@@ -1,0 +1,376 @@
+"""The plant family: one python-control model per (Mach, alpha0), with named states and outputs.
+
+The model is the paper's Eqs. (1)-(6): 21 states in the order of Eq. (3),
+
+    x = [h, theta, eta1..eta7, hdot, thetadot, eta1dot..eta7dot, a1, a2, a3]
+
+    A = [[0,   I,   0  ],        A21, A22, A23 per Mach (Tables 3-5, 7-9)
+         [A21, A22, A23],        A33 common (Table 6)
+         [0,   0,   A33]]        B = 30.619 on a1dot (state 19), one input
+
+with h in inches (up positive), theta in rad (nose up positive), eta_j the
+generalized elastic coordinates, a2 the wing deflection (rad, trailing edge
+down positive) and a3 its rate. The single input ``delta_cmd`` is the wing
+command in rad.
+
+The alpha0 dependence is a documented reconstruction (the paper prints the
+model only at alpha0 = 2 deg): ``A(mach, alpha0) = A_paper(mach) + dA`` where
+``dA`` touches only the hddot and thetaddot rows. It is the change of the
+propulsive derivatives ``D`` in {Z_alpha, M_alpha, Z_eta_j, M_eta_j} given by
+the schedule in ``plants/alpha0_schedule.toml``,
+``D(alpha0) = D_Table2 * (1 + kappa * (alpha0 - 2 deg))``, entering through
+``alpha = theta - hdot / V`` (V in in/s since h is in inches):
+
+    dA[hddot, theta]     = 12 dZ_alpha / m          (in/s^2 per rad; lb -> in/s^2)
+    dA[hddot, hdot]      = -12 dZ_alpha / (m V_in)
+    dA[hddot, eta_j]     = 12 dZ_eta_j / m
+    dA[thetaddot, theta] = dM_alpha / Iyy           (rad/s^2 per rad; ft-lb / slug ft^2)
+    dA[thetaddot, hdot]  = -dM_alpha / (Iyy V_in)
+    dA[thetaddot, eta_j] = dM_eta_j / Iyy
+
+with m = W / g0 (slug) and Iyy = 3.978e10 lbm in^2 / g0 / 144 (slug ft^2).
+The elastic rows are untouched, as in the paper (SRGULL gave no elastic-row
+sensitivities), so the elastic eigenvalues barely move.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Iterator, Sequence
+
+import control as ct
+import numpy as np
+
+from .data import N_MODES, PlantData, load_plant_data
+from .errors import InputError, ScheduleError
+from .sensors import check_station, sensor_names, sensor_rows
+
+__all__ = [
+    "STATE_NAMES",
+    "INPUT_NAME",
+    "plant",
+    "plant_matrices",
+    "propulsive_increment",
+    "family",
+    "Family",
+    "Member",
+    "output_groups",
+    "state_index",
+]
+
+STATE_NAMES = tuple(
+    ["h", "theta"] + [f"eta{j}" for j in range(1, N_MODES + 1)]
+    + ["hdot", "thetadot"] + [f"eta{j}dot" for j in range(1, N_MODES + 1)]
+    + ["a1", "a2", "a3"]
+)
+INPUT_NAME = "delta_cmd"
+N_STATES = len(STATE_NAMES)
+I_HDDOT, I_THETADDOT = 9, 10  # rows of A holding the rigid-body accelerations
+SURFACE_OUTPUTS = ("wing_pos", "wing_rate")
+
+
+def state_index(name: str) -> int:
+    """Index of a state of the 21-state model by name (Eq. (3) order)."""
+    try:
+        return STATE_NAMES.index(name)
+    except ValueError:
+        raise InputError(f"unknown state {name!r}; the states are {', '.join(STATE_NAMES)}") from None
+
+
+def _check_alpha0(data: PlantData, alpha0) -> float:
+    s = data.schedule
+    try:
+        a = float(alpha0)
+    except (TypeError, ValueError):
+        raise ScheduleError(f"alpha0 must be a number of degrees, got {alpha0!r}") from None
+    if not np.isfinite(a) or not s.min_deg <= a <= s.max_deg:
+        raise ScheduleError(
+            f"alpha0={alpha0!r} deg is outside the propulsion schedule [{s.min_deg:g}, {s.max_deg:g}] deg "
+            f"({s.path}); the schedule is not extrapolated"
+        )
+    return a
+
+
+def propulsive_increment(mach, alpha0, *, data=None) -> np.ndarray:
+    """The 21x21 change of A when the propulsion derivatives are relinearized at ``alpha0``.
+
+    Parameters
+    ----------
+    mach : float
+        A Mach number the plant data holds (6 or 10 for the paper).
+    alpha0 : float
+        Linearization angle of attack, deg, inside the schedule's range.
+    data : folder or PlantData, optional
+
+    Returns
+    -------
+    dA : ndarray, shape (21, 21)
+        Nonzero only in the hddot and thetaddot rows; exactly zero at the
+        schedule's nominal alpha0 (2 deg).
+    """
+    pd = load_plant_data(data)
+    fc = pd.condition(mach)
+    a = _check_alpha0(pd, alpha0)
+    veh = pd.vehicle
+    m, iyy = veh.mass_slug, veh.iyy_slug_ft2
+    v_in = 12.0 * fc.velocity_ft_s
+    sens = fc.sensitivities
+    dA = np.zeros((N_STATES, N_STATES))
+    if a == pd.schedule.nominal_deg:
+        return dA
+    # dD = D_Table2 * (factor - 1): the change of each derivative from its Table 2 value
+    dz = pd.schedule.factor(fc.mach, a, "Z") - 1.0
+    dm = pd.schedule.factor(fc.mach, a, "M") - 1.0
+    dZa, dMa = sens["Z_alpha"] * dz, sens["M_alpha"] * dm
+    i_theta, i_hdot = 1, 9
+    dA[I_HDDOT, i_theta] = 12.0 * dZa / m
+    dA[I_HDDOT, i_hdot] = -12.0 * dZa / (m * v_in)
+    dA[I_THETADDOT, i_theta] = dMa / iyy
+    dA[I_THETADDOT, i_hdot] = -dMa / (iyy * v_in)
+    for j in range(1, N_MODES + 1):
+        dA[I_HDDOT, 1 + j] = 12.0 * sens[f"Z_eta{j}"] * dz / m
+        dA[I_THETADDOT, 1 + j] = sens[f"M_eta{j}"] * dm / iyy
+    return dA
+
+
+def plant_matrices(mach, alpha0=2.0, *, data=None):
+    """A (21x21) and B (21x1) of the model at (mach, alpha0), as plain arrays.
+
+    At the nominal alpha0 they are the paper's tables exactly.
+    """
+    pd = load_plant_data(data)
+    fc = pd.condition(mach)
+    A = np.zeros((N_STATES, N_STATES))
+    A[0:9, 9:18] = np.eye(9)
+    A[9:18, 0:9] = fc.a21.values
+    A[9:18, 9:18] = fc.a22.values
+    A[9:18, 18:21] = fc.a23.values
+    A[18:21, 18:21] = pd.a33.values
+    dA = propulsive_increment(mach, alpha0, data=pd)
+    if np.any(dA):
+        A = A + dA
+    B = np.zeros((N_STATES, 1))
+    B[18, 0] = pd.b19
+    return A, B
+
+
+def _normalize_stations(pd: PlantData, sensor_stations):
+    if sensor_stations is None:
+        sensor_stations = (pd.vehicle.default_sensor_station_in,)
+    elif np.isscalar(sensor_stations):
+        sensor_stations = (sensor_stations,)
+    out = []
+    for x in sensor_stations:
+        x = check_station(pd, x)
+        if x in out:
+            raise InputError(f"sensor station {x:g} in is given twice")
+        out.append(x)
+    return tuple(out)
+
+
+def plant(mach, alpha0=2.0, *, sensor_stations=None, data=None) -> ct.StateSpace:
+    """The 21-state model at (mach, alpha0) as a named ``control.StateSpace``.
+
+    Parameters
+    ----------
+    mach : float
+        Mach number held by the plant data (6 or 10).
+    alpha0 : float, default 2.0
+        Propulsion linearization angle of attack in deg, within the
+        schedule's range (-1..3 deg). At 2 deg A and B are the paper's tables.
+    sensor_stations : float or sequence of float, optional
+        Fuselage stations (in from the nose) of pitch sensors; default the
+        data's ``default_sensor_station_in`` (735 in).
+    data : folder or PlantData, optional
+        Another data folder with the layout of ``plants/``.
+
+    Returns
+    -------
+    control.StateSpace
+        States ``STATE_NAMES``; input ``delta_cmd`` (rad); outputs, by group
+        (see :func:`output_groups`):
+
+        - ``deflections``: ``delta_47`` .. ``delta_1711``, the elastic
+          deflections of Eq. (4), in (Table 1 times eta);
+        - ``surface``: ``wing_pos`` = a2 (rad) and ``wing_rate`` = a3 (rad/s);
+        - ``sensors``: for each station x, ``theta_x<x>`` (rad), ``q_x<x>``
+          (rad/s) and ``az_x<x>`` (in/s^2, up positive); see
+          :mod:`robust_hsv.sensors` for the conventions.
+
+    Raises
+    ------
+    ScheduleError
+        Unknown Mach, or alpha0 outside the schedule.
+    PlantDataError
+        A malformed data folder.
+
+    Examples
+    --------
+    >>> import robust_hsv as rh
+    >>> G = rh.plant(6)                     # doctest: +SKIP
+    >>> G.nstates, G.input_labels           # doctest: +SKIP
+    (21, ['delta_cmd'])
+    """
+    pd = load_plant_data(data)
+    A, B = plant_matrices(mach, alpha0, data=pd)
+    stations = _normalize_stations(pd, sensor_stations)
+    n_defl = len(pd.stations_in)
+    C_defl = np.zeros((n_defl, N_STATES))
+    C_defl[:, 2:2 + N_MODES] = pd.mode_shapes.values
+    C_surf = np.zeros((2, N_STATES))
+    C_surf[0, 19] = 1.0
+    C_surf[1, 20] = 1.0
+    Cs, Ds, names = [C_defl, C_surf], [np.zeros((n_defl, 1)), np.zeros((2, 1))], []
+    names += [f"delta_{s:g}" for s in pd.stations_in] + list(SURFACE_OUTPUTS)
+    for x in stations:
+        c, d = sensor_rows(pd, A, B, x)
+        Cs.append(c)
+        Ds.append(d)
+        names += list(sensor_names(x))
+    fc = pd.condition(mach)
+    return ct.ss(
+        A, B, np.vstack(Cs), np.vstack(Ds),
+        states=list(STATE_NAMES), inputs=[INPUT_NAME], outputs=names,
+        name=f"hsv_M{fc.mach:g}_a{float(alpha0):g}",
+    )
+
+
+_GROUP_PATTERNS = {
+    "deflections": re.compile(r"^delta_\d+(\.\d+)?$"),
+    "surface": re.compile(r"^wing_(pos|rate)$"),
+    "sensors": re.compile(r"^(theta|q|az)_x\d+(\.\d+)?$"),
+}
+
+
+def output_groups(sys) -> dict:
+    """The named output groups of a plant model: ``{'deflections': [...], 'surface': [...], 'sensors': [...]}``.
+
+    Groups are recognized by output name, so they survive python-control's
+    interconnections and indexing.
+    """
+    labels = list(sys.output_labels)
+    return {g: [n for n in labels if p.match(n)] for g, p in _GROUP_PATTERNS.items()}
+
+
+@dataclass(frozen=True)
+class Member:
+    """One family member: the model at (mach, alpha0_deg)."""
+
+    mach: float
+    alpha0: float
+    sys: ct.StateSpace
+
+    @property
+    def name(self) -> str:
+        return f"M{self.mach:g} a0={self.alpha0:+g}"
+
+    @property
+    def A(self) -> np.ndarray:
+        return self.sys.A
+
+    @property
+    def B(self) -> np.ndarray:
+        return self.sys.B
+
+    @property
+    def C(self) -> np.ndarray:
+        return self.sys.C
+
+    @property
+    def D(self) -> np.ndarray:
+        return self.sys.D
+
+
+class Family(Sequence):
+    """An ordered set of plant models, one per (mach, alpha0); iterable and indexable.
+
+    Attributes
+    ----------
+    members : tuple of Member
+    data : PlantData
+    sensor_stations : tuple of float
+    """
+
+    def __init__(self, members, data: PlantData, sensor_stations):
+        self.members = tuple(members)
+        self.data = data
+        self.sensor_stations = tuple(sensor_stations)
+
+    def __len__(self) -> int:
+        return len(self.members)
+
+    def __getitem__(self, i):
+        return self.members[i]
+
+    def __iter__(self) -> Iterator[Member]:
+        return iter(self.members)
+
+    def __repr__(self) -> str:
+        return f"Family({len(self)} members: Mach {self.machs}, alpha0 {self.alpha0s} deg)"
+
+    @property
+    def machs(self) -> tuple:
+        return tuple(sorted({m.mach for m in self.members}))
+
+    @property
+    def alpha0s(self) -> tuple:
+        return tuple(sorted({m.alpha0 for m in self.members}))
+
+    def at(self, mach, alpha0) -> Member:
+        """The member at (mach, alpha0); a ValueError lists the members held."""
+        for m in self.members:
+            if m.mach == float(mach) and m.alpha0 == float(alpha0):
+                return m
+        raise InputError(f"no member at Mach {mach}, alpha0 {alpha0}; the family holds {[x.name for x in self.members]}")
+
+    def select(self, machs=None, alpha0s=None) -> "Family":
+        """The sub-family at the given Mach numbers and/or alpha0 values."""
+        keep = [m for m in self.members
+                if (machs is None or m.mach in {float(x) for x in machs})
+                and (alpha0s is None or m.alpha0 in {float(x) for x in alpha0s})]
+        if not keep:
+            raise InputError(f"no member matches machs={machs}, alpha0s={alpha0s}; the family is {self!r}")
+        return Family(keep, self.data, self.sensor_stations)
+
+    def stack(self, which: str = "A") -> np.ndarray:
+        """The members' ``A``, ``B``, ``C`` or ``D`` matrices stacked: shape (len, ...)."""
+        if which not in ("A", "B", "C", "D"):
+            raise InputError(f"which must be 'A', 'B', 'C' or 'D', got {which!r}")
+        return np.stack([getattr(m, which) for m in self.members])
+
+
+def family(machs=None, alpha0s=None, *, sensor_stations=None, data=None) -> Family:
+    """The plant family: one model per (mach, alpha0).
+
+    Parameters
+    ----------
+    machs : sequence of float, optional
+        Default: every Mach in the data (6, 10).
+    alpha0s : sequence of float, optional
+        Default: the schedule's grid (-1, 0, 1, 2, 3 deg).
+    sensor_stations, data
+        As for :func:`plant`.
+
+    Returns
+    -------
+    Family
+        Members ordered by Mach, then alpha0.
+    """
+    pd = load_plant_data(data)
+    machs = pd.machs if machs is None else tuple(machs)
+    alpha0s = pd.schedule.grid_deg if alpha0s is None else tuple(alpha0s)
+    if not machs or not alpha0s:
+        raise InputError("machs and alpha0s must each hold at least one value")
+    for m in machs:
+        pd.condition(m)
+    for a in alpha0s:
+        _check_alpha0(pd, a)
+    if len(set(map(float, machs))) != len(machs) or len(set(map(float, alpha0s))) != len(alpha0s):
+        raise InputError(f"machs {list(machs)} and alpha0s {list(alpha0s)} must not repeat a value")
+    stations = _normalize_stations(pd, sensor_stations)
+    members = [
+        Member(float(m), float(a), plant(m, a, sensor_stations=stations, data=pd))
+        for m in sorted(map(float, machs)) for a in sorted(map(float, alpha0s))
+    ]
+    return Family(members, pd, stations)
