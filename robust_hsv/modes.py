@@ -14,12 +14,13 @@ eigenvectors:
 - ``plunge``: the slow roots near the origin that come from h.
 
 Closed loop (a system whose first 21 states are the plant's, followed by any
-controller states), each pole is written in the open-loop modal coordinates
-of its reference plant, ``c = V_ol^-1 v[:21]``; its share in each open-loop
-group decides its label. The seven elastic modes are assigned one to one by
-largest share (matching by eigenvector, not by frequency), the rest take
-their largest group. This is what lets validation compare each closed-loop
-elastic mode with its own open-loop mode even when the loop moves it.
+controller states), each pole is labelled by the root-locus branch it ends:
+the loop gain is raised from 0 (plant and controller apart, labels known) to
+1 and the eigenvalues are followed step by step. A first try that wrote each
+closed-loop eigenvector in open-loop modal coordinates failed here: feedback
+puts actuator motion into every rigid-body eigenvector, and the oblique modal
+basis turns that into a dominant "actuator" share. Continuation has no such
+bias and tells each closed-loop elastic mode which open-loop mode it is.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
+import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 
 from .data import N_MODES
@@ -61,14 +63,15 @@ class Pole:
     kind : PoleKind
     mode : int or None
         Elastic mode number 1..7 (None for other kinds).
-    share : float
-        Fraction (0..1) of the eigenvector in the group that gave the label.
+    origin : complex
+        The open-loop pole (plant or controller) this pole's root-locus
+        branch starts from; equal to ``s`` open loop.
     """
 
     s: complex
     kind: PoleKind
     mode: int | None
-    share: float
+    origin: complex
 
     @property
     def freq_rad_s(self) -> float:
@@ -152,7 +155,13 @@ class ModalBasis:
     vectors : ndarray, shape (21, 21)
         Unit-norm eigenvectors (columns).
     inverse : ndarray
-        ``inv(vectors)``: rows give modal coordinates.
+        Rows give modal coordinates of a plant-state vector ``x``:
+        ``inverse @ (x / scale)``. The decomposition is done in balanced
+        coordinates (``scipy.linalg.matrix_balance``): in raw units h (in)
+        dominates the rigid eigenvectors and the pitch and plunge vectors are
+        nearly parallel (eigenvector condition number about 4e5, 18 balanced).
+    scale : ndarray, shape (21,)
+        The balancing: ``A_balanced = diag(1/scale) A diag(scale)``.
     kinds : tuple of PoleKind
     modes : tuple of int or None
     """
@@ -160,8 +169,13 @@ class ModalBasis:
     eigenvalues: np.ndarray
     vectors: np.ndarray
     inverse: np.ndarray
+    scale: np.ndarray
     kinds: tuple
     modes: tuple
+
+    def coordinates(self, x: np.ndarray) -> np.ndarray:
+        """Open-loop modal coordinates of plant-state vectors (columns of ``x``, 21 rows)."""
+        return self.inverse @ (x / self.scale[:, None] if x.ndim == 2 else x / self.scale)
 
     def group_masks(self) -> dict:
         """Boolean masks over the 21 eigenvalues, one per (kind, mode) group."""
@@ -195,7 +209,10 @@ def _pair_partner(lam: np.ndarray, k: int, used) -> int | None:
 def modal_basis(sys_or_A) -> ModalBasis:
     """Eigen-decompose an open-loop 21-state plant and label every eigenvalue."""
     A = _as_A(sys_or_A)[:N_PLANT, :N_PLANT]
-    lam, V = np.linalg.eig(A)
+    Ab, scale = _balance(A)
+    lam, Vb = np.linalg.eig(Ab)
+    Vb = Vb / np.linalg.norm(Vb, axis=0)
+    V = Vb * scale[:, None]  # raw-unit eigenvectors: eta_j components are comparable across modes
     V = V / np.linalg.norm(V, axis=0)
     kinds = [None] * N_PLANT
     modes = [None] * N_PLANT
@@ -217,17 +234,61 @@ def modal_basis(sys_or_A) -> ModalBasis:
     by_size = sorted(rigid, key=lambda k: -abs(lam[k]))
     for i, k in enumerate(by_size):
         kinds[k] = PoleKind.PITCH if i < 2 else PoleKind.PLUNGE
-    return ModalBasis(lam, V, np.linalg.inv(V), tuple(kinds), tuple(modes))
+    return ModalBasis(lam, Vb, np.linalg.inv(Vb), scale, tuple(kinds), tuple(modes))
 
 
-def _table(lam, kinds, modes, shares) -> ModeTable:
+def _balance(A: np.ndarray):
+    """Diagonal similarity balancing (no permutation): returns (D^-1 A D, diag of D)."""
+    Ab, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    return Ab, scale
+
+
+def _table(lam, kinds, modes, origin) -> ModeTable:
     poles = []
     for k in range(len(lam)):
         if lam[k].imag < -_IMAG_TOL * max(1.0, abs(lam[k])):
             continue  # the conjugate stands for the pair
-        s = complex(lam[k].real, max(lam[k].imag, 0.0) if abs(lam[k].imag) > _IMAG_TOL * max(1.0, abs(lam[k])) else 0.0)
-        poles.append(Pole(s, kinds[k], modes[k], float(shares[k])))
+        s = complex(lam[k].real, lam[k].imag if abs(lam[k].imag) > _IMAG_TOL * max(1.0, abs(lam[k])) else 0.0)
+        o = complex(origin[k])
+        poles.append(Pole(s, kinds[k], modes[k], complex(o.real, abs(o.imag))))
     return ModeTable(tuple(poles))
+
+
+def _track(A0: np.ndarray, A1: np.ndarray, lam0: np.ndarray, max_depth: int = 12):
+    """Follow the eigenvalues of A0 + tau (A1 - A0) from tau = 0 to 1.
+
+    Returns the permutation ``perm`` such that ``eig(A1)[perm[k]]`` is the
+    end of the branch that starts at ``lam0[k]``, and ``eig(A1)``. Steps are
+    bisected wherever a match is ambiguous (a pole moved more than a third of
+    the way to its nearest neighbour), so crossing branches are not swapped.
+    """
+    dA = A1 - A0
+    n = len(lam0)
+    order = np.arange(n)
+    cur = lam0.copy()
+    tau, step, depth = 0.0, 1.0 / 32, 0
+    while tau < 1.0:
+        t1 = min(1.0, tau + step)
+        nxt = np.linalg.eigvals(A0 + t1 * dA)
+        D = np.abs(cur[:, None] - nxt[None, :])
+        r, c = linear_sum_assignment(D)
+        moved = D[r, c]
+        gap = np.sort(np.abs(nxt[:, None] - nxt[None, :]) + np.diag(np.full(n, np.inf)), axis=1)[:, 0]
+        scale = np.maximum(1e-9, 1e-6 * np.abs(nxt[c]))
+        ok = np.all(moved <= gap[c] / 3 + scale)
+        if not ok and depth < max_depth:
+            step /= 2
+            depth += 1
+            continue
+        cur = nxt[c]
+        tau = t1
+        if ok and depth > 0:
+            step *= 2
+            depth -= 1
+    lam1 = np.linalg.eigvals(A1)
+    D = np.abs(cur[:, None] - lam1[None, :])
+    _, c = linear_sum_assignment(D)
+    return c, lam1
 
 
 def classify_poles(sys_or_A, reference=None) -> ModeTable:
@@ -240,12 +301,24 @@ def classify_poles(sys_or_A, reference=None) -> ModeTable:
         the plant's in the order of Eq. (3), followed by controller states.
     reference : StateSpace, ndarray or ModalBasis, optional
         The open-loop plant whose modes label the poles. Default: the first
-        21 states of ``sys_or_A`` itself (right for an open-loop plant).
+        21 states of ``sys_or_A`` itself (right for an open-loop plant, and
+        for a closed loop through a strictly proper controller).
 
     Returns
     -------
     ModeTable
-        One :class:`Pole` per eigenvalue with Im >= 0.
+        One :class:`Pole` per eigenvalue with Im >= 0. Each pole's ``origin``
+        is the open-loop pole (plant or controller) its branch starts from.
+
+    Notes
+    -----
+    A closed-loop pole is labelled by the root-locus branch it ends: the
+    eigenvalues of ``A0 + tau (Acl - A0)``, with ``A0`` the loop broken
+    (plant and controller side by side), are followed from tau = 0 to 1 and
+    matched step to step; each branch keeps the label of its open-loop start.
+    Elastic modes are thereby matched to their own open-loop mode even where
+    the loop moves them past a neighbour. Open-loop labels come from the
+    eigenvectors (:func:`modal_basis`).
 
     Examples
     --------
@@ -256,45 +329,27 @@ def classify_poles(sys_or_A, reference=None) -> ModeTable:
     """
     A = _as_A(sys_or_A)
     n = A.shape[0]
+    if isinstance(reference, ModalBasis):
+        basis = reference
+    else:
+        basis = modal_basis(A if reference is None else reference)
     if reference is None and n == N_PLANT:
-        basis = modal_basis(A)
-        shares = np.ones(N_PLANT)
-        return _table(basis.eigenvalues, basis.kinds, basis.modes, shares)
-    basis = reference if isinstance(reference, ModalBasis) else modal_basis(A if reference is None else reference)
-    lam, V = np.linalg.eig(A)
-    coords = basis.inverse @ V[:N_PLANT]  # open-loop modal coordinates of each closed-loop eigenvector
-    groups = basis.group_masks()
-    names = list(groups)
-    S = np.stack([np.sum(np.abs(coords[m]) ** 2, axis=0) for m in groups.values()])  # (n_groups, n)
-    if n > N_PLANT:
-        AK = A[N_PLANT:, N_PLANT:]
-        _, VK = np.linalg.eig(AK)
-        VK = VK / np.linalg.norm(VK, axis=0)
-        try:
-            cK = np.linalg.solve(VK, V[N_PLANT:])
-        except np.linalg.LinAlgError:
-            cK = V[N_PLANT:]
-        S = np.vstack([S, np.sum(np.abs(cK) ** 2, axis=0)])
-        names.append(("controller", None))
-    S = S / np.maximum(S.sum(axis=0, keepdims=True), 1e-300)
-    kinds = [None] * n
-    modes = [None] * n
-    shares = np.zeros(n)
-    upper = [k for k in range(n) if lam[k].imag > _IMAG_TOL * max(1.0, abs(lam[k]))]
-    el_rows = [i for i, g in enumerate(names) if g[0] == "elastic"]
-    if upper:
-        P = S[np.ix_(el_rows, upper)].T  # (n_upper, 7)
-        r_idx, c_idx = linear_sum_assignment(-P)
-        for r, c in zip(r_idx, c_idx):
-            k = upper[r]
-            j = names[el_rows[c]][1]
-            partner = int(np.argmin(np.abs(lam - np.conj(lam[k])) + (np.arange(n) == k) * 1e300))
-            for kk in (k, partner):
-                kinds[kk], modes[kk], shares[kk] = PoleKind.ELASTIC, j, S[el_rows[c], k]
-    other_rows = [i for i, g in enumerate(names) if g[0] != "elastic"]
+        return _table(basis.eigenvalues, basis.kinds, basis.modes, basis.eigenvalues)
+    A_ol = A[:N_PLANT, :N_PLANT] if reference is None else _plant_A(reference, basis)
+    A0 = np.zeros_like(A)
+    A0[:N_PLANT, :N_PLANT] = A_ol
+    A0[N_PLANT:, N_PLANT:] = A[N_PLANT:, N_PLANT:]
+    lamK = np.linalg.eigvals(A[N_PLANT:, N_PLANT:]) if n > N_PLANT else np.zeros(0, complex)
+    lam0 = np.concatenate([basis.eigenvalues, lamK])
+    kinds0 = list(basis.kinds) + [PoleKind.CONTROLLER] * len(lamK)
+    modes0 = list(basis.modes) + [None] * len(lamK)
+    perm, lam1 = _track(A0, A, lam0)
+    kinds, modes, origin = [None] * n, [None] * n, np.zeros(n, complex)
     for k in range(n):
-        if kinds[k] is not None:
-            continue
-        i = other_rows[int(np.argmax(S[other_rows, k]))]
-        kinds[k], shares[k] = PoleKind(names[i][0]), S[i, k]
-    return _table(lam, kinds, modes, shares)
+        kinds[perm[k]], modes[perm[k]], origin[perm[k]] = kinds0[k], modes0[k], lam0[k]
+    return _table(lam1, kinds, modes, origin)
+
+
+def _plant_A(reference, basis: ModalBasis) -> np.ndarray:
+    A = getattr(reference, "A", reference)
+    return np.asarray(A, dtype=float)[:N_PLANT, :N_PLANT]

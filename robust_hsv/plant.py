@@ -232,14 +232,14 @@ def plant(mach, alpha0=2.0, *, sensor_stations=None, data=None) -> ct.StateSpace
     return ct.ss(
         A, B, np.vstack(Cs), np.vstack(Ds),
         states=list(STATE_NAMES), inputs=[INPUT_NAME], outputs=names,
-        name=f"hsv_M{fc.mach:g}_a{float(alpha0):g}",
+        name=f"hsv_M{fc.mach:g}_a{float(alpha0):g}".replace(".", "p").replace("-", "m"),
     )
 
 
 _GROUP_PATTERNS = {
     "deflections": re.compile(r"^delta_\d+(\.\d+)?$"),
     "surface": re.compile(r"^wing_(pos|rate)$"),
-    "sensors": re.compile(r"^(theta|q|az)_x\d+(\.\d+)?$"),
+    "sensors": re.compile(r"^(theta|q|az)_x\d+(p\d+)?$"),
 }
 
 

@@ -60,8 +60,12 @@ def mode_slope_at(data: PlantData, station_in) -> np.ndarray:
 
 
 def sensor_names(station_in: float) -> tuple:
-    """Output names of the three sensors at a station: attitude, rate, normal acceleration."""
-    tag = f"x{station_in:g}"
+    """Output names of the three sensors at a station: attitude, rate, normal acceleration.
+
+    The station is written in inches with 'p' for a decimal point (python-control
+    reserves '.' in signal paths): 735 -> ``theta_x735``, 735.5 -> ``theta_x735p5``.
+    """
+    tag = f"x{station_in:g}".replace(".", "p")
     return (f"theta_{tag}", f"q_{tag}", f"az_{tag}")
 
 

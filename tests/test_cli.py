@@ -1,0 +1,43 @@
+"""The robust-hsv command line: output, files, and exit code 2 with one line for bad input."""
+
+import subprocess
+import sys
+
+import pytest
+
+from robust_hsv.cli import main
+
+
+def test_plants_prints_tables_and_writes_figure(tmp_path, capsys):
+    rc = main(["plants", "--machs", "6", "--alpha0s", "2,3", "--out", str(tmp_path / "rep")])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "M6 a0=+2 deg: pitch root +1.6481 rad/s" in out
+    assert out.count("elastic 7") == 2
+    png = tmp_path / "rep" / "pole_map.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list((tmp_path / "rep").glob(".*tmp"))
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["plants", "--machs", "7"], "holds Mach 6, 10"),
+    (["plants", "--alpha0s", "4"], "outside the propulsion schedule"),
+    (["plants", "--data", "/no/such/dir"], "plant data folder not found"),
+    (["plants", "--machs", "six"], "expected numbers"),
+    (["nonsense"], "invalid choice"),
+])
+def test_bad_input_exit_2_one_line(argv, needle, capsys, tmp_path):
+    with pytest.raises(SystemExit) as e:
+        rc = main(argv + ([] if argv[0] != "plants" else ["--out", str(tmp_path)]))
+        raise SystemExit(rc)
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_malformed_data_folder_from_the_console_script(data_copy, tmp_path):
+    (data_copy / "mach6" / "A21.csv").write_text("# block: A21\n# source: Table 3\n1,2,3\n")
+    r = subprocess.run([sys.executable, "-m", "robust_hsv.cli", "plants", "--data", str(data_copy),
+                        "--out", str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "A21.csv [A21]: expected 9 rows" in r.stderr and "Traceback" not in r.stderr
