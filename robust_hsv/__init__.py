@@ -19,7 +19,20 @@ from .plant import (
     propulsive_increment,
     state_index,
 )
+from .scaling import StateScaling, balancing_scaling
 from .sensors import mode_shape_at, mode_slope_at
+from .uncertainty import (
+    AffineModel,
+    MultiPolytope,
+    Polytope,
+    RealParam,
+    UncertainLFT,
+    affine_from_family,
+    fit_affine,
+    lft,
+    polytope,
+    uncertain_plant,
+)
 
 __version__ = "0.1.0"
 
@@ -30,4 +43,7 @@ __all__ = [
     "INPUT_NAME", "STATE_NAMES", "Family", "Member", "family", "output_groups", "plant",
     "plant_matrices", "propulsive_increment", "state_index",
     "mode_shape_at", "mode_slope_at",
+    "StateScaling", "balancing_scaling",
+    "AffineModel", "MultiPolytope", "Polytope", "RealParam", "UncertainLFT",
+    "affine_from_family", "fit_affine", "lft", "polytope", "uncertain_plant",
 ]

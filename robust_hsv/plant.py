@@ -44,7 +44,7 @@ import numpy as np
 
 from .data import N_MODES, PlantData, load_plant_data
 from .errors import InputError, ScheduleError
-from .sensors import check_station, sensor_names, sensor_rows
+from .sensors import acceleration_weights, check_station, sensor_names, sensor_rows
 
 __all__ = [
     "STATE_NAMES",
@@ -52,6 +52,8 @@ __all__ = [
     "plant",
     "plant_matrices",
     "propulsive_increment",
+    "propulsive_contribution",
+    "output_acceleration_map",
     "family",
     "Family",
     "Member",
@@ -112,25 +114,40 @@ def propulsive_increment(mach, alpha0, *, data=None) -> np.ndarray:
     pd = load_plant_data(data)
     fc = pd.condition(mach)
     a = _check_alpha0(pd, alpha0)
+    if a == pd.schedule.nominal_deg:
+        return np.zeros((N_STATES, N_STATES))
+    # dD = D_Table2 * (factor - 1): the change of each derivative from its Table 2 value
+    return _propulsive_rows(pd, fc, pd.schedule.factor(fc.mach, a, "Z") - 1.0,
+                            pd.schedule.factor(fc.mach, a, "M") - 1.0)
+
+
+def propulsive_contribution(mach, *, data=None) -> np.ndarray:
+    """The 21x21 part of A that Table 2's propulsive derivatives make at the nominal alpha0.
+
+    The same map as :func:`propulsive_increment`, applied to the whole of
+    Table 2 (Z_alpha, M_alpha, Z_eta_j, M_eta_j) instead of its change; a
+    gain on the propulsive derivatives scales this matrix.
+    """
+    pd = load_plant_data(data)
+    return _propulsive_rows(pd, pd.condition(mach), 1.0, 1.0)
+
+
+def _propulsive_rows(pd: PlantData, fc, z_fraction: float, m_fraction: float) -> np.ndarray:
+    """A-matrix rows hddot and thetaddot of the derivatives D_Table2 times the given fractions."""
     veh = pd.vehicle
     m, iyy = veh.mass_slug, veh.iyy_slug_ft2
     v_in = 12.0 * fc.velocity_ft_s
     sens = fc.sensitivities
     dA = np.zeros((N_STATES, N_STATES))
-    if a == pd.schedule.nominal_deg:
-        return dA
-    # dD = D_Table2 * (factor - 1): the change of each derivative from its Table 2 value
-    dz = pd.schedule.factor(fc.mach, a, "Z") - 1.0
-    dm = pd.schedule.factor(fc.mach, a, "M") - 1.0
-    dZa, dMa = sens["Z_alpha"] * dz, sens["M_alpha"] * dm
+    dZa, dMa = sens["Z_alpha"] * z_fraction, sens["M_alpha"] * m_fraction
     i_theta, i_hdot = 1, 9
     dA[I_HDDOT, i_theta] = 12.0 * dZa / m
     dA[I_HDDOT, i_hdot] = -12.0 * dZa / (m * v_in)
     dA[I_THETADDOT, i_theta] = dMa / iyy
     dA[I_THETADDOT, i_hdot] = -dMa / (iyy * v_in)
     for j in range(1, N_MODES + 1):
-        dA[I_HDDOT, 1 + j] = 12.0 * sens[f"Z_eta{j}"] * dz / m
-        dA[I_THETADDOT, 1 + j] = sens[f"M_eta{j}"] * dm / iyy
+        dA[I_HDDOT, 1 + j] = 12.0 * sens[f"Z_eta{j}"] * z_fraction / m
+        dA[I_THETADDOT, 1 + j] = sens[f"M_eta{j}"] * m_fraction / iyy
     return dA
 
 
@@ -234,6 +251,22 @@ def plant(mach, alpha0=2.0, *, sensor_stations=None, data=None) -> ct.StateSpace
         states=list(STATE_NAMES), inputs=[INPUT_NAME], outputs=names,
         name=f"hsv_M{fc.mach:g}_a{float(alpha0):g}".replace(".", "p").replace("-", "m"),
     )
+
+
+def output_acceleration_map(sys, *, data=None) -> np.ndarray:
+    """The matrix ``J`` (ny x 21) with ``C = C_const + J A`` and ``D = D_const + J B`` for a plant's outputs.
+
+    Only the normal-acceleration outputs ``az_x<x>`` depend on A and B; their
+    rows of J are :func:`robust_hsv.sensors.acceleration_weights`. Anything that
+    perturbs A or B (the uncertainty layer) perturbs C and D through J.
+    """
+    pd = load_plant_data(data)
+    J = np.zeros((sys.noutputs, N_STATES))
+    for i, name in enumerate(sys.output_labels):
+        m = re.match(r"^az_x(\d+(?:p\d+)?)$", name)
+        if m:
+            J[i] = acceleration_weights(pd, float(m.group(1).replace("p", ".")))
+    return J
 
 
 _GROUP_PATTERNS = {

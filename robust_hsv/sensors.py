@@ -27,7 +27,7 @@ from scipy.interpolate import CubicSpline
 from .data import N_MODES, PlantData
 from .errors import InputError
 
-__all__ = ["mode_shape_at", "mode_slope_at", "sensor_rows", "sensor_names", "check_station"]
+__all__ = ["mode_shape_at", "mode_slope_at", "sensor_rows", "sensor_names", "check_station", "acceleration_weights"]
 
 
 def check_station(data: PlantData, station_in) -> float:
@@ -69,6 +69,20 @@ def sensor_names(station_in: float) -> tuple:
     return (f"theta_{tag}", f"q_{tag}", f"az_{tag}")
 
 
+def acceleration_weights(data: PlantData, station_in) -> np.ndarray:
+    """Weights ``w`` (21,) with ``az_x = w @ xdot``: hdot + (x_cg - x) thetadot + sum phi_j(x) etadot_j rows.
+
+    The normal-acceleration output is ``w @ A`` (C row) and ``w @ B`` (D row),
+    so any change of A or B changes it through the same ``w``.
+    """
+    x = check_station(data, station_in)
+    w = np.zeros(9 + 9 + 3)
+    w[2 + N_MODES] = 1.0
+    w[3 + N_MODES] = data.vehicle.cg_station_in - x
+    w[4 + N_MODES:4 + 2 * N_MODES] = mode_shape_at(data, x)
+    return w
+
+
 def sensor_rows(data: PlantData, A: np.ndarray, B: np.ndarray, station_in):
     """C and D rows of the pitch sensors at ``station_in``.
 
@@ -86,22 +100,17 @@ def sensor_rows(data: PlantData, A: np.ndarray, B: np.ndarray, station_in):
     D : ndarray, shape (3, nu)
     """
     x = check_station(data, station_in)
-    phi = mode_shape_at(data, x)
     dphi = mode_slope_at(data, x)
     n = A.shape[0]
     C = np.zeros((3, n))
     D = np.zeros((3, B.shape[1]))
-    i_theta, i_eta, i_hdot, i_thetadot, i_etadot = 1, 2, 2 + N_MODES, 3 + N_MODES, 4 + N_MODES
+    i_theta, i_eta, i_thetadot, i_etadot = 1, 2, 3 + N_MODES, 4 + N_MODES
     C[0, i_theta] = 1.0
     C[0, i_eta:i_eta + N_MODES] = -dphi
     C[1, i_thetadot] = 1.0
     C[1, i_etadot:i_etadot + N_MODES] = -dphi
-    arm = data.vehicle.cg_station_in - x
-    acc = np.zeros(n)
-    acc[i_hdot] = 1.0
-    acc[i_thetadot] = arm
-    acc[i_etadot:i_etadot + N_MODES] = phi
     # az is a combination of the acceleration rows (the derivatives of hdot, thetadot, etadot)
+    acc = acceleration_weights(data, x)
     C[2] = acc @ A
     D[2] = acc @ B
     return C, D

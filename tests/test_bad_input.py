@@ -125,3 +125,65 @@ def test_family_repeats_and_empty():
         rh.family().at(6, 2.5)
     with pytest.raises(ValueError, match="unknown state"):
         rh.state_index("alpha")
+
+
+# ---------------------------------------------------------------- uncertainty layer
+
+from robust_hsv.uncertainty import RealParam, add_elastic_frequency  # noqa: E402
+
+
+@pytest.mark.parametrize("kw,needle", [
+    (dict(nominal=0.0, low=1.0, high=-1.0), "need low < high"),
+    (dict(nominal=5.0, low=-1.0, high=1.0), "outside its range"),
+    (dict(nominal=float("nan"), low=-1.0, high=1.0), "finite number"),
+    (dict(nominal=0.0, low=0.0, high=0.0), "need low < high"),
+])
+def test_real_param_bad_ranges(kw, needle):
+    with pytest.raises(ValueError, match=needle):
+        RealParam("p", **kw)
+
+
+def test_param_name_used_twice():
+    am = rh.affine_from_family(rh.family(machs=[6]))
+    m = add_elastic_frequency(am, 2, 5)
+    with pytest.raises(ValueError, match="used twice|already depends"):
+        add_elastic_frequency(m, 2, 5)
+    with pytest.raises(ValueError, match=r"used twice: \['alpha0'\]"):
+        m.with_param(RealParam("alpha0", 0, -1, 1), np.zeros_like(m.M0))
+
+
+def test_mixing_members_of_different_layouts():
+    a = rh.family(machs=[6], alpha0s=[2])[0]
+    b = rh.family(machs=[6], alpha0s=[3], sensor_stations=(646,))[0]
+    with pytest.raises(ValueError, match="does not match model 0 in its outputs"):
+        rh.fit_affine([a, b], [RealParam("alpha0", 2, 2, 3)], [[2], [3]])
+    from robust_hsv.uncertainty.polytope import Polytope  # noqa: F401
+    with pytest.raises(ValueError, match="state order"):
+        import control as ct
+        G = rh.plant(6)
+        H = ct.ss(G.A, G.B, G.C, G.D, states=list(reversed(G.state_labels)), inputs=G.input_labels,
+                  outputs=G.output_labels)
+        rh.fit_affine([G, H], [RealParam("x", 0, 0, 1)], [[0], [1]])
+
+
+def test_delta_outside_the_set():
+    am = rh.affine_from_family(rh.family(machs=[10]))
+    with pytest.raises(ValueError, match=r"delta outside \[-1, 1\]: alpha0=1.5; pass extrapolate=True"):
+        am.at([1.5])
+    with pytest.raises(ValueError, match="outside"):
+        am.lft().at([-1.01])
+    assert am.at([1.5], extrapolate=True).nstates == 21
+    with pytest.raises(ValueError, match="must have 1 entries"):
+        am.at([0.1, 0.2])
+    with pytest.raises(ValueError, match="unknown parameter"):
+        am.at_values(beta=1.0)
+    with pytest.raises(ValueError, match="positive"):
+        am.scaled(0)
+    with pytest.raises(ValueError, match="weights must be >= 0 and sum to 1"):
+        rh.polytope(rh.family(machs=[10])).at([0.5, 0.6, 0, 0, 0])
+    with pytest.raises(ValueError, match="pick one with mach="):
+        rh.affine_from_family(rh.family())
+    with pytest.raises(ValueError, match="integer 1..7"):
+        add_elastic_frequency(am, 8, 5)
+    with pytest.raises(ValueError, match=r"percentage in \(0, 100\)"):
+        add_elastic_frequency(am, 1, -5)
