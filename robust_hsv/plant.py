@@ -288,11 +288,12 @@ def output_groups(sys) -> dict:
 
 @dataclass(frozen=True)
 class Member:
-    """One family member: the model at (mach, alpha0_deg)."""
+    """One family member: the model at (mach, alpha0_deg), and the identity of the plant data it came from."""
 
     mach: float
     alpha0: float
     sys: ct.StateSpace
+    data_identity: str = ""
 
     @property
     def name(self) -> str:
@@ -403,7 +404,7 @@ def family(machs=None, alpha0s=None, *, sensor_stations=None, data=None) -> Fami
         raise InputError(f"machs {list(machs)} and alpha0s {list(alpha0s)} must not repeat a value")
     stations = _normalize_stations(pd, sensor_stations)
     members = [
-        Member(float(m), float(a), plant(m, a, sensor_stations=stations, data=pd))
+        Member(float(m), float(a), plant(m, a, sensor_stations=stations, data=pd), pd.identity)
         for m in sorted(map(float, machs)) for a in sorted(map(float, alpha0s))
     ]
     return Family(members, pd, stations)

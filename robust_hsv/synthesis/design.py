@@ -1,0 +1,297 @@
+"""The Design record every synthesis method returns, its status set, and JSON save/load.
+
+Controller convention: the controller's output is the wing command itself,
+``delta_cmd = K(s) y`` with y its named inputs (state names for state
+feedback, sensor output names such as ``theta_x735`` for output feedback).
+There is no hidden minus sign: an LQR gain ``u = -K x`` is stored as the
+static system with ``D = -K``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from enum import Enum
+from pathlib import Path
+
+import control as ct
+import numpy as np
+
+from .._io import atomic_write_text
+from ..errors import InputError
+
+__all__ = ["Status", "Design", "DesignModelInfo", "DesignFileError", "save_design", "load_design", "SCHEMA_VERSION"]
+
+SCHEMA_VERSION = 1
+
+
+class DesignFileError(ValueError):
+    """A design file is malformed, of another schema, or made for other plant data."""
+
+
+class Status(str, Enum):
+    """The closed set of synthesis outcomes.
+
+    - ``optimal``: solved, and the result passed its own checks;
+    - ``inaccurate``: a controller came back and passed the closed-loop checks,
+      but the solver reported reduced accuracy (or a residual is large);
+    - ``infeasible``: the specification cannot be met (no controller);
+    - ``failed``: the solver failed or the result did not pass its checks (no controller).
+    """
+
+    OPTIMAL = "optimal"
+    INACCURATE = "inaccurate"
+    INFEASIBLE = "infeasible"
+    FAILED = "failed"
+
+    @property
+    def has_controller(self) -> bool:
+        return self in (Status.OPTIMAL, Status.INACCURATE)
+
+
+@dataclass(frozen=True)
+class DesignModelInfo:
+    """What a design was made on.
+
+    Attributes
+    ----------
+    members : tuple of (mach, alpha0)
+        The family members of the design set.
+    states : tuple of str
+        The plant states kept in the design model (Eq. (3) names).
+    h : str
+        How the plunge state h was treated: 'drop' or 'keep'.
+    elastic_modes : tuple of int
+        Elastic modes in the design model.
+    unmodelled : str
+        What was done with the other elastic modes: 'truncate' or 'residualize'.
+    sensor_stations : tuple of float
+    scaling : str
+        The state scaling used for the solve ('balance', 'none').
+    """
+
+    members: tuple
+    states: tuple
+    h: str
+    elastic_modes: tuple
+    unmodelled: str = "truncate"
+    sensor_stations: tuple = ()
+    scaling: str = "balance"
+
+
+@dataclass(frozen=True)
+class Design:
+    """A controller with everything needed to trust it, or a status saying why there is none.
+
+    Attributes
+    ----------
+    name : str
+    method : str
+        'lqr', 'hinf' or 'lmi'.
+    controller : control.StateSpace or None
+        Inputs: the measured signals; output ``delta_cmd``. ``None`` unless
+        ``status.has_controller``.
+    model : DesignModelInfo
+    spec : dict
+        The specification, as plain data (weights, regions, design model).
+    status : Status
+    diagnostics : dict
+        Plain numbers and strings: solver, solve/build times (s), residuals,
+        gamma, closed-loop norms or eigenvalue checks recomputed after design.
+    message : str
+        The solver's or checker's words when something went wrong.
+    data_identity : str
+        The identity hash of the plant data the design was made on.
+    """
+
+    name: str
+    method: str
+    controller: ct.StateSpace | None
+    model: DesignModelInfo
+    spec: dict
+    status: Status
+    diagnostics: dict = field(default_factory=dict)
+    message: str = ""
+    data_identity: str = ""
+
+    def __post_init__(self):
+        if self.status.has_controller and self.controller is None:
+            raise InputError(f"design {self.name!r}: status {self.status.value} needs a controller")
+        if not self.status.has_controller and self.controller is not None:
+            raise InputError(f"design {self.name!r}: status {self.status.value} must not carry a controller")
+
+    @property
+    def ok(self) -> bool:
+        return self.status.has_controller
+
+    @property
+    def measures(self) -> tuple:
+        """The signals the controller measures."""
+        return tuple(self.controller.input_labels) if self.controller is not None else ()
+
+    @property
+    def is_state_feedback(self) -> bool:
+        from ..plant import STATE_NAMES
+
+        return self.controller is not None and self.controller.nstates == 0 and set(self.measures) <= set(STATE_NAMES)
+
+    def full_state_gain(self) -> np.ndarray:
+        """For a static state feedback: ``F`` (1 x 21) with ``delta_cmd = F x`` on the full model (zeros on unmeasured states)."""
+        from ..plant import STATE_NAMES
+
+        if not self.is_state_feedback:
+            raise InputError(f"design {self.name!r} is not a static state feedback")
+        F = np.zeros((1, len(STATE_NAMES)))
+        for j, n in enumerate(self.measures):
+            F[0, STATE_NAMES.index(n)] = self.controller.D[0, j]
+        return F
+
+    def summary(self) -> str:
+        d = self.diagnostics
+        parts = [f"{self.name} [{self.method}] {self.status.value}"]
+        if self.controller is not None:
+            parts.append(f"order {self.controller.nstates}, measures {', '.join(self.measures)}")
+        for k in ("gamma", "gamma_verified", "decay_rate", "solve_time_s", "build_time_s"):
+            if k in d and d[k] is not None:
+                parts.append(f"{k}={d[k]:.4g}" if isinstance(d[k], float) else f"{k}={d[k]}")
+        if self.message:
+            parts.append(self.message)
+        return "; ".join(parts)
+
+
+# ----------------------------------------------------------------------------- JSON
+
+def _plain(x):
+    """JSON-safe plain data: arrays to lists, non-finite floats to strings."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _plain(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        x = float(x)
+        return x if math.isfinite(x) else repr(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    if isinstance(x, complex):
+        return {"re": _plain(x.real), "im": _plain(x.imag)}
+    if isinstance(x, Enum):
+        return x.value
+    return x
+
+
+def design_to_dict(d: Design) -> dict:
+    ctrl = None
+    if d.controller is not None:
+        K = d.controller
+        ctrl = {"A": _plain(K.A), "B": _plain(K.B), "C": _plain(K.C), "D": _plain(K.D),
+                "states": list(K.state_labels), "inputs": list(K.input_labels), "outputs": list(K.output_labels)}
+    return {
+        "schema": SCHEMA_VERSION,
+        "name": d.name,
+        "method": d.method,
+        "status": d.status.value,
+        "plant_data_identity": d.data_identity,
+        "model": _plain(asdict(d.model)),
+        "spec": _plain(d.spec),
+        "diagnostics": _plain(d.diagnostics),
+        "message": d.message,
+        "controller": ctrl,
+    }
+
+
+def save_design(design: Design, path) -> Path:
+    """Write a design as JSON (plain numbers, schema version, plant data identity), atomically."""
+    text = json.dumps(design_to_dict(design), indent=1)
+    return atomic_write_text(path, text + "\n")
+
+
+def _matrix(obj, key, shape, path):
+    try:
+        M = np.array(obj[key], dtype=float)
+    except (KeyError, TypeError, ValueError):
+        raise DesignFileError(f"{path}: controller.{key} is missing or not a matrix of numbers") from None
+    if M.size == 0:
+        M = M.reshape(shape)
+    if M.shape != shape or not np.all(np.isfinite(M)):
+        raise DesignFileError(f"{path}: controller.{key} must be a finite {shape[0]}x{shape[1]} matrix, got shape {M.shape}")
+    return M
+
+
+def load_design(path, *, data=None, check_identity: bool = True) -> Design:
+    """Read a design saved by :func:`save_design`.
+
+    Parameters
+    ----------
+    path : str or Path
+    data : folder or PlantData, optional
+        The plant data the design must belong to (default: the default data).
+    check_identity : bool
+        Refuse a design made on other plant data (default True).
+
+    Raises
+    ------
+    DesignFileError
+        Naming the file and the field that is wrong.
+    """
+    from ..data import load_plant_data
+
+    path = Path(path)
+    try:
+        obj = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DesignFileError(f"{path}: no such design file") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DesignFileError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(obj, dict):
+        raise DesignFileError(f"{path}: expected a JSON object")
+    if obj.get("schema") != SCHEMA_VERSION:
+        raise DesignFileError(f"{path}: schema {obj.get('schema')!r}, this version reads schema {SCHEMA_VERSION}")
+    for key, typ in (("name", str), ("method", str), ("status", str), ("plant_data_identity", str), ("model", dict),
+                     ("spec", dict), ("diagnostics", dict)):
+        if not isinstance(obj.get(key), typ):
+            raise DesignFileError(f"{path}: field '{key}' missing or not a {typ.__name__}")
+    try:
+        status = Status(obj["status"])
+    except ValueError:
+        raise DesignFileError(f"{path}: status {obj['status']!r} is not one of {[s.value for s in Status]}") from None
+    if check_identity:
+        ident = load_plant_data(data).identity
+        if obj["plant_data_identity"] != ident:
+            raise DesignFileError(
+                f"{path}: made for other plant data (identity {obj['plant_data_identity'][:12]}, "
+                f"this data {ident[:12]}); re-run the design on this data")
+    ctrl = obj.get("controller")
+    controller = None
+    if ctrl is not None:
+        if not isinstance(ctrl, dict):
+            raise DesignFileError(f"{path}: field 'controller' must be an object or null")
+        for k in ("states", "inputs", "outputs"):
+            if not isinstance(ctrl.get(k), list) or not all(isinstance(s, str) for s in ctrl[k]):
+                raise DesignFileError(f"{path}: controller.{k} must be a list of names")
+        n, m, p = len(ctrl["states"]), len(ctrl["inputs"]), len(ctrl["outputs"])
+        A = _matrix(ctrl, "A", (n, n), path)
+        B = _matrix(ctrl, "B", (n, m), path)
+        C = _matrix(ctrl, "C", (p, n), path)
+        D = _matrix(ctrl, "D", (p, m), path)
+        controller = ct.ss(A, B, C, D, inputs=ctrl["inputs"], outputs=ctrl["outputs"],
+                           **({"states": ctrl["states"]} if n else {}))
+    m = obj["model"]
+    try:
+        model = DesignModelInfo(
+            members=tuple(tuple(float(v) for v in x) for x in m["members"]),
+            states=tuple(m["states"]), h=str(m["h"]), elastic_modes=tuple(int(j) for j in m["elastic_modes"]),
+            unmodelled=str(m.get("unmodelled", "truncate")),
+            sensor_stations=tuple(float(x) for x in m.get("sensor_stations", ())),
+            scaling=str(m.get("scaling", "balance")))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DesignFileError(f"{path}: field 'model' is malformed ({exc})") from None
+    try:
+        return Design(obj["name"], obj["method"], controller, model, obj["spec"], status,
+                      obj["diagnostics"], str(obj.get("message", "")), obj["plant_data_identity"])
+    except InputError as exc:
+        raise DesignFileError(f"{path}: {exc}") from None
