@@ -126,11 +126,21 @@ def performance_weight(M=2.0, wb=1.0, A=1e-3) -> ct.TransferFunction:
     return ct.tf([1.0 / M, wb], [1.0, wb * A])
 
 
-def rolloff_weight(k_lo=0.05, w_a=5.0, k_hf=5.0) -> ct.TransferFunction:
-    """W2(s) = k_lo (s/w_a + 1) / (s/w_b + 1), w_b = w_a k_hf / k_lo: gain k_lo at low and k_hf at high frequency."""
+def rolloff_weight(k_lo=0.05, w_a=5.0, k_hf=5.0, order=1) -> ct.TransferFunction:
+    """W2(s) = k_lo ((s/w_a + 1) / (s/w_b + 1))^order, w_b = w_a (k_hf / k_lo)^(1/order).
+
+    Gain k_lo at low frequency, k_hf at high frequency, rising 20*order dB
+    per decade from w_a: the controller gain is then bounded by gamma/|W2|
+    across the elastic band (gain stabilization of the elastic modes).
+    """
     k_lo, w_a, k_hf = _pos(k_lo, "k_lo"), _pos(w_a, "w_a"), _pos(k_hf, "k_hf")
-    w_b = w_a * k_hf / k_lo
-    return ct.tf([k_lo / w_a, k_lo], [1.0 / w_b, 1.0])
+    if order not in (1, 2, 3):
+        raise SynthesisInputError(f"rolloff order must be 1, 2 or 3, got {order!r}")
+    w_b = w_a * (k_hf / k_lo) ** (1.0 / order)
+    W = ct.tf([k_lo], [1.0])
+    for _ in range(order):
+        W = W * ct.tf([1.0 / w_a, 1.0], [1.0 / w_b, 1.0])
+    return W
 
 
 def complementary_weight(M=2.0, wbt=20.0, A=1e-2) -> ct.TransferFunction:

@@ -75,16 +75,22 @@ class Polytope:
         """Best convex weights of a model on the vertices and the relative residual.
 
         Solved as non-negative least squares with the sum-to-one row weighted
-        heavily (an exact convex combination has residual at rounding level).
+        heavily, each matrix entry normalized by its largest magnitude over the
+        vertices and the model (an exact convex combination has residual at
+        rounding level; the residual is the largest entry-wise relative error).
         """
         M = pack(getattr(sys, "sys", sys)).ravel()
         V = np.stack([P.ravel() for P in self.packed], axis=1)
-        scale = max(np.max(np.abs(V)), 1e-300)
+        # entry by entry: the entries span 1e-10 to 2e7, and an alpha0 change of 1e-2 in
+        # a theta column must not vanish against the 2e7 of A23
+        scale = np.max(np.abs(np.column_stack([V, M])), axis=1)
+        scale[scale == 0] = 1.0
+        Vn, Mn = V / scale[:, None], M / scale
         rho = 1e3
-        Aug = np.vstack([V / scale, rho * np.ones((1, V.shape[1]))])
-        rhs = np.concatenate([M / scale, [rho]])
+        Aug = np.vstack([Vn, rho * np.ones((1, V.shape[1]))])
+        rhs = np.concatenate([Mn, [rho]])
         w, _ = nnls(Aug, rhs, maxiter=50 * V.shape[1])
-        resid = np.max(np.abs(V @ w - M)) / scale
+        resid = np.max(np.abs(Vn @ w - Mn))
         return w, float(resid)
 
     def check_hull(self, models, *, tol: float = 1e-9) -> HullCheck:

@@ -1,0 +1,67 @@
+"""Thin cvxpy backend: solve, map the solver's status into ours through one table, time the phases.
+
+Only a real solver failure raises inside cvxpy; here it becomes a ``failed``
+result carrying the solver's words, never a traceback from design code.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from .design import Status
+
+__all__ = ["SolveResult", "solve", "STATUS_MAP"]
+
+#: cvxpy's statuses (cvxpy/settings.py) -> ours. A solution is present only
+#: for the first two; the caller still verifies it before calling it optimal.
+STATUS_MAP = {
+    "optimal": Status.OPTIMAL,
+    "optimal_inaccurate": Status.INACCURATE,
+    "infeasible": Status.INFEASIBLE,
+    "infeasible_inaccurate": Status.INFEASIBLE,
+    "unbounded": Status.FAILED,
+    "unbounded_inaccurate": Status.FAILED,
+    "user_limit": Status.FAILED,
+    "infeasible_or_unbounded": Status.INFEASIBLE,
+}
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    status: Status
+    solver_status: str
+    solver: str
+    compile_time_s: float
+    solver_time_s: float
+    message: str = ""
+
+
+def solve(problem, *, solver: str = "CLARABEL", time_limit_s: float = 60.0, **options) -> SolveResult:
+    """Solve a cvxpy problem and report our status, the solver's status and where the time went."""
+    import cvxpy as cp
+
+    name = solver.upper()
+    if name not in cp.installed_solvers():
+        return SolveResult(Status.FAILED, "not installed", name, 0.0, 0.0,
+                           f"solver {name} is not installed; installed: {cp.installed_solvers()}")
+    opts = dict(options)
+    if name == "CLARABEL":
+        opts.setdefault("time_limit", float(time_limit_s))
+    elif name == "SCS":
+        opts.setdefault("time_limit_secs", float(time_limit_s))
+    t0 = time.perf_counter()
+    try:
+        problem.solve(solver=name, **opts)
+    except cp.error.SolverError as exc:
+        total = time.perf_counter() - t0
+        return SolveResult(Status.FAILED, "solver_error", name, total, 0.0,
+                           f"{name} failed: {exc}. Try scaling='balance', a smaller design model, or solver='SCS'")
+    total = time.perf_counter() - t0
+    st = problem.status
+    stats = problem.solver_stats
+    solver_time = float(stats.solve_time) if stats is not None and stats.solve_time is not None else float("nan")
+    compile_time = total - solver_time if solver_time == solver_time else total
+    mapped = STATUS_MAP.get(st, Status.FAILED)
+    msg = "" if mapped in (Status.OPTIMAL,) else f"{name} returned status '{st}'"
+    return SolveResult(mapped, st, name, compile_time, solver_time, msg)
