@@ -1,4 +1,4 @@
-"""The ``robust-hsv`` command line: ``plants`` (and, as they land, ``design`` and ``compare``).
+"""The ``robust-hsv`` command line: ``plants``, ``design`` (and, as it lands, ``compare``).
 
 Exit codes: 0 when the command ran, 2 for bad input (a one-line message on
 stderr naming the problem, no traceback).
@@ -33,7 +33,36 @@ def _build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--machs", type=_floats, metavar="M,...", help="Mach numbers (default: all in the data)")
     pl.add_argument("--alpha0s", type=_floats, metavar="A,...", help="alpha0 values in deg (default: the schedule grid)")
     pl.add_argument("--out", metavar="DIR", default="report", help="folder for the figure (default: ./report)")
+    ds = sub.add_parser("design", help="synthesize design specs (designs/*.toml) and save the designs as JSON")
+    ds.add_argument("specs", nargs="*", metavar="SPEC", help="spec files (default: every *.toml in --designs)")
+    ds.add_argument("--designs", metavar="DIR", help="folder of spec files (default: the repository's designs/)")
+    ds.add_argument("--data", metavar="DIR", help="plant data folder (default: the repository's plants/)")
+    ds.add_argument("--out", metavar="DIR", default=None, help="where to write <name>.json (default: DESIGNS/built)")
     return p
+
+
+def _load_specs(args):
+    from .synthesis.specs import default_designs_dir, load_spec, reference_specs
+
+    if getattr(args, "specs", None):
+        return [load_spec(p) for p in args.specs]
+    return reference_specs(args.designs or default_designs_dir())
+
+
+def _cmd_design(args) -> int:
+    from . import family
+    from .synthesis import save_design
+    from .synthesis.specs import default_designs_dir, spec_stations, synthesize
+
+    specs = _load_specs(args)
+    stations = sorted({x for s in specs for x in spec_stations(s)}) or None
+    fam = family(sensor_stations=stations, data=args.data)
+    out = Path(args.out) if args.out else Path(args.designs or default_designs_dir()) / "built"
+    for spec in specs:
+        d = synthesize(spec, fam)
+        path = save_design(d, out / f"{d.name}.json")
+        print(f"{d.summary()}\n  -> {path}")
+    return 0
 
 
 def _cmd_plants(args) -> int:
@@ -62,6 +91,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "plants":
             return _cmd_plants(args)
+        if args.command == "design":
+            return _cmd_design(args)
     except (ValueError, TypeError) as exc:  # our errors subclass these; the message names the problem
         print(f"robust-hsv {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -7,6 +7,7 @@ result carrying the solver's words, never a traceback from design code.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 from .design import Status
@@ -52,7 +53,10 @@ def solve(problem, *, solver: str = "CLARABEL", time_limit_s: float = 60.0, **op
         opts.setdefault("time_limit_secs", float(time_limit_s))
     t0 = time.perf_counter()
     try:
-        problem.solve(solver=name, **opts)
+        with warnings.catch_warnings():
+            # "Solution may be inaccurate": the status says it, and the caller verifies the result
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(solver=name, **opts)
     except cp.error.SolverError as exc:
         total = time.perf_counter() - t0
         return SolveResult(Status.FAILED, "solver_error", name, total, 0.0,

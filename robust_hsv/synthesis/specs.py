@@ -1,0 +1,110 @@
+"""Design spec files (TOML in ``designs/``) -> spec objects -> Designs.
+
+A spec file names its method and the fields of that method's spec class::
+
+    name = "lqr_m6"
+    method = "lqr"
+    description = "..."            # free text, kept in the design
+    design_point = [6.0, -1.0]
+    [Q]
+    theta = 100.0
+
+Unknown keys, wrong types and missing methods are errors naming the file and
+the key, with the allowed keys listed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+
+from ..errors import InputError
+from .hinf import HinfSpec, design_hinf
+from .lmi import LMISpec, design_lmi
+from .lqr import LQRSpec, design_lqr
+
+__all__ = ["SpecFileError", "load_spec", "spec_from_dict", "reference_specs", "synthesize", "default_designs_dir",
+           "SPEC_CLASSES", "spec_stations"]
+
+SPEC_CLASSES = {"lqr": LQRSpec, "hinf": HinfSpec, "lmi": LMISpec}
+_DESIGNERS = {"lqr": design_lqr, "hinf": design_hinf, "lmi": design_lmi}
+_TUPLES = {"design_point", "elastic_modes", "measure", "members"}
+
+
+class SpecFileError(InputError):
+    """A design spec file is malformed; the message names the file and the key."""
+
+
+def default_designs_dir() -> Path:
+    """The repository's ``designs/`` folder."""
+    return Path(__file__).resolve().parent.parent.parent / "designs"
+
+
+def spec_from_dict(d: dict, source: str = "<dict>"):
+    """Build the spec object of ``d['method']`` from plain data, checking every key."""
+    if not isinstance(d, dict):
+        raise SpecFileError(f"{source}: a spec must be a table, got {type(d).__name__}")
+    method = d.get("method")
+    if method not in SPEC_CLASSES:
+        raise SpecFileError(f"{source}: 'method' must be one of {sorted(SPEC_CLASSES)}, got {method!r}")
+    cls = SPEC_CLASSES[method]
+    fields = {f.name for f in dataclasses.fields(cls)}
+    kw = {}
+    for k, v in d.items():
+        if k in ("method", "description"):
+            continue
+        if k not in fields:
+            raise SpecFileError(f"{source}: unknown key {k!r} for method {method!r}; allowed: {sorted(fields)}")
+        if k in _TUPLES and v is not None:
+            if not isinstance(v, list):
+                raise SpecFileError(f"{source}: {k!r} must be a list, got {v!r}")
+            v = tuple(tuple(x) if isinstance(x, list) else x for x in v)
+        kw[k] = v
+    try:
+        return cls(**kw)
+    except InputError as exc:
+        raise SpecFileError(f"{source}: {exc}") from None
+    except TypeError as exc:
+        raise SpecFileError(f"{source}: {exc}") from None
+
+
+def load_spec(path):
+    """Read a design spec file (TOML)."""
+    path = Path(path)
+    try:
+        d = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SpecFileError(f"{path}: no such spec file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SpecFileError(f"{path}: not valid TOML ({exc})") from None
+    return spec_from_dict(d, str(path))
+
+
+def reference_specs(folder=None) -> list:
+    """Every spec file (``*.toml``) in the designs folder, sorted by name."""
+    folder = Path(folder) if folder is not None else default_designs_dir()
+    if not folder.is_dir():
+        raise SpecFileError(f"{folder}: designs folder not found")
+    files = sorted(folder.glob("*.toml"))
+    if not files:
+        raise SpecFileError(f"{folder}: holds no design spec (*.toml)")
+    specs = [load_spec(p) for p in files]
+    names = [s.name for s in specs]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise SpecFileError(f"{folder}: design name(s) used twice: {dup}")
+    return specs
+
+
+def spec_stations(spec) -> tuple:
+    """The sensor stations a spec needs in the family (H-infinity: its station)."""
+    return (float(spec.station),) if isinstance(spec, HinfSpec) else ()
+
+
+def synthesize(spec, members):
+    """Run the designer of the spec's method: ``design_<method>(members, spec) -> Design``."""
+    for method, cls in SPEC_CLASSES.items():
+        if isinstance(spec, cls):
+            return _DESIGNERS[method](members, spec)
+    raise TypeError(f"not a design spec: {type(spec).__name__}")

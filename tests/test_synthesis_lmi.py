@@ -1,0 +1,85 @@
+"""LMI multi-model state feedback: regions met on every vertex, infeasible specs, checks."""
+
+import numpy as np
+import pytest
+
+import robust_hsv as rh
+from robust_hsv.loops import closed_loop
+from robust_hsv.synthesis import LMISpec, PoleRegion, Status, SynthesisInputError, design_lmi, design_model
+
+FAM = rh.family()
+
+
+def test_one_gain_for_all_members_in_the_region():
+    region = PoleRegion(decay_rate=0.3)
+    d = design_lmi(FAM, LMISpec(name="t", region=region))
+    assert d.status in (Status.OPTIMAL, Status.INACCURATE)
+    assert d.diagnostics["lmi_residual"] <= 0
+    assert len(d.diagnostics["vertices_used"]) == 4  # the alpha0 = -1 and 3 corners of each Mach
+    for m in FAM:
+        dm = design_model(m, elastic_modes=(1, 2), outputs=[])
+        eig = np.linalg.eigvals(dm.sys.A + dm.sys.B @ d.controller.D)
+        assert region.contains(eig), m.name
+        # and on the full 21-state model, stable (the h pole stays near the origin)
+        assert np.linalg.eigvals(closed_loop(m.sys, d.controller).A).real.max() < 0
+
+
+def test_extreme_vertices_give_the_same_guarantee_as_all():
+    """Convexity: the gain from the 4 extreme vertices meets the region on all 10 (checked above);
+    the all-vertex solve agrees on feasibility."""
+    d = design_lmi(FAM, LMISpec(name="t", region=PoleRegion(decay_rate=0.2), vertices="all"))
+    assert d.ok and len(d.diagnostics["vertices_used"]) == 10
+
+
+def test_damping_cone_and_disk():
+    region = PoleRegion(decay_rate=0.1, min_damping=0.012, max_frequency=400.0)
+    d = design_lmi(FAM.select(machs=[10]), LMISpec(name="t", region=region))
+    assert d.ok
+    for m in FAM.select(machs=[10]):
+        dm = design_model(m, elastic_modes=(1, 2), outputs=[])
+        assert region.contains(np.linalg.eigvals(dm.sys.A + dm.sys.B @ d.controller.D))
+
+
+def test_infeasible_region_is_a_status_not_a_crash():
+    """30 % damping on every pole, wing modes included, with one actuator: infeasible."""
+    d = design_lmi(FAM, LMISpec(name="t", region=PoleRegion(decay_rate=0.1, min_damping=0.3, max_frequency=300)))
+    assert d.status is Status.INFEASIBLE and d.controller is None
+    assert "infeasible" in d.message
+
+
+def test_gain_bound_too_tight_is_infeasible():
+    d = design_lmi(FAM, LMISpec(name="t", region=PoleRegion(decay_rate=0.3), max_gain=0.5))
+    assert d.status is Status.INFEASIBLE and d.controller is None
+
+
+def test_hinf_channel():
+    d = design_lmi(FAM.select(machs=[6]), LMISpec(name="t", region=PoleRegion(decay_rate=0.1), objective="min_gamma",
+                                                   hinf={"w": "thetadot", "z": ["theta"], "u_weight": 1.0, "gamma": None}))
+    assert d.ok and d.diagnostics["gamma"] > 0
+    # the achieved norm on each vertex is below the bound
+    from robust_hsv.synthesis import hinf_norm
+    import control as ct
+    for m in FAM.select(machs=[6]):
+        dm = design_model(m, elastic_modes=(1, 2), outputs=[])
+        A = dm.sys.A + dm.sys.B @ d.controller.D
+        n = A.shape[0]
+        Bw = np.zeros((n, 1)); Bw[dm.states.index("thetadot"), 0] = 1.0
+        Cz = np.vstack([np.eye(n)[dm.states.index("theta")], d.controller.D])
+        assert hinf_norm(ct.ss(A, Bw, Cz, np.zeros((2, 1)))) <= d.diagnostics["gamma"] * 1.06  # backoff 5 %
+
+
+def test_times_are_reported_separately():
+    d = design_lmi(FAM, LMISpec(name="t"))
+    for k in ("build_time_s", "compile_time_s", "solver_time_s"):
+        assert d.diagnostics[k] >= 0
+
+
+def test_bad_specs():
+    with pytest.raises(SynthesisInputError, match="min_damping must be in"):
+        PoleRegion(min_damping=1.5)
+    with pytest.raises(SynthesisInputError, match="objective must be one of"):
+        LMISpec(objective="fastest")
+    with pytest.raises(SynthesisInputError, match="needs an hinf channel"):
+        LMISpec(objective="min_gamma")
+    with pytest.raises(SynthesisInputError, match="does not have"):
+        design_lmi(FAM, LMISpec(objective="min_gamma", hinf={"w": "h", "z": ["theta"]}))
