@@ -164,6 +164,8 @@ class ModalBasis:
         The balancing: ``A_balanced = diag(1/scale) A diag(scale)``.
     kinds : tuple of PoleKind
     modes : tuple of int or None
+    A : ndarray, shape (21, 21)
+        The open-loop plant matrix (where closed-loop branches start).
     """
 
     eigenvalues: np.ndarray
@@ -172,6 +174,7 @@ class ModalBasis:
     scale: np.ndarray
     kinds: tuple
     modes: tuple
+    A: np.ndarray = None
 
     def coordinates(self, x: np.ndarray) -> np.ndarray:
         """Open-loop modal coordinates of plant-state vectors (columns of ``x``, 21 rows)."""
@@ -234,7 +237,7 @@ def modal_basis(sys_or_A) -> ModalBasis:
     by_size = sorted(rigid, key=lambda k: -abs(lam[k]))
     for i, k in enumerate(by_size):
         kinds[k] = PoleKind.PITCH if i < 2 else PoleKind.PLUNGE
-    return ModalBasis(lam, Vb, np.linalg.inv(Vb), scale, tuple(kinds), tuple(modes))
+    return ModalBasis(lam, Vb, np.linalg.inv(Vb), scale, tuple(kinds), tuple(modes), A)
 
 
 def _balance(A: np.ndarray):
@@ -351,5 +354,7 @@ def classify_poles(sys_or_A, reference=None) -> ModeTable:
 
 
 def _plant_A(reference, basis: ModalBasis) -> np.ndarray:
+    if isinstance(reference, ModalBasis):
+        return reference.A
     A = getattr(reference, "A", reference)
     return np.asarray(A, dtype=float)[:N_PLANT, :N_PLANT]

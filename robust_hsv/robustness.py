@@ -1,0 +1,236 @@
+"""Robust stability margin over an uncertainty set: an interval [lower, upper] for k_max.
+
+k_max is the largest k for which the closed loop is stable for every delta
+in ``scaled(k)`` (every parameter range k times as wide about its middle,
+i.e. ``|delta_i| <= k``).
+
+- **upper bound** (``upper``): the size ``max_i |delta_i|`` of the smallest
+  destabilizing delta found by a search (coordinate axes, cube corners when
+  there are few parameters, seeded random directions; along each, a scan and
+  a bisection on the spectral abscissa of the closed loop, evaluated on
+  stacked arrays). The loop is unstable at that delta, so k_max <= upper.
+  The delta is reported.
+- **lower bound** (``lower``): ``1 / max_w mu_ub(N(jw))`` where N is the closed
+  loop seen by Delta and mu_ub is slycot's ab13md upper bound on the
+  structured singular value, on a frequency grid dense around the elastic
+  modes and the closed-loop poles, with w = 0 included. Two details keep it a
+  valid lower bound on k_max: ab13md takes real blocks only as 1x1, so a
+  repeated delta_i I_r is bounded as r independent reals (a larger set); and
+  real-only mu is discontinuous in frequency, so a gridded real bound can miss
+  its peak -- each real channel gets a small complex companion (``complex_eps``,
+  5 % of the range by default), which makes mu continuous and the set larger.
+  The bound is then for a slightly larger set, hence conservative.
+
+A gridded bound is a numerical estimate: between grid points mu can
+still peak. The grid is dense where that happens (elastic and closed-loop
+pole frequencies).
+
+"Lower" and "upper" here are bounds on the stability margin k_max, the
+quantity compare ranks by; on mu they are the other way round
+(mu_peak is between 1/upper and 1/lower).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import control as ct
+import numpy as np
+
+from .errors import InputError
+from .loops import measurement_matrices
+
+__all__ = ["RobustMargin", "lft_closed_loop", "robust_margin", "destabilizing_delta", "mu_lower_margin"]
+
+
+@dataclass(frozen=True)
+class ClosedLFT:
+    """The closed loop seen by Delta: states x (plant, controller), w -> z; A(delta) = A + Bw Delta (I - Dzw Delta)^-1 Cz."""
+
+    A: np.ndarray
+    Bw: np.ndarray
+    Cz: np.ndarray
+    Dzw: np.ndarray
+    reps: tuple
+
+    def A_at(self, deltas: np.ndarray) -> np.ndarray:
+        """Closed-loop A at each row of ``deltas`` (N, p): shape (N, n, n)."""
+        deltas = np.atleast_2d(deltas)
+        D = np.stack([np.diag(np.repeat(d, self.reps)) for d in deltas])  # (N, nw, nw)
+        nw = self.Dzw.shape[0]
+        E = np.linalg.solve(np.eye(nw)[None] - D @ self.Dzw[None], D)  # (N, nw, nw)
+        return self.A[None] + self.Bw[None] @ E @ self.Cz[None]
+
+    def abscissa(self, deltas: np.ndarray) -> np.ndarray:
+        return np.max(np.linalg.eigvals(self.A_at(deltas)).real, axis=1)
+
+    def N_at(self, w: float) -> np.ndarray:
+        n = self.A.shape[0]
+        return self.Cz @ np.linalg.solve(1j * w * np.eye(n) - self.A, self.Bw) + self.Dzw
+
+
+def lft_closed_loop(unc, K: ct.StateSpace) -> ClosedLFT:
+    """Close an :class:`~robust_hsv.uncertainty.UncertainLFT` with a controller (u = K y)."""
+    M = unc.M
+    nw = unc.nw
+    sig = unc.signals
+    plant_like = ct.ss(M.A, M.B[:, nw:], M.C[nw:], M.D[nw:, nw:], states=list(sig.states), inputs=list(sig.inputs),
+                       outputs=list(sig.outputs))
+    Cm, Dmu = measurement_matrices(plant_like, list(K.input_labels))
+    if np.any(Dmu):
+        raise InputError("the controller measures a signal with direct feedthrough from delta_cmd; not supported here")
+    # rows of the measured signals in the w columns (an output that depends on an uncertain parameter)
+    Dmw = np.zeros((len(K.input_labels), nw))
+    for i, name in enumerate(K.input_labels):
+        if name in plant_like.output_index:
+            Dmw[i] = M.D[nw + plant_like.output_index[name], :nw]
+    A, Bw, Bu = M.A, M.B[:, :nw], M.B[:, nw:]
+    Cz, Dzw, Dzu = M.C[:nw], M.D[:nw, :nw], M.D[:nw, nw:]
+    Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
+    Acl = np.block([[A + Bu @ Dk @ Cm, Bu @ Ck], [Bk @ Cm, Ak]])
+    Bcl = np.vstack([Bw + Bu @ Dk @ Dmw, Bk @ Dmw])
+    Ccl = np.hstack([Cz + Dzu @ Dk @ Cm, Dzu @ Ck])
+    Dcl = Dzw + Dzu @ Dk @ Dmw
+    return ClosedLFT(Acl, Bcl, Ccl, Dcl, tuple(unc.reps))
+
+
+def _directions(p: int, n_random: int, rng) -> np.ndarray:
+    dirs = [np.eye(p)[i] * s for i in range(p) for s in (1.0, -1.0)]
+    if p <= 8:
+        from itertools import product
+
+        dirs += [np.array(c) for c in product((-1.0, 1.0), repeat=p)]
+    g = np.random.default_rng(rng)
+    for _ in range(n_random):
+        v = g.uniform(-1, 1, p)
+        dirs.append(v / np.max(np.abs(v)))
+    return np.unique(np.round(np.array(dirs), 12), axis=0)
+
+
+def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 64, rng=0, tol: float = 1e-4):
+    """The smallest destabilizing delta found (inf-norm), or (inf, None) if none up to ``k_max``.
+
+    Along each direction v (||v||_inf = 1) the spectral abscissa of A(t v) is
+    scanned on a geometric grid of t in (0, k_max] and the first crossing
+    refined by bisection to ``tol`` relative.
+    """
+    p = len(cl.reps)
+    dirs = _directions(p, n_random, rng)
+    ts = np.concatenate([[0.0], np.geomspace(1e-3, k_max, 48)])
+    best_t, best_d = np.inf, None
+    for v in dirs:
+        ab = cl.abscissa(ts[:, None] * v[None, :])
+        if ab[0] >= 0:
+            return 0.0, np.zeros(p)  # unstable at the centre already
+        idx = np.nonzero(ab >= 0)[0]
+        if idx.size == 0:
+            continue
+        hi = ts[idx[0]]
+        lo = ts[idx[0] - 1]
+        if lo >= best_t:
+            continue
+        while hi - lo > tol * hi:
+            mid = 0.5 * (lo + hi)
+            if cl.abscissa((mid * v)[None])[0] >= 0:
+                hi = mid
+            else:
+                lo = mid
+        if hi < best_t:
+            best_t, best_d = hi, hi * v
+    return best_t, best_d
+
+
+def _grid(cl: ClosedLFT, extra=()) -> np.ndarray:
+    eig = np.linalg.eigvals(cl.A)
+    base = np.concatenate([[0.0], np.geomspace(1e-3, 2e3, 400)])
+    dense = []
+    for w0 in list(np.abs(eig.imag[eig.imag > 1e-6])) + list(extra):
+        dense.append(w0 * np.linspace(0.9, 1.1, 41))
+    return np.unique(np.concatenate([base] + dense)) if dense else base
+
+
+def _mu_ub(N: np.ndarray, reps, complex_eps: float) -> float:
+    import slycot
+
+    nw = N.shape[0]
+    if complex_eps > 0:
+        Z = np.block([[N, N], [complex_eps * N, complex_eps * N]])
+        nblock = np.ones(2 * nw, dtype=int)
+        itype = np.array([1] * nw + [2] * nw, dtype=int)
+    else:
+        Z = N
+        nblock = np.ones(nw, dtype=int)
+        itype = np.ones(nw, dtype=int)
+    mu, *_ = slycot.ab13md(np.asarray(Z, dtype=complex), nblock, itype)
+    return float(mu)
+
+
+def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.05, extra_freqs=()):
+    """(1 / max mu_ub, the frequency of the peak, the grid): a lower bound on k_max."""
+    if np.max(np.linalg.eigvals(cl.A).real) >= 0:
+        return 0.0, float("nan"), np.zeros(0)
+    grid = _grid(cl, extra_freqs)
+    peak, w_peak = 0.0, float("nan")
+    for w in grid:
+        mu = _mu_ub(cl.N_at(w), cl.reps, complex_eps)
+        if mu > peak:
+            peak, w_peak = mu, float(w)
+    return (1.0 / peak if peak > 0 else float("inf")), w_peak, grid
+
+
+@dataclass(frozen=True)
+class RobustMargin:
+    """k_max lies in [lower, upper].
+
+    Attributes
+    ----------
+    lower : float
+        1/mu upper bound (structured singular value, ab13md): stable for every
+        delta in scaled(k) with k < lower (up to the frequency grid).
+    upper : float
+        Size of the smallest destabilizing delta found (inf if none up to k_search).
+    delta : ndarray or None
+        That delta (normalized, in units of the k = 1 ranges).
+    params : tuple of str
+    peak_freq_rad_s : float
+        Where mu peaks.
+    """
+
+    lower: float
+    upper: float
+    delta: np.ndarray | None
+    params: tuple
+    peak_freq_rad_s: float = float("nan")
+    notes: dict = field(default_factory=dict)
+
+    def format(self) -> str:
+        d = "none found" if self.delta is None else ", ".join(f"{n}={v:+.3g}" for n, v in zip(self.params, self.delta))
+        return f"k in [{self.lower:.3g}, {self.upper:.3g}] (lower: 1/mu bound; upper: destabilizing delta {d})"
+
+
+def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps: float = 0.05, n_random: int = 64,
+                  rng=0, extra_freqs=()) -> RobustMargin:
+    """The robust stability margin interval of controller K over the uncertain system ``unc`` (an UncertainLFT).
+
+    Parameters
+    ----------
+    unc : UncertainLFT
+        Its k = 1 set is the reference (the paper's alpha0 spread for the
+        family's alpha0 model).
+    K : control.StateSpace
+        A design's controller.
+    k_search : float
+        How far the destabilizing search looks.
+    complex_eps : float
+        Relative size of the complex companion of each real channel in the mu bound.
+    n_random, rng : the random directions of the search (seeded: reproducible).
+    """
+    cl = lft_closed_loop(unc, K)
+    upper, delta = destabilizing_delta(cl, k_max=k_search, n_random=n_random, rng=rng)
+    lower, wpk, grid = mu_lower_margin(cl, complex_eps=complex_eps, extra_freqs=extra_freqs)
+    notes = {"grid_points": int(grid.size), "complex_eps": complex_eps, "k_search": k_search}
+    if lower > upper:
+        # mu's peak fell between grid points: the found delta proves instability, so the bound must give way
+        notes["grid_missed_mu_peak"] = float(lower)
+        lower = upper
+    return RobustMargin(float(lower), float(upper), delta, tuple(p.name for p in unc.params), wpk, notes)
