@@ -1,4 +1,4 @@
-"""The ``robust-hsv`` command line: ``plants``, ``design`` (and, as it lands, ``compare``).
+"""The ``robust-hsv`` command line: ``plants``, ``design`` and ``compare`` (the main job).
 
 Exit codes: 0 when the command ran, 2 for bad input (a one-line message on
 stderr naming the problem, no traceback).
@@ -38,6 +38,18 @@ def _build_parser() -> argparse.ArgumentParser:
     ds.add_argument("--designs", metavar="DIR", help="folder of spec files (default: the repository's designs/)")
     ds.add_argument("--data", metavar="DIR", help="plant data folder (default: the repository's plants/)")
     ds.add_argument("--out", metavar="DIR", default=None, help="where to write <name>.json (default: DESIGNS/built)")
+    cp = sub.add_parser("compare", help="synthesize the reference designs, validate them on every member, "
+                                         "print the comparison and write tables and figures")
+    cp.add_argument("--out", metavar="DIR", default="report", help="output folder (default: ./report)")
+    cp.add_argument("--designs", metavar="NAMES", help="comma-separated design names from the designs folder (default: all)")
+    cp.add_argument("--designs-dir", metavar="DIR", help="folder of design specs (default: the repository's designs/)")
+    cp.add_argument("--machs", type=_floats, metavar="M,...", help="Mach numbers of the family (default: all)")
+    cp.add_argument("--alpha0s", type=_floats, metavar="A,...", help="alpha0 values in deg (default: the schedule grid)")
+    cp.add_argument("--station", type=float, metavar="X", help="sensor station (in) for the output-feedback designs "
+                                                               "(default: each spec's own)")
+    cp.add_argument("--data", metavar="DIR", help="plant data folder (default: the repository's plants/)")
+    cp.add_argument("--no-robust", action="store_true", help="skip the robust stability margin")
+    cp.add_argument("--no-figures", action="store_true", help="write the tables only")
     return p
 
 
@@ -62,6 +74,78 @@ def _cmd_design(args) -> int:
         d = synthesize(spec, fam)
         path = save_design(d, out / f"{d.name}.json")
         print(f"{d.summary()}\n  -> {path}")
+    return 0
+
+
+def _progress(msg: str):
+    print(f"  ... {msg}", file=sys.stderr, flush=True)
+
+
+def _cmd_compare(args) -> int:
+    import dataclasses
+    import time
+
+    from . import family
+    from ._io import atomic_savefig
+    from .report import comparison_rows, format_table, write_tables
+    from .synthesis.hinf import HinfSpec
+    from .synthesis.specs import SpecFileError, default_designs_dir, reference_specs, spec_stations, synthesize
+    from .validation import validate
+
+    t0 = time.perf_counter()
+    specs = reference_specs(args.designs_dir or default_designs_dir())
+    if args.designs:
+        want = [n.strip() for n in args.designs.split(",") if n.strip()]
+        have = {s.name: s for s in specs}
+        bad = [n for n in want if n not in have]
+        if bad:
+            raise SpecFileError(f"--designs: unknown design(s) {bad}; the designs folder holds {sorted(have)}")
+        specs = [have[n] for n in want]
+    if args.station is not None:
+        specs = [dataclasses.replace(s, station=float(args.station)) if isinstance(s, HinfSpec) else s for s in specs]
+    stations = sorted({x for s in specs for x in spec_stations(s)}) or None
+    fam = family(args.machs, args.alpha0s, sensor_stations=stations, data=args.data)
+    for s in specs:  # a design point must be in the family it is designed on
+        point = getattr(s, "design_point", None)
+        if point is not None and not any(m.mach == float(point[0]) and m.alpha0 == float(point[1]) for m in fam):
+            raise SpecFileError(f"design {s.name!r} is made at (Mach {point[0]:g}, alpha0 {point[1]:g}), which the "
+                                f"narrowed family does not hold; widen --machs/--alpha0s or leave that design out")
+    print(f"robust-hsv compare: {len(specs)} designs on {len(fam)} members "
+          f"(Mach {', '.join(f'{m:g}' for m in fam.machs)}; alpha0 {', '.join(f'{a:g}' for a in fam.alpha0s)} deg)",
+          file=sys.stderr)
+    reports, failed = [], []
+    for i, spec in enumerate(specs, 1):
+        _progress(f"[{i}/{len(specs)}] synthesizing {spec.name}")
+        d = synthesize(spec, fam)
+        if not d.ok:
+            failed.append(d)
+            print(f"  {d.name}: {d.status.value} -- {d.message}", file=sys.stderr)
+            continue
+        _progress(f"[{i}/{len(specs)}] validating {spec.name} on {len(fam)} members")
+        reports.append(validate(d, fam, robust=not args.no_robust, progress=None))
+    rows = comparison_rows(reports)
+    print()
+    print(format_table(rows))
+    for d in failed:
+        print(f"{d.name}: NOT VALIDATED: synthesis {d.status.value}: {d.message}")
+    out = Path(args.out)
+    paths = write_tables(rows, out)
+    if not args.no_figures:
+        from .plots import closed_loop_pole_map, disturbance_responses, loop_bode_nichols, pole_map, robust_margin_bars
+        import matplotlib.pyplot as plt
+
+        _progress("writing figures")
+        figs = [("pole_map_open_loop.png", pole_map(fam))]
+        for r in reports:
+            figs += [(f"poles_{r.design.name}.png", closed_loop_pole_map(r)),
+                     (f"loop_{r.design.name}.png", loop_bode_nichols(r)),
+                     (f"response_{r.design.name}.png", disturbance_responses(r))]
+        if not args.no_robust and reports:
+            figs.append(("robust_margins.png", robust_margin_bars(reports)))
+        for name, fig in figs:
+            paths.append(atomic_savefig(fig, out / name, dpi=110))
+            plt.close(fig)
+    print(f"\nwrote {len(paths)} files to {out}/ in {time.perf_counter() - t0:.1f} s")
     return 0
 
 
@@ -93,6 +177,8 @@ def main(argv=None) -> int:
             return _cmd_plants(args)
         if args.command == "design":
             return _cmd_design(args)
+        if args.command == "compare":
+            return _cmd_compare(args)
     except (ValueError, TypeError) as exc:  # our errors subclass these; the message names the problem
         print(f"robust-hsv {args.command}: error: {exc}", file=sys.stderr)
         return 2

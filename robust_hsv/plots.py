@@ -118,3 +118,168 @@ def pole_map(fam, *, nominal_alpha0=None, title="Open-loop poles (paper Fig. 8)"
     fig.suptitle(title, fontsize=13)
     fig.tight_layout(rect=(0, 0.05, 1, 0.96))
     return fig
+
+
+# ----------------------------------------------------------------------------- closed-loop views
+
+def _mach_colors(machs):
+    base = {6.0: "tab:blue", 10.0: "tab:red"}
+    cyc = plt.get_cmap("tab10")
+    return {m: base.get(m, cyc(i)) for i, m in enumerate(machs)}
+
+
+def closed_loop_pole_map(report):
+    """Closed-loop poles of every member (one colour per Mach), elastic modes labelled, open loop faint."""
+    machs = sorted({m.mach for m in report.members})
+    col = _mach_colors(machs)
+    fig, (ax, az) = plt.subplots(1, 2, figsize=(13, 6.2), gridspec_kw={"width_ratios": [1.6, 1.0]})
+    for m in report.members:
+        for p in m.open_loop.poles:
+            if p.kind is not PoleKind.ACTUATOR:
+                ax.plot(p.s.real, abs(p.s.imag), "o", mfc="none", mec="0.75", ms=6, zorder=1)
+        for p in m.poles.poles:
+            if p.kind is PoleKind.ACTUATOR or abs(p.s) > 150:
+                continue
+            mk = {"elastic": "s", "pitch": "x", "plunge": "^", "controller": "d"}.get(p.kind.value, ".")
+            for a in (ax, az):
+                a.plot(p.s.real, abs(p.s.imag), mk, color=col[m.mach], ms=6, mew=1.4, zorder=3, alpha=0.8)
+    first = {m.mach: m for m in report.members}
+    for mach, m in first.items():
+        for e in m.poles.elastic:
+            ax.annotate(f"{e.mode}", (e.s.real, e.s.imag), xytext=(6, 2), textcoords="offset points", fontsize=8,
+                        color=col[mach])
+    for a in (ax, az):
+        a.axvline(0, color="0.5", lw=0.8)
+        a.axhline(0, color="0.5", lw=0.8)
+        a.grid(alpha=0.3)
+        a.set_xlabel("real part (rad/s)")
+    ax.set_ylabel("imaginary part (rad/s)")
+    ax.set_xlim(-8, 1)
+    ax.set_ylim(-2, 80)
+    ax.set_title("closed loop, all members (open loop faint); elastic modes numbered")
+    az.set_xlim(-6, 0.5)
+    az.set_ylim(-0.3, 6)
+    az.set_title("zoom: pitch and plunge poles")
+    sec = ax.secondary_yaxis("right", functions=(lambda w: w / (2 * np.pi), lambda f: f * 2 * np.pi))
+    sec.set_ylabel("Hz")
+    handles = [plt.Line2D([], [], ls="none", marker="s", color=col[mm], label=f"Mach {mm:g}") for mm in machs]
+    handles += [plt.Line2D([], [], ls="none", marker=k, color="k", label=l)
+                for k, l in (("s", "elastic"), ("x", "pitch"), ("^", "plunge"), ("d", "controller"))]
+    handles.append(plt.Line2D([], [], ls="none", marker="o", mfc="none", mec="0.6", label="open loop"))
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=9, frameon=False)
+    fig.suptitle(f"{report.design.name}: closed-loop poles on the full 21-state model", fontsize=13)
+    fig.tight_layout(rect=(0, 0.06, 1, 0.95))
+    return fig
+
+
+def loop_bode_nichols(report):
+    """Bode (magnitude, phase) and Nichols chart of the loop broken at the actuator command, every member."""
+    machs = sorted({m.mach for m in report.members})
+    col = _mach_colors(machs)
+    fig = plt.figure(figsize=(13, 7))
+    gs = fig.add_gridspec(2, 2, width_ratios=[1.5, 1.0])
+    am, ap, an = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[1, 0]), fig.add_subplot(gs[:, 1])
+    for m in report.members:
+        w, L = m.loop["w"], m.loop["L"]
+        db = 20 * np.log10(np.maximum(np.abs(L), 1e-12))
+        ph = np.degrees(np.unwrap(np.angle(L)))
+        ph = ph - 360 * np.round((ph[np.argmin(np.abs(np.log(w) - np.log(1.0)))] + 180) / 360)
+        am.semilogx(w, db, color=col[m.mach], lw=0.8, alpha=0.8)
+        ap.semilogx(w, ph, color=col[m.mach], lw=0.8, alpha=0.8)
+        an.plot(ph, db, color=col[m.mach], lw=0.8, alpha=0.8)
+    for p in report.members[0].open_loop.elastic:
+        for a in (am, ap):
+            a.axvline(p.freq_rad_s, color="0.8", lw=0.8, zorder=0)
+        am.text(p.freq_rad_s, am.get_ylim()[1] if False else 38, f"{p.mode}", fontsize=7, ha="center", color="0.5")
+    am.axhline(0, color="k", lw=0.8)
+    am.axhline(-report.requirements.elastic_gain_stabilization_db, color="tab:green", lw=0.8, ls="--")
+    am.set_ylim(-60, 40)
+    am.set_ylabel("|L| (dB)")
+    am.set_title("loop broken at the actuator command, L = -K G (elastic modes: grey lines, -8 dB: green)")
+    ap.set_ylabel("phase of L (deg)")
+    ap.set_xlabel("frequency (rad/s)")
+    for a in (am, ap):
+        a.grid(alpha=0.3, which="both")
+        a.set_xlim(1e-2, 2e3)
+    for k in range(-3, 2):
+        an.axvline(-180 + 360 * k, color="0.7", lw=0.8)
+    an.plot([-180], [0], "k+", ms=14, mew=2)
+    an.axhline(0, color="0.7", lw=0.8)
+    an.set_xlim(-540, 180)
+    an.set_ylim(-40, 40)
+    an.set_xlabel("phase (deg)")
+    an.set_ylabel("gain (dB)")
+    an.set_title("Nichols (critical points +)")
+    an.grid(alpha=0.3)
+    handles = [plt.Line2D([], [], color=col[mm], label=f"Mach {mm:g}") for mm in machs]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False)
+    fig.suptitle(f"{report.design.name}: loop transfer across the family", fontsize=13)
+    fig.tight_layout(rect=(0, 0.04, 1, 0.95))
+    return fig
+
+
+def disturbance_responses(report):
+    """theta, wing deflection a2 and rate a3 of every member for the validation disturbance, with the limits."""
+    machs = sorted({m.mach for m in report.members})
+    col = _mach_colors(machs)
+    lim = report.limits
+    fig, axs = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    for m in report.members:
+        r = m.response
+        if not r:
+            continue
+        axs[0].plot(r["t"], r["theta_deg"], color=col[m.mach], lw=0.9, alpha=0.8)
+        axs[1].plot(r["t"], r["a2_deg"], color=col[m.mach], lw=0.9, alpha=0.8)
+        axs[2].plot(r["t"], r["a3_deg_s"], color=col[m.mach], lw=0.9, alpha=0.8)
+    for a, v in ((axs[1], lim.max_deflection_deg), (axs[2], lim.max_rate_deg_s)):
+        a.axhline(v, color="tab:red", ls="--", lw=0.9)
+        a.axhline(-v, color="tab:red", ls="--", lw=0.9)
+    axs[0].set_ylabel("theta (deg)")
+    axs[1].set_ylabel("wing a2 (deg)")
+    axs[2].set_ylabel("wing rate a3 (deg/s)")
+    axs[2].set_xlabel("time (s)")
+    for a in axs:
+        a.grid(alpha=0.3)
+    what = (f"step pitching moment = M_alpha x {lim.disturbance_deg:g} deg" if lim.disturbance == "moment"
+            else f"initial attitude {lim.disturbance_deg:g} deg")
+    handles = [plt.Line2D([], [], color=col[mm], label=f"Mach {mm:g}") for mm in machs]
+    handles.append(plt.Line2D([], [], color="tab:red", ls="--", label="limits"))
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False)
+    fig.suptitle(f"{report.design.name}: response to a pitch disturbance ({what})", fontsize=12)
+    fig.tight_layout(rect=(0, 0.04, 1, 0.96))
+    return fig
+
+
+def robust_margin_bars(reports):
+    """The robust stability margin interval [lower, upper] per design and Mach, against k = 1 (the paper's spread)."""
+    fig, ax = plt.subplots(figsize=(9, 0.9 + 0.9 * max(1, len(reports))))
+    machs = sorted({m for r in reports for m in r.robust})
+    col = _mach_colors(machs)
+    y = 0
+    labels, ticks = [], []
+    for r in reports:
+        for j, mach in enumerate(machs):
+            rm = r.robust.get(mach)
+            if rm is None:
+                continue
+            yy = y + 0.35 * j
+            up = rm.upper if np.isfinite(rm.upper) else max(rm.lower * 1.5, 10)
+            ax.barh(yy, rm.lower, height=0.3, color=col[mach], alpha=0.85)
+            ax.barh(yy, up - rm.lower, left=rm.lower, height=0.3, color=col[mach], alpha=0.3,
+                    hatch="//" if not np.isfinite(rm.upper) else None)
+            ax.text(up, yy, f"  [{rm.lower:.2g}, {rm.upper:.2g}]", va="center", fontsize=8)
+        labels.append(r.design.name)
+        ticks.append(y + 0.175 * (len(machs) - 1))
+        y += 1
+    ax.axvline(1.0, color="k", ls="--", lw=1)
+    ax.text(1.0, y - 0.4, " k = 1: alpha0 -1..3 deg", fontsize=8)
+    ax.set_yticks(ticks, labels)
+    ax.set_xscale("log")
+    ax.set_xlabel("robust stability margin k (range of alpha0 about its middle, times k)")
+    handles = [plt.Rectangle((0, 0), 1, 1, color=col[m], alpha=0.85, label=f"Mach {m:g}: proven (1/mu)") for m in machs]
+    handles += [plt.Rectangle((0, 0), 1, 1, color="0.5", alpha=0.3, label="up to the destabilizing delta found")]
+    ax.legend(handles=handles, fontsize=8, loc="lower right")
+    ax.set_title("robust stability margin: solid = guaranteed, light = up to the smallest destabilizing delta")
+    ax.grid(alpha=0.3, axis="x", which="both")
+    fig.tight_layout()
+    return fig

@@ -146,6 +146,7 @@ class MemberResult:
     within_limits: bool
     margins: Margins | None
     response: dict = field(default_factory=dict, repr=False)  # t, theta_deg, a2_deg, a3_deg_s
+    loop: dict = field(default_factory=dict, repr=False)      # w (rad/s), L (complex): the broken loop
 
     @property
     def min_elastic_damping(self) -> float:
@@ -470,7 +471,7 @@ def validate(design, members, *, limits: Limits = Limits(), requirements: Requir
             resp, pk_d, pk_r = {}, float("inf"), float("inf")
         within = pk_d <= limits.max_deflection_deg and pk_r <= limits.max_rate_deg_s
         results.append(MemberResult(m.name, m.mach, m.alpha0, stable, float(absc[i]), cl, ol, tuple(elastic),
-                                    pk_d, pk_r, within, margins, resp))
+                                    pk_d, pk_r, within, margins, resp, {"w": w, "L": L}))
     rob = {}
     if robust:
         from .robustness import robust_margin

@@ -150,7 +150,7 @@ def complementary_weight(M=2.0, wbt=20.0, A=1e-2) -> ct.TransferFunction:
 
 
 def mixed_sensitivity(G: ct.StateSpace, *, station, W1, W2, W3=None, measure=("theta", "q"),
-                      noise=None) -> GeneralizedPlant:
+                      noise=None, input_sensitivity=None) -> GeneralizedPlant:
     """The S / KS (/ T) generalized plant of a design model measured at a fuselage station.
 
     Parameters
@@ -166,6 +166,11 @@ def mixed_sensitivity(G: ct.StateSpace, *, station, W1, W2, W3=None, measure=("t
         What the controller measures; 'theta' must be among them (it is tracked).
     noise : dict, optional
         Sensor noise sizes {'theta': rad, 'q': rad/s, 'az': in/s^2}; default 1e-3, 1e-3, 1.0.
+    input_sensitivity : float, optional
+        w_si > 0 adds a disturbance d_u at the plant input and the error
+        z_Si = w_si (u + d_u), so that gamma bounds w_si |S_i|, the sensitivity
+        of the loop broken at the actuator command: |S_i| <= gamma / w_si is a
+        disk margin there (the margins validation checks). Off by default.
 
     Returns
     -------
@@ -184,7 +189,8 @@ def mixed_sensitivity(G: ct.StateSpace, *, station, W1, W2, W3=None, measure=("t
     sizes = {"theta": 1e-3, "q": 1e-3, "az": 1.0}
     sizes.update(noise or {})
     rows = [G.output_index[names[m]] for m in measure]
-    Gs = ct.ss(G.A, G.B, G.C[rows], G.D[rows], inputs=["delta_cmd"], outputs=[names[m] for m in measure], name="G")
+    u_in = "u_plant" if input_sensitivity is not None else "delta_cmd"
+    Gs = ct.ss(G.A, G.B, G.C[rows], G.D[rows], inputs=[u_in], outputs=[names[m] for m in measure], name="G")
     blocks = [Gs]
     blocks.append(ct.ss(W1, inputs=["e"], outputs=["z_S"], name="W1"))
     blocks.append(ct.ss(W2, inputs=["delta_cmd"], outputs=["z_KS"], name="W2"))
@@ -193,6 +199,12 @@ def mixed_sensitivity(G: ct.StateSpace, *, station, W1, W2, W3=None, measure=("t
         blocks.append(ct.ss(W3, inputs=[th], outputs=["z_T"], name="W3"))
         z.append("z_T")
     w = ["r"] + [f"n_{m}" for m in measure]
+    if input_sensitivity is not None:
+        wsi = _pos(input_sensitivity, "input_sensitivity")
+        blocks.append(ct.summing_junction(inputs=["delta_cmd", "d_u"], outputs="u_plant", name="sum_u"))
+        blocks.append(ct.ss([], [], [], [[wsi]], inputs=["u_plant"], outputs=["z_Si"], name="W_Si"))
+        z.append("z_Si")
+        w.append("d_u")
     for m in measure:
         blocks.append(ct.ss([], [], [], [[float(sizes[m])]], inputs=[f"n_{m}"], outputs=[f"nn_{m}"], name=f"N_{m}"))
     blocks.append(ct.summing_junction(inputs=["r", f"-{th}", "-nn_theta"], outputs="e", name="sum_e"))
@@ -331,6 +343,8 @@ class HinfSpec:
         :func:`complementary_weight` (W3 None: no T weight).
     noise : dict
         Sensor noise sizes.
+    input_sensitivity : float or None
+        Weight on the input sensitivity S_i (see :func:`mixed_sensitivity`).
     elastic_modes, h, unmodelled : design model (default: all modes, h dropped)
     reduce_order : int or None
         Balanced truncation of the controller to this order (validated like any other).
@@ -345,6 +359,7 @@ class HinfSpec:
     W2: dict = field(default_factory=lambda: {"k_lo": 0.05, "w_a": 5.0, "k_hf": 5.0})
     W3: dict | None = None
     noise: dict = field(default_factory=lambda: {"theta": 1e-3, "q": 1e-3, "az": 1.0})
+    input_sensitivity: float | None = None
     elastic_modes: tuple = (1, 2, 3, 4, 5, 6, 7)
     h: str = "drop"
     unmodelled: str = "truncate"
@@ -420,7 +435,8 @@ def design_hinf(members, spec: HinfSpec) -> Design:
             raise SynthesisInputError(f"the members have no output(s) {missing}: build the family with "
                                       f"sensor_stations=({float(spec.station):g},)")
         dm = design_model(member, elastic_modes=spec.elastic_modes, h=spec.h, unmodelled=spec.unmodelled, outputs=outs)
-        gp = mixed_sensitivity(dm.sys, station=spec.station, W1=W1, W2=W2, W3=W3, measure=spec.measure, noise=spec.noise)
+        gp = mixed_sensitivity(dm.sys, station=spec.station, W1=W1, W2=W2, W3=W3, measure=spec.measure, noise=spec.noise,
+                               input_sensitivity=spec.input_sensitivity)
         report = check_hinf_assumptions(gp)
     diag["assumptions"] = report.format()
     info = DesignModelInfo(members=((member.mach, member.alpha0),), states=dm.states, h=dm.h,

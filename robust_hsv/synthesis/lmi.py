@@ -12,6 +12,8 @@ D-stability, Chilali and Gahinet 1996). With M_i = A_i X + B_i Y:
 - gain:   [[mu I, Y], [Y', X]] >= 0 and X >= I give ||K|| <= sqrt(mu) (in scaled coordinates)
 - H-inf:  [[M_i + M_i', Bw, (Cz X + Dzu Y)'], [Bw', -g I, 0], [Cz X + Dzu Y, 0, -g I]] < 0
           gives ||T_wz||_inf < g on every vertex (bounded real lemma)
+- cost:   [[M_i + M_i', X Q^1/2, Y' R^1/2], [., -I, 0], [., 0, -I]] < 0 and [[W, I], [I, X]] >= 0:
+          x0' X^-1 x0 bounds the LQR cost on every vertex (guaranteed cost), minimize trace W
 
 Why it is fast here (measured, see benchmarks/bench_lmi.py): the design
 model keeps 10 states (rigid without h, actuator, modes 1 and 2), not 21;
@@ -64,7 +66,14 @@ class LMISpec:
         a disturbance entering the derivative of state ``w`` (e.g.
         "thetadot": a pitch acceleration), errors the named states and the
         weighted command; gamma None minimizes it.
-    objective : {'min_gain', 'feasibility', 'min_gamma'}
+    objective : {'min_gain', 'feasibility', 'min_gamma', 'guaranteed_cost'}
+        'guaranteed_cost' minimizes a bound on the LQR cost of x' Q x + R u^2
+        common to every vertex (trace W with W >= X^-1); for one vertex it is
+        the LQR, and it inherits LQR-like loop margins, which the minimum-gain
+        gain does not have (it sits at the edge of what stabilizes Mach 10).
+    Q, R : dict {state: weight} and float
+        Weights of 'guaranteed_cost'.
+
     elastic_modes, h, unmodelled : design model
     vertices : {'extreme', 'all'}
         'extreme' uses only the vertices of each Mach's polytope (exact for an affine family).
@@ -84,6 +93,8 @@ class LMISpec:
     max_gain: float | None = None
     hinf: dict | None = None
     objective: str = "min_gain"
+    Q: dict | None = None
+    R: float = 1.0
     elastic_modes: tuple = (1, 2)
     h: str = "drop"
     unmodelled: str = "truncate"
@@ -99,7 +110,7 @@ class LMISpec:
             object.__setattr__(self, "region", PoleRegion(**self.region))
         if not isinstance(self.region, PoleRegion):
             raise SynthesisInputError(f"region must be a PoleRegion or dict, got {type(self.region).__name__}")
-        choices = {"objective": ("min_gain", "feasibility", "min_gamma"), "vertices": ("extreme", "all"),
+        choices = {"objective": ("min_gain", "feasibility", "min_gamma", "guaranteed_cost"), "vertices": ("extreme", "all"),
                    "scaling": ("balance", "none")}
         for k, allowed in choices.items():
             if getattr(self, k) not in allowed:
@@ -108,6 +119,11 @@ class LMISpec:
             raise SynthesisInputError(f"max_gain must be a positive number or None, got {self.max_gain!r}")
         if self.objective == "min_gamma" and self.hinf is None:
             raise SynthesisInputError("objective 'min_gamma' needs an hinf channel")
+        if self.objective == "guaranteed_cost":
+            if not isinstance(self.Q, dict) or not self.Q:
+                raise SynthesisInputError("objective 'guaranteed_cost' needs Q = {state: weight}")
+            if not (isinstance(self.R, (int, float)) and self.R > 0):
+                raise SynthesisInputError(f"R must be a positive number, got {self.R!r}")
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -217,12 +233,33 @@ def design_lmi(members, spec: LMISpec) -> Design:
             lmis.append((f"hinf[{k}]", cp.bmat([[M + M.T, Bw_s, Z.T],
                                                  [Bw_s.T, -gamma * np.eye(1), np.zeros((1, nz))],
                                                  [Z, np.zeros((nz, 1)), -gamma * np.eye(nz)]])))
+    W = None
+    if spec.objective == "guaranteed_cost":
+        unknown = [k for k in spec.Q if k not in states]
+        if unknown:
+            raise SynthesisInputError(f"Q names state(s) {unknown} that the design model does not have ({list(states)})")
+        q = np.array([float(spec.Q.get(s_, 0.0)) for s_ in states])
+        if np.any(q < 0):
+            raise SynthesisInputError(f"Q weights must be >= 0, got {dict(spec.Q)}")
+        keep = q > 0
+        Qh = (np.diag(np.sqrt(q)) * d[None, :])[keep]  # Q^1/2 D on the weighted states
+        rh_ = math.sqrt(float(spec.R))
+        nq = Qh.shape[0]
+        for k, (A, B) in enumerate(zip(Asc, Bsc)):
+            M = A @ X + B @ Y
+            lmis.append((f"cost[{k}]", cp.bmat([[M + M.T, (Qh @ X).T, rh_ * Y.T],
+                                                 [Qh @ X, -np.eye(nq), np.zeros((nq, 1))],
+                                                 [rh_ * Y, np.zeros((1, nq)), -np.eye(1)]])))
+        W = cp.Variable((n, n), symmetric=True)
+        Gw = cp.bmat([[W, np.eye(n)], [np.eye(n), X]])
+        cons.append((Gw + Gw.T) / 2 >> 0)
     for _, E in lmis:
         m = E.shape[0]
         Es = (E + E.T) / 2  # symmetric by construction; cvxpy wants it said
         cons.append(Es << -eps * np.eye(m))
     mu = None
-    cons.append(X >> I)
+    if spec.objective != "guaranteed_cost":
+        cons.append(X >> I)  # normalization: the other LMIs are homogeneous in (X, Y)
     if spec.max_gain is not None or spec.objective == "min_gain":
         # ||K_s|| <= sqrt(mu) in the balanced coordinates: X >= I and [[mu, Y], [Y', X]] >= 0.
         # (The same bound on the physical K needs X >= D^-2, entries from 1e-7 to 1e6: Clarabel fails on it.)
@@ -235,6 +272,8 @@ def design_lmi(members, spec: LMISpec) -> Design:
         obj = cp.Minimize(mu)
     elif spec.objective == "min_gamma" and isinstance(gamma, cp.Variable):
         obj = cp.Minimize(gamma)
+    elif spec.objective == "guaranteed_cost":
+        obj = cp.Minimize(cp.trace(W))
     else:
         obj = cp.Minimize(0)
     prob = cp.Problem(obj, cons)
@@ -243,7 +282,8 @@ def design_lmi(members, spec: LMISpec) -> Design:
     diag.update(compile_time_s=res.compile_time_s, solver_time_s=res.solver_time_s, solver=res.solver,
                 solver_status=res.solver_status, vertices_used=[[ms[i].mach, ms[i].alpha0] for i in use],
                 n_states=n, n_lmis=len(lmis))
-    objective = mu if spec.objective == "min_gain" else (gamma if isinstance(gamma, cp.Variable) else None)
+    objective = {"min_gain": mu, "guaranteed_cost": cp.trace(W) if W is not None else None,
+                 "min_gamma": gamma if isinstance(gamma, cp.Variable) else None}.get(spec.objective)
     if res.status.has_controller and objective is not None and spec.backoff > 0:
         # The optimum sits on the boundary of the LMIs, where interior-point solvers end
         # 'optimal_inaccurate' with residuals of either sign; a second, feasibility solve with the
