@@ -7,6 +7,7 @@ stderr naming the problem, no traceback).
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 
@@ -14,6 +15,11 @@ __all__ = ["main"]
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        # let "--alpha0s -1,0,1" through: a leading minus followed by digits and commas is a value, not a flag
+        self._negative_number_matcher = re.compile(r"^-\d[\d.,eE+-]*$")
+
     def error(self, message):  # one line, exit 2, like every other bad input here
         self.exit(2, f"{self.prog}: error: {message}\n")
 

@@ -41,3 +41,47 @@ def test_malformed_data_folder_from_the_console_script(data_copy, tmp_path):
                         "--out", str(tmp_path)], capture_output=True, text=True)
     assert r.returncode == 2
     assert "A21.csv [A21]: expected 9 rows" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_compare_end_to_end(tmp_path, capsys):
+    """The main job, as the README runs it (all reference designs, the whole family)."""
+    import csv
+
+    out = tmp_path / "report"
+    rc = main(["compare", "--out", str(out)])
+    cap = capsys.readouterr()
+    assert rc == 0
+    assert "validating" in cap.err  # progress
+    for name in ("lqr_m6", "lmi_all", "hinf_m10_x735"):
+        assert name in cap.out
+        for fig in (f"poles_{name}.png", f"loop_{name}.png", f"response_{name}.png"):
+            assert (out / fig).read_bytes()[:4] == b"\x89PNG"
+    rows = list(csv.DictReader((out / "comparison.csv").open()))
+    assert {r["design"] for r in rows} == {"lqr_m6", "lmi_all", "hinf_m10_x735"}
+    assert all(r["stable_all"] == "True" for r in rows)
+    assert (out / "comparison.md").read_text().startswith("# Design comparison")
+    assert (out / "robust_margins.png").exists() and (out / "pole_map_open_loop.png").exists()
+    assert not list(out.glob(".*tmp"))
+
+
+def test_compare_narrowed(tmp_path, capsys):
+    rc = main(["compare", "--out", str(tmp_path), "--designs", "lqr_m6", "--machs", "6", "--alpha0s", "-1,2",
+               "--no-figures", "--no-robust"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "lqr_m6" in out and "lmi_all" not in out
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["compare", "--designs", "nope"], "unknown design(s) ['nope']"),
+    (["compare", "--machs", "7"], "holds Mach 6, 10"),
+    (["compare", "--station", "5000"], "outside the mode-shape data"),
+    (["compare", "--alpha0s", "0,1", "--designs", "lqr_m6"], "does not hold"),
+    (["compare", "--bogus"], "unrecognized arguments"),
+])
+def test_compare_bad_flags(argv, needle, tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        raise SystemExit(main(argv + ["--out", str(tmp_path)]))
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err

@@ -107,3 +107,18 @@ def test_time_limit_stops_a_hung_call():
     with pytest.raises(SlycotTimeout, match="did not finish in 0.5 s"):
         run_with_timeout(_sleep, 30.0, timeout=0.5)
     assert run_with_timeout(_sleep, 0.01, timeout=10) == 0.01
+
+
+def test_input_sensitivity_channel_bounds_si():
+    """With z_Si = w_si (u + d_u), gamma bounds w_si |S_i|: check |S_i| <= gamma / w_si on the design model."""
+    spec = HinfSpec(design_point=(10, 2), W2={"k_lo": 0.2, "w_a": 1, "k_hf": 100, "order": 2},
+                    noise={"theta": 1e-2, "q": 1e-2}, input_sensitivity=0.5)
+    d = design_hinf(FAM, spec)
+    assert d.ok
+    dm = design_model(FAM.at(10, 2), elastic_modes=range(1, 8), outputs=["theta_x735", "q_x735"])
+    from robust_hsv.loops import loop_transfer
+    L = loop_transfer(dm.sys, d.controller)
+    w = np.geomspace(1e-2, 1e3, 3000)
+    Lw = np.squeeze(L(1j * w))
+    Si = np.abs(1 / (1 + Lw))
+    assert Si.max() <= d.diagnostics["gamma"] / 0.5 * 1.01

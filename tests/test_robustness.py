@@ -1,0 +1,67 @@
+"""Robust stability margin: scalar and two-parameter examples whose exact value is known, and the family."""
+
+import control as ct
+import numpy as np
+import pytest
+
+import robust_hsv as rh
+from robust_hsv.robustness import lft_closed_loop, robust_margin
+from robust_hsv.uncertainty import AffineModel, RealParam
+from robust_hsv.uncertainty._systems import Signals
+
+
+def _toy(w):
+    """xdot = (1 + w1 d1 + w2 d2) x + u, u = -2 x: A_cl = -1 + w1 d1 + w2 d2, unstable once w.d >= 1."""
+    p = len(w)
+    params = tuple(RealParam(f"p{i}", 0.0, -1.0, 1.0) for i in range(p))
+    M0 = np.array([[1.0, 1.0], [1.0, 0.0]])
+    Mi = tuple(np.array([[wi, 0.0], [0.0, 0.0]]) for wi in w)
+    return AffineModel(params, M0, Mi, Signals(("x",), ("delta_cmd",), ("y",)))
+
+
+K = ct.ss([], [], [], [[-2.0]], inputs=["x"], outputs=["delta_cmd"])
+
+
+def test_scalar_example_exact_margin():
+    """w = 0.5: destabilized at delta = 2 exactly, so k_max = 2."""
+    r = robust_margin(_toy([0.5]).lft(), K)
+    assert r.upper == pytest.approx(2.0, rel=2e-4) and r.upper >= 2.0
+    assert r.delta[0] == pytest.approx(2.0, rel=2e-4)
+    assert 1.85 <= r.lower <= 2.0  # 1/mu with the 5 % complex companion: conservative by at most ~5 %
+
+
+def test_two_parameter_example_exact_margin():
+    """w = (0.3, 0.2): the worst corner delta = k (1, 1) gives 0.5 k = 1, so k_max = 2 (inf-norm)."""
+    r = robust_margin(_toy([0.3, 0.2]).lft(), K)
+    assert r.upper == pytest.approx(2.0, rel=2e-4)
+    np.testing.assert_allclose(r.delta, [2.0, 2.0], rtol=2e-4)
+    assert 1.7 <= r.lower <= 2.0
+
+
+def test_closed_lft_reproduces_closed_loops_of_the_family():
+    """A(delta) of the closed LFT equals the closed loop of the member built directly."""
+    from robust_hsv.loops import closed_loop
+    from robust_hsv.synthesis import LQRSpec, design_lqr
+
+    fam = rh.family(machs=[10])
+    d = design_lqr(fam, LQRSpec(design_point=(10, 2)))
+    am = rh.affine_from_family(fam)
+    cl = lft_closed_loop(am.lft(), d.controller)
+    for m in fam:
+        A = cl.A_at(am.delta_of(alpha0=m.alpha0)[None])[0]
+        np.testing.assert_allclose(A, closed_loop(m.sys, d.controller).A, rtol=1e-9, atol=1e-9 * np.abs(A).max())
+
+
+def test_reference_lqr_covers_the_alpha0_spread():
+    from robust_hsv.synthesis.specs import default_designs_dir, load_spec, synthesize
+
+    fam = rh.family()
+    d = synthesize(load_spec(default_designs_dir() / "lqr_m6.toml"), fam)
+    for mach in (6.0, 10.0):
+        r = robust_margin(rh.affine_from_family(fam, mach=mach).lft(), d.controller)
+        assert 1.0 < r.lower <= r.upper
+        # the destabilizing delta really destabilizes
+        am = rh.affine_from_family(fam, mach=mach)
+        from robust_hsv.loops import closed_loop
+        G = am.at(r.delta * 1.001, extrapolate=True)
+        assert np.linalg.eigvals(closed_loop(G, d.controller).A).real.max() >= 0
