@@ -34,7 +34,26 @@ from .uncertainty import (
     uncertain_plant,
 )
 
+from .synthesis import (
+    Design, HinfSpec, LMISpec, LQRSpec, PoleRegion, Status, design_hinf, design_lmi, design_lqr, design_model,
+    load_design, save_design,
+)
+from .synthesis.specs import load_spec, reference_specs, synthesize
+from .loops import closed_loop, loop_transfer
+from .validation import Limits, Requirements, ValidationReport, validate
+from .robustness import RobustMargin, robust_margin
+from .report import comparison_rows, format_table
+
 __version__ = "0.1.0"
+
+
+def __getattr__(name):
+    # robust_hsv.plots imports matplotlib: load it only when asked for
+    if name == "plots":
+        import importlib
+
+        return importlib.import_module(".plots", __name__)
+    raise AttributeError(f"module 'robust_hsv' has no attribute {name!r}")
 
 __all__ = [
     "PlantData", "load_plant_data", "default_data_dir",
@@ -46,4 +65,8 @@ __all__ = [
     "StateScaling", "balancing_scaling",
     "AffineModel", "MultiPolytope", "Polytope", "RealParam", "UncertainLFT",
     "affine_from_family", "fit_affine", "lft", "polytope", "uncertain_plant",
+    "Design", "HinfSpec", "LMISpec", "LQRSpec", "PoleRegion", "Status", "design_hinf", "design_lmi", "design_lqr",
+    "design_model", "load_design", "save_design", "load_spec", "reference_specs", "synthesize",
+    "closed_loop", "loop_transfer", "Limits", "Requirements", "ValidationReport", "validate",
+    "RobustMargin", "robust_margin", "comparison_rows", "format_table",
 ]

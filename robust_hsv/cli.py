@@ -176,6 +176,9 @@ def _cmd_plants(args) -> int:
 
 def main(argv=None) -> int:
     """Entry point of the ``robust-hsv`` console script."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only: no window, on any machine
     parser = _build_parser()
     args = parser.parse_args(argv)
     try:

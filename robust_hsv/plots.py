@@ -1,23 +1,16 @@
 """Figures: the pole map of the paper's Fig. 8 and, later, closed-loop views.
 
 Every function returns a matplotlib Figure and writes nothing; callers save
-with :func:`robust_hsv._io.atomic_savefig`. The Agg backend is used unless
-the caller already chose one, so this works on a machine with no screen.
+with :func:`robust_hsv._io.atomic_savefig`. The backend is the caller's
+choice (the CLI selects Agg; notebooks keep their inline backend).
 """
 
 from __future__ import annotations
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
-    try:
-        matplotlib.use("Agg")
-    except Exception:  # a backend already in use elsewhere; keep it
-        pass
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .modes import PoleKind, classify_poles  # noqa: E402
+from .modes import PoleKind, classify_poles
 
 __all__ = ["pole_map"]
 

@@ -38,6 +38,15 @@ class SolveResult:
     message: str = ""
 
 
+def _solve(problem, name, opts):
+    import warnings
+
+    with warnings.catch_warnings():
+        # "Solution may be inaccurate": the status says it, and the caller verifies the result
+        warnings.simplefilter("ignore", UserWarning)
+        problem.solve(solver=name, **opts)
+
+
 def solve(problem, *, solver: str = "CLARABEL", time_limit_s: float = 60.0, **options) -> SolveResult:
     """Solve a cvxpy problem and report our status, the solver's status and where the time went."""
     import cvxpy as cp
@@ -52,20 +61,30 @@ def solve(problem, *, solver: str = "CLARABEL", time_limit_s: float = 60.0, **op
     elif name == "SCS":
         opts.setdefault("time_limit_secs", float(time_limit_s))
     t0 = time.perf_counter()
+    retried = ""
     try:
-        with warnings.catch_warnings():
-            # "Solution may be inaccurate": the status says it, and the caller verifies the result
-            warnings.simplefilter("ignore", UserWarning)
-            problem.solve(solver=name, **opts)
+        _solve(problem, name, opts)
     except cp.error.SolverError as exc:
-        total = time.perf_counter() - t0
-        return SolveResult(Status.FAILED, "solver_error", name, total, 0.0,
-                           f"{name} failed: {exc}. Try scaling='balance', a smaller design model, or solver='SCS'")
+        if name != "CLARABEL":
+            total = time.perf_counter() - t0
+            return SolveResult(Status.FAILED, "solver_error", name, total, 0.0,
+                               f"{name} failed: {exc}. Try scaling='balance', a smaller design model, or solver='CLARABEL'")
+        # Clarabel's numerical failures on these SDPs (measured: the borderline-infeasible 10-member
+        # region with decay 0.3, cone 0.012, disk 400) go away with a little more static
+        # regularization (default 1e-8); it then ends with a definite status
+        retried = " (after a retry with static_regularization_constant=1e-7)"
+        try:
+            _solve(problem, name, dict(opts, static_regularization_constant=1e-7))
+        except cp.error.SolverError as exc2:
+            total = time.perf_counter() - t0
+            return SolveResult(Status.FAILED, "solver_error", name, total, 0.0,
+                               f"{name} failed twice: {exc2}. Try scaling='balance', a smaller design model, "
+                               "or solver='SCS'")
     total = time.perf_counter() - t0
     st = problem.status
     stats = problem.solver_stats
     solver_time = float(stats.solve_time) if stats is not None and stats.solve_time is not None else float("nan")
     compile_time = total - solver_time if solver_time == solver_time else total
     mapped = STATUS_MAP.get(st, Status.FAILED)
-    msg = "" if mapped in (Status.OPTIMAL,) else f"{name} returned status '{st}'"
+    msg = "" if mapped in (Status.OPTIMAL,) else f"{name} returned status '{st}'{retried}"
     return SolveResult(mapped, st, name, compile_time, solver_time, msg)
