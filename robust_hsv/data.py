@@ -270,6 +270,14 @@ def _str(table: dict, key: str, path: Path, section: str) -> str:
     return v
 
 
+def _section_file(t: dict, manifest: Path, key: str) -> str:
+    """The ``file`` named by the manifest's section [key]."""
+    sec = t.get(key)
+    if not isinstance(sec, dict):
+        raise PlantDataError(manifest, key, f"section [{key}] is missing")
+    return _str(sec, "file", manifest, key)
+
+
 def _read_toml(path: Path, block: str) -> dict:
     if not path.is_file():
         raise PlantDataError(path, block, "file not found")
@@ -439,10 +447,7 @@ def _load(folder: Path, manifest: Path) -> PlantData:
     a33 = _read_block(folder, _str(act, "a33", manifest, "actuator"), "A33", (3, 3))
     files.append(a33.path)
 
-    ms = t.get("mode_shapes")
-    if not isinstance(ms, dict):
-        raise PlantDataError(manifest, "mode_shapes", "section [mode_shapes] is missing")
-    ms_path = folder / _str(ms, "file", manifest, "mode_shapes")
+    ms_path = folder / _section_file(t, manifest, "mode_shapes")
     raw, header, _ = _read_csv(ms_path, "mode_shapes", (13, 1 + N_MODES))
     stations = raw[:, 0].copy()
     if np.any(np.diff(stations) <= 0):
@@ -460,17 +465,11 @@ def _load(folder: Path, manifest: Path) -> PlantData:
             raise PlantDataError(manifest, "flight_condition", f"Mach {m:g} is listed twice")
         machs.append(m)
 
-    sens_sec = t.get("sensitivities")
-    if not isinstance(sens_sec, dict):
-        raise PlantDataError(manifest, "sensitivities", "section [sensitivities] is missing")
-    sens_rel = _str(sens_sec, "file", manifest, "sensitivities")
+    sens_rel = _section_file(t, manifest, "sensitivities")
     sens = _read_sensitivities(folder, sens_rel, machs)
     files.append(folder / sens_rel)
 
-    sched_sec = t.get("alpha0_schedule")
-    if not isinstance(sched_sec, dict):
-        raise PlantDataError(manifest, "alpha0_schedule", "section [alpha0_schedule] is missing")
-    sched_rel = _str(sched_sec, "file", manifest, "alpha0_schedule")
+    sched_rel = _section_file(t, manifest, "alpha0_schedule")
     schedule = _read_schedule(folder, sched_rel, machs)
     files.append(folder / sched_rel)
 
