@@ -241,10 +241,19 @@ class ValidationReport:
         over = [m.name for m in self.members if m.stable and not m.within_limits]
         if over:
             out.append(f"actuator limits exceeded on {len(over)} ({over[0]})")
-        for m in self.members:
-            if m.margins is not None and m.margins.failures:
-                out.append(f"{m.name}: {m.margins.failures[0]}")
-                break
+        req, n = self.requirements, len(self.members)
+        st = [m for m in self.members if m.stable and m.margins is not None]
+        for attr, lim, what, unit in (("rigid_gain_margin_db", req.rigid_gain_margin_db, "rigid-body GM", "dB"),
+                                      ("rigid_phase_margin_deg", req.rigid_phase_margin_deg, "rigid-body PM", "deg")):
+            bad = [m for m in st if getattr(m.margins, attr) < lim]
+            if bad:
+                w = min(bad, key=lambda m: getattr(m.margins, attr))
+                out.append(f"{what} < {lim:g} {unit} on {len(bad)}/{n} (worst {getattr(w.margins, attr):.1f} {unit}, {w.name})")
+        weak = sorted({e.mode for m in st for e in m.elastic if e.stabilization == "insufficient"})
+        if weak:
+            k = sum(any(e.stabilization == "insufficient" for e in m.elastic) for m in st)
+            out.append(f"elastic mode(s) {weak} neither gain-stabilized by {req.elastic_gain_stabilization_db:g} dB nor "
+                       f"phase-stabilized with {req.elastic_phase_margin_deg:g} deg on {k}/{n}")
         if self.robust and self.robust_lower < 1.0:
             out.append(f"robust margin lower bound {self.robust_lower:.3g} < 1 (the alpha0 spread is not covered with proof)")
         return out
