@@ -83,3 +83,36 @@ def test_bad_specs():
         LMISpec(objective="min_gamma")
     with pytest.raises(SynthesisInputError, match="does not have"):
         design_lmi(FAM, LMISpec(objective="min_gamma", hinf={"w": "h", "z": ["theta"]}))
+
+
+def test_guaranteed_cost_bounds_the_lqr_cost():
+    """On one vertex every feasible P = X^-1 of the cost LMIs satisfies P >= P_lqr (the Riccati solution is the
+    smallest): check that certificate against scipy's Riccati solver, and that the bound is reported.
+    (The optimum itself, P = P_lqr, is not reached here: see LMISpec.objective.)"""
+    import scipy.linalg
+
+    Q = {"theta": 100.0, "thetadot": 1.0}
+    m = FAM.at(6, 2)
+    lmi = design_lmi([m], LMISpec(name="gc", objective="guaranteed_cost", Q=Q, R=1.0, backoff=0.0,
+                                  region=PoleRegion(decay_rate=0.0)))
+    assert lmi.ok
+    dm = design_model(m, elastic_modes=(1, 2), outputs=[])
+    d = np.array(lmi.diagnostics["scaling_d"])
+    As = dm.sys.A * (d[None, :] / d[:, None])
+    Bs = dm.sys.B / d[:, None]
+    q = np.array([Q.get(s, 0.0) for s in dm.states]) * d ** 2
+    P = scipy.linalg.solve_continuous_are(As, Bs, np.diag(q), np.eye(1))
+    X = np.array(lmi.diagnostics["lyapunov_X_scaled"])
+    gap = np.linalg.inv(X) - P
+    assert np.min(np.linalg.eigvalsh((gap + gap.T) / 2)) >= -1e-6 * np.max(np.abs(P))
+    assert lmi.diagnostics["cost_bound"] >= np.trace(P) * (1 - 1e-6)
+
+
+def test_reference_lmi_meets_the_rigid_margins():
+    from robust_hsv.synthesis.specs import default_designs_dir, load_spec
+    from robust_hsv.validation import validate
+
+    d = design_lmi(FAM, load_spec(default_designs_dir() / "lmi_all.toml"))
+    r = validate(d, FAM, robust=False)
+    assert r.stable_all
+    assert r.gain_margin_db >= 6.0 and r.phase_margin_deg >= 45.0

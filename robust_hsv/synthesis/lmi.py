@@ -68,11 +68,19 @@ class LMISpec:
         weighted command; gamma None minimizes it.
     objective : {'min_gain', 'feasibility', 'min_gamma', 'guaranteed_cost'}
         'guaranteed_cost' minimizes a bound on the LQR cost of x' Q x + R u^2
-        common to every vertex (trace W with W >= X^-1); for one vertex it is
-        the LQR, and it inherits LQR-like loop margins, which the minimum-gain
-        gain does not have (it sits at the edge of what stabilizes Mach 10).
+        common to every vertex (trace W with W >= X^-1, in scaled coordinates).
+        In exact arithmetic, for one vertex, the optimum is the LQR; here it is
+        not reached: with the unweighted states the LQR's P is nearly singular
+        (smallest eigenvalue 8e-11 in balanced coordinates), X = P^-1 would run
+        to 1e10, and Clarabel stops at a feasible point well short of it
+        (K_theta 2.0 against the LQR's 12.2 on the Mach 6 design model). What
+        comes back is a gain that provably satisfies the cost LMIs on every
+        vertex (its bound is in ``diagnostics['cost_bound']``), checked like
+        every other; it has LQR-like loop margins, which the minimum-gain gain
+        does not (that sits at the edge of what stabilizes Mach 10).
     Q, R : dict {state: weight} and float
         Weights of 'guaranteed_cost'.
+
 
     elastic_modes, h, unmodelled : design model
     vertices : {'extreme', 'all'}
@@ -316,6 +324,9 @@ def design_lmi(members, spec: LMISpec) -> Design:
         resid.append(float(np.max(np.linalg.eigvalsh((Ev + Ev.T) / 2))))
     diag["lmi_residual"] = max(resid) if resid else None
     diag["x_min_eig"] = float(np.min(np.linalg.eigvalsh(Xs)))
+    diag["lyapunov_X_scaled"] = Xs.tolist()  # the certificate: the common Lyapunov matrix (scaled states)
+    if W is not None and W.value is not None:
+        diag["cost_bound"] = float(np.trace(W.value))
     Ks = np.linalg.solve(Xs.T, Yv.T).T  # Y X^-1
     K = S.gain_to_physical(Ks)
     diag["gain_norm"] = float(np.linalg.norm(K, 2))
