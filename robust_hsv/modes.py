@@ -176,6 +176,10 @@ class ModalBasis:
     modes: tuple
     A: np.ndarray = None
 
+    def table(self) -> "ModeTable":
+        """The open-loop poles of this plant, labelled."""
+        return _table(self.eigenvalues, self.kinds, self.modes, self.eigenvalues)
+
     def coordinates(self, x: np.ndarray) -> np.ndarray:
         """Open-loop modal coordinates of plant-state vectors (columns of ``x``, 21 rows)."""
         return self.inverse @ (x / self.scale[:, None] if x.ndim == 2 else x / self.scale)
@@ -337,7 +341,7 @@ def classify_poles(sys_or_A, reference=None) -> ModeTable:
     else:
         basis = modal_basis(A if reference is None else reference)
     if reference is None and n == N_PLANT:
-        return _table(basis.eigenvalues, basis.kinds, basis.modes, basis.eigenvalues)
+        return basis.table()
     A_ol = A[:N_PLANT, :N_PLANT] if reference is None else _plant_A(reference, basis)
     A0 = np.zeros_like(A)
     A0[:N_PLANT, :N_PLANT] = A_ol

@@ -115,6 +115,14 @@ def pole_map(fam, *, nominal_alpha0=None, title="Open-loop poles (paper Fig. 8)"
 
 # ----------------------------------------------------------------------------- closed-loop views
 
+def _finish(fig, handles, title, *, fontsize=13, bottom=0.05, ncol=None):
+    """Legend under the axes, a title, and the layout that keeps them apart."""
+    fig.legend(handles=handles, loc="lower center", ncol=ncol or len(handles), fontsize=9, frameon=False)
+    fig.suptitle(title, fontsize=fontsize)
+    fig.tight_layout(rect=(0, bottom, 1, 0.95))
+    return fig
+
+
 def _mach_colors(machs):
     base = {6.0: "tab:blue", 10.0: "tab:red"}
     cyc = plt.get_cmap("tab10")
@@ -159,10 +167,7 @@ def closed_loop_pole_map(report):
     handles += [plt.Line2D([], [], ls="none", marker=k, color="k", label=l)
                 for k, l in (("s", "elastic"), ("x", "pitch"), ("^", "plunge"), ("d", "controller"))]
     handles.append(plt.Line2D([], [], ls="none", marker="o", mfc="none", mec="0.6", label="open loop"))
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=9, frameon=False)
-    fig.suptitle(f"{report.design.name}: closed-loop poles on the full 21-state model", fontsize=13)
-    fig.tight_layout(rect=(0, 0.06, 1, 0.95))
-    return fig
+    return _finish(fig, handles, f"{report.design.name}: closed-loop poles on the full 21-state model", bottom=0.06)
 
 
 def loop_bode_nichols(report):
@@ -205,10 +210,7 @@ def loop_bode_nichols(report):
     an.set_title("Nichols (critical points +)")
     an.grid(alpha=0.3)
     handles = [plt.Line2D([], [], color=col[mm], label=f"Mach {mm:g}") for mm in machs]
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False)
-    fig.suptitle(f"{report.design.name}: loop transfer across the family", fontsize=13)
-    fig.tight_layout(rect=(0, 0.04, 1, 0.95))
-    return fig
+    return _finish(fig, handles, f"{report.design.name}: loop transfer across the family", bottom=0.04)
 
 
 def disturbance_responses(report):
@@ -237,10 +239,8 @@ def disturbance_responses(report):
             else f"initial attitude {lim.disturbance_deg:g} deg")
     handles = [plt.Line2D([], [], color=col[mm], label=f"Mach {mm:g}") for mm in machs]
     handles.append(plt.Line2D([], [], color="tab:red", ls="--", label="limits"))
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False)
-    fig.suptitle(f"{report.design.name}: response to a pitch disturbance ({what})", fontsize=12)
-    fig.tight_layout(rect=(0, 0.04, 1, 0.96))
-    return fig
+    return _finish(fig, handles, f"{report.design.name}: response to a pitch disturbance ({what})", fontsize=12,
+                   bottom=0.04)
 
 
 def robust_margin_bars(reports):

@@ -461,7 +461,7 @@ def validate(design, members, *, limits: Limits = Limits(), requirements: Requir
     for i, m in enumerate(ms):
         note(f"{design.name}: {m.name}")
         basis = modal_basis(m.sys)
-        ol = classify_poles(m.sys)
+        ol = basis.table()
         cl = classify_poles(Acl[i], reference=basis)
         stable = bool(absc[i] < 0)
         w = _freq_grid(ol)
