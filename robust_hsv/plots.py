@@ -180,8 +180,12 @@ def loop_bode_nichols(report):
     for m in report.members:
         w, L = m.loop["w"], m.loop["L"]
         db = 20 * np.log10(np.maximum(np.abs(L), 1e-12))
-        ph = np.degrees(np.unwrap(np.angle(L)))
-        ph = ph - 360 * np.round((ph[np.argmin(np.abs(np.log(w) - np.log(1.0)))] + 180) / 360)
+        # phase wrapped into (-360, 0]: unwrapping across lightly damped resonances sampled on a grid
+        # drifts by whole turns; a wrapped phase with the jumps left open reads the same everywhere
+        ph = np.degrees(np.angle(L)) % 360.0 - 360.0
+        jump = np.abs(np.diff(ph)) > 180
+        ph = ph.copy()
+        ph[1:][jump] = np.nan
         am.semilogx(w, db, color=col[m.mach], lw=0.8, alpha=0.8)
         ap.semilogx(w, ph, color=col[m.mach], lw=0.8, alpha=0.8)
         an.plot(ph, db, color=col[m.mach], lw=0.8, alpha=0.8)
@@ -194,20 +198,22 @@ def loop_bode_nichols(report):
     am.set_ylim(-60, 40)
     am.set_ylabel("|L| (dB)")
     am.set_title("loop broken at the actuator command, L = -K G (elastic modes: grey lines, -8 dB: green)")
-    ap.set_ylabel("phase of L (deg)")
+    ap.set_ylabel("phase of L (deg, wrapped)")
+    ap.set_ylim(-360, 0)
+    ap.set_yticks(range(-360, 1, 90))
     ap.set_xlabel("frequency (rad/s)")
     for a in (am, ap):
         a.grid(alpha=0.3, which="both")
         a.set_xlim(1e-2, 2e3)
-    for k in range(-3, 2):
-        an.axvline(-180 + 360 * k, color="0.7", lw=0.8)
+    an.axvline(-180, color="0.7", lw=0.8)
     an.plot([-180], [0], "k+", ms=14, mew=2)
     an.axhline(0, color="0.7", lw=0.8)
-    an.set_xlim(-540, 180)
+    an.set_xlim(-360, 0)
+    an.set_xticks(range(-360, 1, 90))
     an.set_ylim(-40, 40)
     an.set_xlabel("phase (deg)")
     an.set_ylabel("gain (dB)")
-    an.set_title("Nichols (critical points +)")
+    an.set_title("Nichols (critical point +)")
     an.grid(alpha=0.3)
     handles = [plt.Line2D([], [], color=col[mm], label=f"Mach {mm:g}") for mm in machs]
     return _finish(fig, handles, f"{report.design.name}: loop transfer across the family", bottom=0.04)
