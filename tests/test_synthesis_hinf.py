@@ -122,3 +122,15 @@ def test_input_sensitivity_channel_bounds_si():
     Lw = np.squeeze(L(1j * w))
     Si = np.abs(1 / (1 + Lw))
     assert Si.max() <= d.diagnostics["gamma"] / 0.5 * 1.01
+
+
+def test_wing_position_can_be_measured():
+    """An actuator position transducer: the controller then also reads wing_pos (a2)."""
+    d = design_hinf(FAM, HinfSpec(design_point=(10, 2), measure=("theta", "q", "wing_pos"),
+                                  W2={"k_lo": 0.2, "w_a": 1, "k_hf": 100, "order": 2},
+                                  noise={"theta": 1e-2, "q": 1e-2, "wing_pos": 1e-3}))
+    assert d.ok and d.measures == ("theta_x735", "q_x735", "wing_pos")
+    A = closed_loop(FAM.at(10, 2).sys, d.controller).A
+    assert np.linalg.eigvals(A).real.max() < 0
+    with pytest.raises(ValueError, match="measure must list distinct signals"):
+        design_hinf(FAM, HinfSpec(measure=("q", "wing_pos")))

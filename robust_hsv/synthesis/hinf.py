@@ -149,6 +149,15 @@ def complementary_weight(M=2.0, wbt=20.0, A=1e-2) -> ct.TransferFunction:
     return ct.tf([1.0, wbt / M], [A, wbt])
 
 
+MEASURABLE = ("theta", "q", "az", "wing_pos")
+
+
+def _measured_names(station) -> dict:
+    """Plant output names of what an output-feedback design may measure (pitch sensors at a station, wing position)."""
+    th, q, az = sensor_names(float(station))
+    return {"theta": th, "q": q, "az": az, "wing_pos": "wing_pos"}
+
+
 def mixed_sensitivity(G: ct.StateSpace, *, station, W1, W2, W3=None, measure=("theta", "q"),
                       noise=None, input_sensitivity=None) -> GeneralizedPlant:
     """The S / KS (/ T) generalized plant of a design model measured at a fuselage station.
@@ -162,8 +171,9 @@ def mixed_sensitivity(G: ct.StateSpace, *, station, W1, W2, W3=None, measure=("t
         Sensor station, inches from the nose.
     W1, W2, W3 : TransferFunction
         Weights on e (S), u (KS) and theta_x (T); W3 optional.
-    measure : tuple of {'theta', 'q', 'az'}
+    measure : tuple of {'theta', 'q', 'az', 'wing_pos'}
         What the controller measures; 'theta' must be among them (it is tracked).
+        'wing_pos' is the surface position a2 (an actuator position transducer).
     noise : dict, optional
         Sensor noise sizes {'theta': rad, 'q': rad/s, 'az': in/s^2}; default 1e-3, 1e-3, 1.0.
     input_sensitivity : float, optional
@@ -179,14 +189,13 @@ def mixed_sensitivity(G: ct.StateSpace, *, station, W1, W2, W3=None, measure=("t
         y = [e, q_x(, az_x)].
     """
     measure = tuple(measure)
-    if "theta" not in measure or len(set(measure)) != len(measure) or not set(measure) <= {"theta", "q", "az"}:
-        raise SynthesisInputError(f"measure must list distinct signals from ('theta', 'q', 'az') including 'theta', got {measure}")
-    th, q, az = sensor_names(float(station))
-    names = {"theta": th, "q": q, "az": az}
+    if "theta" not in measure or len(set(measure)) != len(measure) or not set(measure) <= set(MEASURABLE):
+        raise SynthesisInputError(f"measure must list distinct signals from {MEASURABLE} including 'theta', got {measure}")
+    names = _measured_names(station)
     missing = [names[m] for m in measure if names[m] not in G.output_index]
     if missing:
         raise SynthesisInputError(f"the model has no output(s) {missing}: build the family with sensor_stations=({station:g},)")
-    sizes = {"theta": 1e-3, "q": 1e-3, "az": 1.0}
+    sizes = {"theta": 1e-3, "q": 1e-3, "az": 1.0, "wing_pos": 1e-3}
     sizes.update(noise or {})
     rows = [G.output_index[names[m]] for m in measure]
     u_in = "u_plant" if input_sensitivity is not None else "delta_cmd"
@@ -428,8 +437,8 @@ def design_hinf(members, spec: HinfSpec) -> Design:
     diag = {}
     with timer(diag, "build_time_s"):
         W1, W2, W3 = spec.weights()
-        th, q, az = sensor_names(float(spec.station))
-        outs = [{"theta": th, "q": q, "az": az}[m] for m in spec.measure if m in ("theta", "q", "az")]
+        names = _measured_names(spec.station)
+        outs = [names[m] for m in spec.measure if m in names]
         missing = [o for o in outs if o not in member.sys.output_index]
         if missing:
             raise SynthesisInputError(f"the members have no output(s) {missing}: build the family with "
