@@ -192,6 +192,7 @@ def mixed_sensitivity(G: ct.StateSpace, *, station, W1, W2, W3=None, measure=("t
     if "theta" not in measure or len(set(measure)) != len(measure) or not set(measure) <= set(MEASURABLE):
         raise SynthesisInputError(f"measure must list distinct signals from {MEASURABLE} including 'theta', got {measure}")
     names = _measured_names(station)
+    th = names["theta"]
     missing = [names[m] for m in measure if names[m] not in G.output_index]
     if missing:
         raise SynthesisInputError(f"the model has no output(s) {missing}: build the family with sensor_stations=({station:g},)")
