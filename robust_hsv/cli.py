@@ -77,7 +77,7 @@ def _cmd_design(args) -> int:
     fam = family(sensor_stations=stations, data=args.data)
     out = Path(args.out) if args.out else Path(args.designs or default_designs_dir()) / "built"
     for spec in specs:
-        d = synthesize(spec, fam)
+        d = synthesize(spec, full)
         path = save_design(d, out / f"{d.name}.json")
         print(f"{d.summary()}\n  -> {path}")
     return 0
@@ -110,19 +110,17 @@ def _cmd_compare(args) -> int:
     if args.station is not None:
         specs = [dataclasses.replace(s, station=float(args.station)) if isinstance(s, HinfSpec) else s for s in specs]
     stations = sorted({x for s in specs for x in spec_stations(s)}) or None
+    # designs are made on the whole family (their design points may lie outside a narrowed run);
+    # --machs / --alpha0s narrow what they are judged on
+    full = family(sensor_stations=stations, data=args.data)
     fam = family(args.machs, args.alpha0s, sensor_stations=stations, data=args.data)
-    for s in specs:  # a design point must be in the family it is designed on
-        point = getattr(s, "design_point", None)
-        if point is not None and not any(m.mach == float(point[0]) and m.alpha0 == float(point[1]) for m in fam):
-            raise SpecFileError(f"design {s.name!r} is made at (Mach {point[0]:g}, alpha0 {point[1]:g}), which the "
-                                f"narrowed family does not hold; widen --machs/--alpha0s or leave that design out")
     print(f"robust-hsv compare: {len(specs)} designs on {len(fam)} members "
           f"(Mach {', '.join(f'{m:g}' for m in fam.machs)}; alpha0 {', '.join(f'{a:g}' for a in fam.alpha0s)} deg)",
           file=sys.stderr)
     reports, failed = [], []
     for i, spec in enumerate(specs, 1):
         _progress(f"[{i}/{len(specs)}] synthesizing {spec.name}")
-        d = synthesize(spec, fam)
+        d = synthesize(spec, full)
         if not d.ok:
             failed.append(d)
             print(f"  {d.name}: {d.status.value} -- {d.message}", file=sys.stderr)

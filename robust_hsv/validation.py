@@ -265,9 +265,10 @@ class ValidationReport:
             return "FAIL: " + "; ".join(f)
         if f:
             return "WARN: stable on all members, but " + "; ".join(f)
+        rob = f", robust k in [{self.robust_lower:.2g}, {self.robust_upper:.2g}]" if self.robust else ""
         return (f"PASS: stable on all {len(self.members)}, elastic damping >= {100 * self.min_elastic_damping:.2f} % "
                 f"(open loop {100 * self.ol_min_elastic_damping:.2f} %), rigid GM {self.gain_margin_db:.1f} dB / "
-                f"PM {self.phase_margin_deg:.0f} deg, robust k in [{self.robust_lower:.2g}, {self.robust_upper:.2g}]")
+                f"PM {self.phase_margin_deg:.0f} deg{rob}")
 
 
 # ----------------------------------------------------------------------------- pieces

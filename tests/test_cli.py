@@ -65,18 +65,22 @@ def test_compare_end_to_end(tmp_path, capsys):
 
 
 def test_compare_narrowed(tmp_path, capsys):
-    rc = main(["compare", "--out", str(tmp_path), "--designs", "lqr_m6", "--machs", "6", "--alpha0s", "-1,2",
+    """Narrowing the family narrows what designs are judged on; they are still made at their own design points."""
+    import csv
+
+    rc = main(["compare", "--out", str(tmp_path), "--designs", "lqr_m6", "--machs", "10", "--alpha0s", "-1,2",
                "--no-figures", "--no-robust"])
     assert rc == 0
     out = capsys.readouterr().out
-    assert "lqr_m6" in out and "lmi_all" not in out
+    assert "lqr_m6" in out and "lmi_all" not in out and "stable on all 2" in out
+    rows = list(csv.DictReader((tmp_path / "comparison.csv").open()))
+    assert len(rows) == 1 and rows[0]["n_members"] == "2"
 
 
 @pytest.mark.parametrize("argv,needle", [
     (["compare", "--designs", "nope"], "unknown design(s) ['nope']"),
     (["compare", "--machs", "7"], "holds Mach 6, 10"),
     (["compare", "--station", "5000"], "outside the mode-shape data"),
-    (["compare", "--alpha0s", "0,1", "--designs", "lqr_m6"], "does not hold"),
     (["compare", "--bogus"], "unrecognized arguments"),
 ])
 def test_compare_bad_flags(argv, needle, tmp_path, capsys):
