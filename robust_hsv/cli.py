@@ -77,7 +77,7 @@ def _cmd_design(args) -> int:
     fam = family(sensor_stations=stations, data=args.data)
     out = Path(args.out) if args.out else Path(args.designs or default_designs_dir()) / "built"
     for spec in specs:
-        d = synthesize(spec, full)
+        d = synthesize(spec, fam)
         path = save_design(d, out / f"{d.name}.json")
         print(f"{d.summary()}\n  -> {path}")
     return 0

@@ -271,7 +271,6 @@ def _track(A0: np.ndarray, A1: np.ndarray, lam0: np.ndarray, max_depth: int = 12
     """
     dA = A1 - A0
     n = len(lam0)
-    order = np.arange(n)
     cur = lam0.copy()
     tau, step, depth = 0.0, 1.0 / 32, 0
     while tau < 1.0:

@@ -157,7 +157,6 @@ def test_mixing_members_of_different_layouts():
     b = rh.family(machs=[6], alpha0s=[3], sensor_stations=(646,))[0]
     with pytest.raises(ValueError, match="does not match model 0 in its outputs"):
         rh.fit_affine([a, b], [RealParam("alpha0", 2, 2, 3)], [[2], [3]])
-    from robust_hsv.uncertainty.polytope import Polytope  # noqa: F401
     with pytest.raises(ValueError, match="state order"):
         import control as ct
         G = rh.plant(6)

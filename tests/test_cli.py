@@ -89,3 +89,24 @@ def test_compare_bad_flags(argv, needle, tmp_path, capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err
+
+
+def test_design_command_writes_loadable_designs(tmp_path, capsys):
+    from robust_hsv import load_design
+
+    rc = main(["design", "--out", str(tmp_path)])
+    assert rc == 0
+    out = capsys.readouterr().out
+    for name in ("lqr_m6", "lmi_all", "hinf_m10_x735"):
+        assert f"{name} [" in out
+        d = load_design(tmp_path / f"{name}.json")
+        assert d.ok and d.name == name
+
+
+def test_design_command_bad_spec(tmp_path, capsys):
+    bad = tmp_path / "x.toml"
+    bad.write_text('name = "x"\nmethod = "lqr"\nQ = {h = 1.0}\n')
+    with pytest.raises(SystemExit) as e:
+        raise SystemExit(main(["design", str(bad), "--out", str(tmp_path)]))
+    assert e.value.code == 2
+    assert "Q names state(s) ['h']" in capsys.readouterr().err

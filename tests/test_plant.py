@@ -96,7 +96,6 @@ def test_increment_structure_and_linearity():
 def test_increment_units_by_hand(data):
     """Mach 10, alpha0 = 3: dM_alpha = 0.4 * M_alpha, entering theta and hdot columns through alpha = theta - hdot/V."""
     dA = rh.propulsive_increment(10, 3.0)
-    v, fc = data.vehicle, data.conditions[10.0]
     dMa = 0.4 * 1.1756e06  # Table 2, kappa_M = 0.4/deg
     dZa = 0.4 * 6.8059e04
     iyy = 3.978e10 / 32.174 / 144

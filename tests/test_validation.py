@@ -9,7 +9,7 @@ import pytest
 import robust_hsv as rh
 from robust_hsv.loops import closed_loop, loop_transfer
 from robust_hsv.synthesis import LQRSpec, design_lqr
-from robust_hsv.validation import Limits, Requirements, loop_margins, stability_sweep, validate
+from robust_hsv.validation import Limits, loop_margins, stability_sweep, validate
 
 FAM = rh.family()
 

@@ -7,7 +7,6 @@ result carrying the solver's words, never a traceback from design code.
 from __future__ import annotations
 
 import time
-import warnings
 from dataclasses import dataclass
 
 from .design import Status

@@ -27,7 +27,7 @@ from itertools import product
 
 import numpy as np
 
-from ..data import N_MODES, load_plant_data
+from ..data import N_MODES
 from ..errors import InputError
 from .params import RealParam, check_unique
 from ._systems import Signals, as_systems, pack, signals_of, to_ss

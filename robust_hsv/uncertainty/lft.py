@@ -87,7 +87,7 @@ class UncertainLFT:
     def at(self, delta, *, extrapolate=False) -> ct.StateSpace:
         """Close the LFT at ``delta``: the plant model ``F_u(M, Delta)``."""
         Dl = self.Delta(delta, extrapolate=extrapolate)
-        nw, n = self.nw, self.signals.nx
+        nw = self.nw
         A, B, C, D = self.M.A, self.M.B, self.M.C, self.M.D
         Bw, Bu = B[:, :nw], B[:, nw:]
         Cz, Cy = C[:nw], C[nw:]
