@@ -40,7 +40,8 @@ import numpy as np
 from .errors import InputError
 from .loops import measurement_matrices
 
-__all__ = ["RobustMargin", "lft_closed_loop", "robust_margin", "destabilizing_delta", "mu_lower_margin"]
+__all__ = ["RobustMargin", "lft_closed_loop", "robust_margin", "destabilizing_delta", "mu_lower_margin",
+           "sampled_abscissa"]
 
 
 @dataclass(frozen=True)
@@ -234,3 +235,24 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
         notes["grid_missed_mu_peak"] = float(lower)
         lower = upper
     return RobustMargin(float(lower), float(upper), delta, tuple(p.name for p in unc.params), wpk, notes)
+
+
+def sampled_abscissa(unc, K: ct.StateSpace, n: int, *, k: float = 1.0, rng=None, chunk: int = 2000):
+    """Monte Carlo: closed-loop spectral abscissa at ``n`` deltas drawn uniformly from scaled(k).
+
+    The closed loop is formed once as an LFT and evaluated on stacked arrays
+    (no python-control object per sample), ``chunk`` samples at a time.
+
+    Returns
+    -------
+    deltas : ndarray, shape (n, p)
+        In units of the k = 1 ranges (so |delta_i| <= k).
+    abscissa : ndarray, shape (n,)
+    """
+    if not isinstance(n, (int, np.integer)) or n < 1:
+        raise InputError(f"n must be a positive integer, got {n!r}")
+    cl = lft_closed_loop(unc, K)
+    g = np.random.default_rng(rng)
+    deltas = g.uniform(-k, k, size=(int(n), len(cl.reps)))
+    out = np.concatenate([cl.abscissa(deltas[i:i + chunk]) for i in range(0, len(deltas), chunk)])
+    return deltas, out

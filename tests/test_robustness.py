@@ -65,3 +65,20 @@ def test_reference_lqr_covers_the_alpha0_spread():
         from robust_hsv.loops import closed_loop
         G = am.at(r.delta * 1.001, extrapolate=True)
         assert np.linalg.eigvals(closed_loop(G, d.controller).A).real.max() >= 0
+
+
+def test_monte_carlo_on_stacked_arrays_matches_one_at_a_time():
+    from robust_hsv.loops import closed_loop
+    from robust_hsv.robustness import sampled_abscissa
+    from robust_hsv.synthesis import LQRSpec, design_lqr
+
+    fam = rh.family(machs=[10])
+    d = design_lqr(fam, LQRSpec(design_point=(10, 2)))
+    am = rh.uncertain_plant(fam, elastic_frequency_pct={2: 5}, propulsive_gain_pct=20)
+    deltas, ab = sampled_abscissa(am.lft(), d.controller, 25, rng=3)
+    assert deltas.shape == (25, 3) and np.all(np.abs(deltas) <= 1)
+    for dl, a in zip(deltas[:5], ab[:5]):
+        ref = np.linalg.eigvals(closed_loop(am.at(dl), d.controller).A).real.max()
+        assert a == pytest.approx(ref, abs=1e-9)
+    d2, ab2 = sampled_abscissa(am.lft(), d.controller, 25, rng=3)
+    assert np.array_equal(d2, deltas) and np.array_equal(ab2, ab)
