@@ -141,11 +141,7 @@ def design_lqr(members, spec: LQRSpec) -> Design:
     status = Status.OPTIMAL if diag["riccati_residual"] < 1e-8 else Status.INACCURATE
     ctrl = ct.ss([], [], [], -K, inputs=list(dm.states), outputs=["delta_cmd"], name=spec.name.replace(".", "_"))
     return Design(spec.name, "lqr", ctrl, _info(dm, member, spec), spec.to_dict(), status, diag,
-                  data_identity=_identity(member))
-
-
-def _identity(member) -> str:
-    return member.data_identity
+                  data_identity=member.data_identity)
 
 
 def _info(dm, member, spec) -> DesignModelInfo:
@@ -155,4 +151,4 @@ def _info(dm, member, spec) -> DesignModelInfo:
 
 def _failed(spec, dm, member, diag, msg) -> Design:
     return Design(spec.name, "lqr", None, _info(dm, member, spec), spec.to_dict(), Status.FAILED, diag, msg,
-                  data_identity=_identity(member))
+                  data_identity=member.data_identity)

@@ -138,10 +138,7 @@ class AffineModel:
 
         ``rng`` is a seed or ``numpy.random.Generator``: the same seed gives the same models.
         """
-        if not isinstance(n, (int, np.integer)) or n < 0:
-            raise InputError(f"n must be a non-negative integer, got {n!r}")
-        g = np.random.default_rng(rng)
-        deltas = g.uniform(-1.0, 1.0, size=(int(n), self.nparams))
+        deltas = sample_deltas(n, self.nparams, rng)
         return deltas, [self.at(d) for d in deltas]
 
     def corners(self):
@@ -172,6 +169,13 @@ class AffineModel:
         from .lft import lft
 
         return lft(self)
+
+
+def sample_deltas(n, p: int, rng=None) -> np.ndarray:
+    """``n`` deltas drawn uniformly from [-1, 1]^p, reproducible from ``rng`` (a seed or Generator)."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+        raise InputError(f"n must be a non-negative integer, got {n!r}")
+    return np.random.default_rng(rng).uniform(-1.0, 1.0, size=(int(n), p))
 
 
 def _check_k(k) -> float:

@@ -34,8 +34,7 @@ from dataclasses import dataclass, replace
 import control as ct
 import numpy as np
 
-from ..errors import InputError
-from .affine import AffineModel, _check_k, check_delta
+from .affine import AffineModel, _check_k, check_delta, sample_deltas
 from .params import check_unique
 from ._systems import Signals
 
@@ -105,10 +104,7 @@ class UncertainLFT:
 
     def sample(self, n: int, rng=None):
         """``n`` closed models at uniform deltas; returns (deltas, models), reproducible from the seed."""
-        if not isinstance(n, (int, np.integer)) or n < 0:
-            raise InputError(f"n must be a non-negative integer, got {n!r}")
-        g = np.random.default_rng(rng)
-        deltas = g.uniform(-1.0, 1.0, size=(int(n), len(self.params)))
+        deltas = sample_deltas(n, len(self.params), rng)
         return deltas, [self.at(d) for d in deltas]
 
     def scaled(self, k: float) -> "UncertainLFT":
