@@ -116,3 +116,31 @@ def test_reference_lmi_meets_the_rigid_margins():
     r = validate(d, FAM, robust=False)
     assert r.stable_all
     assert r.gain_margin_db >= 6.0 and r.phase_margin_deg >= 45.0
+
+
+def test_a_failed_backoff_resolve_does_not_leave_its_iterate(monkeypatch):
+    """cvxpy writes whatever the solver returned into the shared variables, even for a failed solve: when the
+    backed-off re-solve fails, the design must keep the first solve's gain (it once returned the failed
+    iterate's, with a status of 'inaccurate')."""
+    import robust_hsv.synthesis.lmi as lmi_mod
+    from robust_hsv.synthesis._cvxpy import SolveResult
+
+    spec = dict(name="b", members=((6.0, 2.0),), region=PoleRegion(decay_rate=0.1), objective="min_gain")
+    ref = design_lmi(FAM, LMISpec(**spec, backoff=0.0))
+    real = lmi_mod.solve
+    calls = []
+
+    def failing_second(problem, **kw):
+        calls.append(1)
+        if len(calls) == 1:
+            return real(problem, **kw)
+        for v in problem.variables():  # what a failed solve leaves behind
+            v.value = np.full(v.shape, 3.0) + (np.eye(v.shape[0]) if len(v.shape) == 2 and v.shape[0] == v.shape[1] else 0)
+        return SolveResult(Status.FAILED, "user_limit", "CLARABEL", 0.0, 0.0, "iteration limit")
+
+    monkeypatch.setattr(lmi_mod, "solve", failing_second)
+    d = design_lmi(FAM, LMISpec(**spec, backoff=0.05))
+    assert len(calls) == 2
+    assert d.diagnostics["solver_status_backoff"] == "user_limit"
+    np.testing.assert_allclose(d.controller.D, ref.controller.D, rtol=1e-9, atol=1e-12)
+    assert d.status == ref.status

@@ -298,12 +298,18 @@ def design_lmi(members, spec: LMISpec) -> Design:
         # objective backed off by a few per cent returns a strictly feasible point.
         best = float(objective.value)
         diag["objective_optimum"] = best
+        # cvxpy writes every solve's iterate into the shared variables, whatever its status:
+        # keep the first solution, so that a failed re-solve cannot leave its iterate behind
+        first = [(v, v.value) for v in prob.variables()]
         prob2 = cp.Problem(cp.Minimize(0), cons + [objective <= (1.0 + spec.backoff) * best])
         res2 = solve(prob2, solver=spec.solver, time_limit_s=spec.time_limit_s)
         diag.update(compile_time_s=res.compile_time_s + res2.compile_time_s,
                     solver_time_s=res.solver_time_s + res2.solver_time_s, solver_status_backoff=res2.solver_status)
         if res2.status.has_controller:
             res = res2
+        else:
+            for v, val in first:
+                v.value = val
     diag["solve_time_s"] = diag["compile_time_s"] + diag["solver_time_s"]
     info = DesignModelInfo(members=tuple((m.mach, m.alpha0) for m in ms), states=states, h=spec.h,
                            elastic_modes=dms[0].elastic_modes, unmodelled=spec.unmodelled, scaling=spec.scaling)
