@@ -78,6 +78,14 @@ class LMISpec:
         vertex (its bound is in ``diagnostics['cost_bound']``), checked like
         every other; it has LQR-like loop margins, which the minimum-gain gain
         does not (that sits at the edge of what stabilizes Mach 10).
+        Measured on the ten members (elastic modes 1-2, decay 0.1): the
+        common X is stretched to about 8e6 along the actuator state a1 (whose
+        balancing scale is 1e-3), so the cost hardly sees the actuator gains
+        and the solution carries K_a1 ~ -K_a2 ~ 3-4 (a feedback of a1 - a2
+        that speeds the actuator up); that lifts |L| near 35 rad/s and leaves
+        elastic modes 3-4 neither gain- nor phase-stabilized on the full
+        model. Rescaling the actuator states conditions X better, and the
+        gain then grows (K_theta 20-36) until modes 3-5 lose their damping.
     Q, R : dict {state: weight} and float
         Weights of 'guaranteed_cost'.
 
@@ -92,6 +100,9 @@ class LMISpec:
     backoff : float
         After minimizing, re-solve for a point with the objective at most
         (1 + backoff) times the optimum, strictly inside the LMIs (0: off).
+        If that re-solve fails, the first solution is kept (its status is in
+        ``diagnostics['solver_status_backoff']``; for 'guaranteed_cost' it
+        often ends 'user_limit' or with a solver error).
     time_limit_s : float
     """
 
