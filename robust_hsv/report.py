@@ -110,8 +110,9 @@ def to_markdown(rows, title="Design comparison") -> str:
     for r in rows:
         out.append(f"- **{r['design']}**: {r['verdict']}")
     out.append("")
-    out.append("Worst case over the members. GM/PM: rigid-body loop (crossings below 0.65 of the lowest elastic "
-               "frequency), loop broken at the actuator command. k: robust stability margin interval over the alpha0 "
+    out.append("Worst case over the members. GM/PM: every crossing outside the +-15 % bands of the elastic modes "
+               "(rigid body, and between or above the modes), loop broken at the actuator command. k: robust stability "
+               "margin interval over the alpha0 "
                "spread (k = 1 is the paper's -1..3 deg); lower = 1/mu bound, upper = smallest destabilizing delta found.")
     return "\n".join(out) + "\n"
 

@@ -14,11 +14,13 @@ zero gain on the rest; output feedback: the sensor outputs):
   aerodynamic moment of 1 deg of angle of attack (or, on request, a 1 deg
   initial attitude offset), against limits (defaults 30 deg and 100 deg/s);
 - loop margins with the loop broken at the actuator command (L = -K G): every
-  gain and phase crossing, the disk margin, the delay margin; the rigid-body
-  crossings (below 0.65 of the lowest elastic frequency) against 6 dB / 45 deg
-  and each elastic mode gain-stabilized (|L| below -8 dB in a +-15 % band) or
+  gain and phase crossing, the disk margin, the delay margin; each elastic mode
+  gain-stabilized (|L| below -8 dB in a +-15 % band around it) or
   phase-stabilized (every crossing in the band with at least 60 deg of phase
-  margin), MIL-F-9490D style, thresholds as parameters;
+  margin), and every crossing outside those bands -- the rigid-body crossings,
+  and any between or above the modes, such as one at the actuator's 270 rad/s
+  resonance -- against the rigid-body 6 dB / 45 deg, MIL-F-9490D style,
+  thresholds as parameters;
 - the robust stability margin over the uncertainty layer (per Mach,
   :mod:`robust_hsv.robustness`).
 
@@ -85,8 +87,8 @@ class Requirements:
     rigid_phase_margin_deg: float = 45.0
     elastic_gain_stabilization_db: float = 8.0
     elastic_phase_margin_deg: float = 60.0
-    rigid_band_fraction: float = 0.65  # rigid crossings lie below this fraction of the lowest elastic frequency
-    elastic_band: float = 0.15         # +- relative band around each elastic mode
+    elastic_band: float = 0.15  # +- relative band around each elastic mode; crossings outside every band are
+    #                             held to the rigid-body margins
 
 
 @dataclass(frozen=True)
@@ -112,6 +114,9 @@ class Margins:
 
     gain_crossings: (w rad/s, phase margin deg); phase_crossings: (w rad/s,
     gain margin dB, positive: gain may rise by that much, negative: fall).
+    rigid_gain_margin_db / rigid_phase_margin_deg: the smallest over every
+    crossing outside the elastic-mode bands (the rigid-body crossings and any
+    between or above the modes); inf when there is none.
     """
 
     gain_crossings: tuple
@@ -123,6 +128,8 @@ class Margins:
     disk_phase_margin_deg: float
     delay_margin_s: float
     failures: tuple
+    rigid_gain_margin_w: float = float("nan")   # rad/s of the crossing that sets rigid_gain_margin_db
+    rigid_phase_margin_w: float = float("nan")  # rad/s of the crossing that sets rigid_phase_margin_deg
 
     @property
     def meets(self) -> bool:
@@ -248,7 +255,9 @@ class ValidationReport:
             bad = [m for m in st if getattr(m.margins, attr) < lim]
             if bad:
                 w = min(bad, key=lambda m: getattr(m.margins, attr))
-                out.append(f"{what} < {lim:g} {unit} on {len(bad)}/{n} (worst {getattr(w.margins, attr):.1f} {unit}, {w.name})")
+                at = getattr(w.margins, attr.replace("_db", "_w").replace("_deg", "_w"))
+                out.append(f"{what} < {lim:g} {unit} on {len(bad)}/{n} (worst {getattr(w.margins, attr):.1f} {unit} "
+                           f"at {at:.3g} rad/s, {w.name})")
         weak = sorted({e.mode for m in st for e in m.elastic if e.stabilization == "insufficient"})
         if weak:
             k = sum(any(e.stabilization == "insufficient" for e in m.elastic) for m in st)
@@ -336,12 +345,15 @@ def loop_margins(L: np.ndarray, w: np.ndarray, *, ol_elastic=(), req: Requiremen
             m = math.exp(lm[k] + f * (lm[k + 1] - lm[k]))
             pcs.append((wc, -20.0 * math.log10(m)))
     pcs.sort()
-    low_el = min((p.freq_rad_s for p in ol_elastic), default=np.inf)
-    rigid_w = req.rigid_band_fraction * low_el
-    rgm = [abs(g) for wc, g in pcs if wc < rigid_w]
-    rpm = [abs(pm) for wc, pm, _ in gcs if wc < rigid_w]
-    rigid_gm = min(rgm) if rgm else float("inf")
-    rigid_pm = min(rpm) if rpm else float("inf")
+    bands = [((1 - req.elastic_band) * p.freq_rad_s, (1 + req.elastic_band) * p.freq_rad_s) for p in ol_elastic]
+
+    def rigid(wc):  # not an elastic-mode crossing: held to the rigid-body requirement
+        return not any(lo <= wc <= hi for lo, hi in bands)
+
+    rgm = [(abs(g), wc) for wc, g in pcs if rigid(wc)]
+    rpm = [(abs(pm), wc) for wc, pm, _ in gcs if rigid(wc)]
+    rigid_gm, rigid_gm_w = min(rgm) if rgm else (float("inf"), float("nan"))
+    rigid_pm, rigid_pm_w = min(rpm) if rpm else (float("inf"), float("nan"))
     # disk margin (balanced, sigma = 0): alpha = 2 min |1 + L| / |1 - L|
     ratio = np.abs(1 + L) / np.maximum(np.abs(1 - L), 1e-300)
     alpha = float(2 * np.min(ratio))
@@ -360,9 +372,9 @@ def loop_margins(L: np.ndarray, w: np.ndarray, *, ol_elastic=(), req: Requiremen
     if not stable:
         failures.append("closed loop unstable: margins do not apply")
     if rigid_gm < req.rigid_gain_margin_db:
-        failures.append(f"rigid-body gain margin {rigid_gm:.1f} dB < {req.rigid_gain_margin_db:g} dB")
+        failures.append(f"rigid-body gain margin {rigid_gm:.1f} dB at {rigid_gm_w:.3g} rad/s < {req.rigid_gain_margin_db:g} dB")
     if rigid_pm < req.rigid_phase_margin_deg:
-        failures.append(f"rigid-body phase margin {rigid_pm:.0f} deg < {req.rigid_phase_margin_deg:g} deg")
+        failures.append(f"rigid-body phase margin {rigid_pm:.0f} deg at {rigid_pm_w:.3g} rad/s < {req.rigid_phase_margin_deg:g} deg")
     elastic = []
     for p in ol_elastic:
         band = (w >= (1 - req.elastic_band) * p.freq_rad_s) & (w <= (1 + req.elastic_band) * p.freq_rad_s)
@@ -378,7 +390,7 @@ def loop_margins(L: np.ndarray, w: np.ndarray, *, ol_elastic=(), req: Requiremen
                                 f" without {req.elastic_phase_margin_deg:g} deg of phase margin")
         elastic.append((p.mode, peak, how))
     margins = Margins(tuple((wc, pm) for wc, pm, _ in gcs), tuple(pcs), rigid_gm, rigid_pm, alpha, dgm, dpm, delay,
-                      tuple(failures))
+                      tuple(failures), rigid_gm_w, rigid_pm_w)
     return margins, elastic
 
 

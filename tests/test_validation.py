@@ -38,6 +38,30 @@ def test_margins_of_a_hand_made_loop():
     assert m.disk_gain_margin_db <= gms[0] + 1e-9 and m.disk_phase_margin_deg <= pm + 1e-9
 
 
+def test_a_crossing_between_or_above_the_elastic_modes_is_held_to_the_rigid_body_requirement():
+    """L = 2/(s(s/2+1)) - 0.6 * band-pass(300 rad/s): the rigid crossover has PM = 90 - atan(w_c/2) deg with
+    w_c^2 = 2(sqrt(5) - 1), and at 300 rad/s L = -0.6 exactly, a phase crossing with GM = 20 log10(1/0.6) = 4.44 dB
+    (an actuator-like resonance). Outside every elastic band it must fail the 6 dB requirement (it once escaped:
+    only crossings below 0.65 of the lowest elastic frequency were checked); inside a mode's band it is that
+    mode's business, not the rigid loop's."""
+    from collections import namedtuple
+
+    Mode = namedtuple("Mode", "mode freq_rad_s")
+    w = np.geomspace(1e-2, 2e3, 100000)
+    s = 1j * w
+    wr, z = 300.0, 0.05
+    L = 2 / (s * (s / 2 + 1)) - 0.6 * (2 * z * wr * s) / (s ** 2 + 2 * z * wr * s + wr ** 2)
+    wc = math.sqrt(2 * (math.sqrt(5) - 1))
+    m, _ = loop_margins(L, w, ol_elastic=[Mode(1, 30.0)])
+    assert m.rigid_phase_margin_deg == pytest.approx(90 - math.degrees(math.atan(wc / 2)), abs=0.05)
+    assert m.rigid_gain_margin_db == pytest.approx(20 * math.log10(1 / 0.6), abs=0.01)
+    assert m.rigid_gain_margin_w == pytest.approx(wr, rel=1e-4)
+    assert any("rigid-body gain margin 4.4 dB at 300 rad/s" in f for f in m.failures)
+    m_in, el = loop_margins(L, w, ol_elastic=[Mode(1, wr)])
+    assert m_in.rigid_gain_margin_db == float("inf") and not m_in.failures
+    assert el[0][0] == 1 and el[0][2] == "phase"
+
+
 def test_disk_margin_of_a_known_loop():
     """L = k/s has |1+L|/|1-L| = 1 everywhere (alpha = 2): the disk margin is the whole right half of the gain axis."""
     w = _grid()
