@@ -52,13 +52,15 @@ def test_compare_end_to_end(tmp_path, capsys):
     cap = capsys.readouterr()
     assert rc == 0
     assert "validating" in cap.err  # progress
-    for name in ("lqr_m6", "lmi_all", "hinf_m10_x735"):
+    names = {"lqr_m6", "lmi_all", "lmi_full", "hinf_m10_x735"}
+    for name in sorted(names):
         assert name in cap.out
         for fig in (f"poles_{name}.png", f"loop_{name}.png", f"response_{name}.png"):
             assert (out / fig).read_bytes()[:4] == b"\x89PNG"
     rows = list(csv.DictReader((out / "comparison.csv").open()))
-    assert {r["design"] for r in rows} == {"lqr_m6", "lmi_all", "hinf_m10_x735"}
+    assert {r["design"] for r in rows} == names
     assert all(r["stable_all"] == "True" for r in rows)
+    assert "lmi_full: PASS" in cap.out and "lqr_m6: PASS" in cap.out
     assert (out / "comparison.md").read_text().startswith("# Design comparison")
     assert (out / "robust_margins.png").exists() and (out / "pole_map_open_loop.png").exists()
     assert not list(out.glob(".*tmp"))

@@ -149,3 +149,31 @@ def test_a_failed_backoff_resolve_does_not_leave_its_iterate(monkeypatch):
     assert d.diagnostics["solver_status_backoff"] == "user_limit"
     np.testing.assert_allclose(d.controller.D, ref.controller.D, rtol=1e-9, atol=1e-12)
     assert d.status == ref.status
+
+
+def test_solver_options_reach_the_solver_and_bad_ones_are_named():
+    d = design_lmi(FAM, LMISpec(name="it1", members=((6.0, 2.0),), solver_options={"max_iter": 1}))
+    assert d.status is Status.FAILED and d.controller is None
+    assert d.diagnostics["solver_status"] == "user_limit"
+    with pytest.raises(ValueError, match=r"refused the options \['bogus'\].*bogus"):
+        design_lmi(FAM, LMISpec(members=((6.0, 2.0),), solver_options={"bogus": 1}))
+    with pytest.raises(SynthesisInputError, match="solver_options must be a table"):
+        LMISpec(solver_options={"tol_feas": [1e-7]})
+
+
+def test_whole_model_reference_passes_validation_on_every_member():
+    """designs/lmi_full.toml: one gain, all seven elastic modes in the design model, decay 0.2 -- the LMI reference
+    that meets every validation check (stability, actuator limits, rigid-body and elastic-mode margins) on the full
+    model of all ten members, with the decay rate met by the closed-loop eigenvalues of each."""
+    from robust_hsv.synthesis.specs import default_designs_dir, load_spec
+    from robust_hsv.validation import validate
+
+    spec = load_spec(default_designs_dir() / "lmi_full.toml")
+    d = design_lmi(FAM, spec)
+    assert d.ok and d.diagnostics["worst_margin"] >= 0.0
+    assert len(d.diagnostics["member_margins"]) == len(FAM)
+    r = validate(d, FAM, robust=False)
+    assert r.stable_all and r.failures() == [], r.failures()
+    assert r.verdict.startswith("PASS")
+    assert r.worst_abscissa < 0 and r.gain_margin_db >= 6.0 and r.phase_margin_deg >= 45.0
+    assert all(e.stabilization in ("gain", "phase") for m in r.members for e in m.elastic)

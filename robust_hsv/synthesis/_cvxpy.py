@@ -9,6 +9,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+from ..errors import InputError
 from .design import Status
 
 __all__ = ["SolveResult", "solve", "STATUS_MAP"]
@@ -63,6 +64,8 @@ def solve(problem, *, solver: str = "CLARABEL", time_limit_s: float = 60.0, **op
     retried = ""
     try:
         _solve(problem, name, opts)
+    except TypeError as exc:  # an option the solver does not know (cvxpy passes them through)
+        raise InputError(f"solver {name} refused the options {sorted(options)}: {exc}") from None
     except cp.error.SolverError as exc:
         if name != "CLARABEL":
             total = time.perf_counter() - t0

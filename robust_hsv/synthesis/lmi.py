@@ -104,6 +104,10 @@ class LMISpec:
         ``diagnostics['solver_status_backoff']``; for 'guaranteed_cost' it
         often ends 'user_limit' or with a solver error).
     time_limit_s : float
+    solver_options : dict or None
+        Passed to the solver as they are (Clarabel: e.g. ``tol_gap_abs``,
+        ``tol_feas``, ``max_iter``); the result is verified by eigenvalues
+        and residuals whatever they are.
     """
 
     name: str = "lmi"
@@ -123,6 +127,7 @@ class LMISpec:
     margin: float = 1e-6
     backoff: float = 0.05
     time_limit_s: float = 60.0
+    solver_options: dict | None = None
 
     def __post_init__(self):
         if isinstance(self.region, dict):
@@ -138,6 +143,12 @@ class LMISpec:
             raise SynthesisInputError(f"max_gain must be a positive number or None, got {self.max_gain!r}")
         if self.objective == "min_gamma" and self.hinf is None:
             raise SynthesisInputError("objective 'min_gamma' needs an hinf channel")
+        if self.solver_options is not None:
+            ok = isinstance(self.solver_options, dict) and all(
+                isinstance(k, str) and isinstance(v, (bool, int, float, str)) for k, v in self.solver_options.items())
+            if not ok:
+                raise SynthesisInputError(f"solver_options must be a table of option = number/bool/string, "
+                                          f"got {self.solver_options!r}")
         if self.objective == "guaranteed_cost":
             if not isinstance(self.Q, dict) or not self.Q:
                 raise SynthesisInputError("objective 'guaranteed_cost' needs Q = {state: weight}")
@@ -297,7 +308,8 @@ def design_lmi(members, spec: LMISpec) -> Design:
         obj = cp.Minimize(0)
     prob = cp.Problem(obj, cons)
     diag["build_time_s"] = time.perf_counter() - t0
-    res = solve(prob, solver=spec.solver, time_limit_s=spec.time_limit_s)
+    opts = dict(spec.solver_options or {})
+    res = solve(prob, solver=spec.solver, time_limit_s=spec.time_limit_s, **opts)
     diag.update(compile_time_s=res.compile_time_s, solver_time_s=res.solver_time_s, solver=res.solver,
                 solver_status=res.solver_status, vertices_used=[[ms[i].mach, ms[i].alpha0] for i in use],
                 n_states=n, n_lmis=len(lmis))
@@ -313,7 +325,7 @@ def design_lmi(members, spec: LMISpec) -> Design:
         # keep the first solution, so that a failed re-solve cannot leave its iterate behind
         first = [(v, v.value) for v in prob.variables()]
         prob2 = cp.Problem(cp.Minimize(0), cons + [objective <= (1.0 + spec.backoff) * best])
-        res2 = solve(prob2, solver=spec.solver, time_limit_s=spec.time_limit_s)
+        res2 = solve(prob2, solver=spec.solver, time_limit_s=spec.time_limit_s, **opts)
         diag.update(compile_time_s=res.compile_time_s + res2.compile_time_s,
                     solver_time_s=res.solver_time_s + res2.solver_time_s, solver_status_backoff=res2.solver_status)
         if res2.status.has_controller:
