@@ -65,6 +65,8 @@ def solve(problem, *, solver: str = "CLARABEL", time_limit_s: float = 60.0, **op
     try:
         _solve(problem, name, opts)
     except TypeError as exc:  # an option the solver does not know (cvxpy passes them through)
+        if not options:
+            raise
         raise InputError(f"solver {name} refused the options {sorted(options)}: {exc}") from None
     except cp.error.SolverError as exc:
         if name != "CLARABEL":
