@@ -376,14 +376,13 @@ def loop_margins(L: np.ndarray, w: np.ndarray, *, ol_elastic=(), req: Requiremen
     if rigid_pm < req.rigid_phase_margin_deg:
         failures.append(f"rigid-body phase margin {rigid_pm:.0f} deg at {rigid_pm_w:.3g} rad/s < {req.rigid_phase_margin_deg:g} deg")
     elastic = []
-    for p in ol_elastic:
-        band = (w >= (1 - req.elastic_band) * p.freq_rad_s) & (w <= (1 + req.elastic_band) * p.freq_rad_s)
+    for p, (lo, hi) in zip(ol_elastic, bands):
+        band = (w >= lo) & (w <= hi)
         peak = 20 * math.log10(max(np.max(mag[band]), 1e-300)) if np.any(band) else -np.inf
         if peak <= -req.elastic_gain_stabilization_db:
             how = "gain"
         else:
-            in_band = [abs(pm) for wc, pm, _ in gcs
-                       if (1 - req.elastic_band) * p.freq_rad_s <= wc <= (1 + req.elastic_band) * p.freq_rad_s]
+            in_band = [abs(pm) for wc, pm, _ in gcs if lo <= wc <= hi]
             how = "phase" if stable and all(x >= req.elastic_phase_margin_deg for x in in_band) else "insufficient"
             if how == "insufficient":
                 failures.append(f"elastic mode {p.mode}: |L| peaks at {peak:.1f} dB (> -{req.elastic_gain_stabilization_db:g})"
