@@ -52,7 +52,7 @@ def test_compare_end_to_end(tmp_path, capsys):
     cap = capsys.readouterr()
     assert rc == 0
     assert "validating" in cap.err  # progress
-    names = {"lqr_m6", "lmi_all", "lmi_full", "hinf_m10_x735"}
+    names = {"lqr_m6", "lmi_all", "lmi_full", "hinf_m10_x735", "hinf_state_m6"}
     for name in sorted(names):
         assert name in cap.out
         for fig in (f"poles_{name}.png", f"loop_{name}.png", f"response_{name}.png"):
@@ -60,7 +60,8 @@ def test_compare_end_to_end(tmp_path, capsys):
     rows = list(csv.DictReader((out / "comparison.csv").open()))
     assert {r["design"] for r in rows} == names
     assert all(r["stable_all"] == "True" for r in rows)
-    assert "lmi_full: PASS" in cap.out and "lqr_m6: PASS" in cap.out
+    for name in ("lmi_full", "lqr_m6", "hinf_state_m6"):
+        assert f"{name}: PASS" in cap.out
     assert (out / "comparison.md").read_text().startswith("# Design comparison")
     assert (out / "robust_margins.png").exists() and (out / "pole_map_open_loop.png").exists()
     assert not list(out.glob(".*tmp"))
@@ -99,7 +100,7 @@ def test_design_command_writes_loadable_designs(tmp_path, capsys):
     rc = main(["design", "--out", str(tmp_path)])
     assert rc == 0
     out = capsys.readouterr().out
-    for name in ("lqr_m6", "lmi_all", "hinf_m10_x735"):
+    for name in ("lqr_m6", "lmi_all", "hinf_m10_x735", "hinf_state_m6"):
         assert f"{name} [" in out
         d = load_design(tmp_path / f"{name}.json")
         assert d.ok and d.name == name

@@ -82,7 +82,7 @@ def test_spec_file_errors(tmp_path):
     with pytest.raises(SpecFileError, match=r"unknown key 'RR' for method 'lqr'; allowed: \["):
         load_spec(p)
     p.write_text('name = "x"\nmethod = "pid"\n')
-    with pytest.raises(SpecFileError, match=r"'method' must be one of \['hinf', 'lmi', 'lqr'\]"):
+    with pytest.raises(SpecFileError, match=r"'method' must be one of \['hinf', 'hinf_state', 'lmi', 'lqr'\]"):
         load_spec(p)
     p.write_text('name = "x"\nmethod = "lmi"\n[region]\nmin_damping = 2.0\n')
     with pytest.raises(SpecFileError, match="min_damping must be in"):

@@ -9,7 +9,8 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["SynthesisInputError", "pick_member", "pick_members", "pbh_uncontrollable", "pbh_unobservable", "pbh_sigmas", "timer"]
+__all__ = ["SynthesisInputError", "pick_member", "pick_members", "pbh_uncontrollable", "pbh_unobservable", "pbh_sigmas", "timer",
+           "state_weights", "check_state_feedback_pairs", "riccati_residual"]
 
 
 class SynthesisInputError(InputError):
@@ -86,3 +87,60 @@ def timer(out: dict, key: str):
         yield
     finally:
         out[key] = time.perf_counter() - t0
+
+
+def state_weights(Q: dict, R, dm, *, what: str = "Q") -> tuple:
+    """Diagonal state weights given by state name and a control weight, checked against a design model.
+
+    ``dm`` is a :class:`~robust_hsv.synthesis.models.DesignModel` or the
+    tuple of its state names.
+
+    Returns
+    -------
+    (Q, R) : (ndarray (n, n), ndarray (1, 1))
+        States the dict does not name get weight 0.
+
+    Raises
+    ------
+    SynthesisInputError
+        A name the design model does not have (its states listed), a negative
+        or non-finite weight, R <= 0.
+    """
+    states = tuple(getattr(dm, "states", dm))
+    unknown = [k for k in Q if k not in states]
+    if unknown:
+        how = f" (h={dm.h!r}, elastic_modes={list(dm.elastic_modes)})" if hasattr(dm, "h") else ""
+        raise SynthesisInputError(
+            f"{what} names state(s) {unknown} that the design model does not have; its states are {list(states)}{how}")
+    try:
+        q = np.array([float(Q.get(n, 0.0)) for n in states])
+        r = float(R)
+    except (TypeError, ValueError):
+        raise SynthesisInputError(f"{what} and R must be numbers, got {dict(Q)} and {R!r}") from None
+    if np.any(q < 0) or not np.all(np.isfinite(q)):
+        raise SynthesisInputError(f"{what} weights must be finite and >= 0, got {dict(Q)}")
+    if not np.isfinite(r) or r <= 0:
+        raise SynthesisInputError(f"R must be a positive number, got {R!r}")
+    return np.diag(q), np.atleast_2d(r)
+
+
+def check_state_feedback_pairs(A, B, Q, *, what: str = "Q"):
+    """(A, B) stabilizable and (sqrt(Q), A) detectable, or a SynthesisInputError naming the eigenvalues."""
+    bad = pbh_uncontrollable(A, B)
+    if bad:
+        raise SynthesisInputError(f"(A, B) is not stabilizable: eigenvalue(s) {[round(l.real, 6) for l, _ in bad]} "
+                                  "cannot be moved by delta_cmd")
+    bad = pbh_unobservable(A, np.sqrt(Q))
+    if bad:
+        raise SynthesisInputError(
+            f"({what}, A) is not detectable: unstable eigenvalue(s) "
+            f"{[complex(round(l.real, 6), round(l.imag, 6)) for l, _ in bad]} are not weighted by {what}; "
+            "weight a state that sees them")
+
+
+def riccati_residual(A, G, Q, X) -> float:
+    """Relative residual of A'X + XA - X G X + Q = 0 (G = B R^-1 B', indefinite for H-infinity)."""
+    XGX = X @ G @ X
+    res = A.T @ X + X @ A - XGX + Q
+    scale = np.linalg.norm(A.T @ X, 1) * 2 + np.linalg.norm(XGX, 1) + np.linalg.norm(Q, 1)
+    return float(np.linalg.norm(res, 1) / max(scale, 1e-300))

@@ -88,7 +88,7 @@ class Design:
     ----------
     name : str
     method : str
-        'lqr', 'hinf' or 'lmi'.
+        'lqr', 'hinf' (output feedback), 'hinf_state' (H-infinity state feedback) or 'lmi'.
     controller : control.StateSpace or None
         Inputs: the measured signals; output ``delta_cmd``. ``None`` unless
         ``status.has_controller``.

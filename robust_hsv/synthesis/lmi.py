@@ -39,7 +39,7 @@ from ..scaling import balancing_scaling, identity_scaling
 from ..uncertainty._systems import pack, signals_of
 from ..uncertainty.polytope import Polytope
 from ._cvxpy import solve
-from .common import SynthesisInputError, pick_members
+from .common import SynthesisInputError, pick_members, state_weights
 from .design import Design, DesignModelInfo, Status
 from .models import design_model
 from .regions import PoleRegion
@@ -265,15 +265,11 @@ def design_lmi(members, spec: LMISpec) -> Design:
                                                  [Z, np.zeros((nz, 1)), -gamma * np.eye(nz)]])))
     W = None
     if spec.objective == "guaranteed_cost":
-        unknown = [k for k in spec.Q if k not in states]
-        if unknown:
-            raise SynthesisInputError(f"Q names state(s) {unknown} that the design model does not have ({list(states)})")
-        q = np.array([float(spec.Q.get(s_, 0.0)) for s_ in states])
-        if np.any(q < 0):
-            raise SynthesisInputError(f"Q weights must be >= 0, got {dict(spec.Q)}")
+        Qm, Rm = state_weights(spec.Q, spec.R, states)
+        q = np.diag(Qm)
         keep = q > 0
         Qh = (np.diag(np.sqrt(q)) * d[None, :])[keep]  # Q^1/2 D on the weighted states
-        rh_ = math.sqrt(float(spec.R))
+        rh_ = math.sqrt(float(Rm[0, 0]))
         nq = Qh.shape[0]
         for k, (A, B) in enumerate(zip(Asc, Bsc)):
             M = A @ X + B @ Y

@@ -17,7 +17,9 @@ import numpy as np
 import scipy.linalg
 
 from ..scaling import balancing_scaling, identity_scaling
-from .common import SynthesisInputError, pbh_uncontrollable, pbh_unobservable, pick_member, timer
+from .common import (
+    SynthesisInputError, check_state_feedback_pairs, pick_member, riccati_residual, state_weights, timer,
+)
 from .design import Design, DesignModelInfo, Status
 from .models import design_model
 
@@ -60,10 +62,7 @@ class LQRSpec:
 
 
 def _riccati_residual(A, B, Q, R, P) -> float:
-    Rinv_BtP = np.linalg.solve(R, B.T @ P)
-    res = A.T @ P + P @ A - P @ B @ Rinv_BtP + Q
-    scale = np.linalg.norm(A.T @ P, 1) * 2 + np.linalg.norm(P @ B @ Rinv_BtP, 1) + np.linalg.norm(Q, 1)
-    return float(np.linalg.norm(res, 1) / max(scale, 1e-300))
+    return riccati_residual(A, B @ np.linalg.solve(R, B.T), Q, P)
 
 
 def design_lqr(members, spec: LQRSpec) -> Design:
@@ -96,27 +95,8 @@ def design_lqr(members, spec: LQRSpec) -> Design:
     with timer(diag, "build_time_s"):
         dm = design_model(member, elastic_modes=spec.elastic_modes, h=spec.h, unmodelled=spec.unmodelled)
         A, B = dm.sys.A, dm.sys.B
-        unknown = [k for k in spec.Q if k not in dm.states]
-        if unknown:
-            raise SynthesisInputError(
-                f"Q names state(s) {unknown} that the design model does not have; its states are {list(dm.states)} "
-                f"(h={spec.h!r}, elastic_modes={list(dm.elastic_modes)})")
-        q = np.array([float(spec.Q.get(n, 0.0)) for n in dm.states])
-        if np.any(q < 0) or not np.all(np.isfinite(q)):
-            raise SynthesisInputError(f"Q weights must be finite and >= 0, got {dict(spec.Q)}")
-        R = np.atleast_2d(float(spec.R))
-        if not np.all(np.isfinite(R)) or R[0, 0] <= 0:
-            raise SynthesisInputError(f"R must be a positive number, got {spec.R!r}")
-        Q = np.diag(q)
-        bad = pbh_uncontrollable(A, B)
-        if bad:
-            raise SynthesisInputError(f"(A, B) is not stabilizable: eigenvalue(s) {[round(l.real, 6) for l, _ in bad]} "
-                                      "cannot be moved by delta_cmd")
-        bad = pbh_unobservable(A, np.sqrt(Q))
-        if bad:
-            raise SynthesisInputError(
-                f"(Q, A) is not detectable: unstable eigenvalue(s) {[complex(round(l.real, 6), round(l.imag, 6)) for l, _ in bad]} "
-                "are not weighted by Q; weight a state that sees them")
+        Q, R = state_weights(spec.Q, spec.R, dm)
+        check_state_feedback_pairs(A, B, Q)
         if spec.scaling not in ("balance", "none"):
             raise SynthesisInputError(f"scaling must be 'balance' or 'none', got {spec.scaling!r}")
         S = balancing_scaling(A) if spec.scaling == "balance" else identity_scaling(A.shape[0])

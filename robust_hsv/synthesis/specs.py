@@ -21,14 +21,15 @@ from pathlib import Path
 
 from ..errors import InputError
 from .hinf import HinfSpec, design_hinf
+from .hinf_state import HinfStateSpec, design_hinf_state
 from .lmi import LMISpec, design_lmi
 from .lqr import LQRSpec, design_lqr
 
 __all__ = ["SpecFileError", "load_spec", "spec_from_dict", "reference_specs", "synthesize", "default_designs_dir",
            "SPEC_CLASSES", "spec_stations"]
 
-SPEC_CLASSES = {"lqr": LQRSpec, "hinf": HinfSpec, "lmi": LMISpec}
-_DESIGNERS = {"lqr": design_lqr, "hinf": design_hinf, "lmi": design_lmi}
+SPEC_CLASSES = {"lqr": LQRSpec, "hinf": HinfSpec, "hinf_state": HinfStateSpec, "lmi": LMISpec}
+_DESIGNERS = {"lqr": design_lqr, "hinf": design_hinf, "hinf_state": design_hinf_state, "lmi": design_lmi}
 _TUPLES = {"design_point", "elastic_modes", "measure", "members"}
 
 
