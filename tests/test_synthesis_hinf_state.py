@@ -133,3 +133,9 @@ def test_bad_weights_and_spec_files(tmp_path):
         load_spec(p)
     with pytest.raises(TypeError, match="takes an HinfStateSpec"):
         design_hinf_state(FAM, LQRSpec())
+
+
+def test_time_limit_gives_failed_status():
+    d = design_hinf_state(FAM, HinfStateSpec(name="t", timeout_s=1e-4))
+    assert d.status is Status.FAILED and d.controller is None
+    assert "did not finish" in d.message and "timeout_s" in d.message

@@ -239,21 +239,21 @@ def design_hinf_state(members, spec: HinfStateSpec) -> Design:
     def result(status, ctrl=None, msg=""):
         return Design(spec.name, METHOD, ctrl, info, spec.to_dict(), status, diag, msg, member.data_identity)
 
+    gmin = sol = None
     try:
         with timer(diag, "solve_time_s"):
-            gmin, solves = run_with_timeout(_bisect, As, G2s, G1s, Qs, spec.gamma0, spec.gamma_max, spec.gtol,
-                                            timeout=spec.timeout_s)
-            diag["riccati_solves"] = solves
-            if gmin is None:
-                return result(Status.INFEASIBLE, msg=f"no gamma up to gamma_max = {spec.gamma_max:g} admits a "
-                                                     "stabilizing Riccati solution X >= 0; enlarge gamma_max or "
-                                                     "shrink the disturbances")
-            gamma = spec.gamma_factor * gmin
-            sol = run_with_timeout(_solve, As, G2s, G1s, Qs, gamma, timeout=spec.timeout_s)
+            gmin, diag["riccati_solves"] = run_with_timeout(_bisect, As, G2s, G1s, Qs, spec.gamma0, spec.gamma_max,
+                                                            spec.gtol, timeout=spec.timeout_s)
+            if gmin is not None:
+                sol = run_with_timeout(_solve, As, G2s, G1s, Qs, spec.gamma_factor * gmin, timeout=spec.timeout_s)
     except SlycotTimeout as exc:
         return result(Status.FAILED, msg=f"{exc}; try a larger timeout_s")
     except (SlycotFailure, RuntimeError) as exc:
         return result(Status.FAILED, msg=f"the Riccati solver failed: {exc}")
+    if gmin is None:
+        return result(Status.INFEASIBLE, msg=f"no gamma up to gamma_max = {spec.gamma_max:g} admits a stabilizing "
+                                             "Riccati solution X >= 0; enlarge gamma_max or shrink the disturbances")
+    gamma = spec.gamma_factor * gmin
     diag.update(gamma_min=float(gmin), gamma=float(gamma))
     if sol is None:
         return result(Status.FAILED, msg=f"no admissible Riccati solution at gamma = {gamma:g} although gamma_min = "
