@@ -107,6 +107,8 @@ def state_weights(Q: dict, R, dm, *, what: str = "Q") -> tuple:
         or non-finite weight, R <= 0.
     """
     states = tuple(getattr(dm, "states", dm))
+    if not isinstance(Q, dict):
+        raise SynthesisInputError(f"{what} must be a table of state weights {{state name: weight}}, got {Q!r}")
     unknown = [k for k in Q if k not in states]
     if unknown:
         how = f" (h={dm.h!r}, elastic_modes={list(dm.elastic_modes)})" if hasattr(dm, "h") else ""
