@@ -275,9 +275,11 @@ class ValidationReport:
         if f:
             return "WARN: stable on all members, but " + "; ".join(f)
         rob = f", robust k in [{self.robust_lower:.2g}, {self.robust_upper:.2g}]" if self.robust else ""
+        gm = f"{self.gain_margin_db:.1f} dB" if math.isfinite(self.gain_margin_db) else "none"
+        pm = f"{self.phase_margin_deg:.0f} deg" if math.isfinite(self.phase_margin_deg) else "none"
+        note = " (no crossing outside the elastic-mode bands)" if "none" in (gm, pm) else ""
         return (f"PASS: stable on all {len(self.members)}, elastic damping >= {100 * self.min_elastic_damping:.2f} % "
-                f"(open loop {100 * self.ol_min_elastic_damping:.2f} %), rigid GM {self.gain_margin_db:.1f} dB / "
-                f"PM {self.phase_margin_deg:.0f} deg{rob}")
+                f"(open loop {100 * self.ol_min_elastic_damping:.2f} %), rigid GM {gm} / PM {pm}{note}{rob}")
 
 
 # ----------------------------------------------------------------------------- pieces

@@ -139,3 +139,12 @@ def test_time_limit_gives_failed_status():
     d = design_hinf_state(FAM, HinfStateSpec(name="t", timeout_s=1e-4))
     assert d.status is Status.FAILED and d.controller is None
     assert "did not finish" in d.message and "timeout_s" in d.message
+
+
+def test_gain_near_gamma_min_crosses_in_the_mode1_band():
+    """Measured: at 1.1 gamma_min every gain crossing of the loop lies in an elastic-mode band; the verdict says so
+    instead of printing an infinite rigid-body phase margin."""
+    d = design_hinf_state(FAM, dataclasses.replace(load_spec(REF), name="near", gamma_factor=1.1))
+    rep = rh.validate(d, FAM, robust=False)
+    assert rep.phase_margin_deg == float("inf")
+    assert "PM none (no crossing outside the elastic-mode bands)" in rep.verdict and "inf" not in rep.verdict
