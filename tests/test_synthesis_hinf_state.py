@@ -148,3 +148,14 @@ def test_gain_near_gamma_min_crosses_in_the_mode1_band():
     rep = rh.validate(d, FAM, robust=False)
     assert rep.phase_margin_deg == float("inf")
     assert "PM none (no crossing outside the elastic-mode bands)" in rep.verdict and "inf" not in rep.verdict
+
+
+def test_keeping_h_is_said():
+    d = design_hinf_state(FAM, HinfStateSpec(name="t", h="keep", input_rad=0.0))
+    assert d.ok and "h" in d.measures
+    assert "h is in the design model" in d.message and "Q does not weight h" in d.message
+    assert "h is in the design model" in d.summary()
+    w = design_hinf_state(FAM, HinfStateSpec(name="t", h="keep", input_rad=0.0,
+                                             Q={"theta": 100.0, "thetadot": 1.0, "h": 1e-6}))
+    assert "Q does not weight h" not in w.message
+    assert design_hinf_state(FAM, HinfStateSpec(name="t", input_rad=0.0)).message == ""

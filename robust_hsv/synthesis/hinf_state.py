@@ -208,7 +208,9 @@ def design_hinf_state(members, spec: HinfStateSpec) -> Design:
         ``riccati_residual_unscaled``, ``closed_loop_abscissa``,
         ``riccati_solves``, ``build_time_s``, ``solve_time_s``. Status
         ``infeasible`` when no gamma up to ``gamma_max`` admits a solution,
-        ``failed`` on a time-out or a result that does not check out.
+        ``failed`` on a time-out or a result that does not check out. With
+        h kept in the design model the message says so, and where its pole
+        near the origin ends.
 
     Raises
     ------
@@ -281,4 +283,15 @@ def design_hinf_state(members, spec: HinfStateSpec) -> Design:
         return result(Status.FAILED, msg=f"the closed-loop norm {diag['gamma_verified']:.4g} exceeds gamma = "
                                          f"{gamma:.4g}: the Riccati solution does not check out")
     ok = diag["riccati_residual"] < 1e-8 and diag["gamma_verified"] is not None
-    return result(Status.OPTIMAL if ok else Status.INACCURATE, ctrl)
+    return result(Status.OPTIMAL if ok else Status.INACCURATE, ctrl, _h_note(dm, A, Acl, Q))
+
+
+def _h_note(dm, A, Acl, Q) -> str:
+    """What keeping h in the design model does, said in the Design's message ('' when h is dropped)."""
+    if "h" not in dm.states:
+        return ""
+    p_ol = min(np.linalg.eigvals(A), key=abs)
+    p_cl = min(np.linalg.eigvals(Acl), key=abs)
+    weighted = Q[dm.states.index("h"), dm.states.index("h")] > 0
+    return (f"h is in the design model (an outer-loop quantity; h='drop' leaves it out): its pole near the origin "
+            f"moves from {p_ol.real:.2g} to {p_cl.real:.2g} 1/s" + ("" if weighted else ", Q does not weight h"))
