@@ -95,20 +95,24 @@ class HinfStateSpec:
     timeout_s: float = 30.0
 
     def __post_init__(self):
-        for k in ("moment_deg", "input_rad"):
+        def number(k):
             v = getattr(self, k)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
-                raise SynthesisInputError(f"{k} must be a number >= 0, got {v!r}")
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+                raise SynthesisInputError(f"{k} must be a finite number, got {v!r}")
+            return v
+
+        for k in ("moment_deg", "input_rad"):
+            if number(k) < 0:
+                raise SynthesisInputError(f"{k} must be a number >= 0, got {getattr(self, k)!r}")
         if self.moment_deg == 0 and self.input_rad == 0:
             raise SynthesisInputError("moment_deg and input_rad are both 0: the design needs a disturbance w; "
                                       "give at least one of them a positive size")
-        g = self.gamma_factor
-        if not isinstance(g, (int, float)) or isinstance(g, bool) or not math.isfinite(g) or g <= 1:
-            raise SynthesisInputError(f"gamma_factor must be a number > 1 (at gamma_min the gain is unbounded), got {g!r}")
+        if number("gamma_factor") <= 1:
+            raise SynthesisInputError(f"gamma_factor must be a number > 1 (at gamma_min the gain is unbounded), "
+                                      f"got {self.gamma_factor!r}")
         for k in ("gamma0", "gamma_max", "gtol", "timeout_s"):
-            v = getattr(self, k)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
-                raise SynthesisInputError(f"{k} must be a positive number, got {v!r}")
+            if number(k) <= 0:
+                raise SynthesisInputError(f"{k} must be a positive number, got {getattr(self, k)!r}")
         if self.gamma0 > self.gamma_max:
             raise SynthesisInputError(f"gamma0 ({self.gamma0:g}) must not exceed gamma_max ({self.gamma_max:g})")
 
@@ -138,14 +142,14 @@ def disturbance_inputs(dm, spec: HinfStateSpec) -> tuple:
 
 
 def _solve(A, G2, G1, Q, gamma):
-    """sb02md on A'X + XA - X (G2 - G1/gamma^2) X + Q = 0: (X, closed-loop eigenvalues) or None when none is admissible."""
+    """sb02md on A'X + XA - X (G2 - G1/gamma^2) X + Q = 0: the admissible X, or None when there is none."""
     import slycot
 
     n = A.shape[0]
     G = G2 - G1 / gamma ** 2
     G = (G + G.T) / 2
     try:
-        X, rcond, w, *_ = slycot.sb02md(n, A.copy(), G, Q.copy(), "C", sort="S")
+        X, *_ = slycot.sb02md(n, A.copy(), G, Q.copy(), "C", sort="S")
     except (slycot.exceptions.SlycotArithmeticError, ValueError, np.linalg.LinAlgError):
         return None
     X = (np.asarray(X) + np.asarray(X).T) / 2
@@ -154,10 +158,15 @@ def _solve(A, G2, G1, Q, gamma):
     lam = np.linalg.eigvalsh(X)
     if lam.min() < -1e-9 * max(1.0, abs(lam).max()):
         return None
-    eig = np.linalg.eigvals(A - G @ X)
-    if eig.real.max() >= 0 or riccati_residual(A, G, Q, X) > 1e-6:
+    if np.linalg.eigvals(A - G @ X).real.max() >= 0 or riccati_residual(A, G, Q, X) > 1e-6:
         return None
-    return X, eig
+    return X
+
+
+def _central(A, G2, G1, Q, gamma0, gamma_max, gtol, factor):
+    """gamma_min, the solves it took, and X at factor x gamma_min (None, solves, None when nothing is admissible)."""
+    gmin, solves = _bisect(A, G2, G1, Q, gamma0, gamma_max, gtol)
+    return gmin, solves, (None if gmin is None else _solve(A, G2, G1, Q, factor * gmin))
 
 
 def _bisect(A, G2, G1, Q, gamma0, gamma_max, gtol):
@@ -241,13 +250,10 @@ def design_hinf_state(members, spec: HinfStateSpec) -> Design:
     def result(status, ctrl=None, msg=""):
         return Design(spec.name, METHOD, ctrl, info, spec.to_dict(), status, diag, msg, member.data_identity)
 
-    gmin = sol = None
     try:
         with timer(diag, "solve_time_s"):
-            gmin, diag["riccati_solves"] = run_with_timeout(_bisect, As, G2s, G1s, Qs, spec.gamma0, spec.gamma_max,
-                                                            spec.gtol, timeout=spec.timeout_s)
-            if gmin is not None:
-                sol = run_with_timeout(_solve, As, G2s, G1s, Qs, spec.gamma_factor * gmin, timeout=spec.timeout_s)
+            gmin, diag["riccati_solves"], Xs = run_with_timeout(_central, As, G2s, G1s, Qs, spec.gamma0, spec.gamma_max,
+                                                                spec.gtol, spec.gamma_factor, timeout=spec.timeout_s)
     except SlycotTimeout as exc:
         return result(Status.FAILED, msg=f"{exc}; try a larger timeout_s")
     except (SlycotFailure, RuntimeError) as exc:
@@ -257,14 +263,14 @@ def design_hinf_state(members, spec: HinfStateSpec) -> Design:
                                              "Riccati solution X >= 0; enlarge gamma_max or shrink the disturbances")
     gamma = spec.gamma_factor * gmin
     diag.update(gamma_min=float(gmin), gamma=float(gamma))
-    if sol is None:
+    if Xs is None:
         return result(Status.FAILED, msg=f"no admissible Riccati solution at gamma = {gamma:g} although gamma_min = "
                                          f"{gmin:g} had one; raise gamma_factor")
-    Xs, _ = sol
     Gs = G2s - G1s / gamma ** 2
     diag["riccati_residual"] = riccati_residual(As, Gs, Qs, Xs)
     X = Xs / np.outer(S.d, S.d)  # x' X x = xs' Xs xs
-    diag["riccati_residual_unscaled"] = riccati_residual(A, B2 @ np.linalg.solve(R, B2.T) - B1 @ B1.T / gamma ** 2, Q, X)
+    G = B2 @ np.linalg.solve(R, B2.T) - B1 @ B1.T / gamma ** 2
+    diag["riccati_residual_unscaled"] = riccati_residual(A, G, Q, X)
     K = S.gain_to_physical(-np.linalg.solve(R, B2s.T @ Xs))  # u = K x
     Acl = A + B2 @ K
     diag["closed_loop_abscissa"] = float(np.linalg.eigvals(Acl).real.max())
