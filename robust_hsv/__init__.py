@@ -43,6 +43,7 @@ from .loops import closed_loop, loop_transfer
 from .validation import Limits, Requirements, ValidationReport, validate
 from .robustness import RobustMargin, robust_margin
 from .report import comparison_rows, format_table
+from . import analysis
 
 __version__ = "0.1.0"
 

@@ -1,7 +1,11 @@
 """The ``robust-hsv`` command line: ``plants``, ``design`` and ``compare`` (the main job).
 
-Exit codes: 0 when the command ran, 2 for bad input (a one-line message on
-stderr naming the problem, no traceback).
+Exit codes: 0 when the command ran; 1 from ``compare --check`` when a design's
+verdict is not PASS (for a user's CI); 2 for bad input or a file-system error
+(a one-line message on stderr naming the problem, no traceback); 130 when
+interrupted. Only the workbench's own errors (:class:`robust_hsv.errors.WorkbenchError`)
+and file-system errors become exit 2; any other exception is a bug and shows
+its traceback.
 """
 
 from __future__ import annotations
@@ -56,6 +60,11 @@ def _build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--data", metavar="DIR", help="plant data folder (default: the repository's plants/)")
     cp.add_argument("--no-robust", action="store_true", help="skip the robust stability margin")
     cp.add_argument("--no-figures", action="store_true", help="write the tables only")
+    cp.add_argument("--check", action="store_true", help="exit 1 unless every design's verdict is PASS "
+                                                          "(for use in CI)")
+    cp.add_argument("--update-readme", metavar="FILE", help="rewrite the results table between the "
+                                                             "'<!-- results:begin -->' and '<!-- results:end -->' "
+                                                             "markers of FILE (e.g. README.md) from this run")
     return p
 
 
@@ -93,12 +102,14 @@ def _cmd_compare(args) -> int:
 
     from . import family
     from ._io import atomic_savefig
-    from .report import comparison_rows, format_table, write_tables
+    from .report import check_readme, comparison_rows, format_table, update_readme, write_tables
     from .synthesis.hinf import HinfSpec
     from .synthesis.specs import SpecFileError, default_designs_dir, reference_specs, spec_stations, synthesize
     from .validation import validate
 
     t0 = time.perf_counter()
+    if args.update_readme:  # refuse a README without the block before any work, not after it
+        check_readme(args.update_readme)
     specs = reference_specs(args.designs_dir or default_designs_dir())
     if args.designs:
         want = [n.strip() for n in args.designs.split(",") if n.strip()]
@@ -149,7 +160,14 @@ def _cmd_compare(args) -> int:
         for name, fig in figs:
             paths.append(atomic_savefig(fig, out / name, dpi=110))
             plt.close(fig)
+    if args.update_readme:
+        paths.append(update_readme(args.update_readme, rows))
     print(f"\nwrote {len(paths)} files to {out}/ in {time.perf_counter() - t0:.1f} s")
+    if args.check:
+        bad = [r["design"] for r in rows if not r["verdict"].startswith("PASS")] + [d.name for d in failed]
+        if bad:
+            print(f"robust-hsv compare --check: not PASS: {', '.join(bad)}", file=sys.stderr)
+            return 1
     return 0
 
 
@@ -179,6 +197,8 @@ def main(argv=None) -> int:
     matplotlib.use("Agg")  # files only: no window, on any machine
     parser = _build_parser()
     args = parser.parse_args(argv)
+    from .errors import WorkbenchError
+
     try:
         if args.command == "plants":
             return _cmd_plants(args)
@@ -186,12 +206,15 @@ def main(argv=None) -> int:
             return _cmd_design(args)
         if args.command == "compare":
             return _cmd_compare(args)
-    except (ValueError, TypeError) as exc:  # our errors subclass these; the message names the problem
+    except WorkbenchError as exc:  # the workbench's own errors: the message names the problem
         print(f"robust-hsv {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except OSError as exc:
+    except OSError as exc:  # the file system said no (the message names the path)
         print(f"robust-hsv {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"robust-hsv {args.command}: interrupted", file=sys.stderr)
+        return 130
     parser.error(f"unknown command {args.command!r}")
     return 2
 

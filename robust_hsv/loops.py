@@ -19,7 +19,7 @@ import numpy as np
 from .errors import InputError
 from .plant import INPUT_NAME
 
-__all__ = ["measurement_matrices", "closed_loop", "loop_transfer", "closed_loop_A_stack"]
+__all__ = ["measurement_matrices", "closed_loop", "loop_transfer", "broken_loop", "closed_loop_A_stack"]
 
 
 def measurement_matrices(G: ct.StateSpace, names) -> tuple:
@@ -83,6 +83,25 @@ def loop_transfer(G: ct.StateSpace, K: ct.StateSpace) -> ct.StateSpace:
     Gy = ct.ss(G.A, G.B, Cy, Dy)
     KG = ct.series(Gy, ct.ss(K.A, K.B, K.C, K.D))
     return ct.ss(KG.A, KG.B, -KG.C, -KG.D, inputs=["u_in"], outputs=["u_out"])
+
+
+def broken_loop(G: ct.StateSpace, K: ct.StateSpace):
+    """The loop broken at the actuator command as a :class:`~robust_hsv.analysis.BrokenLoop` (balanced).
+
+    ``L = -K G_y``: states G's then K's,
+    ``A_L = [[A, 0], [Bk Cy, Ak]]``, ``B_L = [B; Bk Dy]``, ``C_L = -[Dk Cy, Ck]``,
+    ``D_L = -Dk Dy``; closing it with loop gain 1 gives :func:`closed_loop`'s A.
+    """
+    from .analysis.margins import BrokenLoop
+
+    _check_K(G, K)
+    Cy, Dy = measurement_matrices(G, list(K.input_labels))
+    n, nk = G.nstates, K.nstates
+    A = np.block([[G.A, np.zeros((n, nk))], [K.B @ Cy, K.A]])
+    B = np.vstack([G.B, K.B @ Dy])
+    C = -np.hstack([K.D @ Cy, K.C])
+    D = -(K.D @ Dy)
+    return BrokenLoop.from_matrices(A, B, C, D)
 
 
 def closed_loop_A_stack(As, Bs, Cy_list, Dy_list, K: ct.StateSpace) -> np.ndarray:

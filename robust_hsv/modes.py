@@ -33,12 +33,12 @@ import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 
 from .data import N_MODES
+from .layout import ACTUATOR, ETA, N_STATES
 
 __all__ = ["PoleKind", "Pole", "ModeTable", "ModalBasis", "modal_basis", "classify_poles"]
 
-N_PLANT = 21
-_ETA = slice(2, 2 + N_MODES)
-_ACT = slice(18, 21)
+N_PLANT = N_STATES
+_ETA, _ACT = ETA, ACTUATOR
 _IMAG_TOL = 1e-9
 
 
@@ -96,9 +96,16 @@ class Pole:
 
 @dataclass(frozen=True)
 class ModeTable:
-    """The labelled poles of one model; conjugate pairs appear once (Im >= 0)."""
+    """The labelled poles of one model; conjugate pairs appear once (Im >= 0).
+
+    ``ambiguous`` lists, for a closed loop labelled by continuation, every
+    place where branches of different labels met and neither distance nor
+    eigenvector continuity told them apart: the labels of those branches are a
+    convention there, not a fact (empty when every label is decided).
+    """
 
     poles: tuple
+    ambiguous: tuple = ()
 
     def of_kind(self, kind) -> tuple:
         kind = PoleKind(kind)
@@ -250,7 +257,7 @@ def _balance(A: np.ndarray):
     return Ab, scale
 
 
-def _table(lam, kinds, modes, origin) -> ModeTable:
+def _table(lam, kinds, modes, origin, ambiguous=()) -> ModeTable:
     poles = []
     for k in range(len(lam)):
         if lam[k].imag < -_IMAG_TOL * max(1.0, abs(lam[k])):
@@ -258,34 +265,60 @@ def _table(lam, kinds, modes, origin) -> ModeTable:
         s = complex(lam[k].real, lam[k].imag if abs(lam[k].imag) > _IMAG_TOL * max(1.0, abs(lam[k])) else 0.0)
         o = complex(origin[k])
         poles.append(Pole(s, kinds[k], modes[k], complex(o.real, abs(o.imag))))
-    return ModeTable(tuple(poles))
+    return ModeTable(tuple(poles), tuple(ambiguous))
 
 
-def _track(A0: np.ndarray, A1: np.ndarray, lam0: np.ndarray, max_depth: int = 12):
+def _eig_matched(M: np.ndarray, ref: np.ndarray):
+    """Eigenvalues and unit right eigenvectors of M, ordered to match the eigenvalues ``ref`` (nearest, one-to-one)."""
+    lam, V = np.linalg.eig(M)
+    _, c = linear_sum_assignment(np.abs(ref[:, None] - lam[None, :]))
+    V = V[:, c]
+    return lam[c], V / np.linalg.norm(V, axis=0)
+
+
+def _track(A0: np.ndarray, A1: np.ndarray, lam0: np.ndarray, max_depth: int = 12, groups=None):
     """Follow the eigenvalues of A0 + tau (A1 - A0) from tau = 0 to 1.
 
-    Returns the permutation ``perm`` such that ``eig(A1)[perm[k]]`` is the
-    end of the branch that starts at ``lam0[k]``, and ``eig(A1)``. Steps are
-    bisected wherever a match is ambiguous (a pole moved more than a third of
-    the way to its nearest neighbour), so crossing branches are not swapped.
+    Returns ``(perm, eig(A1), ambiguous)``: ``eig(A1)[perm[k]]`` is the end of
+    the branch that starts at ``lam0[k]``. Each branch is predicted along its
+    last step's direction and matched to the nearest new eigenvalue (so two
+    branches that cross exactly pass through each other instead of bouncing
+    off); steps are bisected wherever a match is ambiguous (a pole landed more
+    than a third of the way to its nearest neighbour from where it was
+    predicted). Where ``max_depth``
+    halvings do not resolve it (two branches meet, as pitch, plunge and
+    controller roots do at a breakaway point), the ambiguous poles are matched
+    by eigenvector continuity (largest ``|v_i^H w_j|``) instead of distance.
+    ``groups`` (one label per branch) says which swaps would matter; every
+    such step whose eigenvectors do not decide it either (best overlap less
+    than 0.1 above the second) is returned in ``ambiguous`` as
+    ``(tau, eigenvalue, tuple of the groups involved)``.
     """
     dA = A1 - A0
     n = len(lam0)
     cur = lam0.copy()
+    vel = np.zeros(n, dtype=complex)  # d lambda / d tau of each branch, from its last step (the predictor)
     tau, step, depth = 0.0, 1.0 / 32, 0
+    ambiguous = []
     while tau < 1.0:
         t1 = min(1.0, tau + step)
         nxt = np.linalg.eigvals(A0 + t1 * dA)
-        D = np.abs(cur[:, None] - nxt[None, :])
+        pred = cur + vel * (t1 - tau)
+        D = np.abs(pred[:, None] - nxt[None, :])
         r, c = linear_sum_assignment(D)
         moved = D[r, c]
         gap = np.sort(np.abs(nxt[:, None] - nxt[None, :]) + np.diag(np.full(n, np.inf)), axis=1)[:, 0]
         scale = np.maximum(1e-9, 1e-6 * np.abs(nxt[c]))
-        ok = np.all(moved <= gap[c] / 3 + scale)
+        bad = moved > gap[c] / 3 + scale
+        ok = not np.any(bad)
         if not ok and depth < max_depth:
             step /= 2
             depth += 1
             continue
+        if not ok:
+            c = _match_by_vectors(A0 + tau * dA, A0 + t1 * dA, cur, nxt, c, np.nonzero(bad)[0], groups, tau,
+                                  ambiguous)
+        vel = (nxt[c] - cur) / (t1 - tau)
         cur = nxt[c]
         tau = t1
         if ok and depth > 0:
@@ -294,7 +327,31 @@ def _track(A0: np.ndarray, A1: np.ndarray, lam0: np.ndarray, max_depth: int = 12
     lam1 = np.linalg.eigvals(A1)
     D = np.abs(cur[:, None] - lam1[None, :])
     _, c = linear_sum_assignment(D)
-    return c, lam1
+    return c, lam1, ambiguous
+
+
+def _match_by_vectors(M0, M1, cur, nxt, c, bad_rows, groups, tau, ambiguous):
+    """Re-match the ambiguous branches ``bad_rows`` (and the poles they compete for) by eigenvector overlap."""
+    n = len(cur)
+    gap_rows = set(int(k) for k in bad_rows)
+    # the competitors: every branch whose match lies near an ambiguous pole
+    near = np.abs(nxt[c][:, None] - nxt[c][None, list(gap_rows)]).min(axis=1)
+    span = max(float(np.abs(cur[list(gap_rows)] - nxt[c][list(gap_rows)]).max()), 1e-12)
+    rows = sorted(gap_rows | set(np.nonzero(near <= 3 * span)[0].tolist()))
+    cols = [int(c[k]) for k in rows]
+    _, V = _eig_matched(M0, cur)
+    _, W = _eig_matched(M1, nxt)
+    O = np.abs(V[:, rows].conj().T @ W[:, cols])  # (rows, cols) overlaps in [0, 1]
+    rr, cc = linear_sum_assignment(-O)
+    c = c.copy()
+    for i, j in zip(rr, cc):
+        c[rows[i]] = cols[j]
+    if groups is not None and len({groups[k] for k in rows}) > 1:
+        srt = np.sort(O, axis=1)
+        decisive = srt[:, -1] - (srt[:, -2] if O.shape[1] > 1 else 0.0)
+        if np.any(decisive < 0.1):
+            ambiguous.append((float(tau), complex(cur[rows[0]]), tuple(sorted({str(groups[k]) for k in rows}))))
+    return c
 
 
 def classify_poles(sys_or_A, reference=None) -> ModeTable:
@@ -349,11 +406,17 @@ def classify_poles(sys_or_A, reference=None) -> ModeTable:
     lam0 = np.concatenate([basis.eigenvalues, lamK])
     kinds0 = list(basis.kinds) + [PoleKind.CONTROLLER] * len(lamK)
     modes0 = list(basis.modes) + [None] * len(lamK)
-    perm, lam1 = _track(A0, A, lam0)
+    groups = [f"elastic {m}" if k is PoleKind.ELASTIC else k.value for k, m in zip(kinds0, modes0)]
+    perm, lam1, amb = _track(A0, A, lam0, groups=groups)
     kinds, modes, origin = [None] * n, [None] * n, np.zeros(n, complex)
     for k in range(n):
         kinds[perm[k]], modes[perm[k]], origin[perm[k]] = kinds0[k], modes0[k], lam0[k]
-    return _table(lam1, kinds, modes, origin)
+    seen, notes = set(), []
+    for t, s, g in amb:  # one note per meeting (the two poles of a breakaway report it twice)
+        if (round(t, 3), g) not in seen:
+            seen.add((round(t, 3), g))
+            notes.append(f"{' / '.join(g)} branches meet near {s.real:.4g}{s.imag:+.4g}j (loop gain fraction {t:.3g})")
+    return _table(lam1, kinds, modes, origin, ambiguous=notes)
 
 
 def _plant_A(reference, basis: ModalBasis) -> np.ndarray:

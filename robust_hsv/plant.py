@@ -44,6 +44,7 @@ import numpy as np
 
 from .data import N_MODES, PlantData, load_plant_data
 from .errors import InputError, ScheduleError
+from .layout import I_HDDOT, I_THETADDOT, INPUT_NAME, N_STATES, STATE_NAMES, state_index
 from .sensors import acceleration_weights, check_station, sensor_names, sensor_rows
 
 __all__ = [
@@ -61,23 +62,7 @@ __all__ = [
     "state_index",
 ]
 
-STATE_NAMES = tuple(
-    ["h", "theta"] + [f"eta{j}" for j in range(1, N_MODES + 1)]
-    + ["hdot", "thetadot"] + [f"eta{j}dot" for j in range(1, N_MODES + 1)]
-    + ["a1", "a2", "a3"]
-)
-INPUT_NAME = "delta_cmd"
-N_STATES = len(STATE_NAMES)
-I_HDDOT, I_THETADDOT = 9, 10  # rows of A holding the rigid-body accelerations
 SURFACE_OUTPUTS = ("wing_pos", "wing_rate")
-
-
-def state_index(name: str) -> int:
-    """Index of a state of the 21-state model by name (Eq. (3) order)."""
-    try:
-        return STATE_NAMES.index(name)
-    except ValueError:
-        raise InputError(f"unknown state {name!r}; the states are {', '.join(STATE_NAMES)}") from None
 
 
 def _check_alpha0(data: PlantData, alpha0) -> float:

@@ -250,33 +250,45 @@ def disturbance_responses(report):
 
 
 def robust_margin_bars(reports):
-    """The robust stability margin interval [lower, upper] per design and Mach, against k = 1 (the paper's spread)."""
-    fig, ax = plt.subplots(figsize=(9, 0.9 + 0.9 * max(1, len(reports))))
-    machs = sorted({m for r in reports for m in r.robust})
+    """The robust stability margin intervals [lower, upper] per design and Mach, against k = 1.
+
+    Two bars per Mach: the alpha0 spread alone, and the structural-mode
+    uncertainty (every elastic frequency and damping) with the alpha0 spread.
+    """
+    machs = sorted({m for r in reports for m in list(r.robust) + list(r.structural)})
     col = _mach_colors(machs)
-    y = 0
-    labels, ticks = [], []
+    rows = [(r, mach, which) for r in reports for mach in machs for which in ("alpha0", "structural")
+            if (r.robust if which == "alpha0" else r.structural).get(mach) is not None]
+    fig, ax = plt.subplots(figsize=(10, 1.2 + 0.32 * max(1, len(rows))))
+    labels, ticks, y = [], [], 0.0
     for r in reports:
-        for j, mach in enumerate(machs):
-            rm = r.robust.get(mach)
-            if rm is None:
-                continue
-            yy = y + 0.35 * j
-            up = rm.upper if np.isfinite(rm.upper) else max(rm.lower * 1.5, 10)
-            ax.barh(yy, rm.lower, height=0.3, color=col[mach], alpha=0.85)
-            ax.barh(yy, up - rm.lower, left=rm.lower, height=0.3, color=col[mach], alpha=0.3,
-                    hatch="//" if not np.isfinite(rm.upper) else None)
-            ax.text(up, yy, f"  [{rm.lower:.2g}, {rm.upper:.2g}]", va="center", fontsize=8)
-        labels.append(r.design.name)
-        ticks.append(y + 0.175 * (len(machs) - 1))
-        y += 1
+        start = y
+        for mach in machs:
+            for which in ("alpha0", "structural"):
+                rm = (r.robust if which == "alpha0" else r.structural).get(mach)
+                if rm is None:
+                    continue
+                up = rm.upper if np.isfinite(rm.upper) else max(rm.lower * 1.5, 10)
+                hatch = "xx" if which == "structural" else None
+                ax.barh(y, rm.lower, height=0.26, color=col[mach], alpha=0.85, hatch=hatch, edgecolor="white")
+                ax.barh(y, up - rm.lower, left=rm.lower, height=0.26, color=col[mach], alpha=0.3,
+                        hatch="//" if not np.isfinite(rm.upper) else None)
+                ax.text(up, y, f"  [{rm.lower:.2g}, {rm.upper:.2g}] {which}", va="center", fontsize=7)
+                y += 0.3
+        if y > start:
+            labels.append(r.design.name)
+            ticks.append(0.5 * (start + y - 0.3))
+            y += 0.4
     ax.axvline(1.0, color="k", ls="--", lw=1)
-    ax.text(1.0, y - 0.4, " k = 1: alpha0 -1..3 deg", fontsize=8)
+    ax.text(1.0, y - 0.2, " k = 1: alpha0 -1..3 deg (and the structural ranges)", fontsize=8)
     ax.set_yticks(ticks, labels)
     ax.set_xscale("log")
-    ax.set_xlabel("robust stability margin k (range of alpha0 about its middle, times k)")
+    ax.invert_yaxis()
+    ax.set_xlabel("robust stability margin k (every range about its middle, times k)")
     handles = [plt.Rectangle((0, 0), 1, 1, color=col[m], alpha=0.85, label=f"Mach {m:g}: proven (1/mu)") for m in machs]
-    handles += [plt.Rectangle((0, 0), 1, 1, color="0.5", alpha=0.3, label="up to the destabilizing delta found")]
+    handles += [plt.Rectangle((0, 0), 1, 1, color="0.5", alpha=0.3, label="up to the destabilizing delta found"),
+                plt.Rectangle((0, 0), 1, 1, facecolor="0.5", hatch="xx", edgecolor="white",
+                              label="structural: elastic freq. +-10 %, damping +-50 %, with alpha0")]
     ax.legend(handles=handles, fontsize=8, loc="lower right")
     ax.set_title("robust stability margin: solid = guaranteed, light = up to the smallest destabilizing delta")
     ax.grid(alpha=0.3, axis="x", which="both")

@@ -8,28 +8,25 @@ import math
 
 from ._io import atomic_write_text
 
-__all__ = ["COLUMNS", "comparison_rows", "format_table", "to_csv", "to_markdown", "write_tables"]
+__all__ = ["columns", "comparison_rows", "format_table", "to_csv", "to_markdown", "write_tables"]
 
-#: (key, header for text/markdown, format). Units are in the headers.
-COLUMNS = (
-    ("design", "design", "{}"),
-    ("method", "method", "{}"),
-    ("status", "status", "{}"),
-    ("stable_all", "stable all", "{}"),
-    ("worst_abscissa", "worst Re (1/s)", "{:.3g}"),
-    ("worst_pitch_real", "worst pitch Re (1/s)", "{:.3g}"),
-    ("min_elastic_damping", "min elastic zeta (%)", "{:.2f}"),
-    ("elastic_damping_change", "zeta change (%)", "{:+.2f}"),
-    ("gain_margin_db", "GM (dB)", "{:.1f}"),
-    ("phase_margin_deg", "PM (deg)", "{:.0f}"),
-    ("disk_margin", "disk alpha", "{:.2f}"),
-    ("delay_margin_s", "delay (ms)", "{:.0f}"),
-    ("peak_deflection_deg", "peak a2 (deg)", "{:.1f}"),
-    ("peak_rate_deg_s", "peak a3 (deg/s)", "{:.1f}"),
-    ("robust_margin_lower", "k lower", "{:.2f}"),
-    ("robust_margin_upper", "k upper", "{:.2f}"),
-    ("synthesis_time_s", "synth (s)", "{:.2f}"),
-)
+#: Columns that hold wall-clock times: in the CSV and the text table, left out of the README table.
+TIMING_KEYS = ("synthesis_time_s",)
+
+
+_TIME_COLUMN = ("synthesis_time_s", "synth (s)", "{:.2f}")
+
+
+def columns(reports=()) -> tuple:
+    """The comparison columns (key, header with its unit, format): the reports' metrics' own, or the defaults'.
+
+    A new metric brings its columns with it (``Metric.columns``), so nothing here changes when one is added.
+    """
+    if reports:
+        return reports[0].columns() + (_TIME_COLUMN,)
+    from .validation import ValidationReport, default_metrics
+
+    return ValidationReport(None, (), None, None, default_metrics()).columns() + (_TIME_COLUMN,)
 
 
 def _synthesis_time(design) -> float:
@@ -38,33 +35,23 @@ def _synthesis_time(design) -> float:
 
 
 def comparison_rows(reports) -> list:
-    """One dict per design: the worst case over its members (see COLUMNS), plus the verdict."""
+    """One dict per design: the worst case over its members (every metric's columns), the verdict and notes."""
     rows = []
     for r in reports:
         d = r.design
-        rows.append({
-            "design": d.name,
-            "method": d.method,
-            "status": d.status.value,
-            "stable_all": r.stable_all,
-            "n_members": len(r.members),
-            "worst_abscissa": r.worst_abscissa,
-            "worst_pitch_real": r.worst_pitch_real,
-            "min_elastic_damping": 100 * r.min_elastic_damping,
-            "ol_min_elastic_damping": 100 * r.ol_min_elastic_damping,
-            "elastic_damping_change": 100 * (r.min_elastic_damping - r.ol_min_elastic_damping),
-            "gain_margin_db": r.gain_margin_db,
-            "phase_margin_deg": r.phase_margin_deg,
-            "disk_margin": r.disk_margin,
-            "delay_margin_s": r.delay_margin_s,
-            "peak_deflection_deg": r.peak_deflection_deg,
-            "peak_rate_deg_s": r.peak_rate_deg_s,
-            "robust_margin_lower": r.robust_lower,
-            "robust_margin_upper": r.robust_upper,
-            "synthesis_time_s": _synthesis_time(d),
-            "verdict": r.verdict,
-        })
+        row = {"design": d.name, "method": d.method, "status": d.status.value, "n_members": len(r.members)}
+        row.update(r.summary())
+        row["synthesis_time_s"] = _synthesis_time(d)
+        row["verdict"] = r.verdict
+        row["notes"] = "; ".join(r.notes)
+        row["_columns"] = columns([r])
+        rows.append(row)
     return rows
+
+
+def _cols(rows, timing=True):
+    cols = rows[0]["_columns"] if rows else columns()
+    return tuple(c for c in cols if timing or c[0] not in TIMING_KEYS)
 
 
 def _cell(key, fmt, v):
@@ -77,8 +64,9 @@ def _cell(key, fmt, v):
 
 def format_table(rows) -> str:
     """A fixed-width table (one line per design) and the verdicts below it."""
-    heads = [h for _, h, _ in COLUMNS]
-    cells = [[_cell(k, f, r[k]) for k, _, f in COLUMNS] for r in rows]
+    cols = _cols(rows)
+    heads = [h for _, h, _ in cols]
+    cells = [[_cell(k, f, r[k]) for k, _, f in cols] for r in rows]
     widths = [max(len(h), *(len(c[i]) for c in cells)) if cells else len(h) for i, h in enumerate(heads)]
     line = "  ".join(h.rjust(w) if i > 1 else h.ljust(w) for i, (h, w) in enumerate(zip(heads, widths)))
     out = [line, "-" * len(line)]
@@ -87,34 +75,45 @@ def format_table(rows) -> str:
     out.append("")
     for r in rows:
         out.append(f"{r['design']}: {r['verdict']}")
+        if r.get("notes"):
+            out.append(f"  note: {r['notes']}")
     return "\n".join(out)
 
 
 def to_csv(rows) -> str:
     """CSV with a header row; numbers in SI-ish units as named (delay in s, angles in deg, damping in %)."""
-    keys = [k for k, _, _ in COLUMNS] + ["n_members", "ol_min_elastic_damping", "verdict"]
+    keys = [k for k, _, _ in _cols(rows)] + ["n_members", "ol_min_elastic_damping", "verdict", "notes"]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=keys, extrasaction="ignore", lineterminator="\n")
     w.writeheader()
     for r in rows:
-        w.writerow({k: (repr(float(v)) if isinstance(v, float) else v) for k, v in r.items()})
+        w.writerow({k: (repr(float(v)) if isinstance(v, float) else v) for k, v in r.items() if not k.startswith("_")})
     return buf.getvalue()
 
 
-def to_markdown(rows, title="Design comparison") -> str:
-    heads = [h for _, h, _ in COLUMNS]
-    out = [f"# {title}", "", "| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+def to_markdown(rows, title="Design comparison", *, timing: bool = True, heading: bool = True) -> str:
+    """The comparison as Markdown; ``timing=False`` leaves out wall-clock columns (reproducible byte for byte)."""
+    cols = _cols(rows, timing)
+    heads = [h for _, h, _ in cols]
+    out = ([f"# {title}", ""] if heading else []) + ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
     for r in rows:
-        out.append("| " + " | ".join(_cell(k, f, r[k]) for k, _, f in COLUMNS) + " |")
+        out.append("| " + " | ".join(_cell(k, f, r[k]) for k, _, f in cols) + " |")
     out.append("")
     for r in rows:
         out.append(f"- **{r['design']}**: {r['verdict']}")
     out.append("")
-    out.append("Worst case over the members. GM/PM: every crossing outside the +-15 % bands of the elastic modes "
-               "(rigid body, and between or above the modes), loop broken at the actuator command. k: robust stability "
-               "margin interval over the alpha0 "
-               "spread (k = 1 is the paper's -1..3 deg); lower = 1/mu bound, upper = smallest destabilizing delta found.")
+    out.append(LEGEND)
     return "\n".join(out) + "\n"
+
+
+LEGEND = ("Worst case over the members, loop broken at the actuator command. GM/PM: every crossing outside the "
+          "+-15 % bands of the elastic modes (rigid body, zero frequency, and between or above the modes). exact GM/PM: "
+          "the smallest loop gain change (either way) and loop phase rotation that drive a member unstable, from "
+          "closed-loop eigenvalues. modes short: elastic modes neither gain-stabilized (|L| <= -8 dB) nor "
+          "phase-stabilized (60 deg) on some member. k: robust stability margin interval over the alpha0 spread, "
+          "scaled about the middle of the range (k = 1 is the paper's -1..3 deg; k > 1 reaches outside the data); "
+          "k struct: the same with every elastic frequency +-10 % and damping +-50 % at once; lower = 1/mu bound, "
+          "upper = smallest destabilizing delta found.")
 
 
 def write_tables(rows, out_dir) -> list:
@@ -124,3 +123,36 @@ def write_tables(rows, out_dir) -> list:
     out = Path(out_dir)
     return [atomic_write_text(out / "comparison.csv", to_csv(rows)),
             atomic_write_text(out / "comparison.md", to_markdown(rows))]
+
+
+README_BEGIN, README_END = "<!-- results:begin -->", "<!-- results:end -->"
+
+
+def readme_table(rows) -> str:
+    """The README's results block: the comparison without wall-clock columns, and the verdicts."""
+    body = to_markdown(rows, timing=False, heading=False)
+    return f"{README_BEGIN}\n{body}{README_END}"
+
+
+def check_readme(path) -> str:
+    """The text of a Markdown file that holds the results markers; InputError naming the file otherwise."""
+    from pathlib import Path
+
+    from .errors import InputError
+
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"--update-readme {path}: cannot read it ({exc})") from None
+    i, j = text.find(README_BEGIN), text.find(README_END)
+    if i < 0 or j < i:
+        raise InputError(f"--update-readme {path}: no '{README_BEGIN}' ... '{README_END}' block to rewrite")
+    return text
+
+
+def update_readme(path, rows):
+    """Rewrite the block between the results markers of a Markdown file from these rows; returns the path."""
+    text = check_readme(path)
+    i, j = text.find(README_BEGIN), text.find(README_END)
+    return atomic_write_text(path, text[:i] + readme_table(rows) + text[j + len(README_END):])

@@ -150,33 +150,114 @@ def _grid(cl: ClosedLFT, extra=()) -> np.ndarray:
     return np.unique(np.concatenate([base] + dense)) if dense else base
 
 
-def _mu_ub(N: np.ndarray, reps, complex_eps: float) -> float:
-    import slycot
+def _companion(N: np.ndarray, complex_eps: float) -> np.ndarray:
+    """Each real channel with a small complex companion: Z = [[N, N], [eps N, eps N]] (stacked over the first axis)."""
+    if complex_eps <= 0:
+        return N
+    return np.concatenate([np.concatenate([N, N], axis=-1),
+                           np.concatenate([complex_eps * N, complex_eps * N], axis=-1)], axis=-2)
 
-    nw = N.shape[0]
+
+def _structure(nw: int, complex_eps: float):
     if complex_eps > 0:
-        Z = np.block([[N, N], [complex_eps * N, complex_eps * N]])
-        nblock = np.ones(2 * nw, dtype=int)
-        itype = np.array([1] * nw + [2] * nw, dtype=int)
-    else:
-        Z = N
-        nblock = np.ones(nw, dtype=int)
-        itype = np.ones(nw, dtype=int)
-    mu, *_ = slycot.ab13md(np.asarray(Z, dtype=complex), nblock, itype)
-    return float(mu)
+        return np.ones(2 * nw, dtype=int), np.array([1] * nw + [2] * nw, dtype=int)
+    return np.ones(nw, dtype=int), np.ones(nw, dtype=int)
 
 
-def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.05, extra_freqs=()):
-    """(1 / max mu_ub, the frequency of the peak, the grid): a lower bound on k_max."""
+def _ab13md(Z, nblock, itype):
+    from .errors import require_slycot
+
+    slycot = require_slycot("the mu bound of the robust stability margin")
+    mu, d, g, _ = slycot.ab13md(np.asarray(Z, dtype=complex), nblock, itype)
+    return float(mu), np.asarray(d, dtype=float), np.asarray(g, dtype=float)
+
+
+def _scaled_norm_bound(Z: np.ndarray, iters: int = 30) -> np.ndarray:
+    """A cheap upper bound on mu for a stack of matrices: sigma_max(D Z D^-1), D from Osborne's balancing of |Z|.
+
+    Any positive diagonal D gives a valid upper bound on complex mu, which is
+    itself above mixed real/complex mu; Osborne's iteration makes it a good one.
+    """
+    A = np.abs(Z)
+    n = A.shape[-1]
+    A = A * (1.0 - np.eye(n))[None]
+    d = np.ones(A.shape[:-1])
+    for _ in range(iters):
+        S = A * (d[..., :, None] / d[..., None, :])
+        r, c = S.sum(-1), S.sum(-2)
+        ok = (r > 0) & (c > 0)
+        f = np.where(ok, np.sqrt(np.where(ok, c, 1.0) / np.where(ok, r, 1.0)), 1.0)
+        d = d * f
+        d = d / np.exp(np.mean(np.log(d), axis=-1, keepdims=True))
+    Zs = d[..., :, None] * Z / d[..., None, :]
+    return np.linalg.norm(Zs, ord=2, axis=(-2, -1))
+
+
+def _certificate_bound(Z: np.ndarray, d: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """The mu upper bound that one (D, G) scaling certifies for each matrix of a stack (Fan, Tits and Doyle 1991).
+
+    mu(Z) <= beta whenever Z^H D^2 Z + j (G Z - Z^H G) - beta^2 D^2 <= 0, so
+    beta = sqrt(lambda_max(D^-1 (Z^H D^2 Z + j (G Z - Z^H G)) D^-1)) for the
+    D = diag(d), G = diag(g) that ab13md returned at a nearby frequency.
+    """
+    Zh = np.conj(np.swapaxes(Z, -1, -2))
+    H = Zh @ ((d ** 2)[:, None] * Z) + 1j * (g[:, None] * Z - Zh * g[None, :])
+    M = H / d[None, :, None] / d[None, None, :]
+    M = 0.5 * (M + np.conj(np.swapaxes(M, -1, -2)))
+    return np.sqrt(np.maximum(np.linalg.eigvalsh(M)[..., -1], 0.0))
+
+
+def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.05, extra_freqs=(), floor: float = 0.0,
+                    max_calls: int | None = None):
+    """(1 / max mu_ub, the frequency of the peak, the grid, ab13md calls): a lower bound on k_max.
+
+    Every grid point gets a certified upper bound on mu; the maximum over the
+    grid is the peak. slycot's ab13md (the D-G scaled bound) is called only
+    where it can matter, best first: every point starts with the cheap
+    D-scaled complex bound (:func:`_scaled_norm_bound`), each ab13md call's
+    (D, G) certificate then bounds every other point too
+    (:func:`_certificate_bound`), and the search stops when no point's bound
+    is above both the largest ab13md value found and ``floor``. The result
+    is the same as calling ab13md at every point, up to ab13md's own local
+    optimum: a point whose bound is at most the peak cannot raise it, and
+    with ``floor = 1/upper`` (the destabilizing delta found) a point below the
+    floor could only matter where the caller clamps the bound to ``upper``.
+    Each ab13md value is checked against its own certificate. With
+    ``max_calls``, the search stops after that many ab13md calls and every
+    point not evaluated keeps its certified bound: still a valid lower bound
+    on k_max, only less tight.
+    """
     if np.max(np.linalg.eigvals(cl.A).real) >= 0:
-        return 0.0, float("nan"), np.zeros(0)
+        return 0.0, float("nan"), np.zeros(0), 0
     grid = _grid(cl, extra_freqs)
-    peak, w_peak = 0.0, float("nan")
-    for w in grid:
-        mu = _mu_ub(cl.N_at(w), cl.reps, complex_eps)
+    n = cl.A.shape[0]
+    I = np.eye(n)
+    N = cl.Cz[None] @ np.linalg.solve(1j * grid[:, None, None] * I[None] - cl.A[None],
+                                      np.broadcast_to(cl.Bw, (grid.size,) + cl.Bw.shape)) + cl.Dzw[None]
+    Z = _companion(N, complex_eps)
+    nblock, itype = _structure(N.shape[1], complex_eps)
+    bound = _scaled_norm_bound(Z)
+    done = np.zeros(grid.size, dtype=bool)
+    peak, w_peak, calls = 0.0, float("nan"), 0
+    while True:
+        cand = np.where(done, -np.inf, bound)
+        i = int(np.argmax(cand))
+        if not np.isfinite(cand[i]) or cand[i] <= max(peak, floor) or (max_calls is not None and calls >= max_calls):
+            break
+        mu, d, g = _ab13md(Z[i], nblock, itype)
+        calls += 1
+        own = float(_certificate_bound(Z[i:i + 1], d, g)[0]) if np.all(d > 0) else mu
+        mu = max(mu, own)  # never below what its own certificate proves
+        done[i] = True
+        bound[i] = mu
+        if np.all(d > 0):
+            bound = np.where(done, bound, np.minimum(bound, _certificate_bound(Z, d, g)))
         if mu > peak:
-            peak, w_peak = mu, float(w)
-    return (1.0 / peak if peak > 0 else float("inf")), w_peak, grid
+            peak, w_peak = mu, float(grid[i])
+    top = float(np.max(bound)) if bound.size else 0.0
+    if top > peak:  # a point below the floor: its bound stands for it
+        peak, w_peak = top, float(grid[int(np.argmax(bound))])
+    return (1.0 / peak if peak > 0 else float("inf")), w_peak, grid, calls
 
 
 @dataclass(frozen=True)
@@ -210,7 +291,7 @@ class RobustMargin:
 
 
 def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps: float = 0.05, n_random: int = 64,
-                  rng=0, extra_freqs=()) -> RobustMargin:
+                  rng=0, extra_freqs=(), max_mu_calls: int | None = None) -> RobustMargin:
     """The robust stability margin interval of controller K over the uncertain system ``unc`` (an UncertainLFT).
 
     Parameters
@@ -225,11 +306,17 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
     complex_eps : float
         Relative size of the complex companion of each real channel in the mu bound.
     n_random, rng : the random directions of the search (seeded: reproducible).
+    max_mu_calls : int, optional
+        A budget of ab13md calls for the mu bound (see :func:`mu_lower_margin`): the bound stays valid,
+        only less tight; ``notes['mu_budget_reached']`` says when it was spent.
     """
     cl = lft_closed_loop(unc, K)
     upper, delta = destabilizing_delta(cl, k_max=k_search, n_random=n_random, rng=rng)
-    lower, wpk, grid = mu_lower_margin(cl, complex_eps=complex_eps, extra_freqs=extra_freqs)
-    notes = {"grid_points": int(grid.size), "complex_eps": complex_eps, "k_search": k_search}
+    floor = 1.0 / upper if np.isfinite(upper) and upper > 0 else 0.0
+    lower, wpk, grid, calls = mu_lower_margin(cl, complex_eps=complex_eps, extra_freqs=extra_freqs, floor=floor,
+                                              max_calls=max_mu_calls)
+    notes = {"grid_points": int(grid.size), "ab13md_calls": int(calls), "complex_eps": complex_eps,
+             "k_search": k_search, "mu_budget_reached": bool(max_mu_calls is not None and calls >= max_mu_calls)}
     if lower > upper:
         # mu's peak fell between grid points: the found delta proves instability, so the bound must give way
         notes["grid_missed_mu_peak"] = float(lower)

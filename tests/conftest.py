@@ -28,3 +28,43 @@ def data_copy(tmp_path):
     dst = tmp_path / "plants"
     shutil.copytree(PLANTS, dst)
     return dst
+
+
+@pytest.fixture(scope="session")
+def ref_family():
+    """The whole family with every sensor station the reference specs measure."""
+    from robust_hsv.synthesis.specs import reference_specs, spec_stations
+
+    stations = sorted({x for s in reference_specs() for x in spec_stations(s)}) or None
+    return rh.family(sensor_stations=stations)
+
+
+@pytest.fixture(scope="session")
+def ref_designs(ref_family):
+    """Every reference design in designs/, synthesized once per test session (name -> Design)."""
+    from robust_hsv.synthesis.specs import reference_specs, synthesize
+
+    return {s.name: synthesize(s, ref_family) for s in reference_specs()}
+
+
+@pytest.fixture(scope="session")
+def ref_reports(ref_designs, ref_family):
+    """Each reference design validated on the whole family without the robust margins (name -> report)."""
+    return {n: rh.validate(d, ref_family, robust=False) for n, d in ref_designs.items()}
+
+
+@pytest.fixture(scope="session")
+def compare_run(tmp_path_factory):
+    """The main job as the README runs it, once per session, with --update-readme on a copy of the README."""
+    import contextlib
+    import io
+
+    from robust_hsv.cli import main
+
+    tmp = tmp_path_factory.mktemp("compare")
+    readme = tmp / "README.md"
+    shutil.copy(REPO / "README.md", readme)
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(["compare", "--out", str(tmp / "report"), "--update-readme", str(readme)])
+    return {"rc": rc, "out": out.getvalue(), "err": err.getvalue(), "dir": tmp / "report", "readme": readme}

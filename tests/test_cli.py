@@ -5,7 +5,10 @@ import sys
 
 import pytest
 
+import robust_hsv as rh
 from robust_hsv.cli import main
+
+from conftest import REPO
 
 
 def test_plants_prints_tables_and_writes_figure(tmp_path, capsys):
@@ -43,28 +46,77 @@ def test_malformed_data_folder_from_the_console_script(data_copy, tmp_path):
     assert "A21.csv [A21]: expected 9 rows" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_compare_end_to_end(tmp_path, capsys):
-    """The main job, as the README runs it (all reference designs, the whole family)."""
+def test_compare_end_to_end(compare_run):
+    """The main job, as the README runs it (all reference designs, the whole family, robust margins, figures)."""
     import csv
 
-    out = tmp_path / "report"
-    rc = main(["compare", "--out", str(out)])
-    cap = capsys.readouterr()
-    assert rc == 0
-    assert "validating" in cap.err  # progress
+    out = compare_run["dir"]
+    assert compare_run["rc"] == 0, compare_run["err"][-2000:]
+    assert "validating" in compare_run["err"]  # progress
     names = {"lqr_m6", "lmi_all", "lmi_full", "hinf_m10_x735", "hinf_state_m6"}
     for name in sorted(names):
-        assert name in cap.out
+        assert name in compare_run["out"]
         for fig in (f"poles_{name}.png", f"loop_{name}.png", f"response_{name}.png"):
             assert (out / fig).read_bytes()[:4] == b"\x89PNG"
     rows = list(csv.DictReader((out / "comparison.csv").open()))
     assert {r["design"] for r in rows} == names
     assert all(r["stable_all"] == "True" for r in rows)
-    for name in ("lmi_full", "lqr_m6", "hinf_state_m6"):
-        assert f"{name}: PASS" in cap.out
+    for r in rows:  # both robust margins, per the worst Mach, and what limits the structural one
+        assert float(r["structural_margin_lower"]) <= float(r["structural_margin_upper"])
+        assert float(r["structural_margin_lower"]) <= float(r["robust_margin_lower"]) + 1e-9
+        assert "elastic" in r["structural_limited_by"] or "pitch" in r["structural_limited_by"]
+        assert f"{r['design']}: {r['verdict']}" in compare_run["out"]
     assert (out / "comparison.md").read_text().startswith("# Design comparison")
     assert (out / "robust_margins.png").exists() and (out / "pole_map_open_loop.png").exists()
     assert not list(out.glob(".*tmp"))
+
+
+def test_the_readme_results_table_is_what_compare_produces(compare_run):
+    """README.md's results block is generated (robust-hsv compare --update-readme README.md); it must not drift."""
+    from robust_hsv.report import README_BEGIN, README_END
+
+    def block(text):
+        return text[text.index(README_BEGIN):text.index(README_END)]
+
+    produced = block(compare_run["readme"].read_text())
+    committed = block((REPO / "README.md").read_text())
+    assert committed == produced, "README results table is stale: run `robust-hsv compare --update-readme README.md`"
+
+
+def test_check_exits_1_when_a_verdict_is_not_pass(tmp_path, capsys):
+    """--check is for a user's CI: exit 1 unless every verdict is PASS (lqr_m6 is WARN: a mode-2 gain margin of
+    3.4 dB, measured); without --check the same run exits 0."""
+    args = ["compare", "--out", str(tmp_path), "--designs", "lqr_m6", "--machs", "6", "--alpha0s", "-1",
+            "--no-figures", "--no-robust"]
+    assert main(args) == 0
+    assert main(args + ["--check"]) == 1
+    assert "not PASS: lqr_m6" in capsys.readouterr().err
+
+
+def test_update_readme_without_the_block_is_refused_before_any_work(tmp_path, capsys):
+    bad = tmp_path / "README.md"
+    bad.write_text("# no markers here\n")
+    assert main(["compare", "--out", str(tmp_path / "r"), "--update-readme", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "no '<!-- results:begin -->'" in err and "synthesizing" not in err
+
+
+def test_only_the_workbenchs_own_errors_become_exit_2(monkeypatch, tmp_path):
+    """A bug (any exception that is not a WorkbenchError or an OSError) keeps its traceback."""
+    import robust_hsv.cli as cli
+
+    def boom(args):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cli, "_cmd_plants", boom)
+    with pytest.raises(RuntimeError, match="a bug"):
+        main(["plants", "--out", str(tmp_path)])
+
+    def bad(args):
+        raise rh.InputError("bad value x")
+
+    monkeypatch.setattr(cli, "_cmd_plants", bad)
+    assert main(["plants", "--out", str(tmp_path)]) == 2
 
 
 def test_compare_narrowed(tmp_path, capsys):
@@ -75,7 +127,7 @@ def test_compare_narrowed(tmp_path, capsys):
                "--no-figures", "--no-robust"])
     assert rc == 0
     out = capsys.readouterr().out
-    assert "lqr_m6" in out and "lmi_all" not in out and "stable on all 2" in out
+    assert "lqr_m6" in out and "lmi_all" not in out and "lqr_m6: WARN: stable on all members" in out
     rows = list(csv.DictReader((tmp_path / "comparison.csv").open()))
     assert len(rows) == 1 and rows[0]["n_members"] == "2"
 

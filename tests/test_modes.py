@@ -78,3 +78,55 @@ def test_branch_tracking_follows_crossing_modes():
 def test_bad_A_shape():
     with pytest.raises(ValueError, match="at least 21"):
         rh.classify_poles(np.eye(4))
+
+
+def _decoupled_crossing():
+    """Modes 3 and 4 of the Mach 6 plant cut loose from everything, with equal damping entries; along the path
+    their stiffnesses go to 1.2 k4 and 0.9 k3, so their eigenvalues meet exactly (at tau ~ 0.109) and cross."""
+    from robust_hsv.layout import state_index as si
+
+    A = rh.plant(6).A.copy()
+    rows = [si("eta3dot"), si("eta4dot")]
+    for r, pos, vel in zip(rows, ("eta3", "eta4"), ("eta3dot", "eta4dot")):
+        kpos, kvel = A[r, si(pos)], A[r, si(vel)]
+        A[r, :] = 0.0
+        A[r, si(pos)], A[r, si(vel)] = kpos, kvel
+    for c in (si("eta3"), si("eta4"), si("eta3dot"), si("eta4dot")):
+        for r in range(21):
+            if r not in rows and r not in (si("eta3"), si("eta4")):
+                A[r, c] = 0.0
+    c = 0.5 * (A[rows[0], si("eta3dot")] + A[rows[1], si("eta4dot")])
+    A[rows[0], si("eta3dot")] = A[rows[1], si("eta4dot")] = c
+    k3, k4 = A[rows[0], si("eta3")], A[rows[1], si("eta4")]
+    A1 = A.copy()
+    A1[rows[0], si("eta3")], A1[rows[1], si("eta4")] = 1.2 * k4, 0.9 * k3
+    return A, A1, k3, k4
+
+
+def test_branches_that_cross_exactly_pass_through_each_other():
+    """Two decoupled modes whose eigenvalues coincide on the path: mode 3 must end at sqrt(-1.2 k4) (its own
+    stiffness, hand computation of the 2x2 block with equal damping), not bounce back onto mode 4's branch
+    (the distance-only tracker of round 1 swapped them here)."""
+    A, A1, k3, k4 = _decoupled_crossing()
+    t = rh.classify_poles(A1, reference=A)
+    c = A[rh.state_index("eta3dot"), rh.state_index("eta3dot")]
+    w3 = abs(np.sqrt(complex(c * c / 4 + 1.2 * k4)) + c / 2)  # |lambda| of [[0, 1], [1.2 k4, c]]
+    w4 = abs(np.sqrt(complex(c * c / 4 + 0.9 * k3)) + c / 2)
+    assert t.elastic_mode(3).freq_rad_s == pytest.approx(w3, rel=1e-9)
+    assert t.elastic_mode(4).freq_rad_s == pytest.approx(w4, rel=1e-9)
+    assert w3 > w4
+
+
+def test_a_meeting_of_branches_is_reported_not_silent():
+    """Where the pitch and plunge branches of the reference LQR meet on the real axis and leave as a pair, neither
+    distance nor eigenvectors decide which is which: the table says so (round 1 forced a match silently), and no
+    elastic label is among the undecided ones."""
+    from robust_hsv.synthesis import LQRSpec, design_lqr
+
+    fam = rh.family(machs=[6], alpha0s=[-1])
+    d = design_lqr(fam, LQRSpec(design_point=(6, -1), Q={"theta": 100, "thetadot": 1}, elastic_modes=(1, 2)))
+    m = fam.at(6, -1)
+    t = rh.classify_poles(rh.closed_loop(m.sys, d.controller).A, reference=m.sys)
+    assert t.ambiguous and all("elastic" not in a for a in t.ambiguous)
+    assert any("pitch / plunge" in a for a in t.ambiguous)
+    assert rh.classify_poles(m.sys).ambiguous == ()  # open loop: labels from eigenvectors, nothing to track

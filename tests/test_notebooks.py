@@ -15,7 +15,10 @@ def test_the_five_notebooks_are_there():
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_runs(path, tmp_path):
+def test_notebook_runs(path, tmp_path, monkeypatch):
+    """Each notebook top to bottom, in its fast mode (ROBUST_HSV_NOTEBOOK_FAST=1: the structural-mode robust
+    margin, which the compare test covers, is left out); the full run is what a user gets by default."""
+    monkeypatch.setenv("ROBUST_HSV_NOTEBOOK_FAST", "1")
     nb = nbformat.read(path, as_version=4)
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), "commit notebooks without outputs"
     client = NotebookClient(nb, timeout=240, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}})

@@ -1,6 +1,7 @@
 """H-infinity state feedback: gamma_min by bisection, the achieved norm, the LQR limit, the reference design, bad specs."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ from robust_hsv.loops import closed_loop
 from robust_hsv.synthesis import HinfStateSpec, LQRSpec, Status, SynthesisInputError, design_hinf_state, design_lqr
 from robust_hsv.synthesis.hinf_state import _solve, disturbance_inputs
 from robust_hsv.synthesis.specs import SpecFileError, default_designs_dir, load_spec
+from robust_hsv.validation import MarginsMetric
 
 FAM = rh.family()
 REF = default_designs_dir() / "hinf_state_m6.toml"
@@ -37,14 +39,18 @@ def _peak_gain(A, B, C, w):
     return max(np.linalg.svd(C @ np.linalg.solve(1j * x * np.eye(n) - A, B), compute_uv=False)[0] for x in w)
 
 
-def test_reference_passes_validation_on_the_whole_family(ref):
+def test_reference_on_the_whole_family(ref):
+    """Stable on all ten with the rigid-body margins and the exact margins met, alpha0 spread covered with proof;
+    but several elastic modes peak between -8 and 0 dB (neither gain- nor phase-stabilized), so the verdict is
+    WARN: measured when every crossing came to be judged (round 1 called it PASS)."""
     assert ref.status is Status.OPTIMAL and ref.method == "hinf_state"
     for m in FAM:
         A = closed_loop(m.sys, ref.controller).A
         assert np.linalg.eigvals(A).real.max() < 0, m.name
-    rep = rh.validate(ref, FAM)
-    assert rep.verdict.startswith("PASS"), rep.verdict
+    rep = rh.validate(ref, FAM, structural=False)
     assert rep.gain_margin_db >= 6 and rep.phase_margin_deg >= 45 and rep.robust_lower > 1
+    assert rep.exact_gain_margin_db >= 6 and rep.exact_phase_margin_deg >= 45
+    assert rep.verdict.startswith("WARN") and "neither gain- nor phase-stabilized" in rep.verdict
 
 
 def test_achieved_norm_is_below_gamma(ref):
@@ -147,7 +153,9 @@ def test_gain_near_gamma_min_crosses_in_the_mode1_band():
     d = design_hinf_state(FAM, dataclasses.replace(load_spec(REF), name="near", gamma_factor=1.1))
     rep = rh.validate(d, FAM, robust=False)
     assert rep.phase_margin_deg == float("inf")
-    assert "PM none (no crossing outside the elastic-mode bands)" in rep.verdict and "inf" not in rep.verdict
+    assert rep.summary()["phase_margin_deg"] == float("inf") and math.isfinite(rep.exact_phase_margin_deg)
+    # what the PASS clause would say (the verdict is WARN: modes 6-7 peak just below 0 dB, measured)
+    assert "PM none (no crossing outside the elastic-mode bands)" in MarginsMetric().passed(rep)
 
 
 def test_keeping_h_is_said():

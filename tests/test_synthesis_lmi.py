@@ -162,9 +162,10 @@ def test_solver_options_reach_the_solver_and_bad_ones_are_named():
 
 
 def test_whole_model_reference_passes_validation_on_every_member():
-    """designs/lmi_full.toml: one gain, all seven elastic modes in the design model, decay 0.2 -- the LMI reference
-    that meets every validation check (stability, actuator limits, rigid-body and elastic-mode margins) on the full
-    model of all ten members, with the decay rate met by the closed-loop eigenvalues of each."""
+    """designs/lmi_full.toml: one gain, all seven elastic modes in the design model, decay 0.2 -- it meets every
+    check but the structural robust margin (stability, actuator limits, every crossing judged, exact margins) on
+    the full model of all ten members, with the decay rate met by the closed-loop eigenvalues of each; its loop
+    crosses 0 dB above the modes, so every mode lies inside the loop bandwidth or is gain-stabilized."""
     from robust_hsv.synthesis.specs import default_designs_dir, load_spec
     from robust_hsv.validation import validate
 
@@ -176,4 +177,14 @@ def test_whole_model_reference_passes_validation_on_every_member():
     assert r.stable_all and r.failures() == [], r.failures()
     assert r.verdict.startswith("PASS")
     assert r.worst_abscissa < 0 and r.gain_margin_db >= 6.0 and r.phase_margin_deg >= 45.0
-    assert all(e.stabilization in ("gain", "phase") for m in r.members for e in m.elastic)
+    assert r.exact_gain_margin_db >= 6.0 and r.exact_phase_margin_deg >= 45.0
+    assert all(e.stabilization in ("gain", "phase", "bandwidth") for m in r.members for e in m.elastic)
+
+
+def test_every_region_is_inside_the_left_half_plane():
+    """PoleRegion() (no constraint) said an unstable pole 1+0j was inside it, so the LMI designer's own eigenvalue
+    check could not fail there; a disk-only region admitted right-half-plane poles too."""
+    assert PoleRegion().violations(1 + 0j) and not PoleRegion().contains([1 + 0j])
+    assert not PoleRegion().contains([0j]) and PoleRegion().contains([-1e-3 + 5j])
+    assert not PoleRegion(max_frequency=100.0).contains([1 + 0j])
+    assert PoleRegion(min_damping=0.1).violations(0.5 + 1j)

@@ -9,65 +9,73 @@ import pytest
 import robust_hsv as rh
 from robust_hsv.loops import closed_loop, loop_transfer
 from robust_hsv.synthesis import LQRSpec, design_lqr
-from robust_hsv.validation import Limits, loop_margins, stability_sweep, validate
+from robust_hsv.analysis import BrokenLoop
+from robust_hsv.validation import Limits, judge_loop, stability_sweep, validate
 
 FAM = rh.family()
 
 
-def _grid():
-    return np.geomspace(1e-3, 1e3, 20000)
+S = ct.tf("s")
 
 
-def test_margins_of_a_hand_made_loop():
-    """L = 2 / (s (s + 1) (s + 2)): phase crossover at sqrt(2) rad/s, |L| = 2/6 there, GM = 20 log10 3 = 9.54 dB.
-    Gain crossover where |L| = 1: w^2 (w^2 + 1)(w^2 + 4) = 4 -> w_c = 0.7494 rad/s; PM = 180 - 90 - atan(w_c) - atan(w_c/2)."""
-    w = _grid()
-    s = 1j * w
-    L = 2 / (s * (s + 1) * (s + 2))
-    m, _ = loop_margins(L, w)
-    gms = [g for wc, g in m.phase_crossings]
-    assert len(m.phase_crossings) == 1
-    assert m.phase_crossings[0][0] == pytest.approx(math.sqrt(2), rel=1e-4)
-    assert gms[0] == pytest.approx(20 * math.log10(3), abs=1e-3)
-    wc = 0.7494
-    pm = 180 - 90 - math.degrees(math.atan(wc)) - math.degrees(math.atan(wc / 2))
-    assert m.gain_crossings[0][0] == pytest.approx(wc, rel=1e-3)
-    assert m.gain_crossings[0][1] == pytest.approx(pm, abs=0.05)
-    assert m.delay_margin_s == pytest.approx(math.radians(pm) / wc, rel=2e-3)
-    # the disk margin is the more conservative: its gain and phase margins are inside the classical ones
-    assert m.disk_gain_margin_db <= gms[0] + 1e-9 and m.disk_phase_margin_deg <= pm + 1e-9
+def _loop(tf):
+    return BrokenLoop.from_system(ct.ss(tf))
 
 
 def test_a_crossing_between_or_above_the_elastic_modes_is_held_to_the_rigid_body_requirement():
     """L = 2/(s(s/2+1)) - 0.6 * band-pass(300 rad/s): the rigid crossover has PM = 90 - atan(w_c/2) deg with
-    w_c^2 = 2(sqrt(5) - 1), and at 300 rad/s L = -0.6 exactly, a phase crossing with GM = 20 log10(1/0.6) = 4.44 dB
-    (an actuator-like resonance). Outside every elastic band it must fail the 6 dB requirement (it once escaped:
-    only crossings below 0.65 of the lowest elastic frequency were checked); inside a mode's band it is that
-    mode's business, not the rigid loop's."""
+    w_c^2 = 2(sqrt(5) - 1), and at 300 rad/s the band-pass is -0.6 exactly (the rigid part adds about -2e-5 there),
+    a phase crossing with GM close to 20 log10(1/0.6) = 4.44 dB (an actuator-like resonance). Outside every elastic
+    band it must fail the 6 dB requirement; inside a mode's band it is that mode's business, and a phase-stabilized
+    mode's crossing of the negative real axis is held to the rigid-body 6 dB too."""
     from collections import namedtuple
 
     Mode = namedtuple("Mode", "mode freq_rad_s")
-    w = np.geomspace(1e-2, 2e3, 100000)
-    s = 1j * w
     wr, z = 300.0, 0.05
-    L = 2 / (s * (s / 2 + 1)) - 0.6 * (2 * z * wr * s) / (s ** 2 + 2 * z * wr * s + wr ** 2)
+    tf = 2 / (S * (S / 2 + 1)) - 0.6 * (2 * z * wr * S) / (S ** 2 + 2 * z * wr * S + wr ** 2)
+    lp = _loop(tf)
     wc = math.sqrt(2 * (math.sqrt(5) - 1))
-    m, _ = loop_margins(L, w, ol_elastic=[Mode(1, 30.0)])
+    m = judge_loop(lp, ol_elastic=[Mode(1, 30.0)])
     assert m.rigid_phase_margin_deg == pytest.approx(90 - math.degrees(math.atan(wc / 2)), abs=0.05)
     assert m.rigid_gain_margin_db == pytest.approx(20 * math.log10(1 / 0.6), abs=0.01)
-    assert m.rigid_gain_margin_w == pytest.approx(wr, rel=1e-4)
+    assert m.rigid_gain_margin_w == pytest.approx(wr, rel=1e-3)
     assert any("rigid-body gain margin 4.4 dB at 300 rad/s" in f for f in m.failures)
-    m_in, el = loop_margins(L, w, ol_elastic=[Mode(1, wr)])
-    assert m_in.rigid_gain_margin_db == float("inf") and not m_in.failures
-    assert el[0][0] == 1 and el[0][2] == "phase"
+    m_in = judge_loop(lp, ol_elastic=[Mode(1, wr)])
+    assert m_in.rigid_gain_margin_db == float("inf")
+    assert m_in.modes[0].how == "insufficient" and "4.4 dB gain" in m_in.modes[0].why
+    # the exact gain rise agrees with the crossing, wherever the band is
+    assert m.exact.gain_up.value == pytest.approx(m.rigid_gain_margin_db, abs=1e-4)
 
 
-def test_disk_margin_of_a_known_loop():
-    """L = k/s has |1+L|/|1-L| = 1 everywhere (alpha = 2): the disk margin is the whole right half of the gain axis."""
-    w = _grid()
-    m, _ = loop_margins(3.0 / (1j * w), w)
-    assert m.disk_margin == pytest.approx(2.0, rel=1e-9)
-    assert m.disk_phase_margin_deg == pytest.approx(90.0, rel=1e-9)
+def test_a_gain_margin_inside_an_elastic_band_is_judged():
+    """The case round 1 missed: a mode whose loop peaks at about -3.4 dB with no 0 dB crossing in its band is neither
+    gain-stabilized (needs <= -8 dB) nor phase-stabilized (no gain crossing), and a gain rise of a few dB
+    destabilizes it. L = 4/(s(s/2+1)(s/300+1)) (1 + 52 band-pass(25 rad/s, 1 %)): the base loop's phase is
+    -180.2 deg at 25 rad/s and |L| = 0.0127 x 53 = -3.4 dB there; python-control's stability_margins on the
+    transfer function gives the same crossing (24.999 rad/s, GM 1.484 = 3.43 dB)."""
+    from collections import namedtuple
+
+    Mode = namedtuple("Mode", "mode freq_rad_s")
+    wr, z = 25.0, 0.01
+    tf = 4 / (S * (S / 2 + 1) * (S / 300 + 1)) * (1 + 52 * 2 * z * wr * S / (S ** 2 + 2 * z * wr * S + wr ** 2))
+    m = judge_loop(_loop(tf), ol_elastic=[Mode(2, wr)])
+    gm, _, _, wpc, _, _ = ct.stability_margins(tf)
+    st = m.modes[0]
+    assert -8 < st.peak_db < 0 and st.how == "insufficient" and "no 0 dB crossing" in st.why
+    inband = [c for c in m.crossings if c.kind == "phase" and 0.85 * wr <= c.w <= 1.15 * wr]
+    assert inband and m.exact.gain_up.value == pytest.approx(min(c.gain_margin_db for c in inband), abs=1e-4)
+    assert inband[0].w == pytest.approx(wpc, rel=1e-6) and inband[0].gain_margin_db == pytest.approx(
+        20 * math.log10(gm), abs=1e-6)
+    assert any(f.startswith("exact: a gain rise of 3.4 dB") for f in m.failures)
+
+
+def test_zero_frequency_crossing_is_judged_as_a_rigid_body_crossing():
+    """L(0) = -1.2 (slow unstable root, as at Mach 6): a gain reduction of 1.58 dB destabilizes, < 6 dB."""
+    p = 1e-3
+    m = judge_loop(_loop(1.2 * p / (S - p) * 100 / (S + 100)))
+    assert m.rigid_gain_margin_w == 0.0
+    assert m.rigid_gain_margin_db == pytest.approx(20 * math.log10(1.2), abs=1e-9)
+    assert any("zero frequency" in f for f in m.failures)
 
 
 def test_conditionally_stable_loop_has_a_gain_reduction_margin():
@@ -147,3 +155,55 @@ def test_bad_input():
         validate(bad, FAM)
     with pytest.raises(TypeError, match="Family, a Member or a list"):
         validate(design_lqr(FAM, LQRSpec()), [1, 2])
+
+
+def test_exact_margins_agree_with_the_crossings_on_every_reference_design(ref_reports):
+    """The two independent margin computations (every crossing by root finding; eigenvalues under a scaled or
+    rotated loop) give the same numbers on every member of every reference design."""
+    n = 0
+    for name, r in ref_reports.items():
+        for m in r.members:
+            if not m.stable:
+                continue
+            lm = m.margins
+            assert not [f for f in lm.failures if "disagrees" in f], (name, m.name)
+            for ex, cr, tol in ((lm.exact.gain_up.value, lm.crossing_gain_up_db, 0.05),
+                                (lm.exact.gain_down.value, lm.crossing_gain_down_db, 0.05),
+                                (lm.exact.phase.value, lm.crossing_phase_deg, 0.1)):
+                assert (math.isinf(ex) and math.isinf(cr)) or ex == pytest.approx(cr, abs=tol), (name, m.name)
+            n += 1
+    assert n >= 40
+
+
+def test_lqr_m6_gain_margin_inside_the_mode2_band(ref_reports, ref_family):
+    """Round 1 called lqr_m6 PASS, yet a 3.4 dB gain rise makes wing mode 2 unstable at Mach 6, alpha0 = -1.
+    python-control's stability_margins (returnall) and disk_margins on the same loop find the same crossing
+    and the same disk margin (alpha 0.39)."""
+    r = ref_reports["lqr_m6"]
+    m = next(x for x in r.members if x.name == "M6 a0=-1")
+    lm = m.margins
+    assert lm.exact.gain_up.value == pytest.approx(3.44, abs=0.01)  # pin: python-control agrees (below)
+    assert "elastic 2" in lm.exact_roots["gain_up"] and abs(lm.exact.gain_up.root.imag) == pytest.approx(24.53, abs=0.01)
+    assert next(s for s in lm.modes if s.mode == 2).how == "insufficient"
+    L = loop_transfer(ref_family.at(6, -1).sys, ref_designs_controller(r))
+    gms, _, _, wpcs, _, _ = ct.stability_margins(L, returnall=True)
+    k = int(np.argmin(np.abs(np.asarray(wpcs) - 24.53)))
+    assert wpcs[k] == pytest.approx(24.53, abs=0.02) and 20 * np.log10(gms[k]) == pytest.approx(3.44, abs=0.02)
+    w = np.geomspace(1e-2, 2e3, 20000)
+    alpha = ct.disk_margins(L, w)[0]
+    assert lm.disk_margin == pytest.approx(alpha, abs=0.005) and lm.disk_margin <= alpha + 1e-9
+    assert not r.passed and "exact: a gain rise of 3.4 dB destabilizes elastic 2" in r.verdict
+
+
+def ref_designs_controller(report):
+    return report.design.controller
+
+
+def test_zero_frequency_crossing_of_the_sensor_design_at_mach6(ref_reports):
+    """hinf_m10_x735 at Mach 6: L(0) is about -1.2 to -1.3 (the slow plunge root), so a gain reduction of
+    1.6-2.1 dB destabilizes it; the round-1 grid started at 0.01 rad/s and missed it."""
+    r = ref_reports["hinf_m10_x735"]
+    for m in r.members_at(6.0):
+        zero = [g for w, g in m.margins.phase_crossings if w == 0.0]
+        assert len(zero) == 1 and -2.2 < zero[0] < -1.5, m.name
+        assert m.margins.exact.gain_down.value == pytest.approx(zero[0], abs=0.01)

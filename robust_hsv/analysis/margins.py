@@ -71,7 +71,12 @@ class BrokenLoop:
 
     @classmethod
     def from_system(cls, sys, *, balance: bool = True) -> "BrokenLoop":
-        """From a SISO ``control.StateSpace`` (or anything with A, B, C, D).
+        """From a SISO ``control.StateSpace`` (or anything with A, B, C, D); see :meth:`from_matrices`."""
+        return cls.from_matrices(*(getattr(sys, k) for k in "ABCD"), balance=balance)
+
+    @classmethod
+    def from_matrices(cls, A, B, C, D, *, balance: bool = True) -> "BrokenLoop":
+        """From the matrices of a SISO realization.
 
         With ``balance`` (default) the realization is diagonally balanced
         (``scipy.linalg.matrix_balance``, no permutation): L and the
@@ -79,18 +84,17 @@ class BrokenLoop:
         from about 1e17 to 1e10 on this plant (entries 1e-10 to 2e7), which is
         what makes L(0) computable.
         """
-        A, B, C, D = (np.asarray(getattr(sys, k), dtype=float) for k in "ABCD")
+        A, B, C, D = (np.asarray(x, dtype=float) for x in (A, B, C, D))
         if B.ndim != 2 or C.ndim != 2 or B.shape[1] != 1 or C.shape[0] != 1:
             from ..errors import InputError
 
             raise InputError(f"a broken loop is SISO; got B of shape {B.shape} and C of shape {C.shape}")
-        B, C = B.reshape(-1, 1), C.reshape(1, -1)
         if balance and A.shape[0]:
             import scipy.linalg
 
             A, (s, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
             B, C = B / s[:, None], C * s[None, :]
-        return cls(A, B, C, float(np.asarray(D).reshape(-1)[0]))
+        return cls(A, B, C, float(D.reshape(-1)[0]) if D.size else 0.0)
 
     @property
     def nstates(self) -> int:

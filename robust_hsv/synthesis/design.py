@@ -19,14 +19,14 @@ import control as ct
 import numpy as np
 
 from .._io import atomic_write_text
-from ..errors import InputError
+from ..errors import InputError, WorkbenchError
 
 __all__ = ["Status", "Design", "DesignModelInfo", "DesignFileError", "save_design", "load_design", "SCHEMA_VERSION"]
 
 SCHEMA_VERSION = 1
 
 
-class DesignFileError(ValueError):
+class DesignFileError(WorkbenchError, ValueError):
     """A design file is malformed, of another schema, or made for other plant data."""
 
 

@@ -240,7 +240,7 @@ def design_lmi(members, spec: LMISpec) -> Design:
     for k, (A, B) in enumerate(zip(Asc, Bsc)):
         M = A @ X + B @ Y
         He = M + M.T
-        if region.decay_rate is not None or (region.min_damping is None and region.max_frequency is None):
+        if region.decay_rate is not None or region.min_damping is None:  # every region is inside Re s < 0
             a = region.decay_rate or 0.0
             lmis.append((f"shift[{k}]", He + 2 * a * X))
         if region.max_frequency is not None:
@@ -387,8 +387,7 @@ def _region_margin(region: PoleRegion, eig) -> float:
     m = []
     for s in np.atleast_1d(eig):
         s = complex(s)
-        if region.decay_rate is not None or (region.min_damping is None and region.max_frequency is None):
-            m.append(-s.real - (region.decay_rate or 0.0))
+        m.append(-s.real - (region.decay_rate or 0.0))  # every region is inside Re s < 0
         if region.max_frequency is not None:
             m.append(region.max_frequency - abs(s))
         if region.min_damping is not None and abs(s) > 0:

@@ -1,7 +1,8 @@
 """Pole regions: what a region means (here) apart from how it becomes an LMI (lmi.py).
 
-A :class:`PoleRegion` is the intersection of up to three LMI regions
-(Chilali and Gahinet, IEEE TAC 41(3), 1996):
+A :class:`PoleRegion` is the open left half-plane (every region asks for a
+stable closed loop, ``PoleRegion()`` included) intersected with up to three
+LMI regions (Chilali and Gahinet, IEEE TAC 41(3), 1996):
 
 - a shift: Re(s) < -decay_rate;
 - a cone: damping ratio >= min_damping (|Im s| <= -Re s tan(acos(zeta)));
@@ -55,12 +56,18 @@ class PoleRegion:
         return asdict(self)
 
     def violations(self, eigs, *, tol: float = 1e-7) -> list:
-        """The eigenvalues outside the region (with a small tolerance), each with what it violates."""
+        """The eigenvalues outside the region, each with what it violates.
+
+        Stability (Re s < 0) is checked strictly, in every region; the
+        region's own boundaries with a small tolerance ``tol``.
+        """
         out = []
         for s in np.atleast_1d(eigs):
             s = complex(s)
             why = []
-            if self.decay_rate is not None and s.real >= -self.decay_rate + tol:
+            if s.real >= 0:
+                why.append(f"unstable: Re {s.real:.4g} >= 0")
+            elif self.decay_rate is not None and s.real >= -self.decay_rate + tol:
                 why.append(f"Re {s.real:.4g} >= -{self.decay_rate:g}")
             if self.min_damping is not None and abs(s) > 0:
                 z = -s.real / abs(s)

@@ -1,0 +1,144 @@
+"""What a design is judged against: margin requirements, actuator limits, and the findings a judgement makes.
+
+Defaults follow MIL-F-9490D (Flight Control Systems -- Design, Installation
+and Test of Piloted Aircraft, General Specification For, 1975, Sec. 3.1.3.6,
+Table III) for a vehicle of this class: 6 dB / 45 deg at the rigid-body
+crossings, 8 dB of gain stabilization or 60 deg of phase stabilization for a
+structural mode.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from ..errors import InputError
+
+__all__ = ["Requirements", "Limits", "Finding", "FAIL", "WARN"]
+
+FAIL = "fail"   # the design does not stabilize every member
+WARN = "warn"   # stable, but a requirement is not met
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One thing a metric found wrong with a design: ``severity`` is FAIL or WARN, ``text`` one clause of a verdict."""
+
+    metric: str
+    severity: str
+    text: str
+
+
+def _positive(obj, names, *, allow_none=()):
+    for k in names:
+        v = getattr(obj, k)
+        if v is None and k in allow_none:
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise InputError(f"{type(obj).__name__}.{k} must be a non-negative number, got {v!r}")
+
+
+@dataclass(frozen=True)
+class Requirements:
+    """Margin and robustness requirements (MIL-F-9490D style); every threshold is a parameter.
+
+    Attributes
+    ----------
+    rigid_gain_margin_db, rigid_phase_margin_deg : float
+        Every crossing outside the structural-mode bands (the rigid-body
+        crossings, the one at zero frequency, any between or above the modes,
+        such as at the actuator's 270 rad/s resonance): |gain margin| >= 6 dB
+        at each crossing of the negative real axis, |phase margin| >= 45 deg at
+        each gain crossing. Crossings of the negative real axis inside the band
+        of a phase-stabilized mode are held to the same gain margin (a 6 dB
+        gain change must not destabilize that mode either).
+    elastic_gain_stabilization_db : float
+        A mode is gain-stabilized when |L| stays at or below -8 dB across its
+        band (so every crossing of the negative real axis there has >= 8 dB,
+        whatever the phase).
+    elastic_phase_margin_deg : float
+        A mode is phase-stabilized when |L| crosses 0 dB in its band and every
+        such crossing has |phase margin| >= 60 deg. A mode whose |L| stays
+        above 0 dB across its band is inside the loop's bandwidth and is held to
+        the rigid-body gain margin at its crossings of the negative real axis.
+        A mode that is none of these (its |L| peaks between -8 and 0 dB) fails,
+        with the number that failed.
+    elastic_band : float
+        Half-width of a mode's band, relative: (1 +- 0.15) omega_j. A crossing
+        inside two bands belongs to the nearer mode.
+    exact_gain_margin_db, exact_phase_margin_deg : float
+        The cross-check from closed-loop eigenvalues: the loop gain may rise
+        and fall by 6 dB, and the loop phase rotate by 45 deg, on every member
+        without a root crossing the imaginary axis.
+    disk_gain_margin_db : float or None
+        Minimum balanced disk margin, expressed as its gain margin (dB);
+        default 3 dB, i.e. alpha >= 0.35, simultaneous +-3 dB and +-20 deg.
+        The disk margin is more conservative than the classical ones (gain and
+        phase change together); MIL-F-9490D has no disk requirement, so this
+        one is ours: about half the classical gain margin in dB, the common
+        reading of "6 dB / 45 deg" as a disk of +-6 dB is 0.67 and no design
+        here meets it. None: reported, not judged.
+    robust_margin : float
+        The proven robust stability margin (1/mu lower bound) must be at least this.
+    structural_frequency_pct, structural_damping_pct : float or None
+        The structural-mode uncertainty of the robust margin: every elastic
+        mode's frequency +-10 % and damping +-50 % (with the alpha0 spread
+        of the member's Mach number, all at once). None leaves it out.
+    """
+
+    rigid_gain_margin_db: float = 6.0
+    rigid_phase_margin_deg: float = 45.0
+    elastic_gain_stabilization_db: float = 8.0
+    elastic_phase_margin_deg: float = 60.0
+    elastic_band: float = 0.15
+    exact_gain_margin_db: float = 6.0
+    exact_phase_margin_deg: float = 45.0
+    disk_gain_margin_db: float | None = 3.0
+    robust_margin: float = 1.0
+    structural_frequency_pct: float | None = 10.0
+    structural_damping_pct: float | None = 50.0
+
+    def __post_init__(self):
+        _positive(self, [f.name for f in fields(self)],
+                  allow_none=("disk_gain_margin_db", "structural_frequency_pct", "structural_damping_pct"))
+        if not 0 < self.elastic_band < 1:
+            raise InputError(f"Requirements.elastic_band must be in (0, 1), got {self.elastic_band!r}")
+        for k in ("structural_frequency_pct", "structural_damping_pct"):
+            v = getattr(self, k)
+            if v is not None and not 0 < v < 100:
+                raise InputError(f"Requirements.{k} must be a percentage in (0, 100) or None, got {v!r}")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Actuator limits and the disturbance used to exercise them.
+
+    Attributes
+    ----------
+    max_deflection_deg, max_rate_deg_s : float
+        Wing deflection (a2) and rate (a3) limits.
+    disturbance : {'moment', 'attitude'}
+        'moment' (default): a step pitching moment equal to the whole-vehicle
+        aerodynamic moment of ``disturbance_deg`` of angle of attack
+        (M_alpha x 1 deg, i.e. A[thetaddot, theta] x 1 deg on the thetaddot
+        row). 'attitude': the vehicle starts ``disturbance_deg`` nose up with
+        everything else at rest -- for a static state feedback this puts
+        K_theta x 1 deg on the command at t = 0, and the first-order actuator
+        stage turns that into a rate of about 30.6 K_theta deg/s.
+    disturbance_deg, t_final_s, dt_s : float
+    """
+
+    max_deflection_deg: float = 30.0
+    max_rate_deg_s: float = 100.0
+    disturbance: str = "moment"
+    disturbance_deg: float = 1.0
+    t_final_s: float = 10.0
+    dt_s: float = 2e-3
+
+    def __post_init__(self):
+        if self.disturbance not in ("moment", "attitude"):
+            raise InputError(f"disturbance must be 'moment' or 'attitude', got {self.disturbance!r}")
+        for k in ("max_deflection_deg", "max_rate_deg_s", "disturbance_deg", "t_final_s", "dt_s"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise InputError(f"limit {k} must be a positive number, got {v!r}")

@@ -1,0 +1,181 @@
+"""The robust stability margin per Mach number: over the alpha0 spread, and with structural-mode uncertainty.
+
+Two intervals [lower, upper] for k_max (:mod:`robust_hsv.robustness`), each
+per Mach number:
+
+- ``alpha0``: the affine alpha0 model of the Mach's members, k = 1 its
+  spread (-1..3 deg), scaled about the middle of the range (1 deg): k > 1
+  reaches outside the data (MATLAB's ``ureal`` scales about the nominal
+  instead);
+- ``structural``: the same alpha0 spread together with every elastic mode's
+  frequency +-10 % and damping +-50 % (Requirements), all at once; the
+  report says which mode limits it (the one whose root crosses at the
+  smallest destabilizing delta found, else the mode nearest the mu peak).
+  Its 15 real parameters make each ab13md call slow (about 1 s), so its mu
+  bound has a budget of 8 calls by default: still a proven bound, only
+  less tight where the budget ran out (``notes['mu_budget_reached']``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from .metric import Column, Metric
+from .requirements import WARN, Finding
+
+__all__ = ["RobustResult", "RobustMetric"]
+
+
+@dataclass(frozen=True)
+class RobustResult:
+    """Robust margins of a design per Mach: ``alpha0`` and ``structural`` map Mach -> RobustMargin; ``limiting`` Mach -> str."""
+
+    alpha0: dict
+    structural: dict
+    limiting: dict
+
+
+class _FamilyView(list):
+    """Members of one Mach that answer like a Family for affine_from_family (which needs the plant data)."""
+
+    def __init__(self, members, data=None):
+        super().__init__(members)
+        if data is None:
+            from ..data import load_plant_data
+
+            data = load_plant_data()
+            if data.identity != self[0].data_identity:
+                raise InputError("the members come from other plant data than the default: pass the Family itself, "
+                                 "or uncertainty= explicitly")
+        self.data = data
+
+
+def _limiting_mode(rm, unc, K, elastic_w) -> str:
+    """Which mode limits the structural margin: the root that crosses at the destabilizing delta, else the mu peak.
+
+    The root is labelled by continuation (:func:`robust_hsv.modes.classify_poles`) from the open-loop plant of
+    the uncertain model's centre to its closed loop at that delta.
+    """
+    if rm.delta is not None:
+        from ..modes import classify_poles
+        from ..robustness import lft_closed_loop
+
+        cl = lft_closed_loop(unc, K)
+        A = cl.A_at(rm.delta[None])[0]
+        n = unc.M.nstates
+        table = classify_poles(A, reference=unc.M.A[:n, :n])
+        p = max(table.poles, key=lambda q: q.s.real)
+        big = max(zip(np.abs(rm.delta), rm.params))[1]
+        return f"{p.label} (root {p.s.real:+.2g}{p.s.imag:+.3g}j rad/s at the destabilizing delta; largest: {big})"
+    if np.isfinite(rm.peak_freq_rad_s):
+        return f"{_nearest_mode(rm.peak_freq_rad_s, elastic_w)} (mu peak at {rm.peak_freq_rad_s:.3g} rad/s)"
+    return "none found"
+
+
+def _nearest_mode(w, elastic_w) -> str:
+    if not elastic_w:
+        return f"{w:.3g} rad/s"
+    j, w0 = min(elastic_w.items(), key=lambda t: abs(np.log(max(w, 1e-9) / t[1])))
+    return f"elastic mode {j}" if abs(np.log(max(w, 1e-9) / w0)) < 0.2 else f"a rigid-body root ({w:.3g} rad/s)"
+
+
+class RobustMetric(Metric):
+    """The robust stability margin over the alpha0 spread and over the structural-mode uncertainty, per Mach."""
+
+    name = "robust"
+    columns = (
+        Column("robust_margin_lower", "k lower", "{:.2f}"),
+        Column("robust_margin_upper", "k upper", "{:.2f}"),
+        Column("structural_margin_lower", "k struct lower", "{:.2f}"),
+        Column("structural_margin_upper", "k struct upper", "{:.2f}"),
+        Column("structural_limited_by", "struct limited by", "{}"),
+    )
+
+    def __init__(self, uncertainty=None, structural: bool = True, structural_mu_calls: int | None = 8):
+        self.uncertainty = uncertainty
+        self.structural = structural
+        self.structural_mu_calls = structural_mu_calls
+
+    def design(self, report, members, progress=None) -> RobustResult:
+        from ..robustness import robust_margin
+        from ..uncertainty import affine_from_family, uncertain_plant
+
+        note = progress or (lambda s: None)
+        K = report.design.controller
+        req = report.requirements
+        a0, st, lim = {}, {}, {}
+        data = getattr(members, "data", None)
+        for mach in sorted({m.mach for m in report.members}):
+            sub = [m for m in members if m.mach == mach]
+            if callable(self.uncertainty):
+                unc = self.uncertainty(mach, sub)
+            elif isinstance(self.uncertainty, dict):
+                unc = self.uncertainty.get(mach)
+            elif len({m.alpha0 for m in sub}) >= 2:
+                unc = affine_from_family(_FamilyView(sub, data), mach).lft()
+            else:
+                unc = None
+            if unc is not None:
+                note(f"{report.design.name}: robust margin at Mach {mach:g} (alpha0)")
+                a0[mach] = robust_margin(unc, K)
+            want = (req.structural_frequency_pct, req.structural_damping_pct)
+            if self.structural and any(v is not None for v in want) and len({m.alpha0 for m in sub}) >= 2:
+                note(f"{report.design.name}: robust margin at Mach {mach:g} (structural modes)")
+                model = uncertain_plant(_FamilyView(sub, data), mach, elastic_frequency_pct=want[0],
+                                        elastic_damping_pct=want[1])
+                su = model.lft()
+                rm = robust_margin(su, K, n_random=32, max_mu_calls=self.structural_mu_calls)
+                st[mach] = rm
+                elastic_w = {p.mode: p.freq_rad_s for p in report.members_at(mach)[0].open_loop.elastic}
+                lim[mach] = _limiting_mode(rm, su, K, elastic_w)
+        return RobustResult(a0, st, lim)
+
+    def findings(self, report) -> list:
+        r = report.results.get(self.name)
+        if r is None:
+            return []
+        req = report.requirements
+        out = []
+        low = [(rm.lower, m) for m, rm in r.alpha0.items() if rm.lower < req.robust_margin]
+        if low:
+            v, m = min(low)
+            out.append(Finding(self.name, WARN, f"robust margin lower bound {v:.3g} < {req.robust_margin:g} at Mach {m:g} "
+                                                f"(the alpha0 spread is not covered with proof)"))
+        short = [(m, rm) for m, rm in sorted(r.structural.items()) if rm.lower < req.robust_margin]
+        if short:
+            parts = []
+            for m, rm in short:
+                what = ("destabilized inside the set" if rm.upper < req.robust_margin else "not covered with proof")
+                parts.append(f"Mach {m:g} k in [{rm.lower:.3g}, {rm.upper:.3g}] ({what}; limited by "
+                             f"{r.limiting.get(m, '?')})")
+            out.append(Finding(self.name, WARN, f"structural robust margin < {req.robust_margin:g} with elastic "
+                                                f"frequency +-{req.structural_frequency_pct:g} % and damping "
+                                                f"+-{req.structural_damping_pct:g} % and the alpha0 spread: "
+                                                + "; ".join(parts)))
+        return out
+
+    def summary(self, report) -> dict:
+        r = report.results.get(self.name)
+        nan = float("nan")
+        if r is None:
+            return {"robust_margin_lower": nan, "robust_margin_upper": nan, "structural_margin_lower": nan,
+                    "structural_margin_upper": nan, "structural_limited_by": "-"}
+        lo = lambda d, a: min((getattr(x, a) for x in d.values()), default=nan)  # noqa: E731
+        worst = min(r.structural, key=lambda m: r.structural[m].lower, default=None)
+        return {"robust_margin_lower": lo(r.alpha0, "lower"), "robust_margin_upper": lo(r.alpha0, "upper"),
+                "structural_margin_lower": lo(r.structural, "lower"),
+                "structural_margin_upper": lo(r.structural, "upper"),
+                "structural_limited_by": (f"M{worst:g}: {r.limiting[worst].split(' (')[0]}" if worst is not None
+                                          else "-")}
+
+    def passed(self, report) -> str:
+        s = self.summary(report)
+        parts = []
+        if np.isfinite(s["robust_margin_lower"]):
+            parts.append(f"robust k in [{s['robust_margin_lower']:.2g}, {s['robust_margin_upper']:.2g}]")
+        if np.isfinite(s["structural_margin_lower"]):
+            parts.append(f"structural k in [{s['structural_margin_lower']:.2g}, {s['structural_margin_upper']:.2g}]")
+        return ", ".join(parts)

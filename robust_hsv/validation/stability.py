@@ -1,0 +1,89 @@
+"""Stability and modes: the spectral abscissa, the pitch poles, and each elastic mode open and closed loop."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .metric import Column, Metric
+from .requirements import FAIL, Finding
+
+__all__ = ["ElasticMode", "ModesResult", "StabilityMetric"]
+
+
+@dataclass(frozen=True)
+class ElasticMode:
+    """One elastic mode of one member: open loop, and closed loop (its own branch, by continuation)."""
+
+    mode: int
+    ol_hz: float
+    ol_damping: float
+    cl_hz: float
+    cl_damping: float
+    cl_s: complex
+
+
+@dataclass(frozen=True)
+class ModesResult:
+    """Stability of one member's closed loop and its labelled modes.
+
+    ``ambiguous``: where branches of different labels met in the continuation
+    and nothing told them apart (see :class:`robust_hsv.modes.ModeTable`);
+    ``elastic_decided`` is False when an elastic label is among them.
+    """
+
+    stable: bool
+    abscissa: float
+    worst_pitch_real: float
+    elastic: tuple
+    ambiguous: tuple
+
+    @property
+    def elastic_decided(self) -> bool:
+        return not any("elastic" in a for a in self.ambiguous)
+
+
+class StabilityMetric(Metric):
+    """Closed-loop stability on the full model of every member, and the elastic modes' frequency and damping."""
+
+    name = "modes"
+    columns = (
+        Column("stable_all", "stable all", "{}"),
+        Column("worst_abscissa", "worst Re (1/s)", "{:.3g}"),
+        Column("worst_pitch_real", "worst pitch Re (1/s)", "{:.3g}"),
+        Column("min_elastic_damping", "min elastic zeta (%)", "{:.2f}"),
+        Column("elastic_damping_change", "zeta change (%)", "{:+.2f}"),
+    )
+
+    def member(self, ctx) -> ModesResult:
+        cl, ol = ctx.closed_loop, ctx.open_loop
+        elastic = []
+        for po in ol.elastic:
+            pc = cl.elastic_mode(po.mode)
+            elastic.append(ElasticMode(po.mode, po.freq_hz, po.damping, pc.freq_hz, pc.damping, pc.s))
+        pitch = cl.of_kind("pitch")
+        worst_pitch = max((p.s.real for p in pitch), default=float("nan"))
+        return ModesResult(ctx.stable, ctx.abscissa, worst_pitch, tuple(elastic), tuple(cl.ambiguous))
+
+    def findings(self, report) -> list:
+        ms = report.members
+        unstable = [m.name for m in ms if not m.stable]
+        out = []
+        if unstable:
+            out.append(Finding(self.name, FAIL, f"unstable on {len(unstable)}/{len(ms)} ({', '.join(unstable[:3])}"
+                                                f"{', ...' if len(unstable) > 3 else ''})"))
+        return out
+
+    def summary(self, report) -> dict:
+        ms = report.members
+        cl = min(e.cl_damping for m in ms for e in m.results[self.name].elastic)
+        ol = min(e.ol_damping for m in ms for e in m.results[self.name].elastic)
+        return {"stable_all": all(m.stable for m in ms),
+                "worst_abscissa": max(m.spectral_abscissa for m in ms),
+                "worst_pitch_real": max(m.results[self.name].worst_pitch_real for m in ms),
+                "min_elastic_damping": 100 * cl, "ol_min_elastic_damping": 100 * ol,
+                "elastic_damping_change": 100 * (cl - ol)}
+
+    def passed(self, report) -> str:
+        s = self.summary(report)
+        return (f"stable on all {len(report.members)}, elastic damping >= {s['min_elastic_damping']:.2f} % "
+                f"(open loop {s['ol_min_elastic_damping']:.2f} %)")

@@ -1,0 +1,119 @@
+"""analysis.margins: crossings by root finding against hand computations, python-control, and closed-loop eigenvalues.
+
+Reference values: hand computations in the docstrings, python-control's
+``stability_margins`` on exact transfer functions (polynomial roots) and
+``disk_margins``, and the exact eigenvalue margins (an independent time-domain
+computation).
+"""
+
+import math
+
+import control as ct
+import numpy as np
+import pytest
+
+from robust_hsv.analysis import BrokenLoop, crossings, disk_margin, exact_margins, frequency_grid, peak_gain
+
+
+def _loop(tf) -> BrokenLoop:
+    return BrokenLoop.from_system(ct.ss(tf))
+
+
+S = ct.tf("s")
+
+
+def test_classic_loop_against_hand_and_python_control():
+    """L = 2 / (s (s + 1) (s + 2)): phase crossover at sqrt(2) rad/s with |L| = 1/3 (GM 20 log10 3 = 9.54 dB); the gain
+    crossover solves w^2 (w^2 + 1)(w^2 + 4) = 4, PM = 90 - atan(w_c) - atan(w_c / 2)."""
+    tf = 2 / (S * (S + 1) * (S + 2))
+    lp = _loop(tf)
+    cr = crossings(lp)
+    ph = [c for c in cr if c.kind == "phase"]
+    gc = [c for c in cr if c.kind == "gain"]
+    assert len(ph) == 1 and len(gc) == 1
+    assert ph[0].w == pytest.approx(math.sqrt(2), rel=1e-9)
+    assert ph[0].gain_margin_db == pytest.approx(20 * math.log10(3), abs=1e-8)
+    wc = math.sqrt(np.roots([1, 5, 4, -4]).real.max())  # w^2 from the cubic in w^2
+    assert gc[0].w == pytest.approx(wc, rel=1e-9)
+    assert gc[0].phase_margin_deg == pytest.approx(90 - math.degrees(math.atan(wc) + math.atan(wc / 2)), abs=1e-7)
+    gm, pm, _, wpc, wgc, _ = ct.stability_margins(tf)
+    assert 20 * math.log10(gm) == pytest.approx(ph[0].gain_margin_db, abs=1e-6) and wpc == pytest.approx(ph[0].w)
+    assert pm == pytest.approx(gc[0].phase_margin_deg, abs=1e-6) and wgc == pytest.approx(gc[0].w)
+    ex = exact_margins(lp)
+    assert ex.gain_up.value == pytest.approx(20 * math.log10(3), abs=1e-5)
+    assert abs(ex.gain_up.root.imag) == pytest.approx(math.sqrt(2), rel=1e-4)  # the root crosses at the crossover
+    assert ex.phase.value == pytest.approx(gc[0].phase_margin_deg, abs=1e-4)
+    assert ex.gain_down.value == -math.inf  # no reduction destabilizes it (within the 40 dB searched)
+
+
+def test_a_phase_crossing_between_grid_points_is_located_exactly():
+    """On a 12-point grid, the crossing at sqrt(2) rad/s lies between samples: Brent's method still finds it."""
+    lp = _loop(2 / (S * (S + 1) * (S + 2)))
+    w = np.geomspace(0.05, 50, 12)
+    assert not np.any(np.isclose(w, math.sqrt(2), rtol=1e-3))
+    ph = [c for c in crossings(lp, w) if c.kind == "phase"]
+    assert ph[0].w == pytest.approx(math.sqrt(2), rel=1e-9)
+
+
+def test_zero_frequency_crossing():
+    """L = K / (s - p) with p = 1e-3 (a slow unstable root, like the plunge root) and K = 1.2 p: the closed loop
+    s = p - K is stable, L(0) = -K/p = -1.2 lies on the negative real axis at w = 0, so a gain reduction of
+    20 log10(1.2) = 1.58 dB destabilizes it. A grid starting at 0.01 rad/s (the old one) cannot see it."""
+    p = 1e-3
+    tf = 1.2 * p / (S - p) * 100 / (S + 100)
+    lp = _loop(tf)
+    cr = crossings(lp)
+    zero = [c for c in cr if c.kind == "phase" and c.w == 0.0]
+    assert len(zero) == 1
+    assert zero[0].gain_margin_db == pytest.approx(-20 * math.log10(1.2), abs=1e-9)
+    ex = exact_margins(lp)
+    assert ex.gain_down.value == pytest.approx(-20 * math.log10(1.2), abs=1e-5)
+    assert abs(ex.gain_down.root) < 1e-4  # a real root through the origin
+    assert frequency_grid(lp)[0] <= 1e-5  # two decades below the slowest pole
+
+
+def test_gain_margin_inside_a_resonance_and_windows_around_lightly_damped_poles():
+    """A rigid loop 4/(s (s/2 + 1)) plus a 1 %-damped mode at 25 rad/s whose peak reaches about -3 dB: the phase
+    crossing inside the resonance is found (it fixes the exact gain rise), and the peak is refined by the search."""
+    wr, z = 25.0, 0.01
+    res = 0.02 * wr ** 2 / (S ** 2 + 2 * z * wr * S + wr ** 2)
+    tf = 4 / (S * (S / 2 + 1)) * (1 + res * 35)
+    lp = _loop(tf)
+    cr = crossings(lp)
+    ex = exact_margins(lp)
+    up = min(c.gain_margin_db for c in cr if c.kind == "phase" and c.gain_margin_db > 0)
+    assert ex.gain_up.value == pytest.approx(up, abs=1e-4)
+    w_up = [c.w for c in cr if c.kind == "phase" and c.gain_margin_db == up][0]
+    assert 0.85 * wr < w_up < 1.15 * wr  # inside the mode's band
+    assert abs(ex.gain_up.root.imag) == pytest.approx(w_up, rel=1e-4)  # the root crosses where the curve does
+    pk, wpk = peak_gain(lp, 0.85 * wr, 1.15 * wr, frequency_grid(lp))
+    fine = np.linspace(0.85 * wr, 1.15 * wr, 200001)
+    assert pk == pytest.approx(20 * np.log10(np.abs(lp(fine)).max()), abs=1e-6)
+    # python-control on the exact transfer function agrees on every crossing of the negative real axis
+    gms = ct.stability_margins(tf, returnall=True)[0]
+    ours = sorted(10 ** (-c.gain_margin_db / 20) for c in cr if c.kind == "phase" and c.w > 0)
+    np.testing.assert_allclose(sorted(1 / np.asarray(gms)), ours, rtol=1e-6)
+
+
+def test_disk_margin_against_python_control():
+    """Our refined minimum is at most python-control's gridded one and agrees to the grid's resolution."""
+    tf = 2 / (S * (S + 1) * (S + 2))
+    lp = _loop(tf)
+    w = np.geomspace(1e-2, 1e2, 4000)
+    dm = disk_margin(lp, w)
+    alpha, dgm, dpm = ct.disk_margins(ct.ss(tf), w)
+    assert dm.alpha <= alpha + 1e-12 and dm.alpha == pytest.approx(alpha, rel=1e-4)
+    assert dm.gain_margin_db == pytest.approx(dgm, rel=1e-3) and dm.phase_margin_deg == pytest.approx(dpm, rel=1e-3)
+    # the disk margin is the more conservative one
+    assert dm.gain_margin_db <= 20 * math.log10(3) and dm.phase_margin_deg <= 53.5
+
+
+def test_k_over_s_has_the_whole_half_plane_disk():
+    """L = k/s: |1 + L| / |1 - L| = 1 at every w, alpha = 2 (gain margin infinite, phase margin 90 deg)."""
+    dm = disk_margin(_loop(3 / S), np.geomspace(1e-3, 1e3, 500))
+    assert dm.alpha == pytest.approx(2.0, rel=1e-9) and dm.phase_margin_deg == pytest.approx(90.0)
+
+
+def test_exact_margins_refuse_an_unstable_loop():
+    with pytest.raises(ValueError, match="stable at its nominal gain"):
+        exact_margins(_loop(-2 / (S + 1)))
