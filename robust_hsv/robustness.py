@@ -291,7 +291,8 @@ class RobustMargin:
 
 
 def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps: float = 0.05, n_random: int = 64,
-                  rng=0, extra_freqs=(), max_mu_calls: int | None = None) -> RobustMargin:
+                  rng=0, extra_freqs=(), max_mu_calls: int | None = None, decided_below: float | None = None,
+                  decided_mu_calls: int = 2) -> RobustMargin:
     """The robust stability margin interval of controller K over the uncertain system ``unc`` (an UncertainLFT).
 
     Parameters
@@ -309,14 +310,20 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
     max_mu_calls : int, optional
         A budget of ab13md calls for the mu bound (see :func:`mu_lower_margin`): the bound stays valid,
         only less tight; ``notes['mu_budget_reached']`` says when it was spent.
+    decided_below, decided_mu_calls : float, int
+        When the destabilizing delta found is smaller than ``decided_below`` (a requirement on k, already
+        missed whatever the mu bound says), the mu bound gets only ``decided_mu_calls`` ab13md calls.
     """
     cl = lft_closed_loop(unc, K)
     upper, delta = destabilizing_delta(cl, k_max=k_search, n_random=n_random, rng=rng)
     floor = 1.0 / upper if np.isfinite(upper) and upper > 0 else 0.0
+    budget = max_mu_calls
+    if decided_below is not None and upper < decided_below:
+        budget = decided_mu_calls if budget is None else min(budget, decided_mu_calls)
     lower, wpk, grid, calls = mu_lower_margin(cl, complex_eps=complex_eps, extra_freqs=extra_freqs, floor=floor,
-                                              max_calls=max_mu_calls)
+                                              max_calls=budget)
     notes = {"grid_points": int(grid.size), "ab13md_calls": int(calls), "complex_eps": complex_eps,
-             "k_search": k_search, "mu_budget_reached": bool(max_mu_calls is not None and calls >= max_mu_calls)}
+             "k_search": k_search, "mu_budget_reached": bool(budget is not None and calls >= budget)}
     if lower > upper:
         # mu's peak fell between grid points: the found delta proves instability, so the bound must give way
         notes["grid_missed_mu_peak"] = float(lower)

@@ -149,7 +149,10 @@ def test_compare_bad_flags(argv, needle, tmp_path, capsys):
 def test_design_command_writes_loadable_designs(tmp_path, capsys):
     from robust_hsv import load_design
 
-    rc = main(["design", "--out", str(tmp_path)])
+    from robust_hsv.synthesis.specs import default_designs_dir
+
+    specs = [str(default_designs_dir() / f"{n}.toml") for n in ("lqr_m6", "lmi_all", "hinf_m10_x735", "hinf_state_m6")]
+    rc = main(["design", *specs, "--out", str(tmp_path)])  # lmi_full (20 s) is synthesized by the compare test
     assert rc == 0
     out = capsys.readouterr().out
     for name in ("lqr_m6", "lmi_all", "hinf_m10_x735", "hinf_state_m6"):

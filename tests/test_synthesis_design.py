@@ -15,8 +15,8 @@ FAM = rh.family(sensor_stations=(735.0,))
 
 
 @pytest.fixture(scope="module")
-def designs():
-    return [synthesize(s, FAM) for s in reference_specs()]
+def designs(ref_designs):
+    return list(ref_designs.values())
 
 
 def test_reference_specs_have_one_of_each_method(designs):

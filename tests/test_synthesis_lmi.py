@@ -161,19 +161,15 @@ def test_solver_options_reach_the_solver_and_bad_ones_are_named():
         LMISpec(solver_options={"tol_feas": [1e-7]})
 
 
-def test_whole_model_reference_passes_validation_on_every_member():
+def test_whole_model_reference_passes_validation_on_every_member(ref_designs, ref_reports):
     """designs/lmi_full.toml: one gain, all seven elastic modes in the design model, decay 0.2 -- it meets every
     check but the structural robust margin (stability, actuator limits, every crossing judged, exact margins) on
     the full model of all ten members, with the decay rate met by the closed-loop eigenvalues of each; its loop
     crosses 0 dB above the modes, so every mode lies inside the loop bandwidth or is gain-stabilized."""
-    from robust_hsv.synthesis.specs import default_designs_dir, load_spec
-    from robust_hsv.validation import validate
-
-    spec = load_spec(default_designs_dir() / "lmi_full.toml")
-    d = design_lmi(FAM, spec)
+    d = ref_designs["lmi_full"]
     assert d.ok and d.diagnostics["worst_margin"] >= 0.0
     assert len(d.diagnostics["member_margins"]) == len(FAM)
-    r = validate(d, FAM, robust=False)
+    r = ref_reports["lmi_full"]
     assert r.stable_all and r.failures() == [], r.failures()
     assert r.verdict.startswith("PASS")
     assert r.worst_abscissa < 0 and r.gain_margin_db >= 6.0 and r.phase_margin_deg >= 45.0

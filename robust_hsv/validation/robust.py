@@ -12,8 +12,10 @@ per Mach number:
   report says which mode limits it (the one whose root crosses at the
   smallest destabilizing delta found, else the mode nearest the mu peak).
   Its 15 real parameters make each ab13md call slow (about 1 s), so its mu
-  bound has a budget of 8 calls by default: still a proven bound, only
-  less tight where the budget ran out (``notes['mu_budget_reached']``).
+  bound has a budget of 8 calls by default, and 2 once the destabilizing
+  search has found a point inside the set (the requirement is missed
+  whatever the bound says): still a proven bound, only less tight where
+  the budget ran out (``notes['mu_budget_reached']``).
 """
 
 from __future__ import annotations
@@ -127,7 +129,8 @@ class RobustMetric(Metric):
                 model = uncertain_plant(_FamilyView(sub, data), mach, elastic_frequency_pct=want[0],
                                         elastic_damping_pct=want[1])
                 su = model.lft()
-                rm = robust_margin(su, K, n_random=32, max_mu_calls=self.structural_mu_calls)
+                rm = robust_margin(su, K, n_random=32, max_mu_calls=self.structural_mu_calls,
+                                   decided_below=req.robust_margin)
                 st[mach] = rm
                 elastic_w = {p.mode: p.freq_rad_s for p in report.members_at(mach)[0].open_loop.elastic}
                 lim[mach] = _limiting_mode(rm, su, K, elastic_w)
