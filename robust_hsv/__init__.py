@@ -5,7 +5,7 @@ Data flows one way: ``plants/`` -> :mod:`~robust_hsv.data` -> :mod:`~robust_hsv.
 """
 
 from .data import PlantData, load_plant_data, default_data_dir
-from .errors import InputError, PlantDataError, ScheduleError
+from .errors import InputError, PlantDataError, ScheduleError, WorkbenchError
 from .modes import ModeTable, Pole, PoleKind, classify_poles, modal_basis
 from .plant import (
     INPUT_NAME,
@@ -43,7 +43,7 @@ from .loops import closed_loop, loop_transfer
 from .validation import Limits, Requirements, ValidationReport, validate
 from .robustness import RobustMargin, robust_margin
 from .report import comparison_rows, format_table
-from . import analysis
+from . import analysis  # noqa: F401  (robust_hsv.analysis.margins: crossings and exact margins)
 
 __version__ = "0.1.0"
 
@@ -58,7 +58,7 @@ def __getattr__(name):
 
 __all__ = [
     "PlantData", "load_plant_data", "default_data_dir",
-    "InputError", "PlantDataError", "ScheduleError",
+    "InputError", "PlantDataError", "ScheduleError", "WorkbenchError",
     "ModeTable", "Pole", "PoleKind", "classify_poles", "modal_basis",
     "INPUT_NAME", "STATE_NAMES", "Family", "Member", "family", "output_groups", "plant",
     "plant_matrices", "propulsive_increment", "state_index",

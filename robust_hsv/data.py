@@ -414,10 +414,36 @@ def load_plant_data(data=None) -> PlantData:
     key = (str(folder.resolve()), stamp)
     if key in _CACHE:
         return _CACHE[key]
-    pd = _load(folder, manifest)
+    pd = _freeze(_load(folder, manifest))
     _CACHE.clear()
     _CACHE[key] = pd
     return pd
+
+
+def _freeze(obj, _seen=None):
+    """Make every array reachable from the loaded data read-only (the data are cached and shared by every plant).
+
+    Without it ``load_plant_data().a33.values[0, 0] = -1`` would change every later ``plant(6)`` while the data
+    identity hash still matched.
+    """
+    import dataclasses
+
+    seen = set() if _seen is None else _seen
+    if id(obj) in seen:
+        return obj
+    seen.add(id(obj))
+    if isinstance(obj, np.ndarray):
+        obj.setflags(write=False)
+    elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        for f in dataclasses.fields(obj):
+            _freeze(getattr(obj, f.name), seen)
+    elif isinstance(obj, dict):
+        for v in obj.values():
+            _freeze(v, seen)
+    elif isinstance(obj, (list, tuple)):
+        for v in obj:
+            _freeze(v, seen)
+    return obj
 
 
 def _load(folder: Path, manifest: Path) -> PlantData:

@@ -332,7 +332,6 @@ def _track(A0: np.ndarray, A1: np.ndarray, lam0: np.ndarray, max_depth: int = 12
 
 def _match_by_vectors(M0, M1, cur, nxt, c, bad_rows, groups, tau, ambiguous):
     """Re-match the ambiguous branches ``bad_rows`` (and the poles they compete for) by eigenvector overlap."""
-    n = len(cur)
     gap_rows = set(int(k) for k in bad_rows)
     # the competitors: every branch whose match lies near an ambiguous pole
     near = np.abs(nxt[c][:, None] - nxt[c][None, list(gap_rows)]).min(axis=1)

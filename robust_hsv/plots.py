@@ -280,7 +280,7 @@ def robust_margin_bars(reports):
             ticks.append(0.5 * (start + y - 0.3))
             y += 0.4
     ax.axvline(1.0, color="k", ls="--", lw=1)
-    ax.text(1.0, y - 0.2, " k = 1: alpha0 -1..3 deg (and the structural ranges)", fontsize=8)
+    ax.text(1.0, -0.35, " k = 1: alpha0 -1..3 deg (and the structural ranges)", fontsize=8)
     ax.set_yticks(ticks, labels)
     ax.set_xscale("log")
     ax.invert_yaxis()
@@ -289,7 +289,7 @@ def robust_margin_bars(reports):
     handles += [plt.Rectangle((0, 0), 1, 1, color="0.5", alpha=0.3, label="up to the destabilizing delta found"),
                 plt.Rectangle((0, 0), 1, 1, facecolor="0.5", hatch="xx", edgecolor="white",
                               label="structural: elastic freq. +-10 %, damping +-50 %, with alpha0")]
-    ax.legend(handles=handles, fontsize=8, loc="lower right")
+    ax.legend(handles=handles, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2, frameon=False)
     ax.set_title("robust stability margin: solid = guaranteed, light = up to the smallest destabilizing delta")
     ax.grid(alpha=0.3, axis="x", which="both")
     fig.tight_layout()

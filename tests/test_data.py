@@ -134,3 +134,15 @@ def test_identity_is_stable_and_content_based(data, data_copy):
     p = data_copy / "mach6" / "A21.csv"
     p.write_text(p.read_text().replace("9.9152E+03", "9.9153E+03"))
     assert rh.load_plant_data(data_copy).identity != data.identity
+
+
+def test_cached_plant_data_is_read_only():
+    """The loaded data are cached and shared: an in-place edit must fail, not change every later plant(6)."""
+    import numpy as np
+
+    d = rh.load_plant_data()
+    with pytest.raises(ValueError, match="read-only"):
+        d.a33.values[0, 0] = -1.0
+    A = rh.plant(6).A
+    A[0, 0] = 5.0  # the plant's own matrices are the caller's to change
+    assert rh.plant(6).A[0, 0] == 0.0 and np.all(np.isfinite(d.a33.values))

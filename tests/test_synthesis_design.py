@@ -9,7 +9,7 @@ import robust_hsv as rh
 from robust_hsv.synthesis import (
     Design, DesignFileError, LQRSpec, Status, design_lqr, load_design, save_design,
 )
-from robust_hsv.synthesis.specs import SpecFileError, load_spec, reference_specs, spec_from_dict, synthesize, spec_stations
+from robust_hsv.synthesis.specs import SpecFileError, load_spec, spec_from_dict, spec_stations
 
 FAM = rh.family(sensor_stations=(735.0,))
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..data import N_MODES
 from ..errors import InputError
-from .params import RealParam, check_unique
+from .params import RealParam, _check_k, check_delta, check_unique, sample_deltas  # noqa: F401 (re-exported)
 from ._systems import Signals, as_systems, pack, signals_of, to_ss
 
 __all__ = [
@@ -43,25 +43,6 @@ __all__ = [
     "uncertain_plant",
     "check_delta",
 ]
-
-
-def check_delta(delta, params, *, extrapolate=False) -> np.ndarray:
-    """A delta vector as an array, checked against the parameters."""
-    names = [p.name for p in params]
-    if isinstance(delta, dict):
-        unknown = sorted(set(delta) - set(names))
-        if unknown:
-            raise InputError(f"unknown parameter(s) {unknown}; the parameters are {names}")
-        delta = [delta.get(n, 0.0) for n in names]
-    d = np.atleast_1d(np.asarray(delta, dtype=float))
-    if d.shape != (len(params),):
-        raise InputError(f"delta must have {len(params)} entries ({names}), got shape {d.shape}")
-    if not np.all(np.isfinite(d)):
-        raise InputError(f"delta must be finite, got {d.tolist()}")
-    if not extrapolate and np.any(np.abs(d) > 1.0 + 1e-12):
-        bad = [f"{n}={v:g}" for n, v in zip(names, d) if abs(v) > 1.0 + 1e-12]
-        raise InputError(f"delta outside [-1, 1]: {', '.join(bad)}; pass extrapolate=True to evaluate outside the set")
-    return d
 
 
 @dataclass(frozen=True)
@@ -169,23 +150,6 @@ class AffineModel:
         from .lft import lft
 
         return lft(self)
-
-
-def sample_deltas(n, p: int, rng=None) -> np.ndarray:
-    """``n`` deltas drawn uniformly from [-1, 1]^p, reproducible from ``rng`` (a seed or Generator)."""
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
-        raise InputError(f"n must be a non-negative integer, got {n!r}")
-    return np.random.default_rng(rng).uniform(-1.0, 1.0, size=(int(n), p))
-
-
-def _check_k(k) -> float:
-    try:
-        k = float(k)
-    except (TypeError, ValueError):
-        raise InputError(f"k must be a positive number, got {k!r}") from None
-    if not np.isfinite(k) or k <= 0:
-        raise InputError(f"k must be a positive finite number, got {k!r}")
-    return k
 
 
 def fit_affine(members, params, values, *, signals=None, mach=None, data=None) -> AffineModel:

@@ -34,8 +34,7 @@ from dataclasses import dataclass, replace
 import control as ct
 import numpy as np
 
-from .affine import AffineModel, _check_k, check_delta, sample_deltas
-from .params import check_unique
+from .params import _check_k, check_delta, check_unique, sample_deltas
 from ._systems import Signals
 
 __all__ = ["UncertainLFT", "lft"]
@@ -134,7 +133,7 @@ def _factor(Mi: np.ndarray, rtol: float):
     return U[:, :r] * root, root[:, None] * Vt[:r]
 
 
-def lft(model: AffineModel, *, rtol: float = 1e-12) -> UncertainLFT:
+def lft(model, *, rtol: float = 1e-12) -> UncertainLFT:
     """Build the upper LFT of an affine model (see the module docstring for the convention).
 
     Parameters
@@ -149,7 +148,7 @@ def lft(model: AffineModel, *, rtol: float = 1e-12) -> UncertainLFT:
     UncertainLFT
         Closing it at any delta reproduces ``model.at(delta)`` to rounding.
     """
-    if not isinstance(model, AffineModel):
+    if not all(hasattr(model, a) for a in ("M0", "Mi", "params", "signals")):  # an AffineModel (no import: no cycle)
         raise TypeError(f"lft() takes an AffineModel, got {type(model).__name__}")
     sig = model.signals
     n, nu = sig.nx, sig.nu

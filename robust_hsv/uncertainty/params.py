@@ -95,3 +95,39 @@ def check_unique(params) -> tuple:
     if dup:
         raise InputError(f"parameter name(s) used twice: {dup}")
     return params
+
+
+def check_delta(delta, params, *, extrapolate=False) -> np.ndarray:
+    """A delta vector as an array, checked against the parameters."""
+    names = [p.name for p in params]
+    if isinstance(delta, dict):
+        unknown = sorted(set(delta) - set(names))
+        if unknown:
+            raise InputError(f"unknown parameter(s) {unknown}; the parameters are {names}")
+        delta = [delta.get(n, 0.0) for n in names]
+    d = np.atleast_1d(np.asarray(delta, dtype=float))
+    if d.shape != (len(params),):
+        raise InputError(f"delta must have {len(params)} entries ({names}), got shape {d.shape}")
+    if not np.all(np.isfinite(d)):
+        raise InputError(f"delta must be finite, got {d.tolist()}")
+    if not extrapolate and np.any(np.abs(d) > 1.0 + 1e-12):
+        bad = [f"{n}={v:g}" for n, v in zip(names, d) if abs(v) > 1.0 + 1e-12]
+        raise InputError(f"delta outside [-1, 1]: {', '.join(bad)}; pass extrapolate=True to evaluate outside the set")
+    return d
+
+
+def sample_deltas(n, p: int, rng=None) -> np.ndarray:
+    """``n`` deltas drawn uniformly from [-1, 1]^p, reproducible from ``rng`` (a seed or Generator)."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+        raise InputError(f"n must be a non-negative integer, got {n!r}")
+    return np.random.default_rng(rng).uniform(-1.0, 1.0, size=(int(n), p))
+
+
+def _check_k(k) -> float:
+    try:
+        k = float(k)
+    except (TypeError, ValueError):
+        raise InputError(f"k must be a positive number, got {k!r}") from None
+    if not np.isfinite(k) or k <= 0:
+        raise InputError(f"k must be a positive finite number, got {k!r}")
+    return k
