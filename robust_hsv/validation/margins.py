@@ -306,6 +306,7 @@ class MarginsMetric(Metric):
         Column("phase_margin_deg", "PM (deg)", "{:.0f}"),
         Column("exact_gain_margin_db", "exact GM (dB)", "{:.1f}"),
         Column("exact_phase_margin_deg", "exact PM (deg)", "{:.0f}"),
+        Column("exact_limited_by", "exact limited by", "{}"),
         Column("disk_margin", "disk alpha", "{:.2f}"),
         Column("delay_margin_s", "delay (ms)", "{:.0f}"),
         Column("modes_not_stabilized", "modes short", "{}"),
@@ -373,11 +374,20 @@ class MarginsMetric(Metric):
             return min(v) if v else float("nan")
 
         short = sorted({s.mode for m in st for s in m.margins.modes if s.how == "insufficient"})
+        # the edge that comes first, in units of its requirement: which root (mode) sets the exact margins
+        edges = [(abs(getattr(m.margins.exact, k).value) / lim, m, k) for m in st if m.margins.exact is not None
+                 for k, lim in (("gain_up", report.requirements.exact_gain_margin_db or 1.0),
+                                ("gain_down", report.requirements.exact_gain_margin_db or 1.0),
+                                ("phase", report.requirements.exact_phase_margin_deg or 1.0))
+                 if k in m.margins.exact_roots]
+        first = min(edges, key=lambda t: t[0], default=None)
+        limited = ("-" if first is None else
+                   f"{first[1].margins.exact_roots[first[2]].split(' (')[0]} ({first[2].replace('_', ' ')})")
         return {"gain_margin_db": worst("rigid_gain_margin_db"), "phase_margin_deg": worst("rigid_phase_margin_deg"),
                 "exact_gain_margin_db": worst("exact_gain_margin_db"),
                 "exact_phase_margin_deg": worst("exact_phase_margin_deg"),
                 "disk_margin": worst("disk_margin"), "delay_margin_s": worst("delay_margin_s"),
-                "modes_not_stabilized": " ".join(map(str, short)) if short else "-"}
+                "modes_not_stabilized": " ".join(map(str, short)) if short else "-", "exact_limited_by": limited}
 
     def passed(self, report) -> str:
         s = self.summary(report)
