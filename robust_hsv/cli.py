@@ -103,7 +103,6 @@ def _cmd_compare(args) -> int:
     from . import family
     from ._io import atomic_savefig
     from .report import check_readme, comparison_rows, format_table, update_readme, write_tables
-    from .synthesis.hinf import HinfSpec
     from .synthesis.specs import SpecFileError, default_designs_dir, reference_specs, spec_stations, synthesize
     from .validation import validate
 
@@ -119,7 +118,8 @@ def _cmd_compare(args) -> int:
             raise SpecFileError(f"--designs: unknown design(s) {bad}; the designs folder holds {sorted(have)}")
         specs = [have[n] for n in want]
     if args.station is not None:
-        specs = [dataclasses.replace(s, station=float(args.station)) if isinstance(s, HinfSpec) else s for s in specs]
+        specs = [dataclasses.replace(s, station=float(args.station))
+                 if "station" in {f.name for f in dataclasses.fields(s)} else s for s in specs]
     stations = sorted({x for s in specs for x in spec_stations(s)}) or None
     # designs are made on the whole family (their design points may lie outside a narrowed run);
     # --machs / --alpha0s narrow what they are judged on

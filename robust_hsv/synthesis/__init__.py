@@ -1,4 +1,12 @@
-"""Synthesis: LQR, H-infinity (slycot; output and state feedback), LMI multi-model state feedback (cvxpy); each returns a Design."""
+"""Synthesis: LQR, H-infinity (slycot; output and state feedback), LMI multi-model state feedback (cvxpy); each returns a Design.
+
+Each method is one module (``lqr.py``, ``hinf.py``, ``hinf_state.py``,
+``lmi.py``) that registers its spec class and designer in
+:mod:`.registry`; spec files, ``synthesize`` and the CLI find methods
+there. May import: the plant layers (data, plant, sensors, modes, loops,
+scaling, uncertainty) and the solver backends (``_slycot``, ``_cvxpy``);
+never validation, report or cli.
+"""
 
 from .common import SynthesisInputError
 from .design import Design, DesignFileError, DesignModelInfo, Status, load_design, save_design
@@ -11,6 +19,7 @@ from .lmi import LMISpec, design_lmi
 from .lqr import LQRSpec, design_lqr
 from .regions import PoleRegion
 from .models import DesignModel, design_model, kept_states
+from .registry import Method, get_method, method_of, methods, register_method
 
 __all__ = [
     "SynthesisInputError", "Design", "DesignFileError", "DesignModelInfo", "Status", "load_design", "save_design",
@@ -18,4 +27,5 @@ __all__ = [
     "AssumptionReport", "GeneralizedPlant", "HinfAssumptionError", "HinfSpec", "check_hinf_assumptions",
     "complementary_weight", "design_hinf", "hinf_norm", "mixed_sensitivity", "performance_weight", "rolloff_weight",
     "HinfStateSpec", "design_hinf_state", "DesignModel", "design_model", "kept_states",
+    "Method", "get_method", "method_of", "methods", "register_method",
 ]

@@ -88,7 +88,8 @@ class Design:
     ----------
     name : str
     method : str
-        'lqr', 'hinf' (output feedback), 'hinf_state' (H-infinity state feedback) or 'lmi'.
+        The registered synthesis method that made it (``robust_hsv.synthesis.methods()``: 'lqr', 'hinf'
+        (output feedback), 'hinf_state' (H-infinity state feedback), 'lmi', ...).
     controller : control.StateSpace or None
         Inputs: the measured signals; output ``delta_cmd``. ``None`` unless
         ``status.has_controller``.

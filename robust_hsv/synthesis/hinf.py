@@ -37,6 +37,7 @@ from dataclasses import asdict, dataclass, field
 import control as ct
 import numpy as np
 
+from .registry import register_method
 from ..errors import InputError
 from ..scaling import balancing_scaling
 from ..sensors import sensor_names
@@ -378,6 +379,10 @@ class HinfSpec:
     gtol: float = 1e-4
     timeout_s: float = 30.0
 
+    def sensor_stations(self) -> tuple:
+        """The fuselage station (in) whose pitch sensors this design measures: the family must have it."""
+        return (float(self.station),)
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["method"] = "hinf"
@@ -508,3 +513,6 @@ def design_hinf(members, spec: HinfSpec) -> Design:
     else:
         diag["order"] = K.nstates
     return result(status, K)
+
+
+register_method("hinf", HinfSpec, design_hinf)

@@ -40,6 +40,7 @@ from dataclasses import asdict, dataclass, field
 import control as ct
 import numpy as np
 
+from .registry import register_method
 from ..scaling import balancing_scaling
 from ._slycot import SlycotFailure, SlycotTimeout, run_with_timeout
 from .common import (
@@ -301,3 +302,6 @@ def _h_note(dm, A, Acl, Q) -> str:
     weighted = Q[dm.states.index("h"), dm.states.index("h")] > 0
     return (f"h is in the design model (an outer-loop quantity; h='drop' leaves it out): its pole near the origin "
             f"moves from {p_ol.real:.2g} to {p_cl.real:.2g} 1/s" + ("" if weighted else ", Q does not weight h"))
+
+
+register_method("hinf_state", HinfStateSpec, design_hinf_state)

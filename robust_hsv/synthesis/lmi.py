@@ -35,6 +35,7 @@ from dataclasses import asdict, dataclass, field
 import control as ct
 import numpy as np
 
+from .registry import register_method
 from ..scaling import balancing_scaling, identity_scaling
 from ..uncertainty._systems import pack, signals_of
 from ..uncertainty.polytope import Polytope
@@ -395,3 +396,6 @@ def _region_margin(region: PoleRegion, eig) -> float:
             # signed distance to the cone's edge
             m.append(-s.real * math.sin(th) - abs(s.imag) * math.cos(th))
     return min(m)
+
+
+register_method("lmi", LMISpec, design_lmi)

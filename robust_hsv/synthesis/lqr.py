@@ -16,6 +16,7 @@ import control as ct
 import numpy as np
 import scipy.linalg
 
+from .registry import register_method
 from ..scaling import balancing_scaling, identity_scaling
 from .common import (
     SynthesisInputError, check_state_feedback_pairs, pick_member, riccati_residual, state_weights, timer,
@@ -132,3 +133,6 @@ def _info(dm, member, spec) -> DesignModelInfo:
 def _failed(spec, dm, member, diag, msg) -> Design:
     return Design(spec.name, "lqr", None, _info(dm, member, spec), spec.to_dict(), Status.FAILED, diag, msg,
                   data_identity=member.data_identity)
+
+
+register_method("lqr", LQRSpec, design_lqr)

@@ -20,16 +20,14 @@ import tomllib
 from pathlib import Path
 
 from ..errors import InputError
-from .hinf import HinfSpec, design_hinf
-from .hinf_state import HinfStateSpec, design_hinf_state
-from .lmi import LMISpec, design_lmi
-from .lqr import LQRSpec, design_lqr
+from . import hinf, hinf_state, lmi, lqr  # noqa: F401  (each registers its method)
+from .registry import method_of, sensor_stations, spec_classes
 
 __all__ = ["SpecFileError", "load_spec", "spec_from_dict", "reference_specs", "synthesize", "default_designs_dir",
            "SPEC_CLASSES", "spec_stations"]
 
-SPEC_CLASSES = {"lqr": LQRSpec, "hinf": HinfSpec, "hinf_state": HinfStateSpec, "lmi": LMISpec}
-_DESIGNERS = {"lqr": design_lqr, "hinf": design_hinf, "hinf_state": design_hinf_state, "lmi": design_lmi}
+#: method name -> spec class: a live, read-only view of the registry (robust_hsv.synthesis.registry)
+SPEC_CLASSES = spec_classes()
 _TUPLES = {"design_point", "elastic_modes", "measure", "members"}
 
 
@@ -99,13 +97,10 @@ def reference_specs(folder=None) -> list:
 
 
 def spec_stations(spec) -> tuple:
-    """The sensor stations a spec needs in the family (H-infinity: its station)."""
-    return (float(spec.station),) if isinstance(spec, HinfSpec) else ()
+    """The sensor stations a spec needs in the family (its ``sensor_stations()``; none for state feedback)."""
+    return sensor_stations(spec)
 
 
 def synthesize(spec, members):
-    """Run the designer of the spec's method: ``design_<method>(members, spec) -> Design``."""
-    for method, cls in SPEC_CLASSES.items():
-        if isinstance(spec, cls):
-            return _DESIGNERS[method](members, spec)
-    raise TypeError(f"not a design spec: {type(spec).__name__}")
+    """Run the designer of the spec's registered method: ``design_<method>(members, spec) -> Design``."""
+    return method_of(spec).designer(members, spec)

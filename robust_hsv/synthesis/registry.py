@@ -1,0 +1,98 @@
+"""The synthesis method registry: a method's name -> its spec class and its designer.
+
+A synthesis method is one module that defines a frozen spec dataclass (with at
+least ``name``) and a designer ``design_<method>(members, spec) -> Design``,
+and registers them::
+
+    register_method("lqr", LQRSpec, design_lqr)
+
+Spec files (``method = "lqr"``), :func:`robust_hsv.synthesis.specs.synthesize`,
+the family's sensor stations and the CLI all go through this table; nothing
+else lists the methods. A spec that needs sensor stations in the family says so
+with a ``sensor_stations()`` method (default: none).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from types import MappingProxyType
+
+from ..errors import InputError
+
+__all__ = ["Method", "register_method", "get_method", "method_of", "methods", "spec_classes", "sensor_stations"]
+
+
+@dataclass(frozen=True)
+class Method:
+    """One registered synthesis method."""
+
+    name: str
+    spec_class: type
+    designer: object
+    summary: str = ""
+
+
+_METHODS: dict = {}
+_SPEC_CLASSES: dict = {}
+
+
+def register_method(name: str, spec_class: type, designer, *, summary: str = "", replace: bool = False) -> Method:
+    """Register a synthesis method; returns its :class:`Method`.
+
+    Raises
+    ------
+    InputError
+        If ``name`` is taken (unless ``replace``), the spec class is not a dataclass with a ``name`` field,
+        or the designer is not callable.
+    """
+    if not isinstance(name, str) or not name.isidentifier():
+        raise InputError(f"a method name is an identifier, got {name!r}")
+    if name in _METHODS and not replace:
+        raise InputError(f"synthesis method {name!r} is registered already (by {_METHODS[name].designer.__module__})")
+    if not dataclasses.is_dataclass(spec_class) or "name" not in {f.name for f in dataclasses.fields(spec_class)}:
+        raise InputError(f"the spec class of method {name!r} must be a dataclass with a 'name' field")
+    if not callable(designer):
+        raise InputError(f"the designer of method {name!r} must be callable (members, spec) -> Design")
+    m = Method(name, spec_class, designer, summary or (designer.__doc__ or "").strip().split("\n")[0])
+    _METHODS[name] = m
+    _SPEC_CLASSES[name] = spec_class
+    return m
+
+
+def unregister_method(name: str) -> None:
+    """Remove a method (for tests that register one of their own)."""
+    _METHODS.pop(name, None)
+    _SPEC_CLASSES.pop(name, None)
+
+
+def methods() -> dict:
+    """name -> Method, in registration order (a read-only view)."""
+    return MappingProxyType(_METHODS)
+
+
+def spec_classes():
+    """name -> spec class (a read-only, live view)."""
+    return MappingProxyType(_SPEC_CLASSES)
+
+
+def get_method(name: str) -> Method:
+    try:
+        return _METHODS[name]
+    except (KeyError, TypeError):
+        raise InputError(f"unknown synthesis method {name!r}; the methods are {sorted(_METHODS)}") from None
+
+
+def method_of(spec) -> Method:
+    """The registered method whose spec class ``spec`` is an instance of."""
+    for m in _METHODS.values():
+        if isinstance(spec, m.spec_class):
+            return m
+    raise TypeError(f"not a design spec of any registered method: {type(spec).__name__} "
+                    f"(the methods are {sorted(_METHODS)})")
+
+
+def sensor_stations(spec) -> tuple:
+    """The sensor stations (in) a spec needs in the family: its ``sensor_stations()``, else none."""
+    f = getattr(spec, "sensor_stations", None)
+    return tuple(float(x) for x in f()) if callable(f) else ()
