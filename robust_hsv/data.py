@@ -183,13 +183,23 @@ def _fmt(values) -> str:
 def default_data_dir() -> Path:
     """The data folder used when none is given.
 
-    ``$ROBUST_HSV_DATA`` if set, else the ``plants/`` folder of the source tree
-    this package was installed from (``pip install -e .``).
+    ``$ROBUST_HSV_DATA`` if set; else the ``plants/`` folder of the checkout
+    this package runs from (``pip install -e .``); else the copy shipped in
+    the wheel (``robust_hsv/_plants``).
     """
     env = os.environ.get("ROBUST_HSV_DATA")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parent.parent / "plants"
+    return shipped_folder("plants")
+
+
+def shipped_folder(name: str) -> Path:
+    """A top-level data folder of the project (``plants`` or ``designs``): the checkout's, else the wheel's copy."""
+    here = Path(__file__).resolve().parent
+    checkout = here.parent / name
+    if checkout.is_dir() and (here.parent / "pyproject.toml").is_file():
+        return checkout
+    return here / f"_{name}"
 
 
 # ----------------------------------------------------------------------------- reading

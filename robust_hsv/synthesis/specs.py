@@ -36,8 +36,10 @@ class SpecFileError(InputError):
 
 
 def default_designs_dir() -> Path:
-    """The repository's ``designs/`` folder."""
-    return Path(__file__).resolve().parent.parent.parent / "designs"
+    """The reference specs: the checkout's ``designs/`` folder, else the copy shipped in the wheel."""
+    from ..data import shipped_folder
+
+    return shipped_folder("designs")
 
 
 def spec_from_dict(d: dict, source: str = "<dict>"):

@@ -1,0 +1,52 @@
+"""The wheel works outside the repository: plants/ and designs/ ship in it and are found there."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO
+
+
+def _run(cmd, **kw):
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, **kw)
+    assert r.returncode == 0, f"{cmd}\n{r.stdout[-2000:]}\n{r.stderr[-3000:]}"
+    return r
+
+
+@pytest.fixture(scope="module")
+def venv(tmp_path_factory):
+    """A fresh venv outside the repository with the wheel installed (its dependencies from this interpreter's
+    site-packages: --system-site-packages, so no download; the wheel itself with --no-deps)."""
+    tmp = tmp_path_factory.mktemp("wheel")
+    try:
+        import setuptools  # noqa: F401
+        import wheel  # noqa: F401
+        isolation = ["--no-build-isolation"]
+    except ImportError:  # pip builds it in an isolated environment instead (needs the package index)
+        isolation = []
+    _run([sys.executable, "-m", "pip", "wheel", str(REPO), "--no-deps", *isolation, "-w", str(tmp / "dist"), "-q"])
+    wheel = next((tmp / "dist").glob("robust_hsv-*.whl"))
+    _run([sys.executable, "-m", "venv", "--system-site-packages", str(tmp / "venv")])
+    py = tmp / "venv" / "bin" / "python"
+    _run([str(py), "-m", "pip", "install", "--no-deps", "-q", str(wheel)])
+    return tmp, py
+
+
+def test_the_wheel_finds_its_data_and_designs_outside_the_repository(venv):
+    tmp, py = venv
+    env = {k: v for k, v in os.environ.items() if k not in ("ROBUST_HSV_DATA", "PYTHONPATH")}
+    where = _run([str(py), "-c", "import robust_hsv, robust_hsv.data as d, robust_hsv.synthesis.specs as s; "
+                                 "print(robust_hsv.__file__); print(d.default_data_dir()); print(s.default_designs_dir())"],
+                 cwd=tmp, env=env).stdout.split()
+    site = Path(where[0]).parent
+    assert REPO not in Path(where[0]).parents and (tmp / "venv") in site.parents  # the wheel's copy, not the checkout
+    assert Path(where[1]) == site / "_plants" and Path(where[2]) == site / "_designs"
+    exe = tmp / "venv" / "bin" / "robust-hsv"
+    r = _run([str(exe), "plants", "--machs", "6", "--alpha0s", "2", "--out", str(tmp / "out")], cwd=tmp, env=env)
+    assert "pitch root +1.6481 rad/s" in r.stdout and str(site / "_plants") in r.stdout
+    # the main job on one reference design (robust margins left out: the point is finding the files)
+    r = _run([str(exe), "compare", "--designs", "lqr_m6", "--no-robust", "--out", str(tmp / "rep")], cwd=tmp, env=env)
+    assert "lqr_m6" in r.stdout and (tmp / "rep" / "comparison.csv").is_file()
