@@ -44,7 +44,8 @@ import numpy as np
 
 from .data import N_MODES, PlantData, load_plant_data
 from .errors import InputError, ScheduleError
-from .layout import I_HDDOT, I_THETADDOT, INPUT_NAME, N_STATES, STATE_NAMES, state_index
+from .layout import (ACTUATOR, I_HDDOT, I_THETADDOT, INPUT_NAME, N_STATES, POSITIONS, RATES, STATE_NAMES,
+                     state_index)
 from .sensors import acceleration_weights, check_station, sensor_names, sensor_rows
 
 __all__ = [
@@ -125,14 +126,14 @@ def _propulsive_rows(pd: PlantData, fc, z_fraction: float, m_fraction: float) ->
     sens = fc.sensitivities
     dA = np.zeros((N_STATES, N_STATES))
     dZa, dMa = sens["Z_alpha"] * z_fraction, sens["M_alpha"] * m_fraction
-    i_theta, i_hdot = 1, 9
+    i_theta, i_hdot = state_index("theta"), state_index("hdot")
     dA[I_HDDOT, i_theta] = 12.0 * dZa / m
     dA[I_HDDOT, i_hdot] = -12.0 * dZa / (m * v_in)
     dA[I_THETADDOT, i_theta] = dMa / iyy
     dA[I_THETADDOT, i_hdot] = -dMa / (iyy * v_in)
     for j in range(1, N_MODES + 1):
-        dA[I_HDDOT, 1 + j] = 12.0 * sens[f"Z_eta{j}"] * z_fraction / m
-        dA[I_THETADDOT, 1 + j] = sens[f"M_eta{j}"] * m_fraction / iyy
+        dA[I_HDDOT, state_index(f"eta{j}")] = 12.0 * sens[f"Z_eta{j}"] * z_fraction / m
+        dA[I_THETADDOT, state_index(f"eta{j}")] = sens[f"M_eta{j}"] * m_fraction / iyy
     return dA
 
 
@@ -144,16 +145,17 @@ def plant_matrices(mach, alpha0=2.0, *, data=None):
     pd = load_plant_data(data)
     fc = pd.condition(mach)
     A = np.zeros((N_STATES, N_STATES))
-    A[0:9, 9:18] = np.eye(9)
-    A[9:18, 0:9] = fc.a21.values
-    A[9:18, 9:18] = fc.a22.values
-    A[9:18, 18:21] = fc.a23.values
-    A[18:21, 18:21] = pd.a33.values
+    P, V, U = POSITIONS, RATES, ACTUATOR  # the blocks of Eq. (3) (layout.py)
+    A[P, V] = np.eye(V.stop - V.start)
+    A[V, P] = fc.a21.values
+    A[V, V] = fc.a22.values
+    A[V, U] = fc.a23.values
+    A[U, U] = pd.a33.values
     dA = propulsive_increment(mach, alpha0, data=pd)
     if np.any(dA):
         A = A + dA
     B = np.zeros((N_STATES, 1))
-    B[18, 0] = pd.b19
+    B[state_index("a1"), 0] = pd.b19
     return A, B
 
 
@@ -221,8 +223,8 @@ def plant(mach, alpha0=2.0, *, sensor_stations=None, data=None) -> ct.StateSpace
     C_defl = np.zeros((n_defl, N_STATES))
     C_defl[:, 2:2 + N_MODES] = pd.mode_shapes.values
     C_surf = np.zeros((2, N_STATES))
-    C_surf[0, 19] = 1.0
-    C_surf[1, 20] = 1.0
+    C_surf[0, state_index("a2")] = 1.0
+    C_surf[1, state_index("a3")] = 1.0
     Cs, Ds, names = [C_defl, C_surf], [np.zeros((n_defl, 1)), np.zeros((2, 1))], []
     names += [f"delta_{s:g}" for s in pd.stations_in] + list(SURFACE_OUTPUTS)
     for x in stations:

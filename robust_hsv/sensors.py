@@ -24,7 +24,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from .data import N_MODES, PlantData
+from .layout import ETA, ETA_DOT, N_STATES, state_index
+from .data import PlantData
 from .errors import InputError
 
 __all__ = ["mode_shape_at", "mode_slope_at", "sensor_rows", "sensor_names", "check_station", "acceleration_weights"]
@@ -76,10 +77,10 @@ def acceleration_weights(data: PlantData, station_in) -> np.ndarray:
     so any change of A or B changes it through the same ``w``.
     """
     x = check_station(data, station_in)
-    w = np.zeros(9 + 9 + 3)
-    w[2 + N_MODES] = 1.0
-    w[3 + N_MODES] = data.vehicle.cg_station_in - x
-    w[4 + N_MODES:4 + 2 * N_MODES] = mode_shape_at(data, x)
+    w = np.zeros(N_STATES)
+    w[state_index("hdot")] = 1.0
+    w[state_index("thetadot")] = data.vehicle.cg_station_in - x
+    w[ETA_DOT] = mode_shape_at(data, x)
     return w
 
 
@@ -104,11 +105,10 @@ def sensor_rows(data: PlantData, A: np.ndarray, B: np.ndarray, station_in):
     n = A.shape[0]
     C = np.zeros((3, n))
     D = np.zeros((3, B.shape[1]))
-    i_theta, i_eta, i_thetadot, i_etadot = 1, 2, 3 + N_MODES, 4 + N_MODES
-    C[0, i_theta] = 1.0
-    C[0, i_eta:i_eta + N_MODES] = -dphi
-    C[1, i_thetadot] = 1.0
-    C[1, i_etadot:i_etadot + N_MODES] = -dphi
+    C[0, state_index("theta")] = 1.0
+    C[0, ETA] = -dphi
+    C[1, state_index("thetadot")] = 1.0
+    C[1, ETA_DOT] = -dphi
     # az is a combination of the acceleration rows (the derivatives of hdot, thetadot, etadot)
     acc = acceleration_weights(data, x)
     C[2] = acc @ A

@@ -29,6 +29,7 @@ import numpy as np
 
 from ..data import N_MODES
 from ..errors import InputError
+from ..layout import N_STATES, state_index
 from .params import RealParam, _check_k, check_delta, check_unique, sample_deltas  # noqa: F401 (re-exported)
 from ._systems import Signals, as_systems, pack, signals_of, to_ss
 
@@ -224,7 +225,7 @@ def _direction(model: AffineModel, dA: np.ndarray, dB: np.ndarray):
 
 
 def _need_plant(model: AffineModel):
-    if model.signals.nx != 21 or model.data is None:
+    if model.signals.nx != N_STATES or model.data is None:
         raise InputError("this uncertainty is defined on the 21-state plant; build the model with affine_from_family")
 
 
@@ -251,9 +252,9 @@ def _entry_param(model, row, col, name, low, high, unit, desc):
     if any(Mi[row, col] != 0 for Mi in model.Mi):
         raise InputError(f"A[{row}, {col}] already depends on another parameter; cannot scale it affinely")
     p = RealParam(name, 1.0, low, high, unit, desc)
-    E = np.zeros((21, 21))
+    E = np.zeros((N_STATES, N_STATES))
     E[row, col] = a
-    Z = np.zeros((21, model.signals.nu))
+    Z = np.zeros((N_STATES, model.signals.nu))
     unit_dir = _direction(model, E, Z)
     return model.with_param(p, p.half_range * unit_dir, (p.center - 1.0) * unit_dir)
 
@@ -261,7 +262,7 @@ def _entry_param(model, row, col, name, low, high, unit, desc):
 def add_elastic_frequency(model: AffineModel, mode: int, pct: float) -> AffineModel:
     """Add mode ``mode``'s frequency +-pct % (as its stiffness ratio (omega/omega0)^2)."""
     j, x = _check_mode(mode), _pct(pct, "pct")
-    row, col = 10 + j, 1 + j  # eta_j ddot row, eta_j column
+    row, col = state_index(f"eta{j}dot"), state_index(f"eta{j}")  # eta_j ddot row (the row of eta_j dot), eta_j
     return _entry_param(model, row, col, f"stiffness_eta{j}", (1 - x) ** 2, (1 + x) ** 2, "(omega/omega0)^2",
                         f"elastic mode {j} frequency +-{100 * x:g} %")
 
@@ -269,7 +270,7 @@ def add_elastic_frequency(model: AffineModel, mode: int, pct: float) -> AffineMo
 def add_elastic_damping(model: AffineModel, mode: int, pct: float) -> AffineModel:
     """Add mode ``mode``'s damping +-pct % (its diagonal entry of A22)."""
     j, y = _check_mode(mode), _pct(pct, "pct")
-    row, col = 10 + j, 10 + j  # eta_j ddot row, eta_j dot column
+    row = col = state_index(f"eta{j}dot")  # eta_j ddot row, eta_j dot column
     return _entry_param(model, row, col, f"damping_eta{j}", 1 - y, 1 + y, "ratio",
                         f"elastic mode {j} damping +-{100 * y:g} %")
 
@@ -278,13 +279,14 @@ def add_actuator_bandwidth(model: AffineModel, pct: float) -> AffineModel:
     """Add the first-order actuator stage's bandwidth +-pct % (A33[0, 0] and B19 together)."""
     _need_plant(model)
     z = _pct(pct, "pct")
-    if any(Mi[18, 18] != 0 or Mi[18, 21] != 0 for Mi in model.Mi):
+    a1 = state_index("a1")
+    if any(Mi[a1, a1] != 0 or Mi[a1, N_STATES] != 0 for Mi in model.Mi):
         raise InputError("the actuator bandwidth is already a parameter of this model")
     p = RealParam("actuator_bw", 1.0, 1 - z, 1 + z, "ratio", f"actuator first-stage bandwidth +-{100 * z:g} %")
-    dA = np.zeros((21, 21))
-    dA[18, 18] = model.M0[18, 18]
-    dB = np.zeros((21, model.signals.nu))
-    dB[18, :] = model.M0[18, 21:]
+    dA = np.zeros((N_STATES, N_STATES))
+    dA[a1, a1] = model.M0[a1, a1]
+    dB = np.zeros((N_STATES, model.signals.nu))
+    dB[a1, :] = model.M0[a1, N_STATES:]
     unit_dir = _direction(model, dA, dB)
     return model.with_param(p, p.half_range * unit_dir, (p.center - 1.0) * unit_dir)
 
@@ -299,7 +301,7 @@ def add_propulsive_gain(model: AffineModel, pct: float) -> AffineModel:
         raise InputError("the model does not know its Mach number")
     P = propulsive_contribution(model.mach, data=model.data)
     p = RealParam("propulsive_gain", 1.0, 1 - g, 1 + g, "ratio", f"gain on the SRGULL propulsive derivatives +-{100 * g:g} %")
-    unit_dir = _direction(model, P, np.zeros((21, model.signals.nu)))
+    unit_dir = _direction(model, P, np.zeros((N_STATES, model.signals.nu)))
     return model.with_param(p, p.half_range * unit_dir, (p.center - 1.0) * unit_dir)
 
 
