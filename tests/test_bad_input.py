@@ -186,3 +186,13 @@ def test_delta_outside_the_set():
         add_elastic_frequency(am, 8, 5)
     with pytest.raises(ValueError, match=r"percentage in \(0, 100\)"):
         add_elastic_frequency(am, 1, -5)
+
+
+@pytest.mark.parametrize("name", ["../../x", "/abs/path", "a/b", "", " lqr", 5, "x" * 65])
+def test_a_spec_name_is_an_identifier(name):
+    """A spec's name becomes output file names: it may not climb out of --out, make folders or be empty."""
+    from robust_hsv.synthesis.specs import SpecFileError, spec_from_dict
+
+    with pytest.raises(SpecFileError, match="'name' must be letters, digits"):
+        spec_from_dict({"method": "lqr", "name": name}, "t.toml")
+    assert spec_from_dict({"method": "lqr", "name": "lqr_m6-b2"}, "t.toml").name == "lqr_m6-b2"

@@ -16,6 +16,7 @@ the key, with the allowed keys listed.
 from __future__ import annotations
 
 import dataclasses
+import re
 import tomllib
 from pathlib import Path
 
@@ -28,6 +29,7 @@ __all__ = ["SpecFileError", "load_spec", "spec_from_dict", "reference_specs", "s
 
 #: method name -> spec class: a live, read-only view of the registry (robust_hsv.synthesis.registry)
 SPEC_CLASSES = spec_classes()
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
 _TUPLES = {"design_point", "elastic_modes", "measure", "members"}
 
 
@@ -47,7 +49,11 @@ def spec_from_dict(d: dict, source: str = "<dict>"):
     if not isinstance(d, dict):
         raise SpecFileError(f"{source}: a spec must be a table, got {type(d).__name__}")
     method = d.get("method")
-    if method not in SPEC_CLASSES:
+    name = d.get("name", None)
+    if name is not None and (not isinstance(name, str) or not _NAME.fullmatch(name)):
+        raise SpecFileError(f"{source}: 'name' must be letters, digits, '_' or '-' (it names the output files), "
+                            f"got {name!r}")
+    if not isinstance(method, str) or method not in SPEC_CLASSES:
         raise SpecFileError(f"{source}: 'method' must be one of {sorted(SPEC_CLASSES)}, got {method!r}")
     cls = SPEC_CLASSES[method]
     fields = {f.name for f in dataclasses.fields(cls)}
