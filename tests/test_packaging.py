@@ -28,10 +28,10 @@ def venv(tmp_path_factory):
     except ImportError:  # pip builds it in an isolated environment instead (needs the package index)
         isolation = []
     _run([sys.executable, "-m", "pip", "wheel", str(REPO), "--no-deps", *isolation, "-w", str(tmp / "dist"), "-q"])
-    wheel = next((tmp / "dist").glob("robust_hsv-*.whl"))
+    whl = next((tmp / "dist").glob("robust_hsv-*.whl"))
     _run([sys.executable, "-m", "venv", "--system-site-packages", str(tmp / "venv")])
     py = tmp / "venv" / "bin" / "python"
-    _run([str(py), "-m", "pip", "install", "--no-deps", "-q", str(wheel)])
+    _run([str(py), "-m", "pip", "install", "--no-deps", "-q", str(whl)])
     return tmp, py
 
 
