@@ -367,12 +367,8 @@ class MarginsMetric(Metric):
         return out
 
     def summary(self, report) -> dict:
-        st = [m for m in self._stable(report)]
-
-        def worst(attr):
-            v = [getattr(m.margins, attr) for m in st]
-            return min(v) if v else float("nan")
-
+        st = self._stable(report)
+        worst = report.worst_margin  # the smallest over the stable members (nan when none)
         short = sorted({s.mode for m in st for s in m.margins.modes if s.how == "insufficient"})
         # the edge that comes first, in units of its requirement: which root (mode) sets the exact margins
         edges = [(abs(getattr(m.margins.exact, k).value) / lim, m, k) for m in st if m.margins.exact is not None

@@ -148,33 +148,34 @@ class ValidationReport:
     def ol_min_elastic_damping(self) -> float:
         return min(m.ol_min_elastic_damping for m in self.members)
 
-    def _margin(self, attr):
+    def worst_margin(self, attr: str) -> float:
+        """The smallest ``LoopMargins.<attr>`` over the stable members (nan when none is stable)."""
         vals = [getattr(m.margins, attr) for m in self.members if m.margins is not None and m.stable]
         return min(vals) if vals else float("nan")
 
     @property
     def gain_margin_db(self) -> float:
-        return self._margin("rigid_gain_margin_db")
+        return self.worst_margin("rigid_gain_margin_db")
 
     @property
     def phase_margin_deg(self) -> float:
-        return self._margin("rigid_phase_margin_deg")
+        return self.worst_margin("rigid_phase_margin_deg")
 
     @property
     def exact_gain_margin_db(self) -> float:
-        return self._margin("exact_gain_margin_db")
+        return self.worst_margin("exact_gain_margin_db")
 
     @property
     def exact_phase_margin_deg(self) -> float:
-        return self._margin("exact_phase_margin_deg")
+        return self.worst_margin("exact_phase_margin_deg")
 
     @property
     def disk_margin(self) -> float:
-        return self._margin("disk_margin")
+        return self.worst_margin("disk_margin")
 
     @property
     def delay_margin_s(self) -> float:
-        return self._margin("delay_margin_s")
+        return self.worst_margin("delay_margin_s")
 
     @property
     def peak_deflection_deg(self) -> float:
