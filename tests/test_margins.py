@@ -53,6 +53,7 @@ def test_a_phase_crossing_between_grid_points_is_located_exactly():
     assert not np.any(np.isclose(w, math.sqrt(2), rtol=1e-3))
     ph = [c for c in crossings(lp, w) if c.kind == "phase"]
     assert ph[0].w == pytest.approx(math.sqrt(2), rel=1e-9)
+    assert exact_margins(lp).gain_up.value == pytest.approx(ph[0].gain_margin_db, abs=1e-5)  # and the eigenvalues agree
 
 
 def test_zero_frequency_crossing():
