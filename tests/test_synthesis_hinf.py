@@ -134,3 +134,26 @@ def test_wing_position_can_be_measured():
     assert np.linalg.eigvals(A).real.max() < 0
     with pytest.raises(ValueError, match="measure must list distinct signals"):
         design_hinf(FAM, HinfSpec(measure=("q", "wing_pos")))
+
+
+def _raise_value_error():
+    raise ValueError("operands could not be broadcast together with shapes (3,3) (4,)")
+
+
+def _raise_arithmetic():
+    import slycot.exceptions
+
+    raise slycot.exceptions.SlycotArithmeticError("the Riccati equation has no stabilizing solution", 3)
+
+
+def test_a_bug_inside_a_solver_call_is_not_a_status():
+    """Only the solver's own failures (slycot's arithmetic errors, a crash, a time-out) are statuses; a shape error
+    in the child comes back as itself, with the child's traceback, and propagates."""
+    from robust_hsv.synthesis._slycot import SlycotFailure
+
+    with pytest.raises(ValueError, match="could not be broadcast") as e:
+        run_with_timeout(_raise_value_error, timeout=30)
+    assert "Traceback" in str(e.value.__cause__)
+    with pytest.raises(SlycotFailure) as e:
+        run_with_timeout(_raise_arithmetic, timeout=30)
+    assert e.value.info == 3

@@ -41,7 +41,7 @@ from .registry import register_method
 from ..errors import InputError
 from ..scaling import balancing_scaling
 from ..sensors import sensor_names
-from ._slycot import SlycotFailure, SlycotTimeout, hinf_sb10ad, run_with_timeout
+from ._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, hinf_sb10ad, run_with_timeout
 from .common import SynthesisInputError, pbh_sigmas, pbh_uncontrollable, pbh_unobservable, pick_member, timer
 from .design import Design, DesignModelInfo, Status
 from .models import design_model
@@ -480,7 +480,7 @@ def design_hinf(members, spec: HinfSpec) -> Design:
     diag["closed_loop_abscissa"] = float(np.linalg.eigvals(cl.A).real.max())
     try:
         diag["gamma_verified"] = hinf_norm(cl, timeout=spec.timeout_s)
-    except (SlycotTimeout, SlycotFailure, RuntimeError) as exc:
+    except (SlycotTimeout, SlycotFailure, SlycotCrash) as exc:
         diag["gamma_verified"] = None
         diag["norm_check"] = str(exc)
     diag["order_full"] = K.nstates
@@ -507,7 +507,7 @@ def design_hinf(members, spec: HinfSpec) -> Design:
             return result(Status.FAILED, msg=f"the order-{r} controller does not stabilize the design model")
         try:
             diag["gamma_reduced"] = hinf_norm(clr, timeout=spec.timeout_s)
-        except (SlycotTimeout, SlycotFailure, RuntimeError) as exc:
+        except (SlycotTimeout, SlycotFailure, SlycotCrash) as exc:
             diag["gamma_reduced"] = None
             diag["norm_check"] = str(exc)
     else:

@@ -42,7 +42,7 @@ import numpy as np
 
 from .registry import register_method
 from ..scaling import balancing_scaling
-from ._slycot import SlycotFailure, SlycotTimeout, run_with_timeout
+from ._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, run_with_timeout
 from .common import (
     SynthesisInputError, check_state_feedback_pairs, pick_member, riccati_residual, state_weights, timer,
 )
@@ -151,8 +151,8 @@ def _solve(A, G2, G1, Q, gamma):
     G = (G + G.T) / 2
     try:
         X, *_ = slycot.sb02md(n, A.copy(), G, Q.copy(), "C", sort="S")
-    except (slycot.exceptions.SlycotArithmeticError, ValueError, np.linalg.LinAlgError):
-        return None
+    except (slycot.exceptions.SlycotArithmeticError, np.linalg.LinAlgError):  # not admissible at this gamma
+        return None  # (a shape error or slycot's parameter error is a bug: it propagates)
     X = (np.asarray(X) + np.asarray(X).T) / 2
     if not np.all(np.isfinite(X)):
         return None
@@ -257,7 +257,7 @@ def design_hinf_state(members, spec: HinfStateSpec) -> Design:
                                                                 spec.gtol, spec.gamma_factor, timeout=spec.timeout_s)
     except SlycotTimeout as exc:
         return result(Status.FAILED, msg=f"{exc}; try a larger timeout_s")
-    except (SlycotFailure, RuntimeError) as exc:
+    except (SlycotFailure, SlycotCrash) as exc:
         return result(Status.FAILED, msg=f"the Riccati solver failed: {exc}")
     if gmin is None:
         return result(Status.INFEASIBLE, msg=f"no gamma up to gamma_max = {spec.gamma_max:g} admits a stabilizing "
@@ -282,7 +282,7 @@ def design_hinf_state(members, spec: HinfStateSpec) -> Design:
     try:
         diag["gamma_verified"] = hinf_norm(ct.ss(Acl, B1, Cz, np.zeros((Cz.shape[0], B1.shape[1]))),
                                            timeout=spec.timeout_s)
-    except (SlycotTimeout, SlycotFailure, RuntimeError) as exc:
+    except (SlycotTimeout, SlycotFailure, SlycotCrash) as exc:
         diag["gamma_verified"] = None
         diag["norm_check"] = str(exc)
     ctrl = ct.ss([], [], [], K, inputs=list(dm.states), outputs=["delta_cmd"], name=spec.name.replace(".", "_"))
