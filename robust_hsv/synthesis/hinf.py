@@ -270,12 +270,14 @@ def check_hinf_assumptions(gp: GeneralizedPlant, *, detect_rtol: float = 1e-6, a
                            axis_tol: float = 1e-6) -> AssumptionReport:
     """Check the assumptions of sb10ad (Glover-Doyle) and say what each violation means.
 
-    (A0) the plunge state h is not in the design model. Kept, it adds a pole
-    next to the origin that the pitch sensors barely see (PBH sigma ~2e-4
-    against ~1e-2 for the flight-path mode); sb10ad then still returns a
-    controller but cannot move that pole (closed loop at about -5e-6 rad/s)
-    and its Y-Riccati equation loses conditioning (rcond 1.6e-10 against
-    1.9e-2 with h dropped, measured at Mach 10);
+    (A0) the plunge state h is not in the design model. This is a modelling
+    rule on a state's name, not a test of the physics: with h kept the PBH
+    detectability test (A1) does not fail (h's pole is seen by the pitch
+    sensors, only barely: PBH sigma ~2e-4 against ~1e-2 for the flight-path
+    mode, above any threshold that would not also flag the flight-path mode),
+    yet sb10ad returns a controller that cannot move that pole (closed loop
+    at about -5e-6 rad/s) with a Y-Riccati rcond of 1.6e-10 (1.9e-2 with h
+    dropped, measured at Mach 10). The rule says what the numbers cannot;
     (A1) (A, B2) stabilizable and (C2, A) detectable: a PBH test (balanced
     coordinates) on every mode with Re >= -``axis_margin``, with the near-miss
     threshold ``detect_rtol``;
@@ -287,7 +289,7 @@ def check_hinf_assumptions(gp: GeneralizedPlant, *, detect_rtol: float = 1e-6, a
     A = p["A"]
     items = []
     has_h = "h" in gp.plant_states
-    items.append(("(A0) the plunge state h is not in the design model", not has_h,
+    items.append(("(A0) the plunge state h is not in the design model (a modelling rule)", not has_h,
                   "h has a pole next to the origin that pitch sensors barely see: no controller can move it and the "
                   "Riccati equations lose conditioning; drop it (h='drop'), it is an outer-loop quantity"))
     unst = pbh_uncontrollable(A, p["B2"], margin=axis_margin, rtol=detect_rtol)
