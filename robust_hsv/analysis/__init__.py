@@ -1,11 +1,15 @@
-"""Numbers computed from models, not judged: loop margins (crossings, exact eigenvalue margins, disk, delay).
+"""Numbers computed from models, not judged: loop margins (crossings, exact eigenvalue margins, disk, delay), norms.
 
-May import: numpy, scipy, :mod:`robust_hsv.errors`. Judging these numbers
-against requirements is :mod:`robust_hsv.validation`'s job.
+May import: numpy, scipy, control, and the low layers (:mod:`robust_hsv.errors`,
+:mod:`robust_hsv.scaling`, the child-process runner); never synthesis or
+validation. Judging these numbers against requirements is
+:mod:`robust_hsv.validation`'s job.
 """
 
 from .margins import (BrokenLoop, Crossing, DiskMargin, ExactMargin, ExactMargins, crossings, delay_margin,
                       disk_margin, exact_margins, frequency_grid, peak_gain)
 
-__all__ = ["BrokenLoop", "Crossing", "DiskMargin", "ExactMargin", "ExactMargins", "crossings", "delay_margin",
+from .norms import hinf_norm
+
+__all__ = ["hinf_norm", "BrokenLoop", "Crossing", "DiskMargin", "ExactMargin", "ExactMargins", "crossings", "delay_margin",
            "disk_margin", "exact_margins", "frequency_grid", "peak_gain"]

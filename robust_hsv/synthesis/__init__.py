@@ -10,10 +10,10 @@ never validation, report or cli.
 
 from .common import SynthesisInputError
 from .design import Design, DesignFileError, DesignModelInfo, Status, load_design, save_design
-from .hinf import (
-    AssumptionReport, GeneralizedPlant, HinfAssumptionError, HinfSpec, check_hinf_assumptions, complementary_weight,
-    design_hinf, hinf_norm, mixed_sensitivity, performance_weight, rolloff_weight,
-)
+from ..analysis.norms import hinf_norm
+from .generalized import AssumptionReport, GeneralizedPlant, HinfAssumptionError, check_hinf_assumptions, mixed_sensitivity
+from .hinf import HinfSpec, design_hinf
+from .weights import complementary_weight, performance_weight, rolloff_weight
 from .hinf_state import HinfStateSpec, design_hinf_state
 from .lmi import LMISpec, design_lmi
 from .lqr import LQRSpec, design_lqr

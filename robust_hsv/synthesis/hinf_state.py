@@ -47,7 +47,7 @@ from .common import (
     SynthesisInputError, check_state_feedback_pairs, pick_member, riccati_residual, state_weights, timer,
 )
 from .design import Design, DesignModelInfo, Status
-from .hinf import hinf_norm
+from ..analysis.norms import hinf_norm
 from .models import design_model
 
 __all__ = ["HinfStateSpec", "design_hinf_state", "disturbance_inputs"]
