@@ -118,3 +118,25 @@ def test_k_over_s_has_the_whole_half_plane_disk():
 def test_exact_margins_refuse_an_unstable_loop():
     with pytest.raises(ValueError, match="stable at its nominal gain"):
         exact_margins(_loop(-2 / (S + 1)))
+
+
+def test_the_broken_loop_closes_to_the_closed_loop_and_to_python_control():
+    """broken_loop(G, K) closed with gain 1 has the closed loop's eigenvalues (loops.closed_loop) and python-control's
+    feedback of the same loop (an independent interconnection)."""
+    import robust_hsv as rh
+    from robust_hsv.loops import broken_loop, closed_loop, loop_transfer
+
+    fam = rh.family(machs=[6], alpha0s=[2], sensor_stations=(735,))
+    m = fam.at(6, 2)
+    K = ct.ss([[-5.0]], [[1.0, 0.0]], [[2.0]], [[3.0, 0.4]], inputs=["theta_x735", "q_x735"], outputs=["delta_cmd"])
+    lp = broken_loop(m.sys, K)
+    ours = np.sort_complex(np.linalg.eigvals(lp.closed_loop_A(1.0)))
+    ref = np.sort_complex(np.linalg.eigvals(closed_loop(m.sys, K).A))
+    pc = np.sort_complex(ct.feedback(loop_transfer(m.sys, K), 1).poles())
+    np.testing.assert_allclose(ours, ref, rtol=1e-7, atol=1e-7)
+    np.testing.assert_allclose(ours, pc, rtol=1e-6, atol=1e-6)
+    w = np.geomspace(0.1, 300, 50)
+    Lpc = np.asarray(loop_transfer(m.sys, K)(1j * w)).reshape(-1)
+    # to 1e-6 of the loop's scale: near an antiresonance (|L| ~ 0.01) the two realizations (ours balanced,
+    # python-control's raw, cond(A) ~ 1e17) differ in the 7th digit
+    np.testing.assert_allclose(lp(w), Lpc, rtol=1e-6, atol=1e-6 * np.abs(Lpc).max())
