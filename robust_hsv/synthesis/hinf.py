@@ -4,27 +4,8 @@ The generalized plant and its assumption checks are in :mod:`.generalized`,
 the weights in :mod:`.weights`, the H-infinity norm in
 :mod:`robust_hsv.analysis.norms`; this module holds the spec and the designer.
 
-The generalized plant is a type with named partitions (never bare
-nmeas/ncon integers)::
-
-             w  (exogenous: reference, sensor noise)    z  (weighted errors)
-            ---------------------+         +--------------------->
-                                 v         |
-                              +---------------+
-                              |       P       |
-                              +---------------+
-                                 ^         |
-            u = delta_cmd        |         |  y (what the controller measures)
-                              +---------------+
-                              |       K       |
-                              +---------------+
-
-and the mixed-sensitivity helper builds P from a design model, the pitch
-sensors at one fuselage station and three weights::
-
-    e   = r - (theta_x + n_theta)           the tracked attitude error
-    y   = [e, q_x + n_q (, az_x + n_az)]     what K sees
-    z_S = W1 e,   z_KS = W2 u,   (z_T = W3 theta_x)
+The generalized plant (its block diagram and the mixed-sensitivity channels
+e, y, z_S, z_KS, z_T) is drawn in :mod:`.generalized`.
 
 W2 is a roll-off weight: small at low frequency (the pitch loop needs gain
 near the 1.65-2.14 rad/s instability) and large above the actuator and
