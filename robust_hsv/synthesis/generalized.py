@@ -22,12 +22,8 @@ sensors at one fuselage station and three weights::
     y   = [e, q_x + n_q (, az_x + n_az)]     what K sees
     z_S = W1 e,   z_KS = W2 u,   (z_T = W3 theta_x)
 
-W2 is a roll-off weight: small at low frequency (the pitch loop needs gain
-near the 1.65-2.14 rad/s instability) and large above the actuator and
-elastic band, so the controller is forced to gain-stabilize the elastic
-modes instead of inverting them. The controller is returned with the
-sensors as inputs (``theta_x<x>``, ``q_x<x>``): the e channel is -theta_x
-with r = 0, so its column changes sign.
+Why W2 is a roll-off weight, and how the controller's inputs are signed:
+:mod:`.hinf`.
 """
 
 from __future__ import annotations
