@@ -35,8 +35,8 @@ from .uncertainty import (
 )
 
 from .synthesis import (
-    Design, HinfSpec, HinfStateSpec, LMISpec, LQRSpec, PoleRegion, Status, design_hinf, design_hinf_state,
-    design_lmi, design_lqr, design_model, load_design, save_design,
+    Design, HinfSpec, HinfStateSpec, LMISpec, LQGSpec, LQRSpec, PoleRegion, Status, TunedSpec, design_hinf,
+    design_hinf_state, design_lmi, design_lqg, design_lqr, design_model, design_tuned, load_design, save_design,
 )
 from .synthesis.specs import load_spec, reference_specs, synthesize
 from .loops import closed_loop, loop_transfer
@@ -66,8 +66,8 @@ __all__ = [
     "StateScaling", "balancing_scaling",
     "AffineModel", "MultiPolytope", "Polytope", "RealParam", "UncertainLFT",
     "affine_from_family", "fit_affine", "lft", "polytope", "uncertain_plant",
-    "Design", "HinfSpec", "HinfStateSpec", "LMISpec", "LQRSpec", "PoleRegion", "Status", "design_hinf",
-    "design_hinf_state", "design_lmi", "design_lqr",
+    "Design", "HinfSpec", "HinfStateSpec", "LMISpec", "LQGSpec", "LQRSpec", "PoleRegion", "Status", "TunedSpec",
+    "design_hinf", "design_hinf_state", "design_lmi", "design_lqg", "design_lqr", "design_tuned",
     "design_model", "load_design", "save_design", "load_spec", "reference_specs", "synthesize",
     "closed_loop", "loop_transfer", "Limits", "Requirements", "ValidationReport", "validate",
     "RobustMargin", "robust_margin", "comparison_rows", "format_table",

@@ -108,7 +108,8 @@ def closed_loop_A_stack(As, Bs, Cy_list, Dy_list, K: ct.StateSpace) -> np.ndarra
     """Closed-loop A matrices of many plants with one controller, stacked: shape (N, n + nk, n + nk).
 
     For sweeps over thousands of sampled members (Monte Carlo): no
-    python-control objects per member.
+    python-control objects per member. ``K`` needs only ``A, B, C, D``; a
+    complex ``C, D`` (a loop rotated in phase) gives complex matrices.
     """
     As, Bs = np.asarray(As), np.asarray(Bs)
     Cy, Dy = np.asarray(Cy_list), np.asarray(Dy_list)
@@ -118,7 +119,7 @@ def closed_loop_A_stack(As, Bs, Cy_list, Dy_list, K: ct.StateSpace) -> np.ndarra
     E = np.linalg.inv(np.eye(1)[None] - Dk[None] @ Dy)  # (N, 1, 1)
     Fx = E @ Dk[None] @ Cy
     Fk = E @ Ck[None]
-    out = np.zeros((N, n + nk, n + nk))
+    out = np.zeros((N, n + nk, n + nk), dtype=np.result_type(As, Bs, Ck, Dk, Bk))
     out[:, :n, :n] = As + Bs @ Fx
     out[:, :n, n:] = Bs @ Fk
     out[:, n:, :n] = Bk[None] @ (Cy + Dy @ Fx)

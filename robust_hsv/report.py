@@ -39,7 +39,8 @@ def comparison_rows(reports) -> list:
     rows = []
     for r in reports:
         d = r.design
-        row = {"design": d.name, "method": d.method, "status": d.status.value, "n_members": len(r.members)}
+        row = {"design": d.name, "method": d.method, "feeds_back": d.feeds_back, "status": d.status.value,
+               "n_members": len(r.members)}
         row.update(r.summary())
         row["synthesis_time_s"] = _synthesis_time(d)
         row["verdict"] = r.verdict
@@ -68,10 +69,10 @@ def format_table(rows) -> str:
     heads = [h for _, h, _ in cols]
     cells = [[_cell(k, f, r[k]) for k, _, f in cols] for r in rows]
     widths = [max(len(h), *(len(c[i]) for c in cells)) if cells else len(h) for i, h in enumerate(heads)]
-    line = "  ".join(h.rjust(w) if i > 1 else h.ljust(w) for i, (h, w) in enumerate(zip(heads, widths)))
+    line = "  ".join(h.rjust(w) if i > 2 else h.ljust(w) for i, (h, w) in enumerate(zip(heads, widths)))
     out = [line, "-" * len(line)]
     for c in cells:
-        out.append("  ".join(x.rjust(w) if i > 1 else x.ljust(w) for i, (x, w) in enumerate(zip(c, widths))))
+        out.append("  ".join(x.rjust(w) if i > 2 else x.ljust(w) for i, (x, w) in enumerate(zip(c, widths))))
     out.append("")
     for r in rows:
         out.append(f"{r['design']}: {r['verdict']}")
@@ -106,7 +107,9 @@ def to_markdown(rows, title="Design comparison", *, timing: bool = True, heading
     return "\n".join(out) + "\n"
 
 
-LEGEND = ("Worst case over the members, loop broken at the actuator command. GM/PM: every crossing outside the "
+LEGEND = ("feeds back: 'sensors' -- the controller measures only gyros, accelerometers or the wing position "
+          "(implementable); 'states (ideal)' -- it feeds back plant states (modal coordinates, actuator states), "
+          "which no sensor measures. Worst case over the members, loop broken at the actuator command. GM/PM: every crossing outside the "
           "+-15 % bands of the elastic modes (rigid body, zero frequency, and between or above the modes). exact GM/PM: "
           "the smallest loop gain change (either way) and loop phase rotation that drive a member unstable, from "
           "closed-loop eigenvalues. modes short: elastic modes neither gain-stabilized (|L| <= -8 dB) nor "

@@ -1,7 +1,8 @@
-"""Synthesis: LQR, H-infinity (slycot; output and state feedback), LMI multi-model state feedback (cvxpy); each returns a Design.
+"""Synthesis: LQR, H-infinity (slycot; output and state feedback), LMI multi-model state feedback (cvxpy),
+fixed-structure multi-model tuning from sensors, observer-based (LQG) output feedback; each returns a Design.
 
 Each method is one module (``lqr.py``, ``hinf.py``, ``hinf_state.py``,
-``lmi.py``) that registers its spec class and designer in
+``lmi.py``, ``tuned.py``, ``observer.py``) that registers its spec class and designer in
 :mod:`.registry`; spec files, ``synthesize`` and the CLI find methods
 there. May import: the plant layers (data, plant, sensors, modes, loops,
 scaling, uncertainty) and the solver backends (``_slycot``, ``_cvxpy``);
@@ -17,13 +18,15 @@ from .weights import complementary_weight, performance_weight, rolloff_weight
 from .hinf_state import HinfStateSpec, design_hinf_state
 from .lmi import LMISpec, design_lmi
 from .lqr import LQRSpec, design_lqr
+from .observer import LQGSpec, design_lqg
+from .tuned import TunedSpec, design_tuned
 from .regions import PoleRegion
 from .models import DesignModel, design_model, kept_states
 from .registry import Method, get_method, method_of, methods, register_method
 
 __all__ = [
     "SynthesisInputError", "Design", "DesignFileError", "DesignModelInfo", "Status", "load_design", "save_design",
-    "LQRSpec", "design_lqr", "LMISpec", "design_lmi", "PoleRegion",
+    "LQRSpec", "design_lqr", "LQGSpec", "design_lqg", "TunedSpec", "design_tuned", "LMISpec", "design_lmi", "PoleRegion",
     "AssumptionReport", "GeneralizedPlant", "HinfAssumptionError", "HinfSpec", "check_hinf_assumptions",
     "complementary_weight", "design_hinf", "hinf_norm", "mixed_sensitivity", "performance_weight", "rolloff_weight",
     "HinfStateSpec", "design_hinf_state", "DesignModel", "design_model", "kept_states",

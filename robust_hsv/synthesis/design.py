@@ -137,6 +137,23 @@ class Design:
 
         return self.controller is not None and self.controller.nstates == 0 and set(self.measures) <= set(STATE_NAMES)
 
+    @property
+    def implementable(self) -> bool:
+        """True when the controller measures only what sensors measure (plant outputs such as ``theta_x735``,
+        ``q_x1420``, ``az_x735``, ``wing_pos``), no plant state: a controller a vehicle could fly. A design
+        that feeds back states (modal coordinates eta_j, actuator states, theta at the reference point) is
+        idealized: useful as a bound on what feedback can do, not flyable as it stands."""
+        from ..plant import STATE_NAMES
+
+        return self.controller is not None and not set(self.measures) & set(STATE_NAMES)
+
+    @property
+    def feeds_back(self) -> str:
+        """'sensors' (implementable), 'states (ideal)' or '' (no controller): the comparison table's column."""
+        if self.controller is None:
+            return ""
+        return "sensors" if self.implementable else "states (ideal)"
+
     def full_state_gain(self) -> np.ndarray:
         """For a static state feedback: ``F`` (1 x 21) with ``delta_cmd = F x`` on the full model (zeros on unmeasured states)."""
         from ..plant import STATE_NAMES

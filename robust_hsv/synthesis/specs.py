@@ -21,7 +21,7 @@ import tomllib
 from pathlib import Path
 
 from ..errors import InputError
-from . import hinf, hinf_state, lmi, lqr  # noqa: F401  (each registers its method)
+from . import hinf, hinf_state, lmi, lqr, observer, tuned  # noqa: F401  (each registers its method)
 from .registry import method_of, sensor_stations, spec_classes
 
 __all__ = ["SpecFileError", "load_spec", "spec_from_dict", "reference_specs", "synthesize", "default_designs_dir",

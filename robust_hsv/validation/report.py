@@ -98,7 +98,8 @@ class MemberResult:
 
 
 #: Columns every comparison has, before the metrics' own.
-BASE_COLUMNS = (("design", "design", "{}"), ("method", "method", "{}"), ("status", "status", "{}"))
+BASE_COLUMNS = (("design", "design", "{}"), ("method", "method", "{}"), ("feeds_back", "feeds back", "{}"),
+                ("status", "status", "{}"))
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,765 @@
+"""Fixed-structure multi-model tuning (``method = "tuned"``): one controller of named structure for every member.
+
+The controller (SISO output ``delta_cmd``) is fed by pitch attitude and rate
+gyros at one fuselage station, or at two stations blended::
+
+    theta_b = (1 - b_theta) theta_x1 + b_theta theta_x2        (same for q with b_q)
+    e       = k (k_theta theta_b + k_q q_b + k_i integral(theta_b))
+    delta_cmd = F_1(s) F_2(s) ... F_n(s) S(s) e
+
+with stages ``F_i`` of four kinds (every one unit gain at zero frequency):
+
+- ``lead_lag``: ``(s/zero + 1) / (s/pole + 1)`` (lead if zero < pole; a lag or a
+  low-frequency boost if zero > pole);
+- ``rolloff``: ``freq^2 / (s^2 + 2 damping freq s + freq^2)``;
+- ``notch``: ``(s^2 + 2 depth width freq s + freq^2) / (s^2 + 2 width freq s + freq^2)``
+  (depth 0: a full notch, 1: no notch);
+- ``biquad``: ``(s^2/zf^2 + 2 zd s/zf + 1) / (s^2/pf^2 + 2 pd s/pf + 1)``;
+
+and ``S(s)`` the declared sensor and computation model, fixed during tuning:
+a second-order sensor ``(2 pi f)^2 / (s^2 + 2 zeta (2 pi f) s + (2 pi f)^2)``
+common to every measured signal (an LTI filter common to all channels
+commutes with the blend, so applying it once after the blend is exact), and
+a pure delay as a Pade approximation. They are part of the controller the
+design returns (states named ``sensor_*`` and ``delay_*``), so validation
+sees them.
+
+Every tunable value is named (``k_theta``, ``b_q``, ``stage2.freq`` ...) and
+declared ``[start, lower, upper]``; a single number fixes it. Frequencies
+(rad/s) and dampings are searched on a log scale, gains and blend weights on a
+linear one.
+
+What is minimized is the worst case, over every member and every requirement
+of :class:`~robust_hsv.validation.Requirements` (the same thresholds the
+validation applies; the spec's ``targets`` may override them for tuning), of
+the normalized shortfall ``(required - achieved) / required`` (negative
+when met, so the optimizer then widens the smallest margin):
+
+- closed-loop poles (eigenvalues of the stacked closed loops): every pole
+  stable with damping at least ``min_damping`` (default: the open-loop
+  minimum elastic damping of the members);
+- every crossing outside the elastic bands: ``rigid_gain_margin_db`` /
+  ``rigid_phase_margin_deg``;
+- every elastic mode: gain-stabilized (peak ``|L|`` in its band), or
+  phase-stabilized (phase margin of its gain crossings and gain margin of its
+  real-axis crossings), or inside the bandwidth -- the better of the options,
+  the rule of :func:`robust_hsv.validation.margins.judge_loop`;
+- the exact margins: every crossing at least ``exact_gain_margin_db`` /
+  ``exact_phase_margin_deg``, and (eigenvalues again) the loop scaled by
+  +-exact_gain_margin_db and rotated by +-exact_phase_margin_deg still stable --
+  so a margin the frequency grid might miss still counts.
+
+The loop ``L = -K G`` is evaluated from each member's plant frequency response,
+computed once on a grid that reaches two decades below the slowest plant pole
+and is dense across every elastic band; the controller's own response is a
+product of its stages. The optimizer is scipy's bounded Nelder-Mead from the
+spec's start and ``starts - 1`` seeded random starts (or differential evolution,
+``optimizer = "differential_evolution"``); the result is then validated like any
+other design. Deterministic for a given seed.
+
+This is what MATLAB's ``systune`` does with soft goals (worst case over a
+model array, nonsmooth local optimization from several starts); the
+differences: the goals here are the validation's own margin rule rather than
+loop-shape or sigma goals, the optimizer is derivative-free (systune uses
+nonsmooth gradient-based bundle steps), and there is no hinfstruct-style
+H-infinity channel goal (not built).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+import control as ct
+import numpy as np
+import scipy.optimize
+
+from ..errors import InputError
+from ..sensors import sensor_names
+from .common import SynthesisInputError, pick_members
+from .design import Design, DesignModelInfo, Status
+from .registry import register_method
+
+__all__ = ["TunedSpec", "TuningProblem", "Parameter", "design_tuned", "STAGE_KINDS", "controller_from_values"]
+
+#: stage kind -> its parameter names, in order
+STAGE_KINDS = {
+    "lead_lag": ("zero", "pole"),
+    "rolloff": ("freq", "damping"),
+    "notch": ("freq", "width", "depth"),
+    "biquad": ("zero_freq", "zero_damping", "pole_freq", "pole_damping"),
+}
+_LOG_STAGE = {"zero", "pole", "freq", "damping", "width", "zero_freq", "zero_damping", "pole_freq", "pole_damping"}
+_GAINS = ("k", "k_theta", "k_q", "k_i", "b_theta", "b_q")
+_TARGETS = ("rigid_gain_margin_db", "rigid_phase_margin_deg", "elastic_gain_stabilization_db",
+            "elastic_phase_margin_deg", "elastic_band", "exact_gain_margin_db", "exact_phase_margin_deg",
+            "min_damping")
+_OPTIMIZERS = ("slsqp", "nelder-mead", "differential_evolution")
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One named controller parameter: its start value and bounds (fixed when ``lo == hi``)."""
+
+    name: str
+    start: float
+    lo: float
+    hi: float
+    log: bool = False
+
+    @property
+    def fixed(self) -> bool:
+        return self.lo == self.hi
+
+
+def _parameter(name, v, *, log: bool, where: str) -> Parameter:
+    def num(x):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise SynthesisInputError(f"{where}: {name} must be a number or [start, lower, upper], got {v!r}")
+        return float(x)
+
+    if isinstance(v, (list, tuple)):
+        if len(v) != 3:
+            raise SynthesisInputError(f"{where}: {name} must be a number or [start, lower, upper], got {v!r}")
+        s, lo, hi = (num(x) for x in v)
+    else:
+        s = lo = hi = num(v)
+    if not lo <= s <= hi:
+        raise SynthesisInputError(f"{where}: {name} = {list(v) if isinstance(v, (list, tuple)) else v!r} needs "
+                                  "lower <= start <= upper")
+    if log and lo <= 0:
+        raise SynthesisInputError(f"{where}: {name} is a frequency or damping (searched on a log scale); its lower "
+                                  f"bound must be > 0, got {lo!r}")
+    return Parameter(name, s, lo, hi, log)
+
+
+@dataclass(frozen=True)
+class TunedSpec:
+    """What a fixed-structure multi-model tuning asks for.
+
+    Attributes
+    ----------
+    name : str
+    stations : tuple of float
+        One station, or two to blend (in from the nose).
+    gains : dict
+        ``k`` (an overall loop gain, default 1), ``k_theta`` (rad/rad), ``k_q`` (rad per rad/s), ``k_i`` (1/s; 0 or absent: no integral state),
+        ``b_theta``, ``b_q`` (blend weights of the second station, 0..1; two stations only). Each a number
+        (fixed) or ``[start, lower, upper]``.
+    stages : tuple of dict
+        Each ``{"kind": <one of STAGE_KINDS>, <parameter>: number or [start, lower, upper], ...}``; rad/s.
+    sensor : dict
+        Fixed models in the controller: ``bandwidth_hz`` and ``damping`` (second-order sensor, all signals),
+        ``delay_s`` and ``pade_order`` (default 2). Empty: ideal sensors, no delay.
+    members : tuple of (mach, alpha0), optional
+        The design set; default every member given.
+    targets : dict
+        Overrides of the requirement thresholds for tuning (keys: the ``Requirements`` margin fields and
+        ``min_damping``, a fraction); validation still judges with its own requirements.
+    starts, seed : int
+        Local searches: the start values plus ``starts - 1`` random starts drawn with ``seed``.
+    max_evaluations : int
+        Objective evaluations per start.
+    optimizer : {'slsqp', 'nelder-mead', 'differential_evolution'}
+        'slsqp' (default): the worst case as an epigraph (minimize t with every shortfall <= t), SQP steps
+        with finite-difference gradients; 'nelder-mead': derivative-free on the worst shortfall; with
+        'differential_evolution' a global search (seeded), then one SLSQP polish.
+    """
+
+    name: str = "tuned"
+    stations: tuple = (735.0,)
+    gains: dict = field(default_factory=lambda: {"k_theta": [-10.0, -60.0, 0.0], "k_q": [-3.0, -20.0, 0.0]})
+    stages: tuple = ()
+    sensor: dict = field(default_factory=dict)
+    members: tuple | None = None
+    targets: dict = field(default_factory=dict)
+    starts: int = 1
+    seed: int = 0
+    max_evaluations: int = 2000
+    optimizer: str = "slsqp"
+
+    def __post_init__(self):
+        where = f"tuned spec {self.name!r}"
+        st = self.stations
+        if not isinstance(st, (list, tuple)) or len(st) not in (1, 2) or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) for x in st):
+            raise SynthesisInputError(f"{where}: stations must be one or two numbers (in), got {st!r}")
+        if len(st) == 2 and st[0] == st[1]:
+            raise SynthesisInputError(f"{where}: the two stations are the same ({st[0]!r})")
+        object.__setattr__(self, "stations", tuple(float(x) for x in st))
+        if not isinstance(self.gains, dict):
+            raise SynthesisInputError(f"{where}: gains must be a table, got {self.gains!r}")
+        bad = [k for k in self.gains if k not in _GAINS]
+        if bad:
+            raise SynthesisInputError(f"{where}: unknown gain(s) {bad}; allowed: {list(_GAINS)}")
+        if len(self.stations) == 1 and any(k in self.gains for k in ("b_theta", "b_q")):
+            raise SynthesisInputError(f"{where}: blend weights b_theta/b_q need two stations")
+        if not isinstance(self.stages, (list, tuple)) or not all(isinstance(s, dict) for s in self.stages):
+            raise SynthesisInputError(f"{where}: stages must be a list of tables, got {self.stages!r}")
+        for i, s in enumerate(self.stages, 1):
+            kind = s.get("kind")
+            if kind not in STAGE_KINDS:
+                raise SynthesisInputError(f"{where}: stage {i} kind must be one of {list(STAGE_KINDS)}, got {kind!r}")
+            want = set(STAGE_KINDS[kind])
+            got = set(s) - {"kind"}
+            if got != want:
+                raise SynthesisInputError(f"{where}: stage {i} ({kind}) takes {sorted(want)}, got {sorted(got)}")
+        object.__setattr__(self, "stages", tuple(dict(s) for s in self.stages))
+        if not isinstance(self.sensor, dict) or set(self.sensor) - {"bandwidth_hz", "damping", "delay_s",
+                                                                    "pade_order"}:
+            raise SynthesisInputError(f"{where}: sensor takes bandwidth_hz, damping, delay_s, pade_order; "
+                                      f"got {self.sensor!r}")
+        if ("bandwidth_hz" in self.sensor) != ("damping" in self.sensor):
+            raise SynthesisInputError(f"{where}: sensor needs both bandwidth_hz and damping")
+        for k in ("bandwidth_hz", "damping", "delay_s"):
+            v = self.sensor.get(k)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0
+                                  or not math.isfinite(v)):
+                raise SynthesisInputError(f"{where}: sensor.{k} must be a positive number, got {v!r}")
+        po = self.sensor.get("pade_order", 2)
+        if isinstance(po, bool) or not isinstance(po, int) or not 1 <= po <= 6:
+            raise SynthesisInputError(f"{where}: sensor.pade_order must be an integer 1..6, got {po!r}")
+        if not isinstance(self.targets, dict) or set(self.targets) - set(_TARGETS):
+            raise SynthesisInputError(f"{where}: targets takes {list(_TARGETS)}, got {self.targets!r}")
+        for k, v in self.targets.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0 or not math.isfinite(v):
+                raise SynthesisInputError(f"{where}: targets.{k} must be a positive number, got {v!r}")
+        for k, lo in (("starts", 1), ("max_evaluations", 10)):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+                raise SynthesisInputError(f"{where}: {k} must be an integer >= {lo}, got {v!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise SynthesisInputError(f"{where}: seed must be a non-negative integer, got {self.seed!r}")
+        if self.optimizer not in _OPTIMIZERS:
+            raise SynthesisInputError(f"{where}: optimizer must be one of {list(_OPTIMIZERS)}, got {self.optimizer!r}")
+        self.parameters()  # every value checked now, before any solver runs
+
+    def parameters(self) -> tuple:
+        """Every named parameter, tunable or fixed, in a fixed order."""
+        where = f"tuned spec {self.name!r}"
+        ps = [_parameter(k, self.gains[k], log=False, where=where) for k in _GAINS if k in self.gains]
+        for p in ps:
+            if p.name.startswith("b_") and not (0 <= p.lo and p.hi <= 1):
+                raise SynthesisInputError(f"{where}: blend weight {p.name} must lie in [0, 1]")
+        for i, s in enumerate(self.stages, 1):
+            for k in STAGE_KINDS[s["kind"]]:
+                p = _parameter(f"stage{i}.{k}", s[k], log=k in _LOG_STAGE, where=where)
+                if k == "depth" and p.hi > 1:
+                    raise SynthesisInputError(f"{where}: {p.name} (notch depth) must be <= 1")
+                ps.append(p)
+        return tuple(ps)
+
+    def signals(self) -> tuple:
+        """The measured signal names, in the controller's input order."""
+        out = []
+        for x in self.stations:
+            th, q, _ = sensor_names(x)
+            out += [th, q]
+        return tuple(out)
+
+    def sensor_stations(self) -> tuple:
+        return self.stations
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["method"] = "tuned"
+        return d
+
+
+# ----------------------------------------------------------------------------- the controller
+
+def _ss_stage(kind, v):
+    """(A, B, C, D) of one unit-DC-gain stage."""
+    if kind == "lead_lag":
+        z, p = v["zero"], v["pole"]
+        # (s/z + 1)/(s/p + 1) = p/z + (1 - p/z) p/(s + p)
+        return np.array([[-p]]), np.array([[p]]), np.array([[1 - p / z]]), np.array([[p / z]])
+    if kind == "rolloff":
+        w, zt = v["freq"], v["damping"]
+        num, den = (0.0, w * w), (2 * zt * w, w * w)
+    elif kind == "notch":
+        w, zp, dep = v["freq"], v["width"], v["depth"]
+        num, den = (2 * dep * zp * w, w * w), (2 * zp * w, w * w)
+        return _biquad(num, den, direct=1.0)
+    else:
+        zf, zd, pf, pd = v["zero_freq"], v["zero_damping"], v["pole_freq"], v["pole_damping"]
+        g = (pf / zf) ** 2
+        return _biquad((2 * zd * zf * g, pf * pf), (2 * pd * pf, pf * pf), direct=g)
+    return _biquad(num, den, direct=0.0)
+
+
+def _biquad(num, den, direct):
+    """(direct s^2 + n1 s + n0)/(s^2 + d1 s + d0) in controllable canonical form."""
+    n1, n0 = num
+    d1, d0 = den
+    A = np.array([[0.0, 1.0], [-d0, -d1]])
+    B = np.array([[0.0], [1.0]])
+    C = np.array([[n0 - direct * d0, n1 - direct * d1]])
+    return A, B, C, np.array([[direct]])
+
+
+def _series(blocks):
+    """Series connection of SISO (A, B, C, D) blocks, first block first."""
+    A = np.zeros((0, 0))
+    B = np.zeros((0, 1))
+    C = np.zeros((1, 0))
+    D = np.ones((1, 1))
+    for a, b, c, d in blocks:
+        n, m = A.shape[0], a.shape[0]
+        A = np.block([[A, np.zeros((n, m))], [b @ C, a]])
+        B = np.vstack([B, b @ D])
+        C = np.hstack([d @ C, c])
+        D = d @ D
+    return A, B, C, D
+
+
+def _sensor_blocks(sensor: dict):
+    out, names = [], []
+    if "bandwidth_hz" in sensor:
+        w = 2 * math.pi * sensor["bandwidth_hz"]
+        out.append(_biquad((0.0, w * w), (2 * sensor["damping"] * w, w * w), 0.0))
+        names += ["sensor_x1", "sensor_x2"]
+    if sensor.get("delay_s"):
+        num, den = ct.pade(sensor["delay_s"], sensor.get("pade_order", 2))
+        d = ct.ss(ct.tf(num, den))
+        out.append((d.A, d.B, d.C, d.D))
+        names += [f"delay_x{i + 1}" for i in range(d.nstates)]
+    return out, names
+
+
+def _sensor_response(sensor: dict, s: np.ndarray) -> np.ndarray:
+    r = np.ones_like(s)
+    if "bandwidth_hz" in sensor:
+        w = 2 * math.pi * sensor["bandwidth_hz"]
+        r = r * w * w / (s * s + 2 * sensor["damping"] * w * s + w * w)
+    if sensor.get("delay_s"):
+        num, den = ct.pade(sensor["delay_s"], sensor.get("pade_order", 2))
+        r = r * np.polyval(num, s) / np.polyval(den, s)
+    return r
+
+
+def _stage_values(spec: TunedSpec, values: dict):
+    return [(s["kind"], {k: values[f"stage{i}.{k}"] for k in STAGE_KINDS[s["kind"]]})
+            for i, s in enumerate(spec.stages, 1)]
+
+
+def _input_rows(spec: TunedSpec, v: dict):
+    """(g, gi): proportional input row and the integral's input row over the measured signals."""
+    if len(spec.stations) == 1:
+        bt, bq = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+    else:
+        b, c = v.get("b_theta", 0.0), v.get("b_q", 0.0)
+        bt, bq = np.array([1 - b, 0.0, b, 0.0]), np.array([0.0, 1 - c, 0.0, c])
+    k = v.get("k", 1.0)
+    return k * (v.get("k_theta", 0.0) * bt + v.get("k_q", 0.0) * bq), k * bt
+
+
+def controller_matrices(spec: TunedSpec, values: dict):
+    """(A, B, C, D, state names) of the controller from the measured signals to delta_cmd."""
+    g, gi = _input_rows(spec, values)
+    ki = values.get("k_i", 0.0)
+    sens, sens_names = _sensor_blocks(spec.sensor)
+    stages = [_ss_stage(k, v) for k, v in _stage_values(spec, values)]
+    Af, Bf, Cf, Df = _series(sens + stages)
+    names = list(sens_names)
+    for i, (k, _) in enumerate(_stage_values(spec, values), 1):
+        names += [f"stage{i}_{k}_x{j + 1}" for j in range(2 if k != "lead_lag" else 1)]
+    m = g.size
+    if ki:
+        # e = g y + ki xi, xi' = gi y
+        A = np.block([[np.zeros((1, 1)), np.zeros((1, Af.shape[0]))], [Bf * ki, Af]])
+        B = np.vstack([gi[None], Bf @ g[None]])
+        C = np.hstack([Df * ki, Cf])
+        D = Df @ g[None]
+        names = ["integral_theta"] + names
+    else:
+        A, B, C, D = Af, Bf @ g[None], Cf, Df @ g[None]
+    return A, B.reshape(-1, m), C, D.reshape(1, m), names
+
+
+def controller_from_values(spec: TunedSpec, values: dict) -> ct.StateSpace:
+    """The controller as a named ``control.StateSpace`` (inputs: the sensor signals; output ``delta_cmd``)."""
+    A, B, C, D, names = controller_matrices(spec, values)
+    kw = {"states": names} if A.shape[0] else {}
+    return ct.ss(A, B, C, D, inputs=list(spec.signals()), outputs=["delta_cmd"], name=spec.name.replace("-", "_"),
+                 **kw)
+
+
+def _controller_response(spec: TunedSpec, values: dict, s: np.ndarray) -> np.ndarray:
+    """K(s) for every s: shape (n_signals, len(s))."""
+    g, gi = _input_rows(spec, values)
+    ki = values.get("k_i", 0.0)
+    f = _sensor_response(spec.sensor, s)
+    for kind, v in _stage_values(spec, values):
+        if kind == "lead_lag":
+            f = f * (s / v["zero"] + 1) / (s / v["pole"] + 1)
+        elif kind == "rolloff":
+            w, zt = v["freq"], v["damping"]
+            f = f * w * w / (s * s + 2 * zt * w * s + w * w)
+        elif kind == "notch":
+            w, zp, dep = v["freq"], v["width"], v["depth"]
+            f = f * (s * s + 2 * dep * zp * w * s + w * w) / (s * s + 2 * zp * w * s + w * w)
+        else:
+            zf, zd, pf, pd = v["zero_freq"], v["zero_damping"], v["pole_freq"], v["pole_damping"]
+            f = f * (s * s / zf ** 2 + 2 * zd * s / zf + 1) / (s * s / pf ** 2 + 2 * pd * s / pf + 1)
+    rows = g[:, None] + (ki * gi[:, None] / s[None] if ki else 0.0)
+    return rows * f[None]
+
+
+# ----------------------------------------------------------------------------- the problem
+
+@dataclass
+class _Member:
+    name: str
+    A: np.ndarray
+    B: np.ndarray
+    Cy: np.ndarray
+    Dy: np.ndarray
+    w: np.ndarray
+    P: np.ndarray        # (n_signals, n_w): the measured signals' response to delta_cmd
+    bands: list          # (mode, w0, lo, hi)
+    band_of: np.ndarray  # per grid interval: the band index or -1
+
+
+def _crossings(w, L):
+    """Gain crossings (w, |PM| deg) and negative-real-axis crossings (w, |GM| dB) by interpolation on the grid."""
+    mag = np.abs(L)
+    lm = np.log(np.maximum(mag, 1e-300))
+    i = np.nonzero(np.sign(lm[:-1]) * np.sign(lm[1:]) < 0)[0]
+    t = lm[i] / (lm[i] - lm[i + 1])
+    Lc = L[i] + t * (L[i + 1] - L[i])
+    pm = 180.0 - np.degrees(np.abs(np.angle(Lc)))
+    gw = w[i] + t * (w[i + 1] - w[i])
+    im = L.imag
+    j = np.nonzero((np.sign(im[:-1]) * np.sign(im[1:]) < 0))[0]
+    u = im[j] / (im[j] - im[j + 1])
+    re = L.real[j] + u * (L.real[j + 1] - L.real[j])
+    keep = re < 0
+    j, u, re = j[keep], u[keep], re[keep]
+    gm = np.abs(20 * np.log10(np.maximum(-re, 1e-300)))
+    pw = w[j] + u * (w[j + 1] - w[j])
+    # zero frequency: L(w_min) on the negative real axis
+    if L.real[0] < 0 and abs(L.imag[0]) < 1e-3 * abs(L[0]):
+        j = np.concatenate([[0], j])
+        gm = np.concatenate([[abs(20 * math.log10(abs(L.real[0])))], gm])
+        pw = np.concatenate([[0.0], pw])
+    return (i, gw, pm), (j, pw, gm)
+
+
+class TuningProblem:
+    """The tuning objective of a :class:`TunedSpec` over a set of members.
+
+    ``evaluate(values)`` returns every normalized shortfall by member and requirement;
+    ``objective(x)`` is the scalar the optimizer sees (x: the free parameters, scaled to [0, 1]).
+    """
+
+    def __init__(self, members, spec: TunedSpec, requirements=None):
+        from ..loops import measurement_matrices
+        from ..modes import modal_basis
+        from ..analysis.margins import BrokenLoop, frequency_grid
+        from ..validation.requirements import Requirements
+
+        self.spec = spec
+        self.params = spec.parameters()
+        self.free = [p for p in self.params if not p.fixed]
+        req = requirements or Requirements()
+        t = {f.name: getattr(req, f.name) for f in dataclasses.fields(req) if f.name in _TARGETS}
+        t.update(spec.targets)
+        self.targets = t
+        self.members = []
+        signals = list(spec.signals())
+        ol_min = math.inf
+        for m in members:
+            try:
+                Cy, Dy = measurement_matrices(m.sys, signals)
+            except InputError as exc:
+                raise SynthesisInputError(f"tuned spec {spec.name!r}: {exc}") from None
+            ol = modal_basis(m.sys).table().elastic
+            ol_min = min([ol_min] + [p.damping for p in ol])
+            band = t["elastic_band"]
+            bands = [(p.mode, p.freq_rad_s, (1 - band) * p.freq_rad_s, (1 + band) * p.freq_rad_s) for p in ol]
+            loops = [BrokenLoop.from_matrices(m.A, m.B, Cy[k:k + 1], Dy[k:k + 1]) for k in range(len(signals))]
+            extra = [np.linspace(lo * 0.95, hi * 1.05, 241) for _, _, lo, hi in bands]
+            w = frequency_grid(loops[0], extra=extra, per_decade=60)
+            w = w[w >= 1e-4 * min(1.0, w[0] * 1e4)]
+            P = np.array([lp(w) for lp in loops])
+            mid = np.sqrt(w[:-1] * w[1:])
+            bo = np.full(mid.size, -1)
+            best = np.full(mid.size, np.inf)
+            for b, (_, w0, lo, hi) in enumerate(bands):
+                inside = (mid >= lo) & (mid <= hi)
+                d = np.abs(np.log(mid / w0))
+                take = inside & (d < best)
+                bo[take], best[take] = b, d[take]
+            self.members.append(_Member(m.name, m.A, m.B, Cy, Dy, w, P, bands, bo))
+        if not self.members:
+            raise SynthesisInputError(f"tuned spec {spec.name!r}: the design set is empty")
+        self.targets.setdefault("min_damping", ol_min)
+        if "min_damping" not in spec.targets:
+            self.targets["min_damping"] = ol_min
+        self._stacks = tuple(np.stack([getattr(m, k) for m in self.members]) for k in ("A", "B", "Cy", "Dy"))
+        self.evaluations = 0
+        self._cache = None
+
+    # ------------------------------------------------------------------ parameters
+    def values(self, x=None) -> dict:
+        """Parameter name -> value; ``x`` the free parameters scaled to [0, 1] (default: the start)."""
+        out = {p.name: p.start for p in self.params}
+        if x is not None:
+            for p, xi in zip(self.free, np.clip(np.asarray(x, dtype=float), 0.0, 1.0)):
+                out[p.name] = (math.exp(math.log(p.lo) + xi * math.log(p.hi / p.lo)) if p.log
+                               else p.lo + xi * (p.hi - p.lo))
+        return out
+
+    def x_of(self, values: dict) -> np.ndarray:
+        out = []
+        for p in self.free:
+            v = values[p.name]
+            out.append(math.log(v / p.lo) / math.log(p.hi / p.lo) if p.log else (v - p.lo) / (p.hi - p.lo))
+        return np.array(out)
+
+    # ------------------------------------------------------------------ evaluation
+    def evaluate(self, values: dict, *, exact: bool = True) -> dict:
+        """Every normalized shortfall ``(required - achieved)/required``, keyed ``(member, requirement)``.
+
+        With ``exact`` (default), also the eigenvalue cross-check of the exact margins: the loop scaled by
+        +-``exact_gain_margin_db`` and rotated by +-``exact_phase_margin_deg`` must stay stable
+        (``exact_up``, ``exact_down``, ``exact_lead``, ``exact_lag``: -1 when stable, 0.01 plus the spectral
+        abscissa when not -- a flag that keeps a design whose grid margins look met from counting as met;
+        the grid terms are what the optimizer follows).
+        """
+        t = self.targets
+        out = {}
+        zmin = t["min_damping"]
+        lam = np.linalg.eigvals(self.closed_loops(values))
+        for k, m in enumerate(self.members):
+            s = lam[k]
+            mag = np.abs(s)
+            dist = -s.real - zmin * mag
+            # > 0: a pole short of the damping (> 1/zmin for an unstable real pole, however slow)
+            out[(m.name, "poles")] = float(max(np.max(-dist / (zmin * mag + 1e-12)), -1.0))
+        if exact:
+            gu = 10 ** (t["exact_gain_margin_db"] / 20)
+            rot = np.exp(1j * np.radians(t["exact_phase_margin_deg"]))
+            for key, c in (("exact_up", gu), ("exact_down", 1 / gu), ("exact_lead", rot), ("exact_lag", np.conj(rot))):
+                a = np.linalg.eigvals(self.closed_loops(values, c)).real.max(axis=1)
+                for k, m in enumerate(self.members):
+                    out[(m.name, key)] = 0.01 + float(a[k]) if a[k] >= 0 else -1.0
+        for m in self.members:
+            self._margins(m, values, out)
+        self.evaluations += 1
+        return out
+
+    def _margins(self, m: _Member, values, out):
+        t = self.targets
+        L = -np.sum(_controller_response(self.spec, values, 1j * m.w) * m.P, axis=0)
+        (gi, gw, pm), (pj, pw, gm) = _crossings(m.w, L)
+        gband = np.where(gi < m.band_of.size, m.band_of[np.minimum(gi, m.band_of.size - 1)], -1)
+        pband = np.where(pj < m.band_of.size, m.band_of[np.minimum(pj, m.band_of.size - 1)], -1)
+        pband = np.where(pw == 0, -1, pband)
+        rg, rp = t["rigid_gain_margin_db"], t["rigid_phase_margin_deg"]
+        eg, ep = t["exact_gain_margin_db"], t["exact_phase_margin_deg"]
+        cap = lambda v: float(max(v, -1.0))  # noqa: E731  (a met margin counts up to 100 % surplus)
+        r_gm = gm[pband < 0]
+        r_pm = pm[gband < 0]
+        out[(m.name, "rigid_gm")] = cap(np.max((rg - r_gm) / rg, initial=-1.0))
+        out[(m.name, "rigid_pm")] = cap(np.max((rp - r_pm) / rp, initial=-1.0))
+        out[(m.name, "exact_gm")] = cap(np.max((eg - gm) / eg, initial=-1.0))
+        out[(m.name, "exact_pm")] = cap(np.max((ep - pm) / ep, initial=-1.0))
+        G8, P60 = t["elastic_gain_stabilization_db"], t["elastic_phase_margin_deg"]
+        mag_db = 20 * np.log10(np.maximum(np.abs(L), 1e-300))
+        for b, (j, w0, lo, hi) in enumerate(m.bands):
+            inb = (m.w >= lo) & (m.w <= hi)
+            pk = float(mag_db[inb].max()) if inb.any() else -np.inf
+            s_gain = (pk + G8) / G8
+            pms = pm[gband == b]
+            gms = gm[pband == b]
+            s_gm = float(np.max((rg - gms) / rg, initial=-1.0))
+            if pms.size:
+                s_other = max(float(np.max((P60 - pms) / P60)), s_gm)
+            elif pk > 0:
+                s_other = s_gm
+            else:
+                s_other = np.inf
+            out[(m.name, f"mode{j}")] = cap(min(s_gain, s_other))
+
+    def closed_loops(self, values: dict, c=1.0) -> np.ndarray:
+        """The closed-loop matrices of every member with the loop gain scaled by ``c`` (real or complex)."""
+        from ..loops import closed_loop_A_stack
+
+        A, B, C, D, _ = controller_matrices(self.spec, values)
+        st = self._stacks
+        return closed_loop_A_stack(st[0], st[1], st[2], st[3], _Matrices(A, B, c * C, c * D))
+
+    def abscissae(self, values: dict) -> dict:
+        """Member name -> spectral abscissa of its closed loop (eigenvalues; 1/s)."""
+        lam = np.linalg.eigvals(self.closed_loops(values))
+        return {m.name: float(lam[k].real.max()) for k, m in enumerate(self.members)}
+
+    def shortfalls(self, x) -> np.ndarray:
+        """The shortfalls at ``x`` (free parameters scaled to [0, 1]) as a vector, grid terms and poles only."""
+        x = np.asarray(x, dtype=float)
+        key = x.tobytes()
+        if self._cache is None or self._cache[0] != key:
+            self._cache = (key, np.array(list(self.evaluate(self.values(x), exact=False).values())))
+        return self._cache[1]
+
+    def objective(self, x) -> float:
+        """The worst shortfall plus a tenth of the mean positive shortfall (what Nelder-Mead and DE minimize)."""
+        s = self.shortfalls(x)
+        return float(s.max() + 0.1 * np.mean(np.maximum(s, 0.0)))
+
+
+@dataclass
+class _Matrices:
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+
+# ----------------------------------------------------------------------------- the designer
+
+def _slsqp(prob: TuningProblem, x0, max_evaluations: int):
+    """min t subject to s_i(x) <= t for every shortfall (the epigraph of the worst case), x in [0, 1]^n.
+
+    Gradients by forward differences (step 1e-4 in the scaled parameters: the grid terms are piecewise smooth,
+    a smaller step only sees interpolation noise).
+    """
+    n = x0.size
+    h = 1e-4
+    start = prob.evaluations
+
+    def jac_s(z):
+        x = z[:n]
+        s0 = prob.shortfalls(x)
+        J = np.empty((s0.size, n))
+        for i in range(n):
+            xp = x.copy()
+            step = h if x[i] + h <= 1 else -h
+            xp[i] += step
+            J[:, i] = (prob.shortfalls(xp) - s0) / step
+        prob.shortfalls(x)  # leave the cache at x
+        return np.hstack([-J, np.ones((s0.size, 1))])
+
+    z0 = np.append(x0, prob.shortfalls(x0).max())
+    cons = {"type": "ineq", "fun": lambda z: z[n] - prob.shortfalls(z[:n]), "jac": jac_s}
+    iters = max(1, max_evaluations // (n + 2))
+    best = [z0[:n].copy(), float(prob.shortfalls(x0).max())]
+
+    def track(z):
+        v = float(prob.shortfalls(z[:n]).max())
+        if v < best[1]:
+            best[0], best[1] = z[:n].copy(), v
+        if prob.evaluations - start > max_evaluations:
+            raise _Budget
+
+    try:
+        scipy.optimize.minimize(lambda z: z[n], z0, jac=lambda z: np.r_[np.zeros(n), 1.0], method="SLSQP",
+                                bounds=[(0.0, 1.0)] * n + [(None, None)], constraints=[cons], callback=track,
+                                options={"maxiter": iters, "ftol": 1e-6})
+    except _Budget:
+        pass
+    return best[0], best[1]
+
+
+class _Budget(Exception):
+    """The evaluation budget of one start is spent."""
+
+
+def _search(prob: TuningProblem, spec: TunedSpec, diag: dict):
+    """Local searches from the start values and seeded random starts; the best by worst shortfall."""
+    n = len(prob.free)
+    if n == 0:
+        x = prob.x_of(prob.values())
+        return x, float(prob.shortfalls(x).max()), []
+    rng = np.random.default_rng(spec.seed)
+    runs = []
+    starts = [prob.x_of(prob.values())] + [rng.uniform(0, 1, n) for _ in range(spec.starts - 1)]
+    if spec.optimizer == "differential_evolution":
+        r = scipy.optimize.differential_evolution(prob.objective, [(0.0, 1.0)] * n, seed=spec.seed,
+                                                  maxiter=max(1, spec.max_evaluations // (15 * n)), polish=False,
+                                                  x0=starts[0], tol=1e-8)
+        starts = [np.clip(r.x, 0, 1)]
+    for k, x0 in enumerate(starts):
+        if spec.optimizer == "nelder-mead":
+            r = scipy.optimize.minimize(prob.objective, x0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * n,
+                                        options={"maxfev": spec.max_evaluations, "xatol": 1e-5, "fatol": 1e-6,
+                                                 "adaptive": n > 4})
+            x = np.clip(r.x, 0, 1)
+        else:
+            x, _ = _slsqp(prob, x0, spec.max_evaluations)
+        runs.append((float(prob.shortfalls(x).max()), x, f"start {k}"))
+    runs.sort(key=lambda r: r[0])
+    diag["starts"] = [{"start": s, "worst_shortfall": f} for f, _, s in runs]
+    return runs[0][1], runs[0][0], runs
+
+
+def design_tuned(members, spec: TunedSpec) -> Design:
+    """Tune a fixed-structure controller over every member of the design set.
+
+    Parameters
+    ----------
+    members : Family or sequence of Members
+        With the sensor stations of ``spec.stations`` (``family(sensor_stations=spec.sensor_stations())``).
+    spec : TunedSpec
+
+    Returns
+    -------
+    Design
+        Controller from the gyro signals to ``delta_cmd`` (stages, sensor model and delay included).
+        Diagnostics: ``parameters`` (name -> value), ``at_bound`` (parameters within 0.1 % of a bound),
+        ``objective`` (worst normalized shortfall: <= 0 means every tuning target is met),
+        ``binding`` (the member and requirement of the worst shortfall), ``shortfalls`` (per requirement,
+        worst over members), per-start objectives, ``evaluations``, ``solve_time_s``. Status ``optimal``
+        when every target is met and every closed loop is stable, ``infeasible`` (with no controller)
+        when the best point leaves a member unstable, ``inaccurate`` when stable but a target is short
+        (the shortfall is in the diagnostics and the message).
+    """
+    if not isinstance(spec, TunedSpec):
+        raise TypeError(f"design_tuned takes a TunedSpec, got {type(spec).__name__}")
+    ms = pick_members(members, spec.members)
+    diag = {}
+    t0 = time.perf_counter()
+    prob = TuningProblem(ms, spec)
+    diag["build_time_s"] = time.perf_counter() - t0
+    diag["targets"] = dict(prob.targets)
+    t1 = time.perf_counter()
+    x, f, _ = _search(prob, spec, diag)
+    diag["solve_time_s"] = time.perf_counter() - t1
+    vals = prob.values(x)
+    short = prob.evaluate(vals)
+    diag["evaluations"] = prob.evaluations
+    diag["objective"] = float(max(short.values()))
+    worst = max(short, key=short.get)
+    diag["binding"] = f"{worst[1]} on {worst[0]}"
+    per_req = {}
+    for (mname, req), v in short.items():
+        per_req[req] = max(per_req.get(req, -np.inf), v)
+    diag["shortfalls"] = per_req
+    diag["parameters"] = vals
+    diag["at_bound"] = [p.name for p in prob.free
+                        if min(abs(vals[p.name] - p.lo), abs(vals[p.name] - p.hi)) <= 1e-3 * (p.hi - p.lo)]
+    info = DesignModelInfo(members=tuple((m.mach, m.alpha0) for m in ms), states=(), h="keep",
+                           elastic_modes=tuple(range(1, 8)), unmodelled="none", sensor_stations=spec.stations,
+                           scaling="none")
+    ident = ms[0].data_identity
+    absc = prob.abscissae(vals)
+    diag["closed_loop_abscissa"] = max(absc.values())
+    unstable = sorted(n for n, a in absc.items() if a >= 0)
+    if unstable:
+        return Design(spec.name, "tuned", None, info, spec.to_dict(), Status.INFEASIBLE, diag,
+                      f"no stabilizing controller of this structure found: unstable on {unstable} "
+                      f"(worst shortfall {diag['objective']:.3g}, binding {diag['binding']})", data_identity=ident)
+    K = controller_from_values(spec, vals)
+    if diag["objective"] <= 0:
+        return Design(spec.name, "tuned", K, info, spec.to_dict(), Status.OPTIMAL, diag, data_identity=ident)
+    return Design(spec.name, "tuned", K, info, spec.to_dict(), Status.INACCURATE, diag,
+                  f"tuning targets not all met: worst shortfall {100 * diag['objective']:.0f} % ({diag['binding']})",
+                  data_identity=ident)
+
+
+register_method("tuned", TunedSpec, design_tuned,
+                summary="fixed-structure controller from gyros, tuned over every member (multi-model)")

@@ -1,0 +1,143 @@
+"""The fixed-structure tuner (method 'tuned'): known answers, bounds, determinism, impossible targets, and that
+what it tunes is what validation judges."""
+
+import math
+
+import numpy as np
+import pytest
+
+import robust_hsv as rh
+from robust_hsv.analysis.margins import exact_margins
+from robust_hsv.loops import broken_loop
+from robust_hsv.modes import modal_basis
+from robust_hsv.synthesis import Status, SynthesisInputError, methods
+from robust_hsv.synthesis.specs import spec_from_dict
+from robust_hsv.synthesis.tuned import TunedSpec, TuningProblem, controller_from_values, design_tuned
+
+# one member, pitch gyros at 735 in, rigid gains through a 5 rad/s roll-off: stable, with small margins
+BASE = dict(stations=(735.0,), gains={"k_theta": 6.0, "k_q": 2.0},
+            stages=({"kind": "rolloff", "freq": 5.0, "damping": 0.5},))
+
+
+@pytest.fixture(scope="module")
+def m10():
+    return rh.family(machs=[10], alpha0s=[2], sensor_stations=[735.0])
+
+
+def test_registered_in_one_module():
+    assert methods()["tuned"].spec_class is TunedSpec
+    spec = spec_from_dict({"method": "tuned", "name": "x", "stations": [690, 1420],
+                           "gains": {"k_theta": [3, 0.3, 60], "b_theta": [0.5, 0, 1]},
+                           "stages": [{"kind": "lead_lag", "zero": [2, 0.3, 30], "pole": 8}]})
+    assert isinstance(spec, TunedSpec) and spec.sensor_stations() == (690.0, 1420.0)
+    assert [p.name for p in spec.parameters()] == ["k_theta", "b_theta", "stage1.zero", "stage1.pole"]
+
+
+def test_controller_state_space_matches_its_frequency_response():
+    """The controller built for validation (state space) and the one the tuner evaluates (product of stages) agree."""
+    from robust_hsv.synthesis.tuned import _controller_response
+
+    spec = TunedSpec(stations=(690.0, 1420.0), gains={"k": 1.3, "k_theta": 4.0, "k_q": 1.5, "k_i": 0.4,
+                                                        "b_theta": 0.3, "b_q": 0.7},
+                     stages=({"kind": "lead_lag", "zero": 2.0, "pole": 9.0},
+                             {"kind": "rolloff", "freq": 30.0, "damping": 0.6},
+                             {"kind": "notch", "freq": 25.0, "width": 0.2, "depth": 0.1},
+                             {"kind": "biquad", "zero_freq": 40.0, "zero_damping": 0.2, "pole_freq": 60.0,
+                              "pole_damping": 0.5}),
+                     sensor={"bandwidth_hz": 20.0, "damping": 0.7, "delay_s": 0.01})
+    vals = {p.name: p.start for p in spec.parameters()}
+    K = controller_from_values(spec, vals)
+    w = np.geomspace(0.01, 1000, 50)
+    ref = K(1j * w)[0]   # python-control's evaluation of the state space, (n_inputs, n_w)
+    assert np.allclose(_controller_response(spec, vals, 1j * w), ref, rtol=1e-8, atol=1e-12)
+    assert K.input_labels == list(spec.signals()) and K.output_labels == ["delta_cmd"]
+    assert K.nstates == 1 + 2 + 2 + 1 + 2 + 2 + 2  # integral, sensor, delay (Pade 2), lead-lag, three biquads
+
+
+def test_tuned_margins_are_the_judged_margins(m10):
+    """The tuner's grid margins equal the validation's crossings and exact margins on the same loop."""
+    spec = TunedSpec(**BASE, targets={"min_damping": 1e-6})
+    prob = TuningProblem(list(m10), spec)
+    vals = prob.values()
+    s = prob.evaluate(vals)
+    ex = exact_margins(broken_loop(m10[0].sys, controller_from_values(spec, vals)))
+    gm_tuner = 6.0 * (1 - s[(m10[0].name, "exact_gm")])   # shortfall (6 - GM)/6 -> GM
+    assert gm_tuner == pytest.approx(min(ex.gain_up.value, -ex.gain_down.value), abs=0.05)
+    pm_tuner = 45.0 * (1 - s[(m10[0].name, "exact_pm")])
+    assert pm_tuner == pytest.approx(ex.phase.value, abs=0.3)
+    assert prob.abscissae(vals)[m10[0].name] < 0
+
+
+def test_one_gain_recovers_the_balanced_gain_margin(m10):
+    """Tuning only the overall gain k against the gain margins must land on sqrt(k_lo k_hi): the gain that
+    balances the exact gain rise and reduction (computed here from eigenvalues, independently of the tuner)."""
+    ex = exact_margins(broken_loop(m10[0].sys, controller_from_values(TunedSpec(**BASE), {"k_theta": 6.0,
+                                                                                         "k_q": 2.0,
+                                                                                         "stage1.freq": 5.0,
+                                                                                         "stage1.damping": 0.5})))
+    k_hi, k_lo = 10 ** (ex.gain_up.value / 20), 10 ** (ex.gain_down.value / 20)
+    k_star = math.sqrt(k_lo * k_hi)
+    spec = TunedSpec(**{**BASE, "gains": {"k": [0.85, 0.5, 2.0], "k_theta": 6.0, "k_q": 2.0}},
+                     targets={"min_damping": 1e-6, "rigid_phase_margin_deg": 1.0, "exact_phase_margin_deg": 1.0,
+                              "exact_gain_margin_db": 1.0}, max_evaluations=200)
+    d = design_tuned(m10, spec)
+    k = d.diagnostics["parameters"]["k"]
+    assert k == pytest.approx(k_star, rel=0.01)
+    ex2 = exact_margins(broken_loop(m10[0].sys, d.controller))
+    assert ex2.gain_up.value == pytest.approx(-ex2.gain_down.value, abs=0.1)
+
+
+def test_notch_lands_on_the_mode_it_must_gain_stabilize(m10):
+    """With only mode gain stabilization left to improve, a one-parameter notch goes to elastic mode 1."""
+    w1 = modal_basis(m10[0].sys).table().elastic_mode(1).freq_rad_s
+    spec = TunedSpec(**{**BASE, "stages": BASE["stages"] + ({"kind": "notch", "freq": [14.0, 10.0, 30.0],
+                                                             "width": 0.05, "depth": 0.6},)},
+                     targets={"min_damping": 1e-6, "rigid_phase_margin_deg": 0.1, "rigid_gain_margin_db": 0.1,
+                              "exact_phase_margin_deg": 0.1, "exact_gain_margin_db": 0.1,
+                              "elastic_phase_margin_deg": 179.0}, max_evaluations=200)
+    d = design_tuned(m10, spec)
+    assert d.diagnostics["parameters"]["stage2.freq"] == pytest.approx(w1, rel=0.03)
+    assert d.diagnostics["binding"].startswith("mode1")
+
+
+def test_bounds_seed_and_determinism(m10):
+    spec = TunedSpec(stations=(735.0,), gains={"k_theta": [6.0, 4.0, 8.0], "k_q": [2.0, 1.0, 2.5]},
+                     stages=({"kind": "rolloff", "freq": [5.0, 3.0, 8.0], "damping": [0.5, 0.3, 0.9]},),
+                     starts=3, seed=7, max_evaluations=60)
+    d1, d2 = design_tuned(m10, spec), design_tuned(m10, spec)
+    assert d1.diagnostics["parameters"] == d2.diagnostics["parameters"]
+    assert np.array_equal(d1.controller.A, d2.controller.A) and np.array_equal(d1.controller.D, d2.controller.D)
+    for p in spec.parameters():
+        assert p.lo <= d1.diagnostics["parameters"][p.name] <= p.hi
+    assert len(d1.diagnostics["starts"]) == 3
+    d3 = design_tuned(m10, TunedSpec(**{**spec.__dict__, "seed": 8}))
+    assert d3.diagnostics["starts"] != d1.diagnostics["starts"]
+
+
+def test_impossible_targets_are_reported_not_raised(m10):
+    # a margin no controller has: a controller comes back, the status says the targets are not met
+    d = design_tuned(m10, TunedSpec(**BASE, targets={"rigid_phase_margin_deg": 179.0}))
+    assert d.status is Status.INACCURATE and "not all met" in d.message
+    assert d.diagnostics["objective"] > 0 and d.diagnostics["shortfalls"]["rigid_pm"] > 0
+    # a structure that cannot stabilize (attitude feedback only, fixed): infeasible, no controller, names the members
+    d = design_tuned(m10, TunedSpec(stations=(735.0,), gains={"k_theta": 1.0}))
+    assert d.status is Status.INFEASIBLE and d.controller is None and "unstable on" in d.message
+
+
+@pytest.mark.parametrize("bad, words", [
+    ({"stations": [1, 2, 3]}, "one or two"),
+    ({"gains": {"k_theta": [5, 6, 4]}}, "lower <= start <= upper"),
+    ({"gains": {"kp": 1.0}}, "unknown gain"),
+    ({"gains": {"b_theta": 0.5}}, "two stations"),
+    ({"stages": [{"kind": "pid"}]}, "kind must be one of"),
+    ({"stages": [{"kind": "rolloff", "freq": 5.0}]}, "takes ['damping', 'freq']"),
+    ({"stages": [{"kind": "rolloff", "freq": [5.0, 0.0, 9.0], "damping": 0.5}]}, "log scale"),
+    ({"targets": {"gm": 6}}, "targets takes"),
+    ({"sensor": {"delay_s": -1}}, "positive"),
+    ({"optimizer": "bfgs"}, "optimizer"),
+    ({"starts": 0}, "starts"),
+])
+def test_bad_specs_are_refused_when_built(bad, words):
+    with pytest.raises(SynthesisInputError, match="tuned spec") as e:
+        TunedSpec(**{**BASE, **bad})
+    assert words in str(e.value)
