@@ -37,7 +37,7 @@ from ..sensors import sensor_names
 from .common import SynthesisInputError, pick_member, riccati_residual, timer
 from .design import Design, DesignModelInfo, Status
 from .models import design_model
-from .registry import register_method
+from .registry import register_method, spec_from_dict, synthesize
 
 __all__ = ["LQGSpec", "design_lqg"]
 
@@ -102,8 +102,6 @@ class LQGSpec:
         self.regulator_spec()  # a bad regulator table is refused now, naming this spec
 
     def regulator_spec(self):
-        from .specs import spec_from_dict
-
         return spec_from_dict({"name": f"{self.name}-regulator", **self.regulator}, f"lqg spec {self.name!r} regulator")
 
     def signals(self) -> tuple:
@@ -130,8 +128,6 @@ def design_lqg(members, spec: LQGSpec) -> Design:
         ``closed_loop_abscissa`` (design model, separation: regulator and estimator poles), times.
         Status ``failed`` (no controller) when the regulator has none or the filter does not stabilize.
     """
-    from .specs import synthesize
-
     if not isinstance(spec, LQGSpec):
         raise TypeError(f"design_lqg takes an LQGSpec, got {type(spec).__name__}")
     diag = {}

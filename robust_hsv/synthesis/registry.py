@@ -15,12 +15,13 @@ with a ``sensor_stations()`` method (default: none).
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass
 from types import MappingProxyType
 
 from ..errors import InputError
 
-__all__ = ["Method", "register_method", "get_method", "method_of", "methods", "spec_classes", "sensor_stations"]
+__all__ = ["SpecFileError", "spec_from_dict", "synthesize", "Method", "register_method", "get_method", "method_of", "methods", "spec_classes", "sensor_stations"]
 
 
 @dataclass(frozen=True)
@@ -96,3 +97,50 @@ def sensor_stations(spec) -> tuple:
     """The sensor stations (in) a spec needs in the family: its ``sensor_stations()``, else none."""
     f = getattr(spec, "sensor_stations", None)
     return tuple(float(x) for x in f()) if callable(f) else ()
+
+
+# ----------------------------------------------------------------------------- specs from plain data
+
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
+_TUPLES = {"design_point", "elastic_modes", "measure", "members"}
+
+
+class SpecFileError(InputError):
+    """A design spec file is malformed; the message names the file and the key."""
+
+
+def spec_from_dict(d: dict, source: str = "<dict>"):
+    """Build the spec object of ``d['method']`` from plain data, checking every key."""
+    if not isinstance(d, dict):
+        raise SpecFileError(f"{source}: a spec must be a table, got {type(d).__name__}")
+    method = d.get("method")
+    name = d.get("name", None)
+    if name is not None and (not isinstance(name, str) or not _NAME.fullmatch(name)):
+        raise SpecFileError(f"{source}: 'name' must be letters, digits, '_' or '-' (it names the output files), "
+                            f"got {name!r}")
+    if not isinstance(method, str) or method not in _SPEC_CLASSES:
+        raise SpecFileError(f"{source}: 'method' must be one of {sorted(_SPEC_CLASSES)}, got {method!r}")
+    cls = _SPEC_CLASSES[method]
+    fields = {f.name for f in dataclasses.fields(cls)}
+    kw = {}
+    for k, v in d.items():
+        if k in ("method", "description"):
+            continue
+        if k not in fields:
+            raise SpecFileError(f"{source}: unknown key {k!r} for method {method!r}; allowed: {sorted(fields)}")
+        if k in _TUPLES and v is not None:
+            if not isinstance(v, list):
+                raise SpecFileError(f"{source}: {k!r} must be a list, got {v!r}")
+            v = tuple(tuple(x) if isinstance(x, list) else x for x in v)
+        kw[k] = v
+    try:
+        return cls(**kw)
+    except InputError as exc:
+        raise SpecFileError(f"{source}: {exc}") from None
+    except TypeError as exc:
+        raise SpecFileError(f"{source}: {exc}") from None
+
+
+def synthesize(spec, members):
+    """Run the designer of the spec's registered method: ``design_<method>(members, spec) -> Design``."""
+    return method_of(spec).designer(members, spec)

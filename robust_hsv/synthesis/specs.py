@@ -15,26 +15,18 @@ the key, with the allowed keys listed.
 
 from __future__ import annotations
 
-import dataclasses
-import re
 import tomllib
 from pathlib import Path
 
 from ..errors import InputError
 from . import hinf, hinf_state, lmi, lqr, observer, tuned  # noqa: F401  (each registers its method)
-from .registry import method_of, sensor_stations, spec_classes
+from .registry import SpecFileError, sensor_stations, spec_classes, spec_from_dict, synthesize
 
 __all__ = ["SpecFileError", "load_spec", "spec_from_dict", "reference_specs", "synthesize", "default_designs_dir",
            "SPEC_CLASSES", "spec_stations"]
 
 #: method name -> spec class: a live, read-only view of the registry (robust_hsv.synthesis.registry)
 SPEC_CLASSES = spec_classes()
-_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
-_TUPLES = {"design_point", "elastic_modes", "measure", "members"}
-
-
-class SpecFileError(InputError):
-    """A design spec file is malformed; the message names the file and the key."""
 
 
 def default_designs_dir() -> Path:
@@ -42,38 +34,6 @@ def default_designs_dir() -> Path:
     from ..data import shipped_folder
 
     return shipped_folder("designs")
-
-
-def spec_from_dict(d: dict, source: str = "<dict>"):
-    """Build the spec object of ``d['method']`` from plain data, checking every key."""
-    if not isinstance(d, dict):
-        raise SpecFileError(f"{source}: a spec must be a table, got {type(d).__name__}")
-    method = d.get("method")
-    name = d.get("name", None)
-    if name is not None and (not isinstance(name, str) or not _NAME.fullmatch(name)):
-        raise SpecFileError(f"{source}: 'name' must be letters, digits, '_' or '-' (it names the output files), "
-                            f"got {name!r}")
-    if not isinstance(method, str) or method not in SPEC_CLASSES:
-        raise SpecFileError(f"{source}: 'method' must be one of {sorted(SPEC_CLASSES)}, got {method!r}")
-    cls = SPEC_CLASSES[method]
-    fields = {f.name for f in dataclasses.fields(cls)}
-    kw = {}
-    for k, v in d.items():
-        if k in ("method", "description"):
-            continue
-        if k not in fields:
-            raise SpecFileError(f"{source}: unknown key {k!r} for method {method!r}; allowed: {sorted(fields)}")
-        if k in _TUPLES and v is not None:
-            if not isinstance(v, list):
-                raise SpecFileError(f"{source}: {k!r} must be a list, got {v!r}")
-            v = tuple(tuple(x) if isinstance(x, list) else x for x in v)
-        kw[k] = v
-    try:
-        return cls(**kw)
-    except InputError as exc:
-        raise SpecFileError(f"{source}: {exc}") from None
-    except TypeError as exc:
-        raise SpecFileError(f"{source}: {exc}") from None
 
 
 def load_spec(path):
@@ -107,8 +67,3 @@ def reference_specs(folder=None) -> list:
 def spec_stations(spec) -> tuple:
     """The sensor stations a spec needs in the family (its ``sensor_stations()``; none for state feedback)."""
     return sensor_stations(spec)
-
-
-def synthesize(spec, members):
-    """Run the designer of the spec's registered method: ``design_<method>(members, spec) -> Design``."""
-    return method_of(spec).designer(members, spec)
