@@ -52,10 +52,15 @@ when met, so the optimizer then widens the smallest margin):
 The loop ``L = -K G`` is evaluated from each member's plant frequency response,
 computed once on a grid that reaches two decades below the slowest plant pole
 and is dense across every elastic band; the controller's own response is a
-product of its stages. The optimizer is scipy's bounded Nelder-Mead from the
-spec's start and ``starts - 1`` seeded random starts (or differential evolution,
-``optimizer = "differential_evolution"``); the result is then validated like any
-other design. Deterministic for a given seed.
+product of its stages. The optimizer (``optimizer``): by default SLSQP on the
+epigraph of the worst case (minimize t subject to every shortfall <= t;
+forward-difference gradients), from the spec's start and ``starts - 1`` seeded
+random starts; or Nelder-Mead on the worst shortfall; or differential
+evolution then SLSQP. Measured on the 14-parameter reference structure
+(``designs/tuned_blend.toml``, NOTES.md): 10 SLSQP starts reached a worst
+shortfall of 0.28 in 132 s, differential evolution with 20,000 evaluations
+0.33 in 175 s, Nelder-Mead 1.3 after 12,000. The result is then validated
+like any other design. Deterministic for a given seed.
 
 This is what MATLAB's ``systune`` does with soft goals (worst case over a
 model array, nonsmooth local optimization from several starts); the
@@ -96,6 +101,7 @@ _GAINS = ("k", "k_theta", "k_q", "k_i", "b_theta", "b_q")
 _TARGETS = ("rigid_gain_margin_db", "rigid_phase_margin_deg", "elastic_gain_stabilization_db",
             "elastic_phase_margin_deg", "elastic_band", "exact_gain_margin_db", "exact_phase_margin_deg",
             "min_damping")
+_FLAGS = ("exact_up", "exact_down", "exact_lead", "exact_lag")
 _OPTIMIZERS = ("slsqp", "nelder-mead", "differential_evolution")
 
 
@@ -712,6 +718,7 @@ def design_tuned(members, spec: TunedSpec) -> Design:
         Controller from the gyro signals to ``delta_cmd`` (stages, sensor model and delay included).
         Diagnostics: ``parameters`` (name -> value), ``at_bound`` (parameters within 0.1 % of a bound),
         ``objective`` (worst normalized shortfall: <= 0 means every tuning target is met),
+        ``exact_check_unstable`` (the scaled/rotated loops the eigenvalue check found unstable),
         ``binding`` (the member and requirement of the worst shortfall), ``shortfalls`` (per requirement,
         worst over members), per-start objectives, ``evaluations``, ``solve_time_s``. Status ``optimal``
         when every target is met and every closed loop is stable, ``infeasible`` (with no controller)
@@ -732,13 +739,16 @@ def design_tuned(members, spec: TunedSpec) -> Design:
     vals = prob.values(x)
     short = prob.evaluate(vals)
     diag["evaluations"] = prob.evaluations
-    diag["objective"] = float(max(short.values()))
-    worst = max(short, key=short.get)
+    flags = {k: v for k, v in short.items() if k[1] in _FLAGS}
+    graded = {k: v for k, v in short.items() if k[1] not in _FLAGS}
+    diag["objective"] = float(max(graded.values()))
+    worst = max(graded, key=graded.get)
     diag["binding"] = f"{worst[1]} on {worst[0]}"
     per_req = {}
-    for (mname, req), v in short.items():
+    for (mname, req), v in graded.items():
         per_req[req] = max(per_req.get(req, -np.inf), v)
     diag["shortfalls"] = per_req
+    diag["exact_check_unstable"] = sorted({f"{r} on {m}" for (m, r), v in flags.items() if v > 0})
     diag["parameters"] = vals
     diag["at_bound"] = [p.name for p in prob.free
                         if min(abs(vals[p.name] - p.lo), abs(vals[p.name] - p.hi)) <= 1e-3 * (p.hi - p.lo)]
@@ -754,11 +764,14 @@ def design_tuned(members, spec: TunedSpec) -> Design:
                       f"no stabilizing controller of this structure found: unstable on {unstable} "
                       f"(worst shortfall {diag['objective']:.3g}, binding {diag['binding']})", data_identity=ident)
     K = controller_from_values(spec, vals)
-    if diag["objective"] <= 0:
+    if diag["objective"] <= 0 and not diag["exact_check_unstable"]:
         return Design(spec.name, "tuned", K, info, spec.to_dict(), Status.OPTIMAL, diag, data_identity=ident)
-    return Design(spec.name, "tuned", K, info, spec.to_dict(), Status.INACCURATE, diag,
-                  f"tuning targets not all met: worst shortfall {100 * diag['objective']:.0f} % ({diag['binding']})",
-                  data_identity=ident)
+    if diag["objective"] <= 0:
+        msg = ("grid margins met, but the eigenvalue check of the exact margins is unstable: "
+               + ", ".join(diag["exact_check_unstable"][:3]))
+    else:
+        msg = f"tuning targets not all met: worst shortfall {100 * diag['objective']:.0f} % ({diag['binding']})"
+    return Design(spec.name, "tuned", K, info, spec.to_dict(), Status.INACCURATE, diag, msg, data_identity=ident)
 
 
 register_method("tuned", TunedSpec, design_tuned,
