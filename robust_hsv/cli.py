@@ -96,7 +96,7 @@ def _progress(msg: str):
     print(f"  ... {msg}", file=sys.stderr, flush=True)
 
 
-def _cmd_compare(args) -> int:
+def _cmd_compare(args, keep=None) -> int:
     import dataclasses
     import time
 
@@ -138,6 +138,9 @@ def _cmd_compare(args) -> int:
             continue
         _progress(f"[{i}/{len(specs)}] validating {spec.name} on {len(fam)} members")
         reports.append(validate(d, fam, robust=not args.no_robust, progress=None))
+    if keep is not None:  # the caller (the test suite) reuses what this run made
+        keep.update(family=full, designs={r.design.name: r.design for r in reports} | {d.name: d for d in failed},
+                    reports={r.design.name: r for r in reports})
     rows = comparison_rows(reports)
     print()
     print(format_table(rows))
@@ -150,16 +153,20 @@ def _cmd_compare(args) -> int:
         import matplotlib.pyplot as plt
 
         _progress("writing figures")
-        figs = [("pole_map_open_loop.png", pole_map(fam))]
+        # one figure open at a time: drawn, written, closed
+        figs = [("pole_map_open_loop.png", lambda: pole_map(fam))]
         for r in reports:
-            figs += [(f"poles_{r.design.name}.png", closed_loop_pole_map(r)),
-                     (f"loop_{r.design.name}.png", loop_bode_nichols(r)),
-                     (f"response_{r.design.name}.png", disturbance_responses(r))]
+            figs += [(f"poles_{r.design.name}.png", lambda r=r: closed_loop_pole_map(r)),
+                     (f"loop_{r.design.name}.png", lambda r=r: loop_bode_nichols(r)),
+                     (f"response_{r.design.name}.png", lambda r=r: disturbance_responses(r))]
         if not args.no_robust and reports:
-            figs.append(("robust_margins.png", robust_margin_bars(reports)))
-        for name, fig in figs:
-            paths.append(atomic_savefig(fig, out / name, dpi=110))
-            plt.close(fig)
+            figs.append(("robust_margins.png", lambda: robust_margin_bars(reports)))
+        for name, draw in figs:
+            fig = draw()
+            try:
+                paths.append(atomic_savefig(fig, out / name, dpi=110))
+            finally:
+                plt.close(fig)
     if args.update_readme:
         paths.append(update_readme(args.update_readme, rows))
     print(f"\nwrote {len(paths)} files to {out}/ in {time.perf_counter() - t0:.1f} s")
@@ -190,8 +197,12 @@ def _cmd_plants(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
-    """Entry point of the ``robust-hsv`` console script."""
+def main(argv=None, *, keep=None) -> int:
+    """Entry point of the ``robust-hsv`` console script.
+
+    ``keep``: a dict that ``compare`` fills with the family, the designs and the reports it made (for callers
+    that want the objects, not only the files).
+    """
     import matplotlib
 
     matplotlib.use("Agg")  # files only: no window, on any machine
@@ -205,7 +216,7 @@ def main(argv=None) -> int:
         if args.command == "design":
             return _cmd_design(args)
         if args.command == "compare":
-            return _cmd_compare(args)
+            return _cmd_compare(args, keep)
     except WorkbenchError as exc:  # the workbench's own errors: the message names the problem
         print(f"robust-hsv {args.command}: error: {exc}", file=sys.stderr)
         return 2

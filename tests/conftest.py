@@ -31,26 +31,21 @@ def data_copy(tmp_path):
 
 
 @pytest.fixture(scope="session")
-def ref_family():
-    """The whole family with every sensor station the reference specs measure."""
-    from robust_hsv.synthesis.specs import reference_specs, spec_stations
-
-    stations = sorted({x for s in reference_specs() for x in spec_stations(s)}) or None
-    return rh.family(sensor_stations=stations)
+def ref_family(compare_run):
+    """The whole family with every sensor station the reference specs measure (the one compare used)."""
+    return compare_run["kept"]["family"]
 
 
 @pytest.fixture(scope="session")
-def ref_designs(ref_family):
-    """Every reference design in designs/, synthesized once per test session (name -> Design)."""
-    from robust_hsv.synthesis.specs import reference_specs, synthesize
-
-    return {s.name: synthesize(s, ref_family) for s in reference_specs()}
+def ref_designs(compare_run):
+    """Every reference design in designs/, synthesized once per test session by the compare run (name -> Design)."""
+    return compare_run["kept"]["designs"]
 
 
 @pytest.fixture(scope="session")
-def ref_reports(ref_designs, ref_family):
-    """Each reference design validated on the whole family without the robust margins (name -> report)."""
-    return {n: rh.validate(d, ref_family, robust=False) for n, d in ref_designs.items()}
+def ref_reports(compare_run):
+    """Each reference design validated on the whole family by the compare run (name -> report)."""
+    return compare_run["kept"]["reports"]
 
 
 @pytest.fixture(scope="session")
@@ -65,6 +60,8 @@ def compare_run(tmp_path_factory):
     readme = tmp / "README.md"
     shutil.copy(REPO / "README.md", readme)
     out, err = io.StringIO(), io.StringIO()
+    kept = {}
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(["compare", "--out", str(tmp / "report"), "--update-readme", str(readme)])
-    return {"rc": rc, "out": out.getvalue(), "err": err.getvalue(), "dir": tmp / "report", "readme": readme}
+        rc = main(["compare", "--out", str(tmp / "report"), "--update-readme", str(readme)], keep=kept)
+    return {"rc": rc, "out": out.getvalue(), "err": err.getvalue(), "dir": tmp / "report", "readme": readme,
+            "kept": kept}

@@ -53,7 +53,11 @@ def test_compare_end_to_end(compare_run):
     out = compare_run["dir"]
     assert compare_run["rc"] == 0, compare_run["err"][-2000:]
     assert "validating" in compare_run["err"]  # progress
-    names = {"lqr_m6", "lmi_all", "lmi_full", "hinf_m10_x735", "hinf_state_m6"}
+    from robust_hsv.synthesis.specs import reference_specs
+
+    names = {s.name for s in reference_specs()}
+    assert {"lqr_m6", "lmi_all", "lmi_full", "hinf_m10_x735", "hinf_state_m6", "tuned_blend",
+            "lqg_hinf_state_m6"} <= names
     for name in sorted(names):
         assert name in compare_run["out"]
         for fig in (f"poles_{name}.png", f"loop_{name}.png", f"response_{name}.png"):

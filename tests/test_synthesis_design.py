@@ -1,5 +1,6 @@
 """Design records: save/load round trip bit for bit, refusal of other data or bad fields; spec files."""
 
+import re
 import json
 
 import numpy as np
@@ -82,7 +83,10 @@ def test_spec_file_errors(tmp_path):
     with pytest.raises(SpecFileError, match=r"unknown key 'RR' for method 'lqr'; allowed: \["):
         load_spec(p)
     p.write_text('name = "x"\nmethod = "pid"\n')
-    with pytest.raises(SpecFileError, match=r"'method' must be one of \['hinf', 'hinf_state', 'lmi', 'lqr'\]"):
+    from robust_hsv.synthesis import methods
+
+    allowed = re.escape(str(sorted(methods())))   # the registry's methods, listed in the message
+    with pytest.raises(SpecFileError, match=r"'method' must be one of " + allowed):
         load_spec(p)
     p.write_text('name = "x"\nmethod = "lmi"\n[region]\nmin_damping = 2.0\n')
     with pytest.raises(SpecFileError, match="min_damping must be in"):

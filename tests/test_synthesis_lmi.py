@@ -170,8 +170,11 @@ def test_whole_model_reference_passes_validation_on_every_member(ref_designs, re
     assert d.ok and d.diagnostics["worst_margin"] >= 0.0
     assert len(d.diagnostics["member_margins"]) == len(FAM)
     r = ref_reports["lmi_full"]
-    assert r.stable_all and r.failures() == [], r.failures()
-    assert r.verdict.startswith("PASS")
+    judged = [f.text for f in r.findings() if f.metric != "robust"]
+    assert r.stable_all and judged == [], judged
+    # the one thing it misses: the structural-mode robust margin (README, "What the reference designs show")
+    assert [f.text for f in r.findings() if f.metric == "robust"][0].startswith("structural robust margin < 1")
+    assert r.verdict.startswith("WARN: stable on all members, but structural robust margin")
     assert r.worst_abscissa < 0 and r.gain_margin_db >= 6.0 and r.phase_margin_deg >= 45.0
     assert r.exact_gain_margin_db >= 6.0 and r.exact_phase_margin_deg >= 45.0
     assert all(e.stabilization in ("gain", "phase", "bandwidth") for m in r.members for e in m.elastic)

@@ -141,3 +141,26 @@ def test_bad_specs_are_refused_when_built(bad, words):
     with pytest.raises(SynthesisInputError, match="tuned spec") as e:
         TunedSpec(**{**BASE, **bad})
     assert words in str(e.value)
+
+
+def test_reference_sensor_only_design_is_judged_as_tuned(ref_designs, ref_reports):
+    """tuned_blend: sensor inputs only, stable on all ten, parameters inside their bounds, and the margins the
+    validation finds are the ones the tuner reports (what is tuned is what is judged)."""
+    d = ref_designs["tuned_blend"]
+    assert d.implementable and d.feeds_back == "sensors" and d.ok
+    assert set(d.measures) == {"theta_x690", "q_x690", "theta_x1420", "q_x1420"}
+    spec = TunedSpec(**{k: v for k, v in d.spec.items() if k != "method"})
+    for p in spec.parameters():
+        assert p.lo <= d.diagnostics["parameters"][p.name] <= p.hi
+    r = ref_reports["tuned_blend"]
+    assert r.stable_all and len(r.members) == 10
+    s = r.summary()
+    t = d.diagnostics["targets"]
+    # shortfall (required - achieved)/required, worst over members -> the worst achieved margin
+    assert s["exact_phase_margin_deg"] == pytest.approx(
+        t["exact_phase_margin_deg"] * (1 - d.diagnostics["shortfalls"]["exact_pm"]), abs=0.5)
+    assert s["gain_margin_db"] == pytest.approx(
+        t["rigid_gain_margin_db"] * (1 - d.diagnostics["shortfalls"]["rigid_gm"]), abs=0.1)
+    for name, other in ref_designs.items():
+        assert other.feeds_back == ("sensors" if name in ("tuned_blend", "lqg_hinf_state_m6", "hinf_m10_x735")
+                                    else "states (ideal)")

@@ -37,7 +37,6 @@ import numpy as np
 
 from .registry import register_method
 from ..scaling import balancing_scaling, identity_scaling
-from ..uncertainty._systems import pack, signals_of
 from ..uncertainty.polytope import Polytope
 from ._cvxpy import solve
 from .common import SynthesisInputError, pick_members, state_weights
@@ -168,7 +167,7 @@ def _extreme(dms):
     keep = []
     for mach in sorted({d.mach for d in dms}):
         idx = [i for i, d in enumerate(dms) if d.mach == mach]
-        P = Polytope(tuple(pack(dms[i].sys) for i in idx), tuple(str(i) for i in idx), signals_of(dms[0].sys), mach)
+        P = Polytope.of_systems([dms[i].sys for i in idx], [str(i) for i in idx], mach)
         keep += [idx[k] for k in P.extreme()]
     return keep
 

@@ -1,7 +1,14 @@
 """The uncertainty layer: the plant family as a polytope, an affine real-parameter model and an LFT.
 
-Builds and checks sets only; no solver is imported here (synthesis and
-analysis modules consume these objects).
+Holds: ``params.py`` (real parameters, delta checks and sampling), ``polytope.py``
+(vertices and hull checks), ``affine.py`` (affine models fitted to the family,
+structural-mode and actuator parameters), ``lft.py`` (the LFT with a real
+diagonal Delta), ``_systems.py`` (the members' matrices as plain arrays).
+
+May import: numpy, scipy, python-control, and the plant layers below it
+(``errors``, ``data``, ``layout``, ``plant``, ``sensors``, ``scaling``). Never
+synthesis, validation, analysis, report or cli, and no solver (slycot, cvxpy):
+it builds and checks sets, and the layers above consume them.
 """
 
 from .affine import (

@@ -54,6 +54,15 @@ class Polytope:
     signals: Signals
     mach: float | None = None
 
+    @classmethod
+    def of_systems(cls, systems, labels=None, mach=None) -> "Polytope":
+        """The hull of state-space models with the same signals (``control.StateSpace``, e.g. design models)."""
+        systems = list(systems)
+        if not systems:
+            raise InputError("a polytope needs at least one system")
+        labels = tuple(labels) if labels is not None else tuple(str(i) for i in range(len(systems)))
+        return cls(tuple(pack(s) for s in systems), labels, signals_of(systems[0]), mach)
+
     def __len__(self) -> int:
         return len(self.packed)
 
