@@ -125,19 +125,27 @@ class HinfStateSpec:
 
 def disturbance_inputs(dm, spec: HinfStateSpec) -> tuple:
     """B1 of the design model and the names of its columns: ('moment', 'd_u') as the spec asks."""
+    return disturbance_columns(dm, moment_deg=spec.moment_deg, input_rad=spec.input_rad)
+
+
+def disturbance_columns(dm, *, moment_deg: float, input_rad: float) -> tuple:
+    """Input columns on a design model: the pitching moment of ``moment_deg`` deg of angle of attack
+    (|M_alpha| on the thetadot row) and ``input_rad`` rad at delta_cmd; zero sizes are left out.
+
+    Returns (matrix n x k, names): names from ('moment', 'd_u')."""
     st = list(dm.states)
     A, B = dm.sys.A, dm.sys.B
     cols, names = [], []
-    if spec.moment_deg > 0:
+    if moment_deg > 0:
         if "thetadot" not in st or "theta" not in st:
             raise SynthesisInputError("a pitching-moment disturbance needs theta and thetadot in the design model")
         e = np.zeros(len(st))
         m_alpha = abs(A[st.index("thetadot"), st.index("theta")])
-        e[st.index("thetadot")] = m_alpha * math.radians(spec.moment_deg)
+        e[st.index("thetadot")] = m_alpha * math.radians(moment_deg)
         cols.append(e)
         names.append("moment")
-    if spec.input_rad > 0:
-        cols.append(B[:, 0] * spec.input_rad)
+    if input_rad > 0:
+        cols.append(B[:, 0] * input_rad)
         names.append("d_u")
     return np.column_stack(cols), tuple(names)
 

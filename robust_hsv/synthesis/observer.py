@@ -31,11 +31,11 @@ import control as ct
 import numpy as np
 import scipy.linalg
 
-from ..layout import state_index
 from ..scaling import balancing_scaling
 from ..sensors import sensor_names
 from .common import SynthesisInputError, pick_member, riccati_residual, timer
 from .design import Design, DesignModelInfo, Status
+from .hinf_state import disturbance_columns
 from .models import design_model
 from .registry import register_method, spec_from_dict, synthesize
 
@@ -156,14 +156,10 @@ def design_lqg(members, spec: LQGSpec) -> Design:
         F = np.zeros((1, n))
         for j, name in enumerate(reg.measures):
             F[0, dm.states.index(name)] = reg.controller.D[0, j]
-        G = [B[:, 0] * spec.input_noise]
-        if spec.moment_noise:
-            e = np.zeros(n)
-            it = dm.states.index("thetadot")
-            e[it] = abs(member.A[state_index("thetadot"), state_index("theta")]) * math.radians(spec.moment_noise)
-            G.append(e)
-        G = np.array(G).T
-        W = G @ G.T + spec.ltr ** 2 * (B @ B.T)
+        W = spec.ltr ** 2 * (B @ B.T)
+        if spec.input_noise or spec.moment_noise:  # the hinf_state disturbance channels, as noise inputs
+            G, _ = disturbance_columns(dm, moment_deg=spec.moment_noise, input_rad=spec.input_noise)
+            W = W + G @ G.T
         V = np.diag([spec.sensor_noise[s] ** 2 for s in spec.measure])
         S = balancing_scaling(A)
         As, Bs, Cs, _ = S.matrices(A, B, C, D)

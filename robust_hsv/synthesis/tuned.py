@@ -502,9 +502,7 @@ class TuningProblem:
             self.members.append(_Member(m.name, m.A, m.B, Cy, Dy, w, P, bands, bo))
         if not self.members:
             raise SynthesisInputError(f"tuned spec {spec.name!r}: the design set is empty")
-        self.targets.setdefault("min_damping", ol_min)
-        if "min_damping" not in spec.targets:
-            self.targets["min_damping"] = ol_min
+        self.targets.setdefault("min_damping", ol_min)  # default: the open-loop minimum elastic damping
         self._stacks = tuple(np.stack([getattr(m, k) for m in self.members]) for k in ("A", "B", "Cy", "Dy"))
         self.evaluations = 0
         self._cache = None
@@ -539,7 +537,8 @@ class TuningProblem:
         t = self.targets
         out = {}
         zmin = t["min_damping"]
-        lam = np.linalg.eigvals(self.closed_loops(values))
+        K = controller_matrices(self.spec, values)[:4]
+        lam = np.linalg.eigvals(self.closed_loops(values, K=K))
         for k, m in enumerate(self.members):
             s = lam[k]
             mag = np.abs(s)
@@ -550,7 +549,7 @@ class TuningProblem:
             gu = 10 ** (t["exact_gain_margin_db"] / 20)
             rot = np.exp(1j * np.radians(t["exact_phase_margin_deg"]))
             for key, c in (("exact_up", gu), ("exact_down", 1 / gu), ("exact_lead", rot), ("exact_lag", np.conj(rot))):
-                a = np.linalg.eigvals(self.closed_loops(values, c)).real.max(axis=1)
+                a = np.linalg.eigvals(self.closed_loops(values, c, K=K)).real.max(axis=1)
                 for k, m in enumerate(self.members):
                     out[(m.name, key)] = 0.01 + float(a[k]) if a[k] >= 0 else -1.0
         for m in self.members:
@@ -562,9 +561,8 @@ class TuningProblem:
         t = self.targets
         L = -np.sum(_controller_response(self.spec, values, 1j * m.w) * m.P, axis=0)
         (gi, gw, pm), (pj, pw, gm) = _crossings(m.w, L)
-        gband = np.where(gi < m.band_of.size, m.band_of[np.minimum(gi, m.band_of.size - 1)], -1)
-        pband = np.where(pj < m.band_of.size, m.band_of[np.minimum(pj, m.band_of.size - 1)], -1)
-        pband = np.where(pw == 0, -1, pband)
+        gband = m.band_of[gi]                            # crossing indices are grid intervals
+        pband = np.where(pw == 0, -1, m.band_of[pj])     # the zero-frequency crossing is rigid
         rg, rp = t["rigid_gain_margin_db"], t["rigid_phase_margin_deg"]
         eg, ep = t["exact_gain_margin_db"], t["exact_phase_margin_deg"]
         cap = lambda v: float(max(v, -1.0))  # noqa: E731  (a met margin counts up to 100 % surplus)
@@ -591,11 +589,13 @@ class TuningProblem:
                 s_other = np.inf
             out[(m.name, f"mode{j}")] = cap(min(s_gain, s_other))
 
-    def closed_loops(self, values: dict, c=1.0) -> np.ndarray:
-        """The closed-loop matrices of every member with the loop gain scaled by ``c`` (real or complex)."""
+    def closed_loops(self, values: dict, c=1.0, *, K=None) -> np.ndarray:
+        """The closed-loop matrices of every member with the loop gain scaled by ``c`` (real or complex).
+
+        ``K``: the controller's ``(A, B, C, D)`` if already built from ``values``."""
         from ..loops import closed_loop_A_stack
 
-        A, B, C, D, _ = controller_matrices(self.spec, values)
+        A, B, C, D = K if K is not None else controller_matrices(self.spec, values)[:4]
         st = self._stacks
         return closed_loop_A_stack(st[0], st[1], st[2], st[3], _Matrices(A, B, c * C, c * D))
 
