@@ -164,3 +164,58 @@ def test_reference_sensor_only_design_is_judged_as_tuned(ref_designs, ref_report
     for name, other in ref_designs.items():
         assert other.feeds_back == ("sensors" if name in ("tuned_blend", "lqg_hinf_state_m6", "hinf_m10_x735")
                                     else "states (ideal)")
+
+
+@pytest.fixture(scope="module")
+def two_machs():
+    return rh.family(alpha0s=[2], sensor_stations=[735.0])
+
+
+def test_mach_schedule_is_one_design_validated_with_each_machs_controller(two_machs, tmp_path):
+    """schedule='mach': one controller per Mach number, tuned on that Mach's members; validation closes each
+    member's loop with its own Mach's controller (the abscissae the tuner computed per Mach come back)."""
+    from robust_hsv.synthesis import load_design, save_design
+    from robust_hsv.synthesis.tuned import TuningProblem
+
+    spec = TunedSpec(stations=(735.0,), gains={"k_theta": [6.0, 2.0, 12.0], "k_q": [2.0, 0.5, 4.0]},
+                     stages=({"kind": "rolloff", "freq": [5.0, 3.0, 20.0], "damping": 0.5},),
+                     schedule="mach", max_evaluations=150)
+    d = design_tuned(two_machs, spec)
+    assert d.ok and [m for m, _ in d.schedule] == [6.0, 10.0]
+    K6, K10 = d.controller_for(6), d.controller_for(10)
+    assert d.diagnostics["mach_6"]["parameters"] != d.diagnostics["mach_10"]["parameters"]   # tuned apart
+    assert not np.allclose(K6.A, K10.A)
+    with pytest.raises(rh.errors.InputError, match="not Mach 8"):
+        d.controller_for(8)
+    rep = rh.validate(d, two_machs, robust=False)
+    for m in two_machs:
+        vals = d.diagnostics[f"mach_{m.mach:g}"]["parameters"]
+        want = TuningProblem([m], spec).abscissae(vals)[m.name]
+        got = next(r for r in rep.members if r.name == m.name).spectral_abscissa
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-12)
+    back = load_design(save_design(d, tmp_path / "s.json"))
+    assert [m for m, _ in back.schedule] == [6.0, 10.0]
+    assert np.array_equal(back.controller_for(10).D, K10.D) and np.array_equal(back.controller_for(6).A, K6.A)
+
+
+def test_schedule_of_one_controller_judges_like_the_controller(two_machs):
+    import dataclasses
+
+    spec = TunedSpec(stations=(735.0,), gains={"k_theta": [6.0, 2.0, 12.0], "k_q": [2.0, 0.5, 4.0]},
+                     stages=({"kind": "rolloff", "freq": [5.0, 3.0, 20.0], "damping": 0.5},), max_evaluations=150)
+    d = design_tuned(two_machs, spec)
+    assert d.ok and not d.schedule
+    same = dataclasses.replace(d, schedule=((6.0, d.controller), (10.0, d.controller)))
+    a, b = rh.validate(d, two_machs, robust=False), rh.validate(same, two_machs, robust=False)
+    assert a.verdict == b.verdict and [m.spectral_abscissa for m in a.members] == [m.spectral_abscissa for m in b.members]
+
+
+def test_delay_margin_target_is_the_crossings_delay_margin(m10):
+    from robust_hsv.analysis.margins import crossings, delay_margin
+
+    spec = TunedSpec(**BASE, targets={"delay_margin_s": 0.05})
+    prob = TuningProblem(list(m10), spec)
+    s = prob.evaluate(prob.values())
+    loop = broken_loop(m10[0].sys, controller_from_values(spec, prob.values()))
+    dm, _ = delay_margin([c for c in crossings(loop) if c.kind == "gain"])
+    assert 0.05 * (1 - s[(m10[0].name, "delay")]) == pytest.approx(dm, rel=0.02)

@@ -104,6 +104,9 @@ class Design:
         The solver's or checker's words when something went wrong.
     data_identity : str
         The identity hash of the plant data the design was made on.
+    schedule : tuple of (mach, control.StateSpace)
+        A gain-scheduled design: one controller per Mach number (same inputs and output), chosen by the
+        flight condition; ``controller`` is then the first of them. Empty for a single controller.
     """
 
     name: str
@@ -115,12 +118,35 @@ class Design:
     diagnostics: dict = field(default_factory=dict)
     message: str = ""
     data_identity: str = ""
+    schedule: tuple = ()
 
     def __post_init__(self):
+        if self.schedule:
+            sch = tuple((float(m), K) for m, K in self.schedule)
+            machs = [m for m, _ in sch]
+            if len(set(machs)) != len(machs):
+                raise InputError(f"design {self.name!r}: a Mach number appears twice in the schedule {machs}")
+            names = {(tuple(K.input_labels), tuple(K.output_labels)) for _, K in sch}
+            if len(names) != 1:
+                raise InputError(f"design {self.name!r}: scheduled controllers must measure the same signals")
+            object.__setattr__(self, "schedule", sch)
         if self.status.has_controller and self.controller is None:
             raise InputError(f"design {self.name!r}: status {self.status.value} needs a controller")
         if not self.status.has_controller and self.controller is not None:
             raise InputError(f"design {self.name!r}: status {self.status.value} must not carry a controller")
+
+    def controller_for(self, mach) -> ct.StateSpace:
+        """The controller that flies at Mach ``mach``: the scheduled one, else ``controller``.
+
+        A scheduled design (``schedule``: ((mach, controller), ...), one controller per Mach number, chosen
+        by the flight condition) has no controller for a Mach number it does not schedule.
+        """
+        if not self.schedule:
+            return self.controller
+        for m, K in self.schedule:
+            if m == float(mach):
+                return K
+        raise InputError(f"design {self.name!r} schedules Mach {[m for m, _ in self.schedule]}, not Mach {mach:g}")
 
     @property
     def ok(self) -> bool:
@@ -202,13 +228,14 @@ def _plain(x):
     return x
 
 
+def _controller_dict(K) -> dict:
+    return {"A": _plain(K.A), "B": _plain(K.B), "C": _plain(K.C), "D": _plain(K.D),
+            "states": list(K.state_labels), "inputs": list(K.input_labels), "outputs": list(K.output_labels)}
+
+
 def design_to_dict(d: Design) -> dict:
-    ctrl = None
-    if d.controller is not None:
-        K = d.controller
-        ctrl = {"A": _plain(K.A), "B": _plain(K.B), "C": _plain(K.C), "D": _plain(K.D),
-                "states": list(K.state_labels), "inputs": list(K.input_labels), "outputs": list(K.output_labels)}
-    return {
+    ctrl = _controller_dict(d.controller) if d.controller is not None else None
+    out = {
         "schema": SCHEMA_VERSION,
         "name": d.name,
         "method": d.method,
@@ -220,6 +247,9 @@ def design_to_dict(d: Design) -> dict:
         "message": d.message,
         "controller": ctrl,
     }
+    if d.schedule:
+        out["schedule"] = [{"mach": m, "controller": _controller_dict(K)} for m, K in d.schedule]
+    return out
 
 
 def save_design(design: Design, path) -> Path:
@@ -228,16 +258,30 @@ def save_design(design: Design, path) -> Path:
     return atomic_write_text(path, text + "\n")
 
 
-def _matrix(obj, key, shape, path):
+def _matrix(obj, key, shape, path, where="controller"):
     try:
         M = np.array(obj[key], dtype=float)
     except (KeyError, TypeError, ValueError):
-        raise DesignFileError(f"{path}: controller.{key} is missing or not a matrix of numbers") from None
+        raise DesignFileError(f"{path}: {where}.{key} is missing or not a matrix of numbers") from None
     if M.size == 0:
         M = M.reshape(shape)
     if M.shape != shape or not np.all(np.isfinite(M)):
-        raise DesignFileError(f"{path}: controller.{key} must be a finite {shape[0]}x{shape[1]} matrix, got shape {M.shape}")
+        raise DesignFileError(f"{path}: {where}.{key} must be a finite {shape[0]}x{shape[1]} matrix, got shape {M.shape}")
     return M
+
+
+def _controller_from(ctrl, path, where):
+    if not isinstance(ctrl, dict):
+        raise DesignFileError(f"{path}: field '{where}' must be an object")
+    for k in ("states", "inputs", "outputs"):
+        if not isinstance(ctrl.get(k), list) or not all(isinstance(s, str) for s in ctrl[k]):
+            raise DesignFileError(f"{path}: {where}.{k} must be a list of names")
+    n, m, p = len(ctrl["states"]), len(ctrl["inputs"]), len(ctrl["outputs"])
+    A = _matrix(ctrl, "A", (n, n), path, where)
+    B = _matrix(ctrl, "B", (n, m), path, where)
+    C = _matrix(ctrl, "C", (p, n), path, where)
+    D = _matrix(ctrl, "D", (p, m), path, where)
+    return ct.ss(A, B, C, D, inputs=ctrl["inputs"], outputs=ctrl["outputs"], **({"states": ctrl["states"]} if n else {}))
 
 
 def load_design(path, *, data=None, check_identity: bool = True) -> Design:
@@ -284,20 +328,15 @@ def load_design(path, *, data=None, check_identity: bool = True) -> Design:
                 f"{path}: made for other plant data (identity {obj['plant_data_identity'][:12]}, "
                 f"this data {ident[:12]}); re-run the design on this data")
     ctrl = obj.get("controller")
-    controller = None
-    if ctrl is not None:
-        if not isinstance(ctrl, dict):
-            raise DesignFileError(f"{path}: field 'controller' must be an object or null")
-        for k in ("states", "inputs", "outputs"):
-            if not isinstance(ctrl.get(k), list) or not all(isinstance(s, str) for s in ctrl[k]):
-                raise DesignFileError(f"{path}: controller.{k} must be a list of names")
-        n, m, p = len(ctrl["states"]), len(ctrl["inputs"]), len(ctrl["outputs"])
-        A = _matrix(ctrl, "A", (n, n), path)
-        B = _matrix(ctrl, "B", (n, m), path)
-        C = _matrix(ctrl, "C", (p, n), path)
-        D = _matrix(ctrl, "D", (p, m), path)
-        controller = ct.ss(A, B, C, D, inputs=ctrl["inputs"], outputs=ctrl["outputs"],
-                           **({"states": ctrl["states"]} if n else {}))
+    controller = _controller_from(ctrl, path, "controller") if ctrl is not None else None
+    schedule = ()
+    if obj.get("schedule") is not None:
+        sch = obj["schedule"]
+        if not isinstance(sch, list) or not all(isinstance(e, dict) and isinstance(e.get("mach"), (int, float))
+                                                and not isinstance(e.get("mach"), bool) for e in sch):
+            raise DesignFileError(f"{path}: field 'schedule' must be a list of {{mach, controller}} objects")
+        schedule = tuple((float(e["mach"]), _controller_from(e.get("controller"), path, f"schedule[{i}].controller"))
+                         for i, e in enumerate(sch))
     m = obj["model"]
     try:
         model = DesignModelInfo(
@@ -310,6 +349,6 @@ def load_design(path, *, data=None, check_identity: bool = True) -> Design:
         raise DesignFileError(f"{path}: field 'model' is malformed ({exc})") from None
     try:
         return Design(obj["name"], obj["method"], controller, model, obj["spec"], status,
-                      obj["diagnostics"], str(obj.get("message", "")), obj["plant_data_identity"])
+                      obj["diagnostics"], str(obj.get("message", "")), obj["plant_data_identity"], schedule)
     except InputError as exc:
         raise DesignFileError(f"{path}: {exc}") from None

@@ -100,7 +100,7 @@ _LOG_STAGE = {"zero", "pole", "freq", "damping", "width", "zero_freq", "zero_dam
 _GAINS = ("k", "k_theta", "k_q", "k_i", "b_theta", "b_q")
 _TARGETS = ("rigid_gain_margin_db", "rigid_phase_margin_deg", "elastic_gain_stabilization_db",
             "elastic_phase_margin_deg", "elastic_band", "exact_gain_margin_db", "exact_phase_margin_deg",
-            "min_damping")
+            "min_damping", "delay_margin_s")
 _FLAGS = ("exact_up", "exact_down", "exact_lead", "exact_lag")
 _OPTIMIZERS = ("slsqp", "nelder-mead", "differential_evolution")
 
@@ -162,12 +162,16 @@ class TunedSpec:
     members : tuple of (mach, alpha0), optional
         The design set; default every member given.
     targets : dict
-        Overrides of the requirement thresholds for tuning (keys: the ``Requirements`` margin fields and
-        ``min_damping``, a fraction); validation still judges with its own requirements.
+        Overrides of the requirement thresholds for tuning (keys: the ``Requirements`` margin fields,
+        ``min_damping``, a fraction, and ``delay_margin_s``: the smallest added loop delay that destabilizes,
+        from every gain crossing, not judged unless given); validation still judges with its own requirements.
     starts, seed : int
         Local searches: the start values plus ``starts - 1`` random starts drawn with ``seed``.
     max_evaluations : int
         Objective evaluations per start.
+    schedule : {'none', 'mach'}
+        'mach': the structure is tuned separately on each Mach number's members, and the design flies the
+        controller of its flight condition's Mach number (``Design.schedule``); validated as one design.
     optimizer : {'slsqp', 'nelder-mead', 'differential_evolution'}
         'slsqp' (default): the worst case as an epigraph (minimize t with every shortfall <= t), SQP steps
         with finite-difference gradients; 'nelder-mead': derivative-free on the worst shortfall; with
@@ -185,6 +189,7 @@ class TunedSpec:
     seed: int = 0
     max_evaluations: int = 2000
     optimizer: str = "slsqp"
+    schedule: str = "none"
 
     def __post_init__(self):
         where = f"tuned spec {self.name!r}"
@@ -238,6 +243,9 @@ class TunedSpec:
                 raise SynthesisInputError(f"{where}: {k} must be an integer >= {lo}, got {v!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise SynthesisInputError(f"{where}: seed must be a non-negative integer, got {self.seed!r}")
+        if self.schedule not in ("none", "mach"):
+            raise SynthesisInputError(f"{where}: schedule must be 'none' (one controller) or 'mach' (one per Mach "
+                                      f"number, same structure), got {self.schedule!r}")
         if self.optimizer not in _OPTIMIZERS:
             raise SynthesisInputError(f"{where}: optimizer must be one of {list(_OPTIMIZERS)}, got {self.optimizer!r}")
         self.parameters()  # every value checked now, before any solver runs
@@ -430,13 +438,15 @@ class _Member:
 
 
 def _crossings(w, L):
-    """Gain crossings (w, |PM| deg) and negative-real-axis crossings (w, |GM| dB) by interpolation on the grid."""
+    """Gain crossings (index, w, |PM| deg, lag to -1 deg) and negative-real-axis crossings (index, w, |GM| dB),
+    by interpolation on the grid."""
     mag = np.abs(L)
     lm = np.log(np.maximum(mag, 1e-300))
     i = np.nonzero(np.sign(lm[:-1]) * np.sign(lm[1:]) < 0)[0]
     t = lm[i] / (lm[i] - lm[i + 1])
     Lc = L[i] + t * (L[i + 1] - L[i])
     pm = 180.0 - np.degrees(np.abs(np.angle(Lc)))
+    lag = np.mod(np.degrees(np.angle(Lc)) + 180.0, 360.0)  # the phase lag a delay must add to reach -1
     gw = w[i] + t * (w[i + 1] - w[i])
     im = L.imag
     j = np.nonzero((np.sign(im[:-1]) * np.sign(im[1:]) < 0))[0]
@@ -451,7 +461,7 @@ def _crossings(w, L):
         j = np.concatenate([[0], j])
         gm = np.concatenate([[abs(20 * math.log10(abs(L.real[0])))], gm])
         pw = np.concatenate([[0.0], pw])
-    return (i, gw, pm), (j, pw, gm)
+    return (i, gw, pm, lag), (j, pw, gm)
 
 
 class TuningProblem:
@@ -560,7 +570,7 @@ class TuningProblem:
     def _margins(self, m: _Member, values, out):
         t = self.targets
         L = -np.sum(_controller_response(self.spec, values, 1j * m.w) * m.P, axis=0)
-        (gi, gw, pm), (pj, pw, gm) = _crossings(m.w, L)
+        (gi, gw, pm, lag), (pj, pw, gm) = _crossings(m.w, L)
         gband = m.band_of[gi]                            # crossing indices are grid intervals
         pband = np.where(pw == 0, -1, m.band_of[pj])     # the zero-frequency crossing is rigid
         rg, rp = t["rigid_gain_margin_db"], t["rigid_phase_margin_deg"]
@@ -572,6 +582,10 @@ class TuningProblem:
         out[(m.name, "rigid_pm")] = cap(np.max((rp - r_pm) / rp, initial=-1.0))
         out[(m.name, "exact_gm")] = cap(np.max((eg - gm) / eg, initial=-1.0))
         out[(m.name, "exact_pm")] = cap(np.max((ep - pm) / ep, initial=-1.0))
+        if "delay_margin_s" in t:   # every gain crossing: the delay whose phase lag takes it to -1
+            td = t["delay_margin_s"]
+            dm = np.radians(lag[gw > 0]) / gw[gw > 0]
+            out[(m.name, "delay")] = cap(np.max((td - dm) / td, initial=-1.0))
         G8, P60 = t["elastic_gain_stabilization_db"], t["elastic_phase_margin_deg"]
         mag_db = 20 * np.log10(np.maximum(np.abs(L), 1e-300))
         for b, (j, w0, lo, hi) in enumerate(m.bands):
@@ -728,6 +742,44 @@ def design_tuned(members, spec: TunedSpec) -> Design:
     if not isinstance(spec, TunedSpec):
         raise TypeError(f"design_tuned takes a TunedSpec, got {type(spec).__name__}")
     ms = pick_members(members, spec.members)
+    info = DesignModelInfo(members=tuple((m.mach, m.alpha0) for m in ms), states=(), h="keep",
+                           elastic_modes=tuple(range(1, 8)), unmodelled="none", sensor_stations=spec.stations,
+                           scaling="none")
+    ident = ms[0].data_identity
+    groups = ([[m for m in ms if m.mach == mach] for mach in sorted({m.mach for m in ms})]
+              if spec.schedule == "mach" else [ms])
+    runs = [_tune(g, spec) for g in groups]
+    if spec.schedule == "mach":
+        diag = {f"mach_{g[0].mach:g}": d for g, (_, d) in zip(groups, runs)}
+        for k in ("build_time_s", "solve_time_s"):
+            diag[k] = sum(d[k] for _, d in runs)
+        worst = max(runs, key=lambda r: r[1]["objective"])[1]
+        for k in ("objective", "binding", "closed_loop_abscissa"):
+            diag[k] = worst[k]
+        diag["exact_check_unstable"] = [x for _, d in runs for x in d["exact_check_unstable"]]
+    else:
+        diag = runs[0][1]
+    unstable = [n for _, d in runs for n in d["unstable"]]
+    if unstable:
+        return Design(spec.name, "tuned", None, info, spec.to_dict(), Status.INFEASIBLE, diag,
+                      f"no stabilizing controller of this structure found: unstable on {unstable} "
+                      f"(worst shortfall {diag['objective']:.3g}, binding {diag['binding']})", data_identity=ident)
+    Ks = [controller_from_values(spec, vals) for vals, _ in runs]
+    schedule = tuple((g[0].mach, K) for g, K in zip(groups, Ks)) if spec.schedule == "mach" else ()
+    if diag["objective"] <= 0 and not diag["exact_check_unstable"]:
+        status, msg = Status.OPTIMAL, ""
+    elif diag["objective"] <= 0:
+        status, msg = Status.INACCURATE, ("grid margins met, but the eigenvalue check of the exact margins is "
+                                          "unstable: " + ", ".join(diag["exact_check_unstable"][:3]))
+    else:
+        status, msg = Status.INACCURATE, (f"tuning targets not all met: worst shortfall "
+                                          f"{100 * diag['objective']:.0f} % ({diag['binding']})")
+    return Design(spec.name, "tuned", Ks[0], info, spec.to_dict(), status, diag, msg, data_identity=ident,
+                  schedule=schedule)
+
+
+def _tune(ms, spec: TunedSpec):
+    """Tune the spec's structure over the members ``ms``: (parameter values, diagnostics)."""
     diag = {}
     t0 = time.perf_counter()
     prob = TuningProblem(ms, spec)
@@ -752,26 +804,10 @@ def design_tuned(members, spec: TunedSpec) -> Design:
     diag["parameters"] = vals
     diag["at_bound"] = [p.name for p in prob.free
                         if min(abs(vals[p.name] - p.lo), abs(vals[p.name] - p.hi)) <= 1e-3 * (p.hi - p.lo)]
-    info = DesignModelInfo(members=tuple((m.mach, m.alpha0) for m in ms), states=(), h="keep",
-                           elastic_modes=tuple(range(1, 8)), unmodelled="none", sensor_stations=spec.stations,
-                           scaling="none")
-    ident = ms[0].data_identity
     absc = prob.abscissae(vals)
     diag["closed_loop_abscissa"] = max(absc.values())
-    unstable = sorted(n for n, a in absc.items() if a >= 0)
-    if unstable:
-        return Design(spec.name, "tuned", None, info, spec.to_dict(), Status.INFEASIBLE, diag,
-                      f"no stabilizing controller of this structure found: unstable on {unstable} "
-                      f"(worst shortfall {diag['objective']:.3g}, binding {diag['binding']})", data_identity=ident)
-    K = controller_from_values(spec, vals)
-    if diag["objective"] <= 0 and not diag["exact_check_unstable"]:
-        return Design(spec.name, "tuned", K, info, spec.to_dict(), Status.OPTIMAL, diag, data_identity=ident)
-    if diag["objective"] <= 0:
-        msg = ("grid margins met, but the eigenvalue check of the exact margins is unstable: "
-               + ", ".join(diag["exact_check_unstable"][:3]))
-    else:
-        msg = f"tuning targets not all met: worst shortfall {100 * diag['objective']:.0f} % ({diag['binding']})"
-    return Design(spec.name, "tuned", K, info, spec.to_dict(), Status.INACCURATE, diag, msg, data_identity=ident)
+    diag["unstable"] = sorted(n for n, a in absc.items() if a >= 0)
+    return vals, diag
 
 
 register_method("tuned", TunedSpec, design_tuned,

@@ -115,18 +115,24 @@ def validate(design, members, *, limits: Limits = Limits(), requirements: Requir
     if not getattr(design, "ok", False) or design.controller is None:
         raise InputError(f"design {getattr(design, 'name', design)!r} has no controller "
                          f"(status {getattr(getattr(design, 'status', None), 'value', None)}); nothing to validate")
-    K = design.controller
     ms = _members(members)
+    Ks = [design.controller_for(m.mach) for m in ms]   # a scheduled design flies its Mach number's controller
     note = progress or (lambda s: None)
     mets = tuple(default_metrics(limits=limits, robust=robust, uncertainty=uncertainty, structural=structural)
                  if metrics is None else metrics)
     for mt in mets:
         if not isinstance(mt, Metric):
             raise TypeError(f"metrics must be Metric instances, got {type(mt).__name__}")
-    # stacked eigen-analysis of every member's closed loop
-    Cys, Dys = zip(*(measurement_matrices(m.sys, list(K.input_labels)) for m in ms))
-    Acl = closed_loop_A_stack(np.stack([m.A for m in ms]), np.stack([m.B for m in ms]), np.stack(Cys), np.stack(Dys), K)
-    absc = np.max(np.linalg.eigvals(Acl).real, axis=1)
+    # stacked eigen-analysis of every member's closed loop (one stack per controller)
+    Acl = [None] * len(ms)
+    for K in {id(K): K for K in Ks}.values():
+        idx = [i for i, Ki in enumerate(Ks) if Ki is K]
+        Cys, Dys = zip(*(measurement_matrices(ms[i].sys, list(K.input_labels)) for i in idx))
+        stack = closed_loop_A_stack(np.stack([ms[i].A for i in idx]), np.stack([ms[i].B for i in idx]),
+                                    np.stack(Cys), np.stack(Dys), K)
+        for k, i in enumerate(idx):
+            Acl[i] = stack[k]
+    absc = np.array([np.linalg.eigvals(a).real.max() for a in Acl])
     results = []
     for i, m in enumerate(ms):
         note(f"{design.name}: {m.name}")
@@ -134,7 +140,7 @@ def validate(design, members, *, limits: Limits = Limits(), requirements: Requir
         ol = basis.table()
         cl = classify_poles(Acl[i], reference=basis)
         stable = bool(absc[i] < 0)
-        loop = broken_loop(m.sys, K)
+        loop = broken_loop(m.sys, Ks[i])
         w = loop_grid(loop, ol.elastic, requirements.elastic_band)
         L = loop(w)
         ctx = MemberContext(m, design, Acl[i], stable, float(absc[i]), basis, ol, cl, loop, w, L, requirements,

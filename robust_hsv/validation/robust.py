@@ -106,12 +106,12 @@ class RobustMetric(Metric):
         from ..uncertainty import affine_from_family, uncertain_plant
 
         note = progress or (lambda s: None)
-        K = report.design.controller
         req = report.requirements
         a0, st, lim = {}, {}, {}
         data = getattr(members, "data", None)
         for mach in sorted({m.mach for m in report.members}):
             sub = [m for m in members if m.mach == mach]
+            K = report.design.controller_for(mach)
             if callable(self.uncertainty):
                 unc = self.uncertainty(mach, sub)
             elif isinstance(self.uncertainty, dict):
