@@ -12,7 +12,7 @@ import numpy as np
 
 from .modes import PoleKind, classify_poles
 
-__all__ = ["pole_map"]
+__all__ = ["pole_map", "station_sweep_plot"]
 
 
 def pole_map(fam, *, nominal_alpha0=None, title="Open-loop poles (paper Fig. 8)"):
@@ -294,3 +294,32 @@ def robust_margin_bars(reports):
     ax.grid(alpha=0.3, axis="x", which="both")
     fig.tight_layout()
     return fig
+
+
+def station_sweep_plot(sweep, *, title=None):
+    """Worst normalized shortfall of the tuned structure against the sensor station (a StationSweep).
+
+    Below 0 every tuning target is met; the best station is marked and the binding requirement of each
+    point is written beside it.
+    """
+    x = np.array(sweep.stations)
+    y = np.array(sweep.objective, dtype=float)
+    fig, ax = plt.subplots(figsize=(9, 4.6))
+    ok = np.isfinite(y)
+    ax.plot(x[ok], 100 * y[ok], "o-", color="C0", label="after tuning at that station")
+    if (~ok).any():
+        ax.plot(x[~ok], np.zeros((~ok).sum()), "x", color="C3", ms=10, label="no stabilizing point found")
+    ax.axhline(0, color="0.4", lw=0.8)
+    b = int(np.argmin(np.where(ok, y, np.inf)))
+    ax.plot(x[b], 100 * y[b], "*", ms=16, color="C1", label=f"best: {x[b]:g} in")
+    for xi, yi, t in zip(x[ok], y[ok], np.array(sweep.binding, dtype=object)[ok]):
+        ax.annotate(str(t).split(" on ")[0], (xi, 100 * yi), textcoords="offset points", xytext=(4, 6), fontsize=8)
+    what = "station" if sweep.fixed is None else f"second station (first at {sweep.fixed:g} in)"
+    ax.set_xlabel(f"{what}, in from the nose")
+    ax.set_ylabel("worst shortfall (%)  (< 0: all targets met)")
+    ax.set_title(title or "Tuned structure against the sensor station")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=9)
+    fig.tight_layout()
+    return fig
+

@@ -136,6 +136,11 @@ def test_impossible_targets_are_reported_not_raised(m10):
     ({"sensor": {"delay_s": -1}}, "positive"),
     ({"optimizer": "bfgs"}, "optimizer"),
     ({"starts": 0}, "starts"),
+    ({"schedule": "alpha"}, "schedule must be"),
+    ({"mach_starts": {"6": {"k_theta": 7.0}}}, "needs schedule = 'mach'"),
+    ({"schedule": "mach", "mach_starts": {"6": {"kp": 7.0}}}, "not a parameter"),
+    ({"schedule": "mach", "gains": {"k_theta": [6, 2, 12]}, "mach_starts": {"6": {"k_theta": 20.0}}}, "within"),
+    ({"schedule": "mach", "mach_starts": {"six": {}}}, "not a Mach number"),
 ])
 def test_bad_specs_are_refused_when_built(bad, words):
     with pytest.raises(SynthesisInputError, match="tuned spec") as e:
@@ -182,6 +187,11 @@ def test_mach_schedule_is_one_design_validated_with_each_machs_controller(two_ma
                      schedule="mach", max_evaluations=150)
     d = design_tuned(two_machs, spec)
     assert d.ok and [m for m, _ in d.schedule] == [6.0, 10.0]
+    # per-Mach start values are where each Mach's search starts
+    import dataclasses
+
+    started = design_tuned(two_machs, dataclasses.replace(spec, max_evaluations=10, mach_starts={"10": {"k_q": 3.5}}))
+    assert started.diagnostics["mach_10"]["parameters"]["k_q"] == pytest.approx(3.5, abs=0.3)
     K6, K10 = d.controller_for(6), d.controller_for(10)
     assert d.diagnostics["mach_6"]["parameters"] != d.diagnostics["mach_10"]["parameters"]   # tuned apart
     assert not np.allclose(K6.A, K10.A)
@@ -219,3 +229,21 @@ def test_delay_margin_target_is_the_crossings_delay_margin(m10):
     loop = broken_loop(m10[0].sys, controller_from_values(spec, prob.values()))
     dm, _ = delay_margin([c for c in crossings(loop) if c.kind == "gain"])
     assert 0.05 * (1 - s[(m10[0].name, "delay")]) == pytest.approx(dm, rel=0.02)
+
+
+def test_station_sweep_retunes_at_each_station_and_reports_the_best(m10):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from robust_hsv.plots import station_sweep_plot
+    from robust_hsv.synthesis.tuned import station_sweep
+
+    spec = TunedSpec(stations=(735.0,), gains={"k_theta": [6.0, 2.0, 12.0], "k_q": [2.0, 0.5, 4.0]},
+                     stages=({"kind": "rolloff", "freq": [5.0, 3.0, 20.0], "damping": 0.5},), max_evaluations=60)
+    sw = station_sweep(spec, [600.0, 735.0], members=lambda st: rh.family(machs=[10], alpha0s=[2],
+                                                                          sensor_stations=list(st)))
+    one = design_tuned(m10, spec)       # the sweep's 735 in point is this design
+    assert sw.objective[1] == pytest.approx(one.diagnostics["objective"], rel=1e-12)
+    assert sw.best == sw.stations[int(np.argmin(sw.objective))] and len(sw.binding) == 2
+    fig = station_sweep_plot(sw)
+    assert fig.axes[0].get_xlabel().startswith("station")

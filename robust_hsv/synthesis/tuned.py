@@ -87,7 +87,8 @@ from .common import SynthesisInputError, pick_members
 from .design import Design, DesignModelInfo, Status
 from .registry import register_method
 
-__all__ = ["TunedSpec", "TuningProblem", "Parameter", "design_tuned", "STAGE_KINDS", "controller_from_values"]
+__all__ = ["TunedSpec", "TuningProblem", "Parameter", "design_tuned", "STAGE_KINDS", "controller_from_values",
+           "StationSweep", "station_sweep"]
 
 #: stage kind -> its parameter names, in order
 STAGE_KINDS = {
@@ -172,6 +173,9 @@ class TunedSpec:
     schedule : {'none', 'mach'}
         'mach': the structure is tuned separately on each Mach number's members, and the design flies the
         controller of its flight condition's Mach number (``Design.schedule``); validated as one design.
+    mach_starts : dict
+        With ``schedule = 'mach'``: start values per Mach number, ``{"10": {"k_theta": 9.4, ...}}``
+        (parameters not named start from their declared start); each must lie within its bounds.
     optimizer : {'slsqp', 'nelder-mead', 'differential_evolution'}
         'slsqp' (default): the worst case as an epigraph (minimize t with every shortfall <= t), SQP steps
         with finite-difference gradients; 'nelder-mead': derivative-free on the worst shortfall; with
@@ -190,6 +194,7 @@ class TunedSpec:
     max_evaluations: int = 2000
     optimizer: str = "slsqp"
     schedule: str = "none"
+    mach_starts: dict = field(default_factory=dict)
 
     def __post_init__(self):
         where = f"tuned spec {self.name!r}"
@@ -248,7 +253,25 @@ class TunedSpec:
                                       f"number, same structure), got {self.schedule!r}")
         if self.optimizer not in _OPTIMIZERS:
             raise SynthesisInputError(f"{where}: optimizer must be one of {list(_OPTIMIZERS)}, got {self.optimizer!r}")
-        self.parameters()  # every value checked now, before any solver runs
+        ps = {p.name: p for p in self.parameters()}  # every value checked now, before any solver runs
+        if not isinstance(self.mach_starts, dict):
+            raise SynthesisInputError(f"{where}: mach_starts must be a table {{mach: {{parameter: start}}}}")
+        if self.mach_starts and self.schedule != "mach":
+            raise SynthesisInputError(f"{where}: mach_starts needs schedule = 'mach'")
+        for mach, table in self.mach_starts.items():
+            try:
+                float(mach)
+            except (TypeError, ValueError):
+                raise SynthesisInputError(f"{where}: mach_starts key {mach!r} is not a Mach number") from None
+            if not isinstance(table, dict):
+                raise SynthesisInputError(f"{where}: mach_starts.{mach} must be a table {{parameter: start}}")
+            for k, v in table.items():
+                if k not in ps:
+                    raise SynthesisInputError(f"{where}: mach_starts.{mach} names {k!r}, not a parameter "
+                                              f"({sorted(ps)})")
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not ps[k].lo <= v <= ps[k].hi:
+                    raise SynthesisInputError(f"{where}: mach_starts.{mach}.{k} = {v!r} must be a number within "
+                                              f"[{ps[k].lo:g}, {ps[k].hi:g}]")
 
     def parameters(self) -> tuple:
         """Every named parameter, tunable or fixed, in a fixed order."""
@@ -471,14 +494,15 @@ class TuningProblem:
     ``objective(x)`` is the scalar the optimizer sees (x: the free parameters, scaled to [0, 1]).
     """
 
-    def __init__(self, members, spec: TunedSpec, requirements=None):
+    def __init__(self, members, spec: TunedSpec, requirements=None, *, starts=None):
         from ..loops import measurement_matrices
         from ..modes import modal_basis
         from ..analysis.margins import BrokenLoop, frequency_grid
         from ..validation.requirements import Requirements
 
         self.spec = spec
-        self.params = spec.parameters()
+        self.params = tuple(dataclasses.replace(p, start=float(starts[p.name])) if starts and p.name in starts else p
+                            for p in spec.parameters())
         self.free = [p for p in self.params if not p.fixed]
         req = requirements or Requirements()
         t = {f.name: getattr(req, f.name) for f in dataclasses.fields(req) if f.name in _TARGETS}
@@ -782,7 +806,10 @@ def _tune(ms, spec: TunedSpec):
     """Tune the spec's structure over the members ``ms``: (parameter values, diagnostics)."""
     diag = {}
     t0 = time.perf_counter()
-    prob = TuningProblem(ms, spec)
+    starts = {}
+    if spec.schedule == "mach":
+        starts = next((v for k, v in spec.mach_starts.items() if float(k) == ms[0].mach), {})
+    prob = TuningProblem(ms, spec, starts=starts)
     diag["build_time_s"] = time.perf_counter() - t0
     diag["targets"] = dict(prob.targets)
     t1 = time.perf_counter()
@@ -808,6 +835,82 @@ def _tune(ms, spec: TunedSpec):
     diag["closed_loop_abscissa"] = max(absc.values())
     diag["unstable"] = sorted(n for n, a in absc.items() if a >= 0)
     return vals, diag
+
+
+@dataclass(frozen=True)
+class StationSweep:
+    """The tuned structure's worst normalized shortfall against the sensor station.
+
+    Attributes
+    ----------
+    stations : tuple of float
+        The swept station (in): the only one, or the second of a blend (the first stays ``fixed``).
+    fixed : float or None
+    objective : tuple of float
+        Worst shortfall after tuning at each station (<= 0: every target met); ``inf`` where no
+        stabilizing point was found.
+    binding : tuple of str
+        The requirement and member that bind there.
+    parameters : tuple of dict
+    """
+
+    stations: tuple
+    fixed: float | None
+    objective: tuple
+    binding: tuple
+    parameters: tuple
+
+    @property
+    def best(self) -> float:
+        """The station with the smallest worst shortfall."""
+        return self.stations[int(np.argmin(self.objective))]
+
+
+def station_sweep(spec: TunedSpec, stations, *, members=None, data=None, progress=None) -> StationSweep:
+    """Re-tune ``spec``'s structure with its (last) sensor station moved through ``stations``.
+
+    Parameters
+    ----------
+    spec : TunedSpec
+        One station: that one is swept. Two (a blend): the second is swept, the first kept.
+    stations : sequence of float
+        Stations in inches (inside the mode-shape data, 47..1711 in).
+    members : callable(stations) -> Family, optional
+        Builds the members for given sensor stations; default every member of
+        ``family(sensor_stations=..., data=data)``.
+    progress : callable(str), optional
+
+    Returns
+    -------
+    StationSweep
+        Each point is a full ``design_tuned`` run (the spec's starts and budget): a sweep of n stations
+        costs n designs.
+    """
+    import dataclasses as dc
+
+    from ..plant import family
+
+    if not isinstance(spec, TunedSpec):
+        raise TypeError(f"station_sweep takes a TunedSpec, got {type(spec).__name__}")
+    xs = [float(x) for x in stations]
+    if not xs:
+        raise SynthesisInputError("station_sweep needs at least one station")
+    fixed = spec.stations[0] if len(spec.stations) == 2 else None
+    build = members or (lambda st: family(sensor_stations=list(st), data=data))
+    obj, bind, pars = [], [], []
+    for x in xs:
+        st = (x,) if fixed is None else (fixed, x)
+        if fixed is not None and x == fixed:
+            obj.append(math.inf), bind.append("same station twice"), pars.append({})
+            continue
+        sp = dc.replace(spec, stations=st, name=f"{spec.name}-x{x:g}".replace(".", "p"))
+        d = design_tuned(build(st), sp)
+        if progress:
+            progress(f"station {x:g} in: worst shortfall {d.diagnostics['objective']:.3g} ({d.status.value})")
+        obj.append(d.diagnostics["objective"] if d.ok else math.inf)
+        bind.append(d.diagnostics["binding"] if d.ok else d.message)
+        pars.append(dict(d.diagnostics.get("parameters", {})))
+    return StationSweep(tuple(xs), fixed, tuple(obj), tuple(bind), tuple(pars))
 
 
 register_method("tuned", TunedSpec, design_tuned,
