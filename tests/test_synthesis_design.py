@@ -60,6 +60,40 @@ def test_bad_fields(designs, tmp_path, edit, needle):
         load_design(p)
 
 
+def _neg(M):
+    return [[-x for x in row] for row in M]
+
+
+def _swap01(o):
+    ins = o["controller"]["inputs"]
+    ins[0], ins[1] = ins[1], ins[0]
+
+
+@pytest.mark.parametrize("which, edit, needle", [
+    ("lqr_m6", lambda o: o["controller"].update(D=_neg(o["controller"]["D"])), "is unstable"),
+    ("lqr_m6", _swap01, "is unstable"),
+    ("hinf_m10_x735", lambda o: o["controller"]["A"][0].__setitem__(0, 1e3), "is unstable"),
+    ("lqr_m6", lambda o: o["controller"]["inputs"].__setitem__(1, o["controller"]["inputs"][0]), "twice"),
+    ("lqr_m6", lambda o: o["controller"].update(outputs=["delta"]), "one output 'delta_cmd'"),
+    ("lqr_m6", lambda o: o["controller"]["inputs"].__setitem__(0, "thrust"), "neither plant states nor sensor"),
+    ("lqr_m6", lambda o: o.update(method="magic"), "method 'magic' is not a synthesis method"),
+    ("lqr_m6", lambda o: o["model"].update(members=[[6.0]]), "pairs"),
+    ("lqr_m6", lambda o: o["model"].update(elastic_modes=[9]), "modes 1..7"),
+    ("lqr_m6", lambda o: o["model"].update(h="maybe"), "model.h must be one of"),
+    ("tuned_scheduled", lambda o: o["schedule"][1]["controller"].update(D=[[5.0, 5.0, 5.0, 5.0]]), "Mach 10"),
+])
+def test_an_edited_design_file_is_refused(ref_designs, tmp_path, which, edit, needle):
+    """A file whose controller or metadata was edited does not load as what its status says (issue 14)."""
+    p = save_design(ref_designs[which], tmp_path / "d.json")
+    assert load_design(p).ok   # as saved: loads, its recorded checks hold
+    o = json.loads(p.read_text())
+    edit(o)
+    p.write_text(json.dumps(o))
+    with pytest.raises(DesignFileError, match=needle) as e:
+        load_design(p)
+    assert str(p) in str(e.value)
+
+
 def test_not_json(tmp_path):
     p = tmp_path / "x.json"
     p.write_text("{not json")

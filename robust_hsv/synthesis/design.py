@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import asdict, dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -276,6 +277,10 @@ def _controller_from(ctrl, path, where):
     for k in ("states", "inputs", "outputs"):
         if not isinstance(ctrl.get(k), list) or not all(isinstance(s, str) for s in ctrl[k]):
             raise DesignFileError(f"{path}: {where}.{k} must be a list of names")
+    for k in ("inputs", "outputs", "states"):
+        dup = sorted({x for x in ctrl[k] if ctrl[k].count(x) > 1})
+        if dup:  # python-control would not keep both
+            raise DesignFileError(f"{path}: {where} names {k} {dup} twice")
     n, m, p = len(ctrl["states"]), len(ctrl["inputs"]), len(ctrl["outputs"])
     A = _matrix(ctrl, "A", (n, n), path, where)
     B = _matrix(ctrl, "B", (n, m), path, where)
@@ -293,12 +298,16 @@ def load_design(path, *, data=None, check_identity: bool = True) -> Design:
     data : folder or PlantData, optional
         The plant data the design must belong to (default: the default data).
     check_identity : bool
-        Refuse a design made on other plant data (default True).
+        Refuse a design made on other plant data (default True); with it, the loop the status vouches for
+        is closed again on the design model rebuilt from the recorded model info (every member for a
+        design without one) and must be stable.
 
     Raises
     ------
     DesignFileError
-        Naming the file and the field that is wrong.
+        Naming the file and the field that is wrong: malformed fields, a method or model setting this version
+        does not make, a controller whose output is not ``delta_cmd`` or whose inputs repeat or are neither
+        plant states nor sensor outputs, or a controller that does not stabilize what it was made on.
     """
     from ..data import load_plant_data
 
@@ -347,8 +356,94 @@ def load_design(path, *, data=None, check_identity: bool = True) -> Design:
             scaling=str(m.get("scaling", "balance")))
     except (KeyError, TypeError, ValueError) as exc:
         raise DesignFileError(f"{path}: field 'model' is malformed ({exc})") from None
+    _check_metadata(obj["method"], model, path)
     try:
-        return Design(obj["name"], obj["method"], controller, model, obj["spec"], status,
-                      obj["diagnostics"], str(obj.get("message", "")), obj["plant_data_identity"], schedule)
+        design = Design(obj["name"], obj["method"], controller, model, obj["spec"], status,
+                        obj["diagnostics"], str(obj.get("message", "")), obj["plant_data_identity"], schedule)
     except InputError as exc:
         raise DesignFileError(f"{path}: {exc}") from None
+    if design.controller is not None:
+        for where, K in ([("controller", design.controller)] if not schedule
+                         else [(f"schedule Mach {m:g}", K) for m, K in schedule]):
+            _check_signals(K, path, where)
+        if check_identity:
+            _recheck(design, path, data)
+    return design
+
+
+_SENSOR = re.compile(r"(theta|q|az)_x[0-9]+(p[0-9]+)?")
+
+
+def _check_metadata(method, model: DesignModelInfo, path):
+    """What the file says it was made on must be something this version can make."""
+    from .registry import methods
+
+    if method not in methods():
+        raise DesignFileError(f"{path}: method {method!r} is not a synthesis method ({sorted(methods())})")
+    if not model.members or any(len(p) != 2 for p in model.members):
+        raise DesignFileError(f"{path}: model.members must be a non-empty list of [mach, alpha0] pairs, "
+                              f"got {[list(p) for p in model.members]}")
+    bad = [j for j in model.elastic_modes if not 1 <= j <= 7]
+    if bad or len(set(model.elastic_modes)) != len(model.elastic_modes):
+        raise DesignFileError(f"{path}: model.elastic_modes must be distinct modes 1..7, got {list(model.elastic_modes)}")
+    for key, allowed in (("h", ("drop", "keep")), ("unmodelled", ("truncate", "residualize", "none")),
+                         ("scaling", ("balance", "none"))):
+        if getattr(model, key) not in allowed:
+            raise DesignFileError(f"{path}: model.{key} must be one of {list(allowed)}, got {getattr(model, key)!r}")
+
+
+def _check_signals(K, path, where):
+    """One output, delta_cmd; distinct inputs, each a plant state or a sensor output."""
+    from ..plant import SURFACE_OUTPUTS, STATE_NAMES
+
+    if list(K.output_labels) != ["delta_cmd"]:
+        raise DesignFileError(f"{path}: {where} must have the one output 'delta_cmd', got {list(K.output_labels)}")
+    ins = list(K.input_labels)
+    dup = sorted({n for n in ins if ins.count(n) > 1})
+    if dup:
+        raise DesignFileError(f"{path}: {where} measures {dup} twice")
+    unknown = [n for n in ins if n not in STATE_NAMES and n not in SURFACE_OUTPUTS and not _SENSOR.fullmatch(n)]
+    if unknown:
+        raise DesignFileError(f"{path}: {where} measures {unknown}, which are neither plant states nor sensor "
+                              "outputs (theta_x<station>, q_x<station>, az_x<station>, wing_pos, wing_rate)")
+
+
+def _recheck(design: Design, path, data):
+    """Re-run the check a status with a controller claims: the loop closed on what the design was made on
+    (its design model, rebuilt from the recorded model info, at its first member; or every member's full model
+    when it has no design model, as the tuner's) is stable."""
+    from ..loops import closed_loop_A_stack, measurement_matrices
+    from ..plant import family
+    from .models import design_model
+
+    info = design.model
+    stations = sorted({float(x) for x in info.sensor_stations}) or None
+    points = info.members if not info.states else info.members[:1]
+    try:
+        fam = family(sorted({m for m, _ in points}), sorted({a for _, a in points}), sensor_stations=stations,
+                     data=data)
+    except InputError as exc:
+        raise DesignFileError(f"{path}: the design's members or stations cannot be rebuilt ({exc})") from None
+    for mach, a0 in points:
+        member = fam.at(mach, a0)
+        try:
+            K = design.controller_for(mach)
+        except InputError as exc:
+            raise DesignFileError(f"{path}: {exc}") from None
+        sys = member.sys
+        if info.states:
+            outs = [n for n in K.input_labels if n in sys.output_index]
+            sys = design_model(member, elastic_modes=info.elastic_modes, h=info.h,
+                               unmodelled=info.unmodelled if info.unmodelled != "none" else "truncate",
+                               outputs=outs or None).sys
+        try:
+            Cy, Dy = measurement_matrices(sys, list(K.input_labels))
+        except InputError as exc:
+            raise DesignFileError(f"{path}: {exc}") from None
+        absc = float(np.linalg.eigvals(closed_loop_A_stack(sys.A[None], sys.B[None], Cy[None], Dy[None], K)[0])
+                     .real.max())
+        if not absc < 0:
+            raise DesignFileError(
+                f"{path}: status {design.status.value} claims a checked controller, but its loop closed on "
+                f"{'the design model at' if info.states else 'the member'} Mach {mach:g}, alpha0 {a0:g} is unstable "
+                f"(spectral abscissa {absc:+.3g} 1/s); the file was edited or is not this design's")
