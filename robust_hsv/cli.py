@@ -128,10 +128,17 @@ def _cmd_compare(args, keep=None) -> int:
     print(f"robust-hsv compare: {len(specs)} designs on {len(fam)} members "
           f"(Mach {', '.join(f'{m:g}' for m in fam.machs)}; alpha0 {', '.join(f'{a:g}' for a in fam.alpha0s)} deg)",
           file=sys.stderr)
-    reports, failed = [], []
+    from .errors import MissingDependencyError
+
+    reports, failed, skipped = [], [], []
     for i, spec in enumerate(specs, 1):
         _progress(f"[{i}/{len(specs)}] synthesizing {spec.name}")
-        d = synthesize(spec, full)
+        try:
+            d = synthesize(spec, full)
+        except MissingDependencyError as exc:  # this design cannot be made here; the others can
+            skipped.append((spec.name, str(exc)))
+            print(f"  {spec.name}: not synthesized -- {exc}", file=sys.stderr)
+            continue
         if not d.ok:
             failed.append(d)
             print(f"  {d.name}: {d.status.value} -- {d.message}", file=sys.stderr)
@@ -146,6 +153,8 @@ def _cmd_compare(args, keep=None) -> int:
     print(format_table(rows))
     for d in failed:
         print(f"{d.name}: NOT VALIDATED: synthesis {d.status.value}: {d.message}")
+    for name, why in skipped:
+        print(f"{name}: NOT SYNTHESIZED: {why}")
     out = Path(args.out)
     paths = write_tables(rows, out)
     if not args.no_figures:

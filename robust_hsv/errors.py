@@ -45,6 +45,6 @@ def require_slycot(what: str):
         import slycot
     except ImportError as exc:
         raise MissingDependencyError(f"{what} needs slycot, which is not importable here ({exc}); install it with "
-                                     f"'pip install slycot' (LQR and LMI designs and the other checks work without it)"
+                                     f"'pip install slycot' (LQR, LMI, tuned designs and the other checks work without it)"
                                      ) from None
     return slycot

@@ -172,3 +172,16 @@ def test_design_command_bad_spec(tmp_path, capsys):
         raise SystemExit(main(["design", str(bad), "--out", str(tmp_path)]))
     assert e.value.code == 2
     assert "Q names state(s) ['h']" in capsys.readouterr().err
+
+
+def test_compare_without_slycot_names_it_and_goes_on(tmp_path):
+    """slycot missing (issue 14): the H-infinity design is skipped with a line naming slycot, the LQR is
+    synthesized and judged, its robust margin says it was not computed and why; exit 0, no traceback."""
+    code = ("import sys; sys.modules['slycot'] = None\n"
+            "from robust_hsv.cli import main\n"
+            f"sys.exit(main(['compare', '--designs', 'lqr_m6,hinf_m10_x735', '--no-figures', '--out', {str(tmp_path)!r}]))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "Traceback" not in r.stderr
+    assert "hinf_m10_x735: NOT SYNTHESIZED: H-infinity output feedback (slycot sb10ad) needs slycot" in r.stdout
+    assert "lqr_m6: WARN" in r.stdout and "robust margin not computed" in r.stdout and "pip install slycot" in r.stdout

@@ -18,6 +18,9 @@ def _hinfnorm(A, B, C, D):
 
 def hinf_norm(sys: ct.StateSpace, *, timeout: float = 30.0) -> float:
     """The H-infinity norm of a stable system (slycot ab13dd under a time limit); inf when unstable."""
+    from ..errors import require_slycot
+
+    require_slycot("the H-infinity norm (slycot ab13dd)")
     if np.max(np.linalg.eigvals(sys.A).real, initial=-np.inf) >= 0:
         return float("inf")
     S = balancing_scaling(sys.A) if sys.nstates else None

@@ -22,6 +22,7 @@ from dataclasses import asdict, dataclass, field
 import control as ct
 import numpy as np
 
+from ..errors import require_slycot
 from ..analysis.norms import hinf_norm
 from ..scaling import balancing_scaling
 from ._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, hinf_sb10ad
@@ -143,6 +144,7 @@ def design_hinf(members, spec: HinfSpec) -> Design:
     HinfAssumptionError
         Listing every violated assumption (checked before slycot is called).
     """
+    require_slycot("H-infinity output feedback (slycot sb10ad)")  # before any work, and outside the child process
     if not isinstance(spec, HinfSpec):
         raise TypeError(f"design_hinf takes an HinfSpec, got {type(spec).__name__}")
     member = pick_member(members, spec.design_point)

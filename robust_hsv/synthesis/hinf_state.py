@@ -40,6 +40,7 @@ from dataclasses import asdict, dataclass, field
 import control as ct
 import numpy as np
 
+from ..errors import require_slycot
 from .registry import register_method
 from ..scaling import balancing_scaling
 from ._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, run_with_timeout
@@ -236,6 +237,7 @@ def design_hinf_state(members, spec: HinfStateSpec) -> Design:
         Unknown state in Q, bad weights, an unstabilizable pair or unstable
         modes Q does not see.
     """
+    require_slycot("H-infinity state feedback (slycot sb02md)")  # before any work, and outside the child process
     if not isinstance(spec, HinfStateSpec):
         raise TypeError(f"design_hinf_state takes an HinfStateSpec, got {type(spec).__name__}")
     member = pick_member(members, spec.design_point)

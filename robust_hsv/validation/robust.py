@@ -38,6 +38,7 @@ class RobustResult:
     alpha0: dict
     structural: dict
     limiting: dict
+    missing: str = ""   # why no margin was computed (a missing native dependency), else ""
 
 
 class _FamilyView(list):
@@ -102,6 +103,14 @@ class RobustMetric(Metric):
         self.structural_mu_calls = structural_mu_calls
 
     def design(self, report, members, progress=None) -> RobustResult:
+        from ..errors import MissingDependencyError
+
+        try:
+            return self._design(report, members, progress)
+        except MissingDependencyError as exc:  # the rest of the judgement stands; say what is missing
+            return RobustResult({}, {}, {}, missing=str(exc))
+
+    def _design(self, report, members, progress=None) -> RobustResult:
         from ..robustness import robust_margin
         from ..uncertainty import affine_from_family, uncertain_plant
 
@@ -141,6 +150,8 @@ class RobustMetric(Metric):
         if r is None:
             return []
         req = report.requirements
+        if r.missing:
+            return [Finding(self.name, WARN, f"robust margin not computed: {r.missing}")]
         out = []
         low = [(rm.lower, m) for m, rm in r.alpha0.items() if rm.lower < req.robust_margin]
         if low:
