@@ -17,6 +17,7 @@ import control as ct
 import numpy as np
 
 from .errors import InputError
+from .interconnection import lower_lft
 from .plant import INPUT_NAME
 
 __all__ = ["measurement_matrices", "closed_loop", "loop_transfer", "broken_loop", "closed_loop_A_stack"]
@@ -60,14 +61,10 @@ def closed_loop(G: ct.StateSpace, K: ct.StateSpace) -> ct.StateSpace:
     _check_K(G, K)
     Cy, Dy = measurement_matrices(G, list(K.input_labels))
     A, B, C, D = G.A, G.B, G.C, G.D
-    Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
-    E = np.linalg.inv(np.eye(1) - Dk @ Dy)  # u = E (Ck xk + Dk Cy x + d)
-    Fx, Fk, Fd = E @ Dk @ Cy, E @ Ck, E
-    # y = Cy x + Dy u
-    Acl = np.block([[A + B @ Fx, B @ Fk], [Bk @ (Cy + Dy @ Fx), Ak + Bk @ Dy @ Fk]])
-    Bcl = np.vstack([B @ Fd, Bk @ Dy @ Fd])
-    Ccl = np.vstack([np.hstack([C + D @ Fx, D @ Fk]), np.hstack([Fx, Fk])])
-    Dcl = np.vstack([D @ Fd, Fd])
+    # w = d, u = K y: the plant input is d + u, and delta_cmd (d + u) is an output too
+    I1, Z = np.eye(1), np.zeros((1, A.shape[0]))
+    Acl, Bcl, Ccl, Dcl = lower_lft(A, B, B, np.vstack([C, Z]), Cy, np.vstack([D, I1]), np.vstack([D, I1]), Dy, Dy,
+                                   K.A, K.B, K.C, K.D)
     states = list(G.state_labels) + [f"K_{s}" for s in K.state_labels] if K.nstates else list(G.state_labels)
     return ct.ss(Acl, Bcl, Ccl, Dcl, states=states, inputs=["d_cmd"], outputs=list(G.output_labels) + [INPUT_NAME])
 
@@ -114,14 +111,5 @@ def closed_loop_A_stack(As, Bs, Cy_list, Dy_list, K: ct.StateSpace) -> np.ndarra
     As, Bs = np.asarray(As), np.asarray(Bs)
     Cy, Dy = np.asarray(Cy_list), np.asarray(Dy_list)
     N, n = As.shape[0], As.shape[1]
-    Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
-    nk = Ak.shape[0]
-    E = np.linalg.inv(np.eye(1)[None] - Dk[None] @ Dy)  # (N, 1, 1)
-    Fx = E @ Dk[None] @ Cy
-    Fk = E @ Ck[None]
-    out = np.zeros((N, n + nk, n + nk), dtype=np.result_type(As, Bs, Ck, Dk, Bk))
-    out[:, :n, :n] = As + Bs @ Fx
-    out[:, :n, n:] = Bs @ Fk
-    out[:, n:, :n] = Bk[None] @ (Cy + Dy @ Fx)
-    out[:, n:, n:] = Ak[None] + Bk[None] @ Dy @ Fk
-    return out
+    return lower_lft(As, np.zeros((N, n, 0)), Bs, np.zeros((N, 0, n)), Cy, None, None, None, Dy,
+                     K.A, K.B, K.C, K.D, a_only=True)

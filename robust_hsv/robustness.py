@@ -78,20 +78,15 @@ def lft_closed_loop(unc, K: ct.StateSpace) -> ClosedLFT:
     plant_like = ct.ss(M.A, M.B[:, nw:], M.C[nw:], M.D[nw:, nw:], states=list(sig.states), inputs=list(sig.inputs),
                        outputs=list(sig.outputs))
     Cm, Dmu = measurement_matrices(plant_like, list(K.input_labels))
-    if np.any(Dmu):
-        raise InputError("the controller measures a signal with direct feedthrough from delta_cmd; not supported here")
     # rows of the measured signals in the w columns (an output that depends on an uncertain parameter)
     Dmw = np.zeros((len(K.input_labels), nw))
     for i, name in enumerate(K.input_labels):
         if name in plant_like.output_index:
             Dmw[i] = M.D[nw + plant_like.output_index[name], :nw]
-    A, Bw, Bu = M.A, M.B[:, :nw], M.B[:, nw:]
-    Cz, Dzw, Dzu = M.C[:nw], M.D[:nw, :nw], M.D[:nw, nw:]
-    Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
-    Acl = np.block([[A + Bu @ Dk @ Cm, Bu @ Ck], [Bk @ Cm, Ak]])
-    Bcl = np.vstack([Bw + Bu @ Dk @ Dmw, Bk @ Dmw])
-    Ccl = np.hstack([Cz + Dzu @ Dk @ Cm, Dzu @ Ck])
-    Dcl = Dzw + Dzu @ Dk @ Dmw
+    from .interconnection import lower_lft
+
+    Acl, Bcl, Ccl, Dcl = lower_lft(M.A, M.B[:, :nw], M.B[:, nw:], M.C[:nw], Cm, M.D[:nw, :nw], M.D[:nw, nw:], Dmw,
+                                   Dmu, K.A, K.B, K.C, K.D)
     return ClosedLFT(Acl, Bcl, Ccl, Dcl, tuple(unc.reps))
 
 

@@ -135,14 +135,17 @@ class BrokenLoop:
         return z[np.isfinite(z) & (np.abs(z) < 1e12)]
 
     def closed_loop_A(self, c=1.0) -> np.ndarray:
-        """The closed-loop matrix ``A - c B (1 + c D)^-1 C`` for a loop gain c (real or complex)."""
-        return self.A - (c / (1.0 + c * self.D)) * (self.B @ self.C)
+        """The closed-loop matrix ``A - c B (1 + c D)^-1 C`` for a loop gain c (real or complex): the loop
+        closed with ``u = -c y`` (:func:`robust_hsv.interconnection.lower_lft`)."""
+        return self.closed_loop_A_many(np.atleast_1d(c))[0]
 
     def closed_loop_A_many(self, cs) -> np.ndarray:
         """``closed_loop_A`` for every loop gain in ``cs``, stacked: shape (len(cs), n, n)."""
-        cs = np.asarray(cs)
-        f = cs / (1.0 + cs * self.D)
-        return self.A[None] - f[:, None, None] * (self.B @ self.C)[None]
+        from ..interconnection import lower_lft
+
+        cs = np.asarray(cs).reshape(-1)
+        return lower_lft(self.A, None, self.B, None, self.C, None, None, None, np.array([[self.D]]),
+                         np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), -cs[:, None, None], a_only=True)
 
 
 # ----------------------------------------------------------------------------- crossings

@@ -90,14 +90,10 @@ class GeneralizedPlant:
         p = self.parts()
         if K.ninputs != len(self.y) or K.noutputs != len(self.u):
             raise InputError(f"K must map {len(self.y)} measurements to {len(self.u)} controls, got {K.ninputs}->{K.noutputs}")
-        if np.any(p["D22"]):
-            raise InputError("D22 != 0 is not supported here")
-        A, B1, B2, C1, C2, D11, D12, D21 = (p[k] for k in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21"))
-        Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
-        Acl = np.block([[A + B2 @ Dk @ C2, B2 @ Ck], [Bk @ C2, Ak]])
-        Bcl = np.vstack([B1 + B2 @ Dk @ D21, Bk @ D21])
-        Ccl = np.hstack([C1 + D12 @ Dk @ C2, D12 @ Ck])
-        Dcl = D11 + D12 @ Dk @ D21
+        from ..interconnection import lower_lft
+
+        Acl, Bcl, Ccl, Dcl = lower_lft(*(p[k] for k in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21", "D22")),
+                                       K.A, K.B, K.C, K.D)
         return ct.ss(Acl, Bcl, Ccl, Dcl, inputs=list(self.w), outputs=list(self.z))
 
 
