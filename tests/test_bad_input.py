@@ -1,6 +1,8 @@
 """Bad input, all in one place: each a clear error naming the file, block, argument or value."""
 
 import numpy as np
+import re
+
 import pytest
 
 import robust_hsv as rh
@@ -196,3 +198,37 @@ def test_a_spec_name_is_an_identifier(name):
     with pytest.raises(SpecFileError, match="'name' must be letters, digits"):
         spec_from_dict({"method": "lqr", "name": name}, "t.toml")
     assert spec_from_dict({"method": "lqr", "name": "lqr_m6-b2"}, "t.toml").name == "lqr_m6-b2"
+
+
+@pytest.mark.parametrize("method, key, value, words", [
+    ("lqr", "design_point", [6.0], "design_point must be [mach, alpha0]"),
+    ("lqr", "design_point", [6.0, 2.0, 3.0], "design_point must be [mach, alpha0]"),
+    ("lqr", "design_point", ["6", 2.0], "design_point must be [mach, alpha0]"),
+    ("lqr", "elastic_modes", [1.5, 2], "elastic_modes must be distinct integers 1..7"),
+    ("lqr", "elastic_modes", [True, 2], "elastic_modes must be distinct integers 1..7"),
+    ("lqr", "elastic_modes", ["1", "2"], "elastic_modes must be distinct integers 1..7"),
+    ("lqr", "R", True, "R must be a positive number"),
+    ("lqr", "scaling", "magic", "scaling must be one of"),
+    ("hinf", "reduce_order", 4.7, "reduce_order must be an integer"),
+    ("hinf", "reduce_order", "x", "reduce_order must be an integer"),
+    ("hinf", "station", "735", "station must be a number of inches"),
+    ("hinf", "timeout_s", -1.0, "timeout_s must be a positive number"),
+    ("hinf_state", "gtol", -1e-3, "gtol must be a positive number"),
+    ("lmi", "members", [], "members must be a non-empty list"),
+    ("lmi", "members", [[6, -1], [6]], "each of members must be [mach, alpha0]"),
+    ("lmi", "time_limit_s", "soon", "time_limit_s must be a positive number"),
+])
+def test_shared_spec_fields_are_checked_when_the_spec_is_built(tmp_path, method, key, value, words):
+    """One check of the fields specs share (issue 12/14): refused with the file and the key, before any solver."""
+    import json as _json
+    import tomllib
+
+    from robust_hsv.synthesis.specs import SpecFileError, load_spec
+
+    body = f'name = "x"\nmethod = "{method}"\n{key} = {_json.dumps(value)}\n'   # JSON values are TOML values
+    p = tmp_path / "s.toml"
+    p.write_text(body)
+    tomllib.loads(body)   # the file itself is valid TOML
+    with pytest.raises(SpecFileError, match=re.escape(words)) as e:
+        load_spec(p)
+    assert str(p) in str(e.value) and key in str(e.value)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from contextlib import contextmanager
 
@@ -9,7 +10,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["SynthesisInputError", "pick_member", "pick_members", "pbh_uncontrollable", "pbh_unobservable", "pbh_sigmas", "timer",
+__all__ = ["SynthesisInputError", "check_common_fields", "design_result", "model_info", "static_gain", "pick_member", "pick_members", "pbh_uncontrollable", "pbh_unobservable", "pbh_sigmas", "timer",
            "state_weights", "check_state_feedback_pairs", "riccati_residual"]
 
 
@@ -146,3 +147,96 @@ def riccati_residual(A, G, Q, X) -> float:
     res = A.T @ X + X @ A - XGX + Q
     scale = np.linalg.norm(A.T @ X, 1) * 2 + np.linalg.norm(XGX, 1) + np.linalg.norm(Q, 1)
     return float(np.linalg.norm(res, 1) / max(scale, 1e-300))
+
+
+# ----------------------------------------------------------------------------- what every spec and designer shares
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _point(v, what):
+    if not isinstance(v, (tuple, list)) or len(v) != 2 or not all(_is_number(x) for x in v):
+        raise SynthesisInputError(f"{what} must be [mach, alpha0] (two numbers), got {v!r}")
+
+
+_CHOICES = {"h": ("drop", "keep"), "unmodelled": ("truncate", "residualize"), "scaling": ("balance", "none")}
+_POSITIVE = ("R", "timeout_s", "time_limit_s", "gtol", "gamma0", "gamma_max")
+
+
+def check_common_fields(spec) -> None:
+    """Check the fields specs share, whichever of them ``spec`` has, when the spec is built.
+
+    ``name`` (letters, digits, '_' or '-'), ``design_point`` ([mach, alpha0]), ``members`` (a non-empty list
+    of such pairs, or None), ``elastic_modes`` (distinct integers 1..7), ``h``, ``unmodelled``, ``scaling``
+    (their allowed words), ``station`` (a number of inches), ``reduce_order`` (an integer >= 1 or None),
+    ``R``, ``timeout_s``, ``time_limit_s``, ``gtol``, ``gamma0``, ``gamma_max`` (positive numbers). Raises
+    SynthesisInputError naming the spec and the field, before any solver runs.
+    """
+    import re
+
+    name = getattr(spec, "name", None)
+    where = f"spec {name!r}"
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}", name):
+        raise SynthesisInputError(f"{where}: name must be letters, digits, '_' or '-' (it names the output files)")
+    fields = set(getattr(spec, "__dataclass_fields__", {}))
+    if "design_point" in fields and spec.design_point is not None:
+        _point(spec.design_point, f"{where}: design_point")
+    if "members" in fields and spec.members is not None:
+        if not isinstance(spec.members, (tuple, list)) or not spec.members:
+            raise SynthesisInputError(f"{where}: members must be a non-empty list of [mach, alpha0] pairs or absent, "
+                                      f"got {spec.members!r}")
+        for p in spec.members:
+            _point(p, f"{where}: each of members")
+    if "elastic_modes" in fields:
+        em = spec.elastic_modes
+        if isinstance(em, range):
+            em = tuple(em)
+        if (not isinstance(em, (tuple, list)) or not all(isinstance(j, int) and not isinstance(j, bool) for j in em)
+                or any(not 1 <= j <= 7 for j in em) or len(set(em)) != len(em)):
+            raise SynthesisInputError(f"{where}: elastic_modes must be distinct integers 1..7, got {em!r}")
+        object.__setattr__(spec, "elastic_modes", tuple(em))
+    for k, allowed in _CHOICES.items():
+        if k in fields and getattr(spec, k) not in allowed:
+            raise SynthesisInputError(f"{where}: {k} must be one of {list(allowed)}, got {getattr(spec, k)!r}")
+    if "station" in fields and not _is_number(spec.station):
+        raise SynthesisInputError(f"{where}: station must be a number of inches from the nose, got {spec.station!r}")
+    if "reduce_order" in fields and spec.reduce_order is not None:
+        r = spec.reduce_order
+        if not isinstance(r, int) or isinstance(r, bool) or r < 1:
+            raise SynthesisInputError(f"{where}: reduce_order must be an integer >= 1 or absent, got {r!r}")
+    for k in _POSITIVE:
+        if k in fields and getattr(spec, k) is not None:
+            v = getattr(spec, k)
+            if not _is_number(v) or v <= 0:
+                raise SynthesisInputError(f"{where}: {k} must be a positive number, got {v!r}")
+
+
+def model_info(members, dm=None, *, states=None, scaling="balance", sensor_stations=()):
+    """The DesignModelInfo of a design made on ``members`` (Members) and design model ``dm`` (or ``states``
+    with the modes and treatment of the first design model)."""
+    from .design import DesignModelInfo
+
+    ms = [members] if hasattr(members, "sys") else list(members)
+    return DesignModelInfo(members=tuple((m.mach, m.alpha0) for m in ms),
+                           states=tuple(dm.states if states is None else states), h=dm.h,
+                           elastic_modes=dm.elastic_modes, unmodelled=dm.unmodelled,
+                           sensor_stations=tuple(float(x) for x in sensor_stations), scaling=scaling)
+
+
+def design_result(spec, method: str, info, diag: dict, data_identity: str):
+    """The ``result(status, controller=None, message='')`` every designer returns through."""
+    from .design import Design
+
+    def result(status, ctrl=None, msg=""):
+        return Design(spec.name, method, ctrl, info, spec.to_dict(), status, diag, msg, data_identity)
+
+    return result
+
+
+def static_gain(F, states, name: str):
+    """The static state feedback ``delta_cmd = F x`` as a named system (no hidden minus sign)."""
+    import control as ct
+
+    return ct.ss([], [], [], np.atleast_2d(F), inputs=list(states), outputs=["delta_cmd"], name=name.replace(".", "_"))
+

@@ -26,13 +26,13 @@ from ..errors import require_slycot
 from ..analysis.norms import hinf_norm
 from ..scaling import balancing_scaling
 from ._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, hinf_sb10ad
-from .common import SynthesisInputError, pick_member, timer
+from .common import SynthesisInputError, check_common_fields, design_result, model_info, pick_member, timer
 # the generalized plant, its checks and the weights live in their own modules; re-exported here for callers
 from .generalized import (AssumptionReport, GeneralizedPlant, HinfAssumptionError,  # noqa: F401
                           _measured_names, check_hinf_assumptions, mixed_sensitivity)
 from .registry import register_method
 from .weights import complementary_weight, performance_weight, rolloff_weight  # noqa: F401
-from .design import Design, DesignModelInfo, Status
+from .design import Design, Status
 from .models import design_model
 
 __all__ = [
@@ -85,6 +85,9 @@ class HinfSpec:
     gamma0: float = 10.0
     gtol: float = 1e-4
     timeout_s: float = 30.0
+
+    def __post_init__(self):
+        check_common_fields(self)
 
     def sensor_stations(self) -> tuple:
         """The fuselage station (in) whose pitch sensors this design measures: the family must have it."""
@@ -162,12 +165,8 @@ def design_hinf(members, spec: HinfSpec) -> Design:
                                input_sensitivity=spec.input_sensitivity)
         report = check_hinf_assumptions(gp)
     diag["assumptions"] = report.format()
-    info = DesignModelInfo(members=((member.mach, member.alpha0),), states=dm.states, h=dm.h,
-                           elastic_modes=dm.elastic_modes, unmodelled=dm.unmodelled,
-                           sensor_stations=(float(spec.station),), scaling="balance")
-
-    def result(status, ctrl=None, msg=""):
-        return Design(spec.name, "hinf", ctrl, info, spec.to_dict(), status, diag, msg, member.data_identity)
+    result = design_result(spec, "hinf", model_info(member, dm, sensor_stations=(spec.station,)), diag,
+                           member.data_identity)
 
     if not report.ok:
         raise HinfAssumptionError(f"spec {spec.name!r}: H-infinity assumptions violated:\n{report.format()}")

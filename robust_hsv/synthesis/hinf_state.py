@@ -45,9 +45,10 @@ from .registry import register_method
 from ..scaling import balancing_scaling
 from ._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, run_with_timeout
 from .common import (
-    SynthesisInputError, check_state_feedback_pairs, pick_member, riccati_residual, state_weights, timer,
+    SynthesisInputError, check_common_fields, check_state_feedback_pairs, design_result, model_info, pick_member,
+    riccati_residual, state_weights, static_gain, timer,
 )
-from .design import Design, DesignModelInfo, Status
+from .design import Design, Status
 from ..analysis.norms import hinf_norm
 from .models import design_model
 
@@ -97,6 +98,8 @@ class HinfStateSpec:
     timeout_s: float = 30.0
 
     def __post_init__(self):
+        check_common_fields(self)
+
         def number(k):
             v = getattr(self, k)
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
@@ -255,11 +258,7 @@ def design_hinf_state(members, spec: HinfStateSpec) -> Design:
         G2s, G1s = B2s @ np.linalg.solve(R, B2s.T), B1s @ B1s.T
     diag.update(solver="slycot.sb02md (gamma bisection)", disturbances=list(w_names),
                 scaling_d_range=[float(S.d.min()), float(S.d.max())])
-    info = DesignModelInfo(members=((member.mach, member.alpha0),), states=dm.states, h=dm.h,
-                           elastic_modes=dm.elastic_modes, unmodelled=dm.unmodelled, scaling="balance")
-
-    def result(status, ctrl=None, msg=""):
-        return Design(spec.name, METHOD, ctrl, info, spec.to_dict(), status, diag, msg, member.data_identity)
+    result = design_result(spec, METHOD, model_info(member, dm), diag, member.data_identity)
 
     try:
         with timer(diag, "solve_time_s"):
@@ -295,7 +294,7 @@ def design_hinf_state(members, spec: HinfStateSpec) -> Design:
     except (SlycotTimeout, SlycotFailure, SlycotCrash) as exc:
         diag["gamma_verified"] = None
         diag["norm_check"] = str(exc)
-    ctrl = ct.ss([], [], [], K, inputs=list(dm.states), outputs=["delta_cmd"], name=spec.name.replace(".", "_"))
+    ctrl = static_gain(K, dm.states, spec.name)
     if diag["gamma_verified"] is not None and diag["gamma_verified"] > gamma * (1 + 1e-3):
         return result(Status.FAILED, msg=f"the closed-loop norm {diag['gamma_verified']:.4g} exceeds gamma = "
                                          f"{gamma:.4g}: the Riccati solution does not check out")

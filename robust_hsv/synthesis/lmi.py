@@ -32,15 +32,16 @@ import math
 import time
 from dataclasses import asdict, dataclass, field
 
-import control as ct
 import numpy as np
 
 from .registry import register_method
 from ..scaling import balancing_scaling, identity_scaling
 from ..uncertainty.polytope import Polytope
 from ._cvxpy import solve
-from .common import SynthesisInputError, pick_members, state_weights
-from .design import Design, DesignModelInfo, Status
+from .common import (
+    SynthesisInputError, check_common_fields, design_result, model_info, pick_members, state_weights, static_gain,
+)
+from .design import Design, Status
 from .models import design_model
 from .regions import PoleRegion
 
@@ -130,6 +131,7 @@ class LMISpec:
     solver_options: dict | None = None
 
     def __post_init__(self):
+        check_common_fields(self)
         if isinstance(self.region, dict):
             object.__setattr__(self, "region", PoleRegion(**self.region))
         if not isinstance(self.region, PoleRegion):
@@ -330,11 +332,8 @@ def design_lmi(members, spec: LMISpec) -> Design:
             for v, val in first:
                 v.value = val
     diag["solve_time_s"] = diag["compile_time_s"] + diag["solver_time_s"]
-    info = DesignModelInfo(members=tuple((m.mach, m.alpha0) for m in ms), states=states, h=spec.h,
-                           elastic_modes=dms[0].elastic_modes, unmodelled=spec.unmodelled, scaling=spec.scaling)
-
-    def result(status, ctrl=None, msg=""):
-        return Design(spec.name, "lmi", ctrl, info, spec.to_dict(), status, diag, msg, ms[0].data_identity)
+    result = design_result(spec, "lmi", model_info(ms, dms[0], states=states, scaling=spec.scaling), diag,
+                           ms[0].data_identity)
 
     if not res.status.has_controller:
         return result(res.status, msg=res.message or f"{res.solver} returned '{res.solver_status}'")
@@ -371,7 +370,7 @@ def design_lmi(members, spec: LMISpec) -> Design:
             bad.append((m.name, v[0]))
     diag["worst_margin"] = float(min(worst))
     diag["member_margins"] = [float(w) for w in worst]
-    ctrl = ct.ss([], [], [], K, inputs=list(states), outputs=["delta_cmd"], name=spec.name.replace(".", "_"))
+    ctrl = static_gain(K, states, spec.name)
     if bad:
         return result(Status.FAILED, msg=f"{res.solver} said '{res.solver_status}' but the closed loop leaves the "
                                          f"region: {bad[0][0]} has {bad[0][1][1]} at {bad[0][1][0]:.4g}")

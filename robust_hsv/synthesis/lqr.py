@@ -12,16 +12,16 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
-import control as ct
 import numpy as np
 import scipy.linalg
 
 from .registry import register_method
 from ..scaling import balancing_scaling, identity_scaling
 from .common import (
-    SynthesisInputError, check_state_feedback_pairs, pick_member, riccati_residual, state_weights, timer,
+    check_common_fields, check_state_feedback_pairs, design_result, model_info, pick_member, riccati_residual,
+    state_weights, static_gain, timer,
 )
-from .design import Design, DesignModelInfo, Status
+from .design import Design, Status
 from .models import design_model
 
 __all__ = ["LQRSpec", "design_lqr"]
@@ -55,6 +55,9 @@ class LQRSpec:
     h: str = "drop"
     unmodelled: str = "truncate"
     scaling: str = "balance"
+
+    def __post_init__(self):
+        check_common_fields(self)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -98,16 +101,15 @@ def design_lqr(members, spec: LQRSpec) -> Design:
         A, B = dm.sys.A, dm.sys.B
         Q, R = state_weights(spec.Q, spec.R, dm)
         check_state_feedback_pairs(A, B, Q)
-        if spec.scaling not in ("balance", "none"):
-            raise SynthesisInputError(f"scaling must be 'balance' or 'none', got {spec.scaling!r}")
         S = balancing_scaling(A) if spec.scaling == "balance" else identity_scaling(A.shape[0])
         As, Bs, _, _ = S.matrices(A, B, np.zeros((0, A.shape[0])), np.zeros((0, 1)))
         Qs = Q * np.outer(S.d, S.d)
+    result = design_result(spec, "lqr", model_info(member, dm, scaling=spec.scaling), diag, member.data_identity)
     try:
         with timer(diag, "solve_time_s"):
             Ps = scipy.linalg.solve_continuous_are(As, Bs, Qs, R)
     except (np.linalg.LinAlgError, ValueError) as exc:
-        return _failed(spec, dm, member, diag, f"Riccati solver failed: {exc}")
+        return result(Status.FAILED, msg=f"Riccati solver failed: {exc}")
     Ks = np.linalg.solve(R, Bs.T @ Ps)
     K = S.gain_to_physical(Ks)
     P = Ps / np.outer(S.d, S.d)  # x' P x = xs' Ps xs
@@ -118,21 +120,9 @@ def design_lqr(members, spec: LQRSpec) -> Design:
     diag["solver"] = "scipy.solve_continuous_are"
     diag["scaling_d_range"] = [float(S.d.min()), float(S.d.max())]
     if not np.all(eig.real < 0):
-        return _failed(spec, dm, member, diag, "closed loop of the design model is not stable")
+        return result(Status.FAILED, msg="closed loop of the design model is not stable")
     status = Status.OPTIMAL if diag["riccati_residual"] < 1e-8 else Status.INACCURATE
-    ctrl = ct.ss([], [], [], -K, inputs=list(dm.states), outputs=["delta_cmd"], name=spec.name.replace(".", "_"))
-    return Design(spec.name, "lqr", ctrl, _info(dm, member, spec), spec.to_dict(), status, diag,
-                  data_identity=member.data_identity)
-
-
-def _info(dm, member, spec) -> DesignModelInfo:
-    return DesignModelInfo(members=((member.mach, member.alpha0),), states=dm.states, h=dm.h,
-                           elastic_modes=dm.elastic_modes, unmodelled=dm.unmodelled, scaling=spec.scaling)
-
-
-def _failed(spec, dm, member, diag, msg) -> Design:
-    return Design(spec.name, "lqr", None, _info(dm, member, spec), spec.to_dict(), Status.FAILED, diag, msg,
-                  data_identity=member.data_identity)
+    return result(status, static_gain(-K, dm.states, spec.name))
 
 
 register_method("lqr", LQRSpec, design_lqr)

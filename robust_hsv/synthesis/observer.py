@@ -33,7 +33,7 @@ import scipy.linalg
 
 from ..scaling import balancing_scaling
 from ..sensors import sensor_names
-from .common import SynthesisInputError, pick_member, riccati_residual, timer
+from .common import SynthesisInputError, check_common_fields, pick_member, riccati_residual, timer
 from .design import Design, DesignModelInfo, Status
 from .hinf_state import disturbance_columns
 from .models import design_model
@@ -75,6 +75,7 @@ class LQGSpec:
     ltr: float = 0.0
 
     def __post_init__(self):
+        check_common_fields(self)
         where = f"lqg spec {self.name!r}"
         if not isinstance(self.regulator, dict) or not isinstance(self.regulator.get("method"), str):
             raise SynthesisInputError(f"{where}: regulator must be a spec table with a 'method' "

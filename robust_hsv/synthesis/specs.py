@@ -18,7 +18,6 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from ..errors import InputError
 from . import hinf, hinf_state, lmi, lqr, observer, tuned  # noqa: F401  (each registers its method)
 from .registry import SpecFileError, sensor_stations, spec_classes, spec_from_dict, synthesize
 

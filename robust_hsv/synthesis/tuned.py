@@ -83,7 +83,7 @@ import scipy.optimize
 
 from ..errors import InputError
 from ..sensors import sensor_names
-from .common import SynthesisInputError, pick_members
+from .common import SynthesisInputError, check_common_fields, pick_members
 from .design import Design, DesignModelInfo, Status
 from .registry import register_method
 
@@ -197,6 +197,7 @@ class TunedSpec:
     mach_starts: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        check_common_fields(self)
         where = f"tuned spec {self.name!r}"
         st = self.stations
         if not isinstance(st, (list, tuple)) or len(st) not in (1, 2) or not all(
