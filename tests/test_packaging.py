@@ -46,7 +46,12 @@ def test_the_wheel_finds_its_data_and_designs_outside_the_repository(venv):
     assert Path(where[1]) == site / "_plants" and Path(where[2]) == site / "_designs"
     exe = tmp / "venv" / "bin" / "robust-hsv"
     r = _run([str(exe), "plants", "--machs", "6", "--alpha0s", "2", "--out", str(tmp / "out")], cwd=tmp, env=env)
-    assert "pitch root +1.6481 rad/s" in r.stdout and str(site / "_plants") in r.stdout
+    import numpy as np
+
+    import robust_hsv as rh
+
+    lam = np.linalg.eigvals(rh.plant(6, 2).A)   # the checkout's plant: the wheel's data must give the same root
+    assert f"pitch root {lam[lam.imag == 0].real.max():+.4f} rad/s" in r.stdout and str(site / "_plants") in r.stdout
     # the main job on one reference design (robust margins left out: the point is finding the files)
     r = _run([str(exe), "compare", "--designs", "lqr_m6", "--no-robust", "--out", str(tmp / "rep")], cwd=tmp, env=env)
     assert "lqr_m6" in r.stdout and (tmp / "rep" / "comparison.csv").is_file()

@@ -48,15 +48,23 @@ def test_output_groups():
     assert not np.any(C[:, :2]) and not np.any(C[:, 9:])
 
 
-@pytest.mark.parametrize("mach,pitch,partner", [(6, 1.65, -2.03), (10, 2.14, -2.20)])
+@pytest.mark.parametrize("mach,pitch,partner", [(6, 1.65, -2.0), (10, 2.14, -2.2)])
 def test_open_loop_eigenvalues(mach, pitch, partner):
-    """MODEL-NOTES / Fig. 8: one unstable real pitch root, a stable partner, elastic modes 2.9-11 Hz."""
-    t = rh.classify_poles(rh.plant(mach))
+    """MODEL-NOTES / Fig. 8: one unstable real pitch root, a stable partner, elastic modes 2.9-11 Hz.
+
+    The expected roots are MODEL-NOTES' (+1.65 / +2.14 rad/s, partner near -2.0 / -2.2); the labelled
+    pitch roots must also be exactly numpy's real eigenvalues of A in that range (an independent
+    eigensolver, no labelling)."""
+    G = rh.plant(mach)
+    t = rh.classify_poles(G)
     p = t.of_kind("pitch")
     unstable = [x for x in p if x.s.real > 0]
     assert len(unstable) == 1 and unstable[0].s.imag == 0
     assert unstable[0].s.real == pytest.approx(pitch, abs=0.01)
-    assert min(x.s.real for x in p) == pytest.approx(partner, abs=0.01)
+    assert min(x.s.real for x in p) == pytest.approx(partner, abs=0.05)
+    lam = np.linalg.eigvals(G.A)
+    real = np.sort(lam[(np.abs(lam.imag) < 1e-9) & (np.abs(lam.real) > 1.0) & (np.abs(lam.real) < 3.0)].real)
+    assert np.allclose(sorted(x.s.real for x in p), real, rtol=1e-9)
     assert all(abs(x.s) < 0.05 for x in t.of_kind("plunge"))
     el = t.elastic
     assert [x.mode for x in el] == list(range(1, 8))

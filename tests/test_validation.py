@@ -98,7 +98,10 @@ def test_an_elastic_mode_that_a_known_gain_destabilizes():
     assert not r.stable_all and not m.stable
     e2 = [e for e in m.elastic if e.mode == 2][0]
     assert e2.cl_damping < 0 and e2.stabilization == "unstable"
-    assert e2.ol_hz == pytest.approx(4.015, abs=0.01)
+    # mode 2's open-loop frequency: numpy's eigenvalue of A nearest 4 Hz, not the labelling code's
+    lam = np.linalg.eigvals(FAM.at(6, 2).A)
+    ref = lam[np.argmin(np.abs(np.abs(lam) - 2 * np.pi * 4.0))]
+    assert e2.ol_hz == pytest.approx(abs(ref) / (2 * np.pi), rel=1e-9)
     assert r.verdict.startswith("FAIL: unstable on 1/1")
 
 
@@ -201,7 +204,9 @@ def ref_designs_controller(report):
 
 def test_zero_frequency_crossing_of_the_sensor_design_at_mach6(ref_reports):
     """hinf_m10_x735 at Mach 6: L(0) is about -1.2 to -1.3 (the slow plunge root), so a gain reduction of
-    1.6-2.1 dB destabilizes it; the round-1 grid started at 0.01 rad/s and missed it."""
+    1.6-2.1 dB destabilizes it; the round-1 grid started at 0.01 rad/s and missed it. (The -2.2..-1.5 dB window
+    was read off this code's output; the independent check is the next line: the eigenvalue-based exact
+    gain reduction equals the zero-frequency crossing.)"""
     r = ref_reports["hinf_m10_x735"]
     for m in r.members_at(6.0):
         zero = [g for w, g in m.margins.phase_crossings if w == 0.0]
