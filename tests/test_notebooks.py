@@ -10,8 +10,9 @@ NB_DIR = Path(__file__).resolve().parent.parent / "notebooks"
 NOTEBOOKS = sorted(NB_DIR.glob("[0-9][0-9]_*.ipynb"))
 
 
-def test_the_five_notebooks_are_there():
-    assert [p.stem for p in NOTEBOOKS] == ["01_plant_family", "02_lqr", "03_hinf", "04_lmi", "05_compare"]
+def test_the_notebooks_are_there():
+    assert [p.stem for p in NOTEBOOKS] == ["01_plant_family", "02_lqr", "03_hinf", "04_lmi", "05_compare",
+                                           "07_sensor_tuning"]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
