@@ -11,15 +11,21 @@ i.e. ``|delta_i| <= k``).
   stacked arrays). The loop is unstable at that delta, so k_max <= upper.
   The delta is reported.
 - **lower bound** (``lower``): ``1 / max_w mu_ub(N(jw))`` where N is the closed
-  loop seen by Delta and mu_ub is slycot's ab13md upper bound on the
-  structured singular value, on a frequency grid dense around the elastic
-  modes and the closed-loop poles, with w = 0 included. Two details keep it a
-  valid lower bound on k_max: ab13md takes real blocks only as 1x1, so a
-  repeated delta_i I_r is bounded as r independent reals (a larger set); and
-  real-only mu is discontinuous in frequency, so a gridded real bound can miss
-  its peak -- each real channel gets a small complex companion (``complex_eps``,
-  5 % of the range by default), which makes mu continuous and the set larger.
-  The bound is then for a slightly larger set, hence conservative.
+  loop seen by Delta and mu_ub is the D-G scaled upper bound on the mixed
+  structured singular value (Fan, Tits and Doyle), minimized here
+  (:func:`dg_bound`; slycot's ab13md with ``mu_solver='ab13md'``), on a
+  frequency grid dense around the elastic modes and the closed-loop poles,
+  with w = 0 included. Two details keep it a valid lower bound on k_max: a
+  repeated delta_i I_r is bounded as r independent real scalars (a larger
+  set); and real-only mu is discontinuous in frequency, so a gridded real
+  bound can miss its peak -- each real channel gets a small complex companion
+  (``complex_eps``, 5 % of the range by default), which makes mu continuous
+  and the set larger. The bound is then for a slightly larger set, hence
+  conservative. Why not ab13md by default: on this workbench's 30 x 30
+  structural matrices it takes 0.4-1 s a call; the bound minimized here,
+  takes about 0.2 s and is as tight within about 1 %, tighter at some
+  frequencies (exact on rank-one matrices, where ab13md was seen 0.3 % loose;
+  see the tests).
 
 A gridded bound is a numerical estimate: between grid points mu can
 still peak. The grid is dense where that happens (elastic and closed-loop
@@ -162,18 +168,22 @@ def _structure(nw: int, complex_eps: float):
 
 
 def _ab13md(Z, nblock, itype):
+    """slycot's ab13md on one matrix: (mu, d, ghat), the certificate in the scaled form of :func:`_certificate_bound`."""
     from .errors import require_slycot
 
-    slycot = require_slycot("the mu bound of the robust stability margin")
+    slycot = require_slycot("the ab13md cross-check of the mu bound")
     mu, d, g, _ = slycot.ab13md(np.asarray(Z, dtype=complex), nblock, itype)
-    return float(mu), np.asarray(d, dtype=float), np.asarray(g, dtype=float)
+    d = np.asarray(d, dtype=float)
+    g = np.asarray(g, dtype=float)
+    return float(mu), d, (g / d ** 2 if np.all(d > 0) else np.zeros_like(g))
 
 
-def _scaled_norm_bound(Z: np.ndarray, iters: int = 30) -> np.ndarray:
+def _scaled_norm_bound(Z: np.ndarray, iters: int = 30):
     """A cheap upper bound on mu for a stack of matrices: sigma_max(D Z D^-1), D from Osborne's balancing of |Z|.
 
     Any positive diagonal D gives a valid upper bound on complex mu, which is
     itself above mixed real/complex mu; Osborne's iteration makes it a good one.
+    Returns (bounds, d) with d the balancing per matrix (a start for :func:`dg_bound`).
     """
     A = np.abs(Z)
     n = A.shape[-1]
@@ -187,43 +197,118 @@ def _scaled_norm_bound(Z: np.ndarray, iters: int = 30) -> np.ndarray:
         d = d * f
         d = d / np.exp(np.mean(np.log(d), axis=-1, keepdims=True))
     Zs = d[..., :, None] * Z / d[..., None, :]
-    return np.linalg.norm(Zs, ord=2, axis=(-2, -1))
+    return np.linalg.norm(Zs, ord=2, axis=(-2, -1)), d
 
 
-def _certificate_bound(Z: np.ndarray, d: np.ndarray, g: np.ndarray) -> np.ndarray:
+def _certificate_bound(Z: np.ndarray, d: np.ndarray, ghat: np.ndarray) -> np.ndarray:
     """The mu upper bound that one (D, G) scaling certifies for each matrix of a stack (Fan, Tits and Doyle 1991).
 
-    mu(Z) <= beta whenever Z^H D^2 Z + j (G Z - Z^H G) - beta^2 D^2 <= 0, so
-    beta = sqrt(lambda_max(D^-1 (Z^H D^2 Z + j (G Z - Z^H G)) D^-1)) for the
-    D = diag(d), G = diag(g) that ab13md returned at a nearby frequency.
+    mu(Z) <= beta whenever Z^H D^2 Z + j (G Z - Z^H G) - beta^2 D^2 <= 0 for a
+    positive diagonal D = diag(d) and a real diagonal G, zero on the complex
+    blocks. In the scaled form Y = D Z D^-1, Ghat = D^-1 G D^-1 this is
+    beta^2 = lambda_max(Y^H Y + j (Ghat Y - Y^H Ghat)), which is how it is
+    computed (no D^2 that could span 30 orders of magnitude).
     """
-    Zh = np.conj(np.swapaxes(Z, -1, -2))
-    H = Zh @ ((d ** 2)[:, None] * Z) + 1j * (g[:, None] * Z - Zh * g[None, :])
-    M = H / d[None, :, None] / d[None, None, :]
+    Y = d[:, None] * Z / d[None, :]
+    Yh = np.conj(np.swapaxes(Y, -1, -2))
+    M = Yh @ Y + 1j * (ghat[:, None] * Y - Yh * ghat[None, :])
     M = 0.5 * (M + np.conj(np.swapaxes(M, -1, -2)))
     return np.sqrt(np.maximum(np.linalg.eigvalsh(M)[..., -1], 0.0))
 
 
+def _dg_value_grad(p: np.ndarray, Z: np.ndarray, real: np.ndarray, smooth: float = 0.0):
+    """beta^2 of :func:`_certificate_bound` at p = (log d, ghat on the real blocks), and its gradient.
+
+    With ``smooth`` > 0, the log-sum-exp ``smooth * log sum exp(lambda_i / smooth)`` of all eigenvalues
+    instead of the largest (a smooth function above it, within ``smooth * log m``). The gradient of each
+    eigenvalue at its eigenvector v: with Y = D Z D^-1, a = Y v, q = a - j Ghat v,
+    d/d(log d_i) = 2 Re(conj(q_i) a_i - conj((Y^H q)_i) v_i) and d/d(ghat_i) = -2 Im(conj(v_i) a_i).
+    """
+    m = Z.shape[0]
+    d = np.exp(p[:m])
+    gh = np.zeros(m)
+    gh[real] = p[m:]
+    Y = d[:, None] * Z / d[None, :]
+    Yh = Y.conj().T
+    M = Yh @ Y + 1j * (gh[:, None] * Y - Yh * gh[None, :])
+    lam, V = np.linalg.eigh(0.5 * (M + M.conj().T))
+    if smooth > 0:
+        e = np.exp((lam - lam[-1]) / smooth)
+        w = e / e.sum()
+        f = lam[-1] + smooth * np.log(e.sum())
+    else:
+        V, w, f = V[:, -1:], np.ones(1), lam[-1]
+    a = Y @ V
+    q = a - 1j * gh[:, None] * V
+    gx = 2.0 * np.real((np.conj(q) * a - np.conj(Yh @ q) * V) @ w)
+    gg = -2.0 * np.imag((np.conj(V) * a) @ w)
+    return float(f), np.concatenate([gx, gg[real]])
+
+
+def dg_bound(Z: np.ndarray, real, d0=None, ghat0=None, *, maxiter: int = 100):
+    """The mixed real/complex mu upper bound of one matrix over scalar blocks: (beta, d, ghat).
+
+    Minimizes the Fan-Tits-Doyle certificate (:func:`_certificate_bound`) over
+    D > 0 and G from (d0, ghat0) (default: no scaling): BFGS with exact
+    gradients on a log-sum-exp smoothing of the eigenvalues at three levels
+    (1e-2, 1e-3, 1e-4 of the value; the largest eigenvalue is not smooth where
+    it is multiple, and BFGS on it alone stalls there), then on the largest
+    eigenvalue itself, ``maxiter`` iterations each. Every (d, ghat) is a
+    certificate, so beta is a proven bound wherever the minimization stops;
+    it is only as tight as the minimization got. Here about 0.2 s a matrix
+    against 0.4-1 s for slycot's ab13md on the workbench's 30 x 30 structural
+    matrices, and as tight within about 1 % (tighter at some frequencies);
+    exact on rank-one matrices (tests/test_robustness.py).
+
+    Parameters
+    ----------
+    Z : (m, m) complex array
+    real : (m,) bool array
+        Which scalar blocks are real (the others are complex).
+    d0, ghat0 : (m,) arrays, optional
+        A start (a certificate of a nearby frequency, or an Osborne balancing).
+    """
+    from scipy.optimize import minimize
+
+    Z = np.asarray(Z, dtype=complex)
+    real = np.asarray(real, dtype=bool)
+    m = Z.shape[0]
+    d0 = np.ones(m) if d0 is None else np.asarray(d0, dtype=float)
+    ghat0 = np.zeros(m) if ghat0 is None else np.asarray(ghat0, dtype=float)
+    p = np.concatenate([np.log(d0), ghat0[real]])
+    best_f, best_p = _dg_value_grad(p, Z, real)[0], p
+    opts = {"maxiter": maxiter, "gtol": 1e-10}
+    for level in (1e-2, 1e-3, 1e-4, 0.0):
+        r = minimize(_dg_value_grad, best_p, args=(Z, real, level * best_f), jac=True, method="BFGS", options=opts)
+        f = _dg_value_grad(r.x, Z, real)[0] if level else r.fun
+        if np.isfinite(f) and f < best_f:
+            best_f, best_p = f, r.x
+    d = np.exp(best_p[:m] - np.mean(best_p[:m]))   # a common factor in d changes nothing (nor ghat)
+    gh = np.zeros(m)
+    gh[real] = best_p[m:]
+    return float(_certificate_bound(Z[None], d, gh)[0]), d, gh
+
+
 def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.05, extra_freqs=(), floor: float = 0.0,
-                    max_calls: int | None = None):
-    """(1 / max mu_ub, the frequency of the peak, the grid, ab13md calls): a lower bound on k_max.
+                    max_calls: int | None = None, solver: str = "dg"):
+    """(1 / max mu_ub, the frequency of the peak, the grid, bound refinements): a lower bound on k_max.
 
     Every grid point gets a certified upper bound on mu; the maximum over the
-    grid is the peak. slycot's ab13md (the D-G scaled bound) is called only
-    where it can matter, best first: every point starts with the cheap
-    D-scaled complex bound (:func:`_scaled_norm_bound`), each ab13md call's
-    (D, G) certificate then bounds every other point too
-    (:func:`_certificate_bound`), and the search stops when no point's bound
-    is above both the largest ab13md value found and ``floor``. The result
-    is the same as calling ab13md at every point, up to ab13md's own local
-    optimum: a point whose bound is at most the peak cannot raise it, and
-    with ``floor = 1/upper`` (the destabilizing delta found) a point below the
+    grid is the peak. Every point starts with the cheap D-scaled complex
+    bound (:func:`_scaled_norm_bound`); the point whose bound is highest is
+    then refined to the D-G scaled mixed bound (:func:`dg_bound`, from its
+    Osborne balancing, or slycot's ab13md with ``solver='ab13md'``), and that point's (D, G) certificate bounds every
+    other point too (:func:`_certificate_bound`). The search stops when no
+    point's bound is above both the largest refined value and ``floor``: a
+    point whose bound is at most the peak cannot raise it, and with
+    ``floor = 1/upper`` (the destabilizing delta found) a point below the
     floor could only matter where the caller clamps the bound to ``upper``.
-    Each ab13md value is checked against its own certificate. With
-    ``max_calls``, the search stops after that many ab13md calls and every
-    point not evaluated keeps its certified bound: still a valid lower bound
-    on k_max, only less tight.
+    With ``max_calls``, the search stops after that many refinements and
+    every point not refined keeps its certified bound: still a valid lower
+    bound on k_max, only less tight.
     """
+    if solver not in ("dg", "ab13md"):
+        raise InputError(f"solver={solver!r}: expected 'dg' (the D-G bound minimized here) or 'ab13md' (slycot)")
     if np.max(np.linalg.eigvals(cl.A).real) >= 0:
         return 0.0, float("nan"), np.zeros(0), 0
     grid = _grid(cl, extra_freqs)
@@ -233,7 +318,8 @@ def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.05, extra_freqs=(),
                                       np.broadcast_to(cl.Bw, (grid.size,) + cl.Bw.shape)) + cl.Dzw[None]
     Z = _companion(N, complex_eps)
     nblock, itype = _structure(N.shape[1], complex_eps)
-    bound = _scaled_norm_bound(Z)
+    real = itype == 1
+    bound, d_osb = _scaled_norm_bound(Z)
     done = np.zeros(grid.size, dtype=bool)
     peak, w_peak, calls = 0.0, float("nan"), 0
     while True:
@@ -241,14 +327,20 @@ def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.05, extra_freqs=(),
         i = int(np.argmax(cand))
         if not np.isfinite(cand[i]) or cand[i] <= max(peak, floor) or (max_calls is not None and calls >= max_calls):
             break
-        mu, d, g = _ab13md(Z[i], nblock, itype)
+        if solver == "ab13md":
+            mu, d, gh = _ab13md(Z[i], nblock, itype)
+            if np.all(d > 0):
+                mu = max(mu, float(_certificate_bound(Z[i:i + 1], d, gh)[0]))  # never below what it proves
+        else:
+            # from this point's own Osborne balancing: measured tighter at the peak than a start from the
+            # certificate of another frequency (which can sit where the largest eigenvalue is multiple)
+            mu, d, gh = dg_bound(Z[i], real, d_osb[i])
         calls += 1
-        own = float(_certificate_bound(Z[i:i + 1], d, g)[0]) if np.all(d > 0) else mu
-        mu = max(mu, own)  # never below what its own certificate proves
+        mu = min(mu, bound[i])   # both are proven bounds
         done[i] = True
         bound[i] = mu
         if np.all(d > 0):
-            bound = np.where(done, bound, np.minimum(bound, _certificate_bound(Z, d, g)))
+            bound = np.where(done, bound, np.minimum(bound, _certificate_bound(Z, d, gh)))
         if mu > peak:
             peak, w_peak = mu, float(grid[i])
     top = float(np.max(bound)) if bound.size else 0.0
@@ -264,7 +356,7 @@ class RobustMargin:
     Attributes
     ----------
     lower : float
-        1/mu upper bound (structured singular value, ab13md): stable for every
+        1/mu upper bound (structured singular value, D-G scaled bound): stable for every
         delta in scaled(k) with k < lower (up to the frequency grid).
     upper : float
         Size of the smallest destabilizing delta found (inf if none up to k_search).
@@ -289,7 +381,7 @@ class RobustMargin:
 
 def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps: float = 0.05, n_random: int = 64,
                   rng=0, extra_freqs=(), max_mu_calls: int | None = None, decided_below: float | None = None,
-                  decided_mu_calls: int = 2) -> RobustMargin:
+                  decided_mu_calls: int = 2, mu_solver: str = "dg") -> RobustMargin:
     """The robust stability margin interval of controller K over the uncertain system ``unc`` (an UncertainLFT).
 
     Parameters
@@ -304,12 +396,14 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
     complex_eps : float
         Relative size of the complex companion of each real channel in the mu bound.
     n_random, rng : the random directions of the search (seeded: reproducible).
+    mu_solver : {'dg', 'ab13md'}
+        Who minimizes the D-G bound at each refined frequency: :func:`dg_bound` or slycot's ab13md.
     max_mu_calls : int, optional
-        A budget of ab13md calls for the mu bound (see :func:`mu_lower_margin`): the bound stays valid,
+        A budget of bound refinements for the mu bound (see :func:`mu_lower_margin`): the bound stays valid,
         only less tight; ``notes['mu_budget_reached']`` says when it was spent.
     decided_below, decided_mu_calls : float, int
         When the destabilizing delta found is smaller than ``decided_below`` (a requirement on k, already
-        missed whatever the mu bound says), the mu bound gets only ``decided_mu_calls`` ab13md calls.
+        missed whatever the mu bound says), the mu bound gets only ``decided_mu_calls`` refinements.
     """
     cl = lft_closed_loop(unc, K)
     upper, delta = destabilizing_delta(cl, k_max=k_search, n_random=n_random, rng=rng)
@@ -318,8 +412,8 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
     if decided_below is not None and upper < decided_below:
         budget = decided_mu_calls if budget is None else min(budget, decided_mu_calls)
     lower, wpk, grid, calls = mu_lower_margin(cl, complex_eps=complex_eps, extra_freqs=extra_freqs, floor=floor,
-                                              max_calls=budget)
-    notes = {"grid_points": int(grid.size), "ab13md_calls": int(calls), "complex_eps": complex_eps,
+                                              max_calls=budget, solver=mu_solver)
+    notes = {"grid_points": int(grid.size), "mu_refinements": int(calls), "mu_solver": mu_solver, "complex_eps": complex_eps,
              "k_search": k_search, "mu_budget_reached": bool(budget is not None and calls >= budget)}
     if lower > upper:
         # mu's peak fell between grid points: the found delta proves instability, so the bound must give way

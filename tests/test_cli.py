@@ -181,7 +181,7 @@ def test_design_command_bad_spec(tmp_path, capsys):
 
 def test_compare_without_slycot_names_it_and_goes_on(tmp_path):
     """slycot missing (issue 14): the H-infinity design is skipped with a line naming slycot, the LQR is
-    synthesized and judged, its robust margin says it was not computed and why; exit 0, no traceback."""
+    synthesized and judged, robust margins included (the mu bound does not need slycot); exit 0, no traceback."""
     code = ("import sys; sys.modules['slycot'] = None\n"
             "from robust_hsv.cli import main\n"
             f"sys.exit(main(['compare', '--designs', 'lqr_m6,hinf_m10_x735', '--no-figures', '--jobs', '1', '--out', {str(tmp_path)!r}]))")   # in this process: a worker would import slycot afresh
@@ -189,4 +189,9 @@ def test_compare_without_slycot_names_it_and_goes_on(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     assert "Traceback" not in r.stderr
     assert "hinf_m10_x735: NOT SYNTHESIZED: H-infinity output feedback (slycot sb10ad) needs slycot" in r.stdout
-    assert "lqr_m6: WARN" in r.stdout and "robust margin not computed" in r.stdout and "pip install slycot" in r.stdout
+    assert "lqr_m6: WARN" in r.stdout and "pip install slycot" in r.stdout
+    assert "robust margin not computed" not in r.stdout
+    import csv
+
+    row = next(r for r in csv.DictReader(open(tmp_path / "comparison.csv")) if r["design"] == "lqr_m6")
+    assert float(row["structural_margin_lower"]) > 0 and float(row["robust_margin_lower"]) > 0

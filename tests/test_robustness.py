@@ -82,3 +82,60 @@ def test_monte_carlo_on_stacked_arrays_matches_one_at_a_time():
         assert a == pytest.approx(ref, abs=1e-9)
     d2, ab2 = sampled_abscissa(am.lft(), d.controller, 25, rng=3)
     assert np.array_equal(d2, deltas) and np.array_equal(ab2, ab)
+
+
+def _rank_one_mu(a, b, real):
+    """Mixed mu of a b^H exactly: det(I - Delta a b^H) = 1 - sum delta_i conj(b_i) a_i, so 1/mu is the smallest
+    max |delta_i| (real on the real blocks) with sum delta_i c_i = 1 -- a second-order cone program."""
+    import cvxpy as cp
+
+    c = np.conj(b) * a
+    t = cp.Variable()
+    dr = cp.Variable(int(real.sum()))
+    dc = cp.Variable(int((~real).sum()), complex=True)
+    s = c[real] @ dr + c[~real] @ dc
+    cp.Problem(cp.Minimize(t), [cp.real(s) == 1, cp.imag(s) == 0, cp.abs(dr) <= t, cp.abs(dc) <= t]).solve(
+        solver="CLARABEL")
+    return 1.0 / t.value
+
+
+def test_dg_bound_is_exact_on_rank_one_matrices():
+    """On rank-one matrices the D-G bound equals mixed mu (Young 1994); mu itself from a convex program here."""
+    from robust_hsv.robustness import dg_bound
+
+    rng = np.random.default_rng(3)
+    for _ in range(6):
+        m = 6
+        a = rng.standard_normal(m) + 1j * rng.standard_normal(m)
+        b = rng.standard_normal(m) + 1j * rng.standard_normal(m)
+        real = rng.random(m) < 0.6
+        mu = _rank_one_mu(a, b, real)
+        beta = dg_bound(np.outer(a, np.conj(b)), real, maxiter=300)[0]
+        assert mu * (1 - 1e-6) <= beta <= mu * (1 + 1e-3)   # never below mu (it is a bound), and tight
+
+
+def test_dg_bound_certificate_and_ab13md_on_the_structural_loop():
+    """On the structural LFT of a reference design: every certificate checks in the unscaled form
+    Z^H D^2 Z + j (G Z - Z^H G) <= beta^2 D^2, and the bound is as tight as slycot's ab13md (within 1.5 %)."""
+    from robust_hsv.robustness import _ab13md, _companion, _grid, _scaled_norm_bound, _structure, dg_bound
+    from robust_hsv.synthesis.specs import default_designs_dir, load_spec, synthesize
+    from robust_hsv.uncertainty import uncertain_plant
+
+    d = synthesize(load_spec(default_designs_dir() / "lqr_m6.toml"), rh.family())
+    fam = rh.family(machs=[10])
+    su = uncertain_plant(fam, 10, elastic_frequency_pct=10, elastic_damping_pct=50).lft()
+    cl = lft_closed_loop(su, d.controller_for(10))
+    grid = _grid(cl)
+    N = np.stack([cl.N_at(w) for w in grid])
+    Z = _companion(N, 0.05)
+    nblock, itype = _structure(N.shape[1], 0.05)
+    real = itype == 1
+    cheap, d_osb = _scaled_norm_bound(Z)
+    for i in np.argsort(-cheap)[:3]:
+        beta, dd, gh = dg_bound(Z[i], real, d_osb[i])
+        D2, G = np.diag(dd ** 2), np.diag(gh * dd ** 2)
+        Zh = Z[i].conj().T
+        L = Zh @ D2 @ Z[i] + 1j * (G @ Z[i] - Zh @ G) - (beta * (1 + 1e-9)) ** 2 * D2
+        assert np.linalg.eigvalsh(0.5 * (L + L.conj().T)).max() <= 1e-9 * np.abs(D2).max()
+        assert beta <= cheap[i] + 1e-12
+        assert beta <= _ab13md(Z[i], nblock, itype)[0] * 1.015   # measured: within 1.1 %, often below

@@ -11,11 +11,12 @@ per Mach number:
   frequency +-10 % and damping +-50 % (Requirements), all at once; the
   report says which mode limits it (the one whose root crosses at the
   smallest destabilizing delta found, else the mode nearest the mu peak).
-  Its 15 real parameters make each ab13md call slow (about 1 s), so its mu
-  bound has a budget of 8 calls by default, and 2 once the destabilizing
-  search has found a point inside the set (the requirement is missed
-  whatever the bound says): still a proven bound, only less tight where
-  the budget ran out (``notes['mu_budget_reached']``).
+  Its 15 real parameters make each refinement of the mu bound cost about
+  0.2 s (30 x 30 matrices with the complex companions), so its mu bound has
+  a budget of 8 refinements by default, and 2 once the destabilizing search
+  has found a point inside the set (the requirement is missed whatever the
+  bound says): still a proven bound, only less tight where the budget ran
+  out (``notes['mu_budget_reached']``).
 """
 
 from __future__ import annotations
