@@ -468,7 +468,8 @@ def test_a_report_folder_describes_one_run(monkeypatch, capsys, tmp_path):
     import robust_hsv.plots as plots
 
     out = tmp_path / "rep"
-    rc, _, _ = _cli(["compare", "--designs", "lqr_m6", "--no-robust", "--out", str(out)], capsys)
+    few = ["--machs", "10", "--alpha0s", "2", "--no-robust"]   # what is tested is the folder, not the verdicts
+    rc, _, _ = _cli(["compare", "--designs", "lqr_m6", *few, "--out", str(out)], capsys)
     assert rc == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     assert "loop_lqr_m6.png" in before
@@ -477,16 +478,16 @@ def test_a_report_folder_describes_one_run(monkeypatch, capsys, tmp_path):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(plots, "loop_bode_nichols", interrupt)
-    rc, _, err = _cli(["compare", "--designs", "lmi_all", "--no-robust", "--out", str(out)], capsys)
+    rc, _, err = _cli(["compare", "--designs", "hinf_state_m6", *few, "--out", str(out)], capsys)
     assert rc == 130 and "Traceback" not in err
     assert err.strip().splitlines()[-1] == (f"robust-hsv compare: interrupted; {out}/ is as it was before this run "
                                             "(its partial output was discarded)")
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     monkeypatch.undo()
-    rc, _, _ = _cli(["compare", "--designs", "lmi_all", "--no-robust", "--out", str(out)], capsys)
+    rc, _, _ = _cli(["compare", "--designs", "hinf_state_m6", *few, "--out", str(out)], capsys)
     assert rc == 0
     names = {p.name for p in out.iterdir()}
-    assert "loop_lmi_all.png" in names and not any("lqr_m6" in n for n in names)
+    assert "loop_hinf_state_m6.png" in names and not any("lqr_m6" in n for n in names)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
 
 
