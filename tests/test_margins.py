@@ -140,3 +140,22 @@ def test_the_broken_loop_closes_to_the_closed_loop_and_to_python_control():
     # to 1e-6 of the loop's scale: near an antiresonance (|L| ~ 0.01) the two realizations (ours balanced,
     # python-control's raw, cond(A) ~ 1e17) differ in the 7th digit
     np.testing.assert_allclose(lp(w), Lpc, rtol=1e-6, atol=1e-6 * np.abs(Lpc).max())
+
+
+def test_the_modal_frequency_response_against_the_direct_solve_and_python_control(ref_designs, ref_family):
+    """L(jw) from the modal form agrees with (jw I - A)^-1 B solved at each frequency and with python-control
+    on every reference loop (1e-6 relative where |L| > 1e-6); a defective A (a Jordan block) is solved directly."""
+    from robust_hsv.loops import broken_loop
+
+    w = np.concatenate([[0.0], np.geomspace(1e-4, 1e4, 600)])
+    for name, d in ref_designs.items():
+        for m in list(ref_family)[::3]:
+            lp = broken_loop(m.sys, d.controller_for(m.mach))
+            fast, direct = lp(w), lp._direct(w)
+            keep = np.abs(direct) > 1e-6
+            np.testing.assert_allclose(fast[keep], direct[keep], rtol=1e-6, err_msg=f"{name} {m.name}")
+            pc = np.squeeze(ct.ss(lp.A, lp.B, lp.C, lp.D).frequency_response(w[1::50]).complex)
+            np.testing.assert_allclose(fast[1::50], pc, rtol=1e-6, err_msg=f"{name} {m.name} python-control")
+    jordan = BrokenLoop(np.array([[-1.0, 1.0], [0.0, -1.0]]), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]))
+    assert jordan._modal() is None
+    np.testing.assert_allclose(jordan(np.array([0.0, 2.0])), 1 / (1j * np.array([0.0, 2.0]) + 1) ** 2, rtol=1e-12)
