@@ -13,6 +13,14 @@ DESIGNS = REPO / "designs"
 SEED = REPO.parent / "shared" / "seed" / "000_4a4bf09be904bb75.txt"
 
 
+def pytest_collection_modifyitems(config, items):
+    """With pytest-xdist (``-n``, ``--dist loadgroup``), every test that stands on the session's compare run goes
+    to one worker, so that the run is made once; the other tests are shared out."""
+    for item in items:
+        if "compare_run" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("compare_run"))
+
+
 @pytest.fixture(scope="session")
 def data():
     return rh.load_plant_data(PLANTS)

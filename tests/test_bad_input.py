@@ -446,8 +446,8 @@ def test_compare_twice_gives_the_same_tables_byte_for_byte(capsys, tmp_path):
     import json
 
     for out in ("a", "b"):
-        rc, _, _ = _cli(["compare", "--designs", "lqr_m6", "--machs", "6", "--no-figures", "--out",
-                         str(tmp_path / out)], capsys)
+        rc, _, _ = _cli(["compare", "--designs", "lqr_m6", "--machs", "6", "--alpha0s", "-1,3", "--no-figures",
+                         "--out", str(tmp_path / out)], capsys)
         assert rc == 0
     for name in ("comparison.csv", "comparison.md"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()

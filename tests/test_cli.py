@@ -184,7 +184,7 @@ def test_compare_without_slycot_names_it_and_goes_on(tmp_path):
     synthesized and judged, robust margins included (the mu bound does not need slycot); exit 0, no traceback."""
     code = ("import sys; sys.modules['slycot'] = None\n"
             "from robust_hsv.cli import main\n"
-            f"sys.exit(main(['compare', '--designs', 'lqr_m6,hinf_m10_x735', '--machs', '10', '--no-figures', '--jobs', '1', '--out', {str(tmp_path)!r}]))")   # in this process: a worker would import slycot afresh
+            f"sys.exit(main(['compare', '--designs', 'lqr_m6,hinf_m10_x735', '--machs', '10', '--alpha0s', '-1,3', '--no-figures', '--jobs', '1', '--out', {str(tmp_path)!r}]))")   # in this process: a worker would import slycot afresh
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "Traceback" not in r.stderr

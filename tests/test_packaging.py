@@ -52,6 +52,8 @@ def test_the_wheel_finds_its_data_and_designs_outside_the_repository(venv):
 
     lam = np.linalg.eigvals(rh.plant(6, 2).A)   # the checkout's plant: the wheel's data must give the same root
     assert f"pitch root {lam[lam.imag == 0].real.max():+.4f} rad/s" in r.stdout and str(site / "_plants") in r.stdout
-    # the main job on one reference design (robust margins left out: the point is finding the files)
-    r = _run([str(exe), "compare", "--designs", "lqr_m6", "--no-robust", "--out", str(tmp / "rep")], cwd=tmp, env=env)
+    # the main job on one reference design (judged on one member, robust margins left out: the point is finding
+    # the files)
+    r = _run([str(exe), "compare", "--designs", "lqr_m6", "--machs", "10", "--alpha0s", "2", "--no-robust", "--out",
+              str(tmp / "rep")], cwd=tmp, env=env)
     assert "lqr_m6" in r.stdout and (tmp / "rep" / "comparison.csv").is_file()

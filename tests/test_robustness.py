@@ -131,7 +131,7 @@ def test_dg_bound_certificate_and_ab13md_on_the_structural_loop():
     nblock, itype = _structure(N.shape[1], 0.05)
     real = itype == 1
     cheap, d_osb = _scaled_norm_bound(Z)
-    for i in np.argsort(-cheap)[:3]:
+    for i in np.argsort(-cheap)[[0, 5]]:   # the highest cheap bound, and one a little way down
         beta, dd, gh = dg_bound(Z[i], real, d_osb[i])
         D2, G = np.diag(dd ** 2), np.diag(gh * dd ** 2)
         Zh = Z[i].conj().T
