@@ -192,9 +192,32 @@ def test_reference_sensor_only_design_is_judged_as_tuned(ref_designs, ref_report
     assert s["gain_margin_db"] == pytest.approx(
         t["rigid_gain_margin_db"] * (1 - d.diagnostics["shortfalls"]["rigid_gm"]), abs=0.1)
     for name, other in ref_designs.items():
-        assert other.feeds_back == ("sensors" if name in ("tuned_blend", "tuned_scheduled", "tuned_wing",
+        assert other.feeds_back == ("sensors" if name in ("tuned_blend", "tuned_scheduled", "tuned_notch",
                                                           "lqg_hinf_state_m6", "hinf_m10_x735")
                                     else "states (ideal)")
+
+
+def test_the_sensor_only_reference_meets_issue_11s_target(ref_designs, ref_reports):
+    """tuned_notch, one controller from gyros, an accelerometer and the wing position for all ten members:
+    stable on all, elastic damping at least the open-loop minimum, rigid 6 dB / 45 deg, exact gain change
+    6 dB both ways and phase rotation 30 deg on every member, every mode stabilized by the validation's rule,
+    actuator within limits, robust margin over the alpha0 spread proven at least 3 (issue 11)."""
+    d, r = ref_designs["tuned_notch"], ref_reports["tuned_notch"]
+    assert d.implementable and set(d.measures) == {"theta_x690", "q_x690", "theta_x1420", "q_x1420", "az_x1420",
+                                                   "wing_pos"}
+    s = r.summary()
+    req, lim = r.requirements, r.limits   # the validation's thresholds: 6 dB / 45 deg rigid
+    assert r.stable_all and len(r.members) == 10
+    assert s["min_elastic_damping"] >= s["ol_min_elastic_damping"]
+    assert s["gain_margin_db"] >= req.rigid_gain_margin_db and s["phase_margin_deg"] >= req.rigid_phase_margin_deg
+    for m in r.members:
+        ex = m.results["margins"].exact
+        assert ex.gain_up.value >= 6.0 and -ex.gain_down.value >= 6.0 and abs(ex.phase.value) >= 30.0, m.name
+    assert s["modes_not_stabilized"] == "-"
+    assert s["peak_deflection_deg"] <= lim.max_deflection_deg and s["peak_rate_deg_s"] <= lim.max_rate_deg_s
+    assert s["robust_margin_lower"] >= 3.0   # issue 11 asks 3 for this design (the validation requires 1)
+    # what it does not have: the structural margin is not proven to 1 (no destabilizing point inside the set)
+    assert s["structural_margin_upper"] > 1.0
 
 
 @pytest.fixture(scope="module")
