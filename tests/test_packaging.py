@@ -29,9 +29,16 @@ def venv(tmp_path_factory):
         isolation = []
     _run([sys.executable, "-m", "pip", "wheel", str(REPO), "--no-deps", *isolation, "-w", str(tmp / "dist"), "-q"])
     whl = next((tmp / "dist").glob("robust_hsv-*.whl"))
-    _run([sys.executable, "-m", "venv", "--system-site-packages", str(tmp / "venv")])
+    import pip
+
     py = tmp / "venv" / "bin" / "python"
-    _run([str(py), "-m", "pip", "install", "--no-deps", "-q", str(whl)])
+    if tuple(int(x) for x in pip.__version__.split(".")[:2]) >= (22, 3):
+        # the venv without its own pip (ensurepip is 3 s); this interpreter's pip installs into it (--python)
+        _run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(tmp / "venv")])
+        _run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q", str(whl)])
+    else:
+        _run([sys.executable, "-m", "venv", "--system-site-packages", str(tmp / "venv")])
+        _run([str(py), "-m", "pip", "install", "--no-deps", "-q", str(whl)])
     return tmp, py
 
 
