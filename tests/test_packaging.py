@@ -29,10 +29,10 @@ def venv(tmp_path_factory):
         isolation = []
     _run([sys.executable, "-m", "pip", "wheel", str(REPO), "--no-deps", *isolation, "-w", str(tmp / "dist"), "-q"])
     whl = next((tmp / "dist").glob("robust_hsv-*.whl"))
-    import pip
+    from importlib.metadata import version
 
     py = tmp / "venv" / "bin" / "python"
-    if tuple(int(x) for x in pip.__version__.split(".")[:2]) >= (22, 3):
+    if tuple(int(x) for x in version("pip").split(".")[:2]) >= (22, 3):
         # the venv without its own pip (ensurepip is 3 s); this interpreter's pip installs into it (--python)
         _run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(tmp / "venv")])
         _run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q", str(whl)])
