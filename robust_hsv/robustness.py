@@ -339,10 +339,13 @@ def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.05, extra_freqs=(),
         mu = min(mu, bound[i])   # both are proven bounds
         done[i] = True
         bound[i] = mu
-        if np.all(d > 0):
-            bound = np.where(done, bound, np.minimum(bound, _certificate_bound(Z, d, gh)))
         if mu > peak:
             peak, w_peak = mu, float(grid[i])
+        if np.all(d > 0):
+            # the certificate bounds every other point; only those still above the peak can matter again
+            live = np.flatnonzero(~done & (bound > peak))
+            if live.size:
+                bound[live] = np.minimum(bound[live], _certificate_bound(Z[live], d, gh))
     top = float(np.max(bound)) if bound.size else 0.0
     if top > peak:  # a point below the floor: its bound stands for it
         peak, w_peak = top, float(grid[int(np.argmax(bound))])
