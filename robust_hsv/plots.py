@@ -135,16 +135,21 @@ def closed_loop_pole_map(report):
     machs = sorted({m.mach for m in report.members})
     col = _mach_colors(machs)
     fig, (ax, az) = plt.subplots(1, 2, figsize=(13, 6.2), gridspec_kw={"width_ratios": [1.6, 1.0]})
+    # one artist per marker kind and Mach (thousands of single-point lines made the figure slow to lay out)
+    ol = np.array([p.s for m in report.members for p in m.open_loop.poles if p.kind is not PoleKind.ACTUATOR])
+    if ol.size:
+        ax.plot(ol.real, np.abs(ol.imag), "o", ls="none", mfc="none", mec="0.75", ms=6, zorder=1)
+    marks = {"elastic": "s", "pitch": "x", "plunge": "^", "controller": "d"}
+    groups = {}
     for m in report.members:
-        for p in m.open_loop.poles:
-            if p.kind is not PoleKind.ACTUATOR:
-                ax.plot(p.s.real, abs(p.s.imag), "o", mfc="none", mec="0.75", ms=6, zorder=1)
         for p in m.poles.poles:
             if p.kind is PoleKind.ACTUATOR or abs(p.s) > 150:
                 continue
-            mk = {"elastic": "s", "pitch": "x", "plunge": "^", "controller": "d"}.get(p.kind.value, ".")
-            for a in (ax, az):
-                a.plot(p.s.real, abs(p.s.imag), mk, color=col[m.mach], ms=6, mew=1.4, zorder=3, alpha=0.8)
+            groups.setdefault((marks.get(p.kind.value, "."), m.mach), []).append(p.s)
+    for (mk, mach), ss in groups.items():
+        ss = np.array(ss)
+        for a in (ax, az):
+            a.plot(ss.real, np.abs(ss.imag), mk, ls="none", color=col[mach], ms=6, mew=1.4, zorder=3, alpha=0.8)
     first = {m.mach: m for m in report.members}
     for mach, m in first.items():
         for e in m.poles.elastic:
