@@ -39,15 +39,17 @@ def _peak_gain(A, B, C, w):
     return max(np.linalg.svd(C @ np.linalg.solve(1j * x * np.eye(n) - A, B), compute_uv=False)[0] for x in w)
 
 
-def test_reference_on_the_whole_family(ref):
+def test_reference_on_the_whole_family(ref, ref_reports):
     """Stable on all ten with the rigid-body margins and the exact margins met, alpha0 spread covered with proof;
     but several elastic modes peak between -8 and 0 dB (neither gain- nor phase-stabilized), so the verdict is
-    WARN: measured when every crossing came to be judged (round 1 called it PASS)."""
+    WARN: measured when every crossing came to be judged (round 1 called it PASS). The judgement is the
+    session's compare run's, of the same spec; its gain is this module's design's."""
     assert ref.status is Status.OPTIMAL and ref.method == "hinf_state"
     for m in FAM:
         A = closed_loop(m.sys, ref.controller).A
         assert np.linalg.eigvals(A).real.max() < 0, m.name
-    rep = rh.validate(ref, FAM, structural=False)
+    rep = ref_reports["hinf_state_m6"]
+    np.testing.assert_allclose(rep.design.controller.D, ref.controller.D, rtol=1e-9)
     assert rep.gain_margin_db >= 6 and rep.phase_margin_deg >= 45 and rep.robust_lower > 1
     assert rep.exact_gain_margin_db >= 6 and rep.exact_phase_margin_deg >= 45
     assert rep.verdict.startswith("WARN") and "neither gain- nor phase-stabilized" in rep.verdict

@@ -108,13 +108,9 @@ def test_guaranteed_cost_bounds_the_lqr_cost():
     assert lmi.diagnostics["cost_bound"] >= np.trace(P) * (1 - 1e-6)
 
 
-def test_reference_lmi_meets_the_rigid_margins():
-    from robust_hsv.synthesis.specs import default_designs_dir, load_spec
-    from robust_hsv.validation import validate
-
-    d = design_lmi(FAM, load_spec(default_designs_dir() / "lmi_all.toml"))
-    r = validate(d, FAM, robust=False)
-    assert r.stable_all
+def test_reference_lmi_meets_the_rigid_margins(ref_reports):
+    r = ref_reports["lmi_all"]   # the session's compare run: designed on and judged on every member
+    assert r.stable_all and len(r.members) == 10
     # the rigid-body crossings proper (below the first elastic band) meet 6 dB / 45 deg on every member; what the
     # verdict holds against this gain lies higher up (the actuator resonance near 330 rad/s, wing modes 3-4)
     for m in r.members:
