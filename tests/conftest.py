@@ -15,10 +15,12 @@ SEED = REPO.parent / "shared" / "seed" / "000_4a4bf09be904bb75.txt"
 
 def pytest_collection_modifyitems(config, items):
     """With pytest-xdist (``-n``, ``--dist loadgroup``), every test that stands on the session's compare run goes
-    to one worker, so that the run is made once; the other tests are shared out."""
+    to one worker, so that the run is made once; the other tests are shared out. Those tests come first, so
+    the longest fixture starts at once while the other workers take the rest."""
     for item in items:
         if "compare_run" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.xdist_group("compare_run"))
+    items.sort(key=lambda item: "compare_run" not in getattr(item, "fixturenames", ()))
 
 
 @pytest.fixture(scope="session")
