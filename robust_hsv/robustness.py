@@ -46,7 +46,7 @@ import numpy as np
 from .errors import InputError
 from .loops import measurement_matrices
 
-__all__ = ["RobustMargin", "lft_closed_loop", "robust_margin", "destabilizing_delta", "mu_lower_margin",
+__all__ = ["RobustMargin", "lft_closed_loop", "robust_margin", "destabilizing_delta", "mu_lower_margin", "dg_bound",
            "sampled_abscissa", "monte_carlo", "MonteCarloResult"]
 
 
