@@ -168,7 +168,8 @@ def _structure(nw: int, complex_eps: float):
 
 
 def _ab13md(Z, nblock, itype):
-    """slycot's ab13md on one matrix: (mu, d, ghat), the certificate in the scaled form of :func:`_certificate_bound`."""
+    """slycot's ab13md on one matrix: (mu, d, ghat), its certificate in the scaled form of
+    :func:`_certificate_bound`."""
     from .errors import require_slycot
 
     slycot = require_slycot("the ab13md cross-check of the mu bound")
@@ -416,7 +417,8 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
         budget = decided_mu_calls if budget is None else min(budget, decided_mu_calls)
     lower, wpk, grid, calls = mu_lower_margin(cl, complex_eps=complex_eps, extra_freqs=extra_freqs, floor=floor,
                                               max_calls=budget, solver=mu_solver)
-    notes = {"grid_points": int(grid.size), "mu_refinements": int(calls), "mu_solver": mu_solver, "complex_eps": complex_eps,
+    notes = {"grid_points": int(grid.size), "mu_refinements": int(calls), "mu_solver": mu_solver,
+             "complex_eps": complex_eps,
              "k_search": k_search, "mu_budget_reached": bool(budget is not None and calls >= budget)}
     if lower > upper:
         # mu's peak fell between grid points: the found delta proves instability, so the bound must give way
