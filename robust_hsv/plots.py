@@ -330,7 +330,6 @@ def station_sweep_plot(sweep, *, title=None):
     return fig
 
 
-
 def rms_deflection_plot(reports, *, title=None):
     """RMS fuselage deflection in Dryden turbulence along the body, one line per design, one panel per Mach.
 

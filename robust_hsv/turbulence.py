@@ -378,7 +378,9 @@ def _output_rows(sys, names, data):
 
 
 def _generalized(sys, turbulence, names, pd):
-    """States [plant, dryden]; w = n_w, u = delta_cmd; z = the named outputs. Returns (G, A, Bw, Bu, Cz, Dzu)."""
+    """States [plant, dryden]; w = n_w, u = delta_cmd; z = the named outputs.
+
+    Returns (G, F, A, Bw, Bu, Cz, Dzu): the gust plant, the Dryden filter and the generalized plant's matrices."""
     G, Cz, Dz = _output_rows(sys, names, pd)
     F = turbulence.filter()
     n, nf = G.nstates, F.nstates

@@ -82,7 +82,7 @@ def test_hinf_filter_hand_case():
 
     a, f = -1.0, 1.0
     A, C, F, W, V = (np.array([[x]]) for x in (a, 1.0, f, 1.0, 1.0))
-    gmin, _ = _hinf_filter_gamma_min(A, C, F, W, V)
+    gmin = _hinf_filter_gamma_min(A, C, F, W, V)
     assert gmin == pytest.approx(f / math.sqrt(1 + a * a), rel=2e-3)
     assert _hinf_filter(A, C, F, W, V, 0.99 * f / math.sqrt(1 + a * a)) is None
     for g in (1.05 * gmin, 1.5 * gmin, 10 * gmin):

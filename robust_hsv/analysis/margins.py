@@ -121,9 +121,10 @@ class BrokenLoop:
             lam, r, e_res, e_pole = modal
             out = np.empty(flat.shape, dtype=complex)
             for k in range(0, flat.size, 2048):
-                R = np.abs(1.0 / (1j * flat[k:k + 2048, None] - lam[None, :]))
-                out[k:k + 2048] = (1.0 / (1j * flat[k:k + 2048, None] - lam[None, :])) @ r + self.D
+                Rc = 1.0 / (1j * flat[k:k + 2048, None] - lam[None, :])
+                out[k:k + 2048] = Rc @ r + self.D
                 # first-order error of the modal sum: in each residue and each pole (eigenvalue condition numbers)
+                R = np.abs(Rc)
                 bound = R @ e_res + R ** 2 @ e_pole
                 bad = np.nonzero(bound > 1e-6 * np.abs(out[k:k + 2048]))[0]
                 if bad.size:

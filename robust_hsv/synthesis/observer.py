@@ -190,7 +190,7 @@ def design_lqg(members, spec: LQGSpec) -> Design:
                 Ps = scipy.linalg.solve_continuous_are(As.T, Cs.T, Ws, V)
                 quad = Cs.T @ np.linalg.solve(V, Cs)
             else:
-                gmin, Ps_min = _hinf_filter_gamma_min(As, Cs, Fs, Ws, V)
+                gmin = _hinf_filter_gamma_min(As, Cs, Fs, Ws, V)
                 gamma = min(spec.hinf_gamma_factor * gmin, _GAMMA_CAP * float(np.linalg.norm(Fs)))
                 Ps = _hinf_filter(As, Cs, Fs, Ws, V, gamma)
                 if Ps is None:
@@ -256,7 +256,7 @@ def _hinf_filter_gamma_min(A, C, F, W, V, *, rtol=1e-3):
             lo = mid
         else:
             hi = mid
-    return hi, _hinf_filter(A, C, F, W, V, hi)
+    return hi
 
 
 register_method("lqg", LQGSpec, design_lqg,
