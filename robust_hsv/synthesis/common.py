@@ -155,6 +155,11 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
+def is_positive_number(v) -> bool:
+    """A finite number > 0 (a bool is not a number here)."""
+    return _is_number(v) and v > 0
+
+
 def _point(v, what):
     if not isinstance(v, (tuple, list)) or len(v) != 2 or not all(_is_number(x) for x in v):
         raise SynthesisInputError(f"{what} must be [mach, alpha0] (two numbers), got {v!r}")

@@ -40,7 +40,8 @@ from ..scaling import balancing_scaling, identity_scaling
 from ..uncertainty.polytope import Polytope
 from ._cvxpy import solve
 from .common import (
-    SynthesisInputError, check_common_fields, design_result, model_info, pick_members, state_weights, static_gain,
+    SynthesisInputError, check_common_fields, design_result, is_positive_number, model_info, pick_members,
+    state_weights, static_gain,
 )
 from .design import Design, Status
 from .models import design_model
@@ -148,7 +149,7 @@ class LMISpec:
             h = self.hinf
             ok = (isinstance(h, dict) and set(h) <= {"w", "z", "u_weight", "gamma"} and isinstance(h.get("w"), str)
                   and isinstance(h.get("z"), (list, tuple)) and all(isinstance(z, str) for z in h["z"])
-                  and all(k not in h or h[k] is None and k == "gamma" or _positive(h[k]) for k in ("u_weight", "gamma")))
+                  and all(k not in h or h[k] is None and k == "gamma" or is_positive_number(h[k]) for k in ("u_weight", "gamma")))
             if not ok:
                 raise SynthesisInputError(f"spec {self.name!r}: hinf must be {{w = state, z = [states], u_weight = "
                                           f"positive number, gamma = positive number (optional)}}, got {h!r}")
@@ -181,10 +182,6 @@ def _extreme(dms):
         P = Polytope.of_systems([dms[i].sys for i in idx], [str(i) for i in idx], mach)
         keep += [idx[k] for k in P.extreme()]
     return keep
-
-
-def _positive(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
 
 
 def _hinf_channel(spec, states):

@@ -90,7 +90,7 @@ import scipy.optimize
 
 from ..errors import InputError
 from ..sensors import sensor_names
-from .common import SynthesisInputError, check_common_fields, pick_members
+from .common import SynthesisInputError, check_common_fields, is_positive_number, pick_members
 from .design import Design, DesignModelInfo, Status
 from .registry import register_method
 
@@ -266,11 +266,12 @@ class TunedSpec:
             raise SynthesisInputError(f"{where}: hinf must be a list of tables {{to, max, weight, band_rad_s}}")
         goals = []
         for i, g in enumerate(self.hinf, 1):
-            pos = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0  # noqa: E731
             band = g.get("band_rad_s") if isinstance(g, dict) else None
             ok = (isinstance(g, dict) and set(g) <= {"to", "max", "weight", "band_rad_s"}
-                  and isinstance(g.get("to"), str) and g["to"] and pos(g.get("max")) and pos(g.get("weight", 1.0))
-                  and (band is None or (isinstance(band, (list, tuple)) and len(band) == 2 and all(map(pos, band))
+                  and isinstance(g.get("to"), str) and g["to"] and is_positive_number(g.get("max"))
+                  and is_positive_number(g.get("weight", 1.0))
+                  and (band is None or (isinstance(band, (list, tuple)) and len(band) == 2
+                                        and all(map(is_positive_number, band))
                                         and band[0] < band[1])))
             if not ok:
                 raise SynthesisInputError(f"{where}: hinf goal {i} must be {{to = signal, max = positive number, "
