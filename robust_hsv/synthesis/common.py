@@ -224,9 +224,10 @@ def check_common_fields(spec) -> None:
     if "solver" in fields:
         from ._cvxpy import SOLVER_NAMES
 
-        if not isinstance(spec.solver, str) or spec.solver.upper() not in SOLVER_NAMES:
-            raise SynthesisInputError(f"{where}: solver must name a cvxpy solver for SDPs, e.g. 'CLARABEL' or 'SCS', "
-                                      f"got {spec.solver!r}")
+        own = getattr(type(spec), "OWN_SOLVERS", ())   # solvers of the workbench's own, not cvxpy's
+        if not isinstance(spec.solver, str) or (spec.solver.upper() not in SOLVER_NAMES and spec.solver not in own):
+            raise SynthesisInputError(f"{where}: solver must name a cvxpy solver for SDPs, e.g. 'CLARABEL' or 'SCS'"
+                                      f"{''.join(f', or {o!r}' for o in own)}, got {spec.solver!r}")
     for k in _POSITIVE:
         if k in fields and getattr(spec, k) is not None:
             v = getattr(spec, k)

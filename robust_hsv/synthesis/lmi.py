@@ -29,15 +29,18 @@ floating point; a result that fails its check is not called optimal.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .registry import register_method
 from ..scaling import balancing_scaling, identity_scaling
 from ..uncertainty.polytope import Polytope
+from ._barrier import BarrierError, affine_lmis, central_point, strictly_feasible_point
 from ._cvxpy import solve
 from .common import (
     SynthesisInputError, check_common_fields, design_result, is_positive_number, model_info, pick_members,
@@ -70,36 +73,44 @@ class LMISpec:
         "thetadot": a pitch acceleration), errors the named states and the
         weighted command; gamma None minimizes it.
     objective : {'min_gain', 'feasibility', 'min_gamma', 'guaranteed_cost'}
-        'guaranteed_cost' minimizes a bound on the LQR cost of x' Q x + R u^2
-        common to every vertex (trace W with W >= X^-1, in scaled coordinates).
-        In exact arithmetic, for one vertex, the optimum is the LQR; here it is
-        not reached: with the unweighted states the LQR's P is nearly singular
-        (smallest eigenvalue 8e-11 in balanced coordinates), X = P^-1 would run
-        to 1e10, and Clarabel stops at a feasible point well short of it
-        (K_theta 2.0 against the LQR's 12.2 on the Mach 6 design model). What
-        comes back is a gain that provably satisfies the cost LMIs on every
-        vertex (its bound is in ``diagnostics['cost_bound']``), checked like
-        every other; it has LQR-like loop margins, which the minimum-gain gain
-        does not (that sits at the edge of what stabilizes Mach 10).
-        Measured on the ten members (elastic modes 1-2, decay 0.1): the
-        common X is stretched to about 8e6 along the actuator state a1 (whose
-        balancing scale is 1e-3), so the cost hardly sees the actuator gains
-        and the solution carries K_a1 ~ -K_a2 ~ 3-4 (a feedback of a1 - a2
-        that speeds the actuator up); that lifts |L| near 35 rad/s and leaves
-        elastic modes 3-4 neither gain- nor phase-stabilized on the full
-        model. Rescaling the actuator states conditions X better, and the
-        gain then grows (K_theta 20-36) until modes 3-5 lose their damping.
+        'guaranteed_cost' bounds the LQR cost of x' Q x + R u^2 on every
+        vertex by x0' X^-1 x0 (cost LMIs) and minimizes tr X^-1 in scaled
+        coordinates. Its optimal set is not a point: with unweighted states
+        the cost hardly sees X along their directions (the vertex LQR's P is
+        nearly singular), so an SDP solver returns some point within its
+        tolerances of a flat optimum, and the gain moved by 25-50 % with
+        Clarabel's tolerances, its regularization or the BLAS kernel. It is
+        therefore solved on the central path instead (``solver =
+        'central_path'``, :mod:`robust_hsv.synthesis._barrier`): the unique
+        minimizer of tr X^-1 + mu phi(X, Y), phi the log barrier of every
+        LMI and of 0 < X < ``lyapunov_bound`` I, with mu set so that the cost
+        bound is within ``cost_gap`` of the best over the same set (mu nu <=
+        cost_gap times the largest vertex LQR cost, a lower bound on it).
+        That point lies strictly inside every LMI and Newton's method
+        reaches it to ~1e-12 whatever the floating-point path.
     Q, R : dict {state: weight} and float
         Weights of 'guaranteed_cost'.
+    lyapunov_bound : float
+        'guaranteed_cost': X < lyapunov_bound I in the balanced coordinates
+        (a floor 1 / lyapunov_bound on the cost matrix X^-1); it keeps the
+        problem bounded (the barrier would otherwise run X to infinity along
+        the unweighted, stable directions).
+    cost_gap : float
+        'guaranteed_cost': the returned cost bound is at most (1 + cost_gap)
+        times the best one with the same lyapunov_bound (0 < cost_gap; small
+        values sit closer to the flat optimum and are less well conditioned).
 
 
     elastic_modes, h, unmodelled : design model
     vertices : {'extreme', 'all'}
         'extreme' uses only the vertices of each Mach's polytope (exact for an affine family).
     scaling : {'balance', 'none'}
-    solver : str
+    solver : str or None
+        cvxpy's solver for 'min_gain', 'feasibility' and 'min_gamma' (default
+        CLARABEL); 'central_path' for 'guaranteed_cost' (the default there,
+        and the only one).
     margin : float
-        Strictness of the LMIs (in scaled units).
+        Strictness of the LMIs (in scaled units; cvxpy objectives).
     backoff : float
         After minimizing, re-solve for a point with the objective at most
         (1 + backoff) times the optimum, strictly inside the LMIs (0: off).
@@ -109,8 +120,9 @@ class LMISpec:
     time_limit_s : float
     solver_options : dict or None
         Passed to the solver as they are (Clarabel: e.g. ``tol_gap_abs``,
-        ``tol_feas``, ``max_iter``); the result is verified by eigenvalues
-        and residuals whatever they are.
+        ``tol_feas``, ``max_iter``; central_path: ``tol``, the Newton
+        decrement at which it stops, default 1e-10, and ``max_steps``); the
+        result is verified by eigenvalues and residuals whatever they are.
     """
 
     name: str = "lmi"
@@ -126,13 +138,20 @@ class LMISpec:
     unmodelled: str = "truncate"
     vertices: str = "extreme"
     scaling: str = "balance"
-    solver: str = "CLARABEL"
+    lyapunov_bound: float = 1e8
+    cost_gap: float = 0.05
+    solver: str | None = None
     margin: float = 1e-6
     backoff: float = 0.05
     time_limit_s: float = 60.0
     solver_options: dict | None = None
 
+    OWN_SOLVERS = ("central_path",)
+
     def __post_init__(self):
+        central = self.objective == "guaranteed_cost"
+        if self.solver is None:
+            object.__setattr__(self, "solver", "central_path" if central else "CLARABEL")
         check_common_fields(self)
         if isinstance(self.region, dict):
             object.__setattr__(self, "region", PoleRegion(**self.region))
@@ -161,6 +180,18 @@ class LMISpec:
             if not ok:
                 raise SynthesisInputError(f"solver_options must be a table of option = number/bool/string, "
                                           f"got {self.solver_options!r}")
+        for k in ("lyapunov_bound", "cost_gap"):
+            if not is_positive_number(getattr(self, k)):
+                raise SynthesisInputError(f"{k} must be a positive number, got {getattr(self, k)!r}")
+        solver = self.solver
+        if central != (solver == "central_path"):
+            raise SynthesisInputError(
+                f"spec {self.name!r}: objective {self.objective!r} with solver {solver!r}: 'guaranteed_cost' is "
+                f"solved by solver='central_path' (its vertex optimum is not unique, see LMISpec), the other "
+                f"objectives by a cvxpy solver such as 'CLARABEL'; leave solver out for the default")
+        if central and self.solver_options is not None and not set(self.solver_options) <= {"tol", "max_steps"}:
+            raise SynthesisInputError(f"spec {self.name!r}: solver 'central_path' takes the options tol and "
+                                      f"max_steps, got {sorted(self.solver_options)}")
         if self.objective == "guaranteed_cost":
             if not isinstance(self.Q, dict) or not self.Q:
                 raise SynthesisInputError("objective 'guaranteed_cost' needs Q = {state: weight}")
@@ -204,6 +235,40 @@ def _hinf_channel(spec, states):
     return Bw, Cz, Dzu
 
 
+def _inequalities(As, Bs, X, Y, spec, bmat, *, gamma=None, channel=None, cost=None) -> list:
+    """``(name, F)`` for every matrix inequality ``F < 0`` of the spec on every vertex.
+
+    One set of formulas for both solvers: X, Y are cvxpy variables (``bmat =
+    cp.bmat``) or numpy arrays (``bmat = np.block``).
+    """
+    region = spec.region
+    out = []
+    for k, (A, B) in enumerate(zip(As, Bs)):
+        M = A @ X + B @ Y
+        He = M + M.T
+        if region.decay_rate is not None or region.min_damping is None:  # every region is inside Re s < 0
+            out.append((f"shift[{k}]", He + 2 * (region.decay_rate or 0.0) * X))
+        if region.max_frequency is not None:
+            r = region.max_frequency
+            out.append((f"disk[{k}]", bmat([[-r * X, M], [M.T, -r * X]])))
+        if region.min_damping is not None:
+            th = math.acos(region.min_damping)
+            sn, c = math.sin(th), math.cos(th)
+            out.append((f"cone[{k}]", bmat([[sn * He, c * (M - M.T)], [c * (M.T - M), sn * He]])))
+        if channel is not None:
+            Bw, Cz, Dzu = channel
+            nz = Cz.shape[0]
+            Z = Cz @ X + Dzu @ Y
+            out.append((f"hinf[{k}]", bmat([[He, Bw, Z.T], [Bw.T, -gamma * np.eye(1), np.zeros((1, nz))],
+                                            [Z, np.zeros((nz, 1)), -gamma * np.eye(nz)]])))
+        if cost is not None:
+            Qh, rh = cost
+            nq = Qh.shape[0]
+            out.append((f"cost[{k}]", bmat([[He, (Qh @ X).T, rh * Y.T], [Qh @ X, -np.eye(nq), np.zeros((nq, 1))],
+                                            [rh * Y, np.zeros((1, nq)), -np.eye(1)]])))
+    return out
+
+
 def design_lmi(members, spec: LMISpec) -> Design:
     """One static state-feedback gain for all members of the design set.
 
@@ -218,14 +283,13 @@ def design_lmi(members, spec: LMISpec) -> Design:
         Controller: static gain from the design-model states to delta_cmd.
         Status ``infeasible`` (with the solver's words, no controller) when
         the region cannot be met. Diagnostics: ``build_time_s`` (model
-        building), ``compile_time_s`` (cvxpy), ``solver_time_s``,
-        ``lmi_residual`` (largest eigenvalue of any LMI at the solution,
-        scaled units, <= 0 is satisfied), per-member ``worst_margin``
-        (distance of the worst closed-loop pole inside the region), the gain
-        norm and the vertices used.
+        building), ``compile_time_s`` (cvxpy, or building the affine LMI data),
+        ``solver_time_s``, ``lmi_residual`` (largest eigenvalue of any LMI at
+        the solution, scaled units, <= 0 is satisfied), per-member
+        ``worst_margin`` (distance of the worst closed-loop pole inside the
+        region), the gain norm and the vertices used; for 'guaranteed_cost'
+        also ``cost_bound``, ``cost_lower_bound`` and ``newton_steps``.
     """
-    import cvxpy as cp
-
     if not isinstance(spec, LMISpec):
         raise TypeError(f"design_lmi takes an LMISpec, got {type(spec).__name__}")
     diag = {}
@@ -235,69 +299,42 @@ def design_lmi(members, spec: LMISpec) -> Design:
            for m in ms]
     states = dms[0].states
     use = _extreme(dms) if spec.vertices == "extreme" else list(range(len(dms)))
-    As = [dms[i].sys.A for i in use]
-    Bs = [dms[i].sys.B for i in use]
     S = balancing_scaling([d.sys.A for d in dms]) if spec.scaling == "balance" else identity_scaling(len(states))
     d = S.d
-    Asc = [A * (d[None, :] / d[:, None]) for A in As]
-    Bsc = [B / d[:, None] for B in Bs]
-    n = len(states)
-    X = cp.Variable((n, n), symmetric=True)
-    Y = cp.Variable((1, n))
-    eps = spec.margin
-    cons = []
-    lmis = []  # (name, expression) of the matrix inequalities expr << 0, kept for the residual check
-    region = spec.region
-    I = np.eye(n)
-    for k, (A, B) in enumerate(zip(Asc, Bsc)):
-        M = A @ X + B @ Y
-        He = M + M.T
-        if region.decay_rate is not None or region.min_damping is None:  # every region is inside Re s < 0
-            a = region.decay_rate or 0.0
-            lmis.append((f"shift[{k}]", He + 2 * a * X))
-        if region.max_frequency is not None:
-            r = region.max_frequency
-            lmis.append((f"disk[{k}]", cp.bmat([[-r * X, M], [M.T, -r * X]])))
-        if region.min_damping is not None:
-            th = math.acos(region.min_damping)
-            s, c = math.sin(th), math.cos(th)
-            lmis.append((f"cone[{k}]", cp.bmat([[s * He, c * (M - M.T)], [c * (M.T - M), s * He]])))
-    gamma = None
+    Asc = [dms[i].sys.A * (d[None, :] / d[:, None]) for i in use]
+    Bsc = [dms[i].sys.B / d[:, None] for i in use]
+    channel = None
     if spec.hinf is not None:
         Bw, Cz, Dzu = _hinf_channel(spec, list(states))
-        Bw_s, Cz_s = Bw / d[:, None], Cz * d[None, :]
-        g_fix = spec.hinf.get("gamma")
-        gamma = cp.Variable(nonneg=True) if g_fix is None else float(g_fix)
-        nz = Cz.shape[0]
-        for k, (A, B) in enumerate(zip(Asc, Bsc)):
-            M = A @ X + B @ Y
-            Z = Cz_s @ X + Dzu @ Y
-            lmis.append((f"hinf[{k}]", cp.bmat([[M + M.T, Bw_s, Z.T],
-                                                 [Bw_s.T, -gamma * np.eye(1), np.zeros((1, nz))],
-                                                 [Z, np.zeros((nz, 1)), -gamma * np.eye(nz)]])))
-    W = None
+        channel = (Bw / d[:, None], Cz * d[None, :], Dzu)
+    cost = None
     if spec.objective == "guaranteed_cost":
         Qm, Rm = state_weights(spec.Q, spec.R, states)
         q = np.diag(Qm)
         keep = q > 0
-        Qh = (np.diag(np.sqrt(q)) * d[None, :])[keep]  # Q^1/2 D on the weighted states
-        rh_ = math.sqrt(float(Rm[0, 0]))
-        nq = Qh.shape[0]
-        for k, (A, B) in enumerate(zip(Asc, Bsc)):
-            M = A @ X + B @ Y
-            lmis.append((f"cost[{k}]", cp.bmat([[M + M.T, (Qh @ X).T, rh_ * Y.T],
-                                                 [Qh @ X, -np.eye(nq), np.zeros((nq, 1))],
-                                                 [rh_ * Y, np.zeros((1, nq)), -np.eye(1)]])))
-        W = cp.Variable((n, n), symmetric=True)
-        Gw = cp.bmat([[W, np.eye(n)], [np.eye(n), X]])
-        cons.append((Gw + Gw.T) / 2 >> 0)
-    for _, E in lmis:
-        m = E.shape[0]
-        Es = (E + E.T) / 2  # symmetric by construction; cvxpy wants it said
-        cons.append(Es << -eps * np.eye(m))
+        cost = ((np.diag(np.sqrt(q)) * d[None, :])[keep], math.sqrt(float(Rm[0, 0])))  # Q^1/2 D, R^1/2
+    diag["build_time_s"] = time.perf_counter() - t0
+    result = functools.partial(_finish, spec, ms, dms, use, S, diag)
+    if spec.objective == "guaranteed_cost":
+        return _central_cost(spec, Asc, Bsc, channel, cost, diag, result)
+    return _cvxpy_lmi(members, spec, Asc, Bsc, channel, diag, result)
+
+
+def _cvxpy_lmi(members, spec, Asc, Bsc, channel, diag, result):
+    """The objectives solved by cvxpy (Clarabel by default): min_gain, feasibility, min_gamma."""
+    import cvxpy as cp
+
+    n = Asc[0].shape[0]
+    X = cp.Variable((n, n), symmetric=True)
+    Y = cp.Variable((1, n))
+    gamma = None
+    if channel is not None:
+        g_fix = spec.hinf.get("gamma")
+        gamma = cp.Variable(nonneg=True) if g_fix is None else float(g_fix)
+    lmis = _inequalities(Asc, Bsc, X, Y, spec, cp.bmat, gamma=gamma, channel=channel)
+    cons = [(E + E.T) / 2 << -spec.margin * np.eye(E.shape[0]) for _, E in lmis]  # symmetric; cvxpy wants it said
+    cons.append(X >> np.eye(n))  # normalization: the LMIs are homogeneous in (X, Y)
     mu = None
-    if spec.objective != "guaranteed_cost":
-        cons.append(X >> I)  # normalization: the other LMIs are homogeneous in (X, Y)
     if spec.max_gain is not None or spec.objective == "min_gain":
         # ||K_s|| <= sqrt(mu) in the balanced coordinates: X >= I and [[mu, Y], [Y', X]] >= 0.
         # (The same bound on the physical K needs X >= D^-2, entries from 1e-7 to 1e6: Clarabel fails on it.)
@@ -306,26 +343,15 @@ def design_lmi(members, spec: LMISpec) -> Design:
         cons.append((G + G.T) / 2 >> 0)
         if spec.max_gain is not None:
             cons.append(mu <= float(spec.max_gain) ** 2)
-    if spec.objective == "min_gain" and mu is not None:
-        obj = cp.Minimize(mu)
-    elif spec.objective == "min_gamma" and isinstance(gamma, cp.Variable):
-        obj = cp.Minimize(gamma)
-    elif spec.objective == "guaranteed_cost":
-        obj = cp.Minimize(cp.trace(W))
-    else:
-        obj = cp.Minimize(0)
-    prob = cp.Problem(obj, cons)
-    diag["build_time_s"] = time.perf_counter() - t0
+    objective = {"min_gain": mu, "min_gamma": gamma if isinstance(gamma, cp.Variable) else None}.get(spec.objective)
+    prob = cp.Problem(cp.Minimize(objective if objective is not None else 0), cons)
     opts = dict(spec.solver_options or {})
     advice = [("scaling='balance'" if spec.scaling != "balance" else ""),
               ("fewer elastic modes in the design model" if len(spec.elastic_modes) > 1 else "")]
     opts["advice"] = advice
     res = solve(prob, solver=spec.solver, time_limit_s=spec.time_limit_s, **opts)
     diag.update(compile_time_s=res.compile_time_s, solver_time_s=res.solver_time_s, solver=res.solver,
-                solver_status=res.solver_status, vertices_used=[[ms[i].mach, ms[i].alpha0] for i in use],
-                n_states=n, n_lmis=len(lmis))
-    objective = {"min_gain": mu, "guaranteed_cost": cp.trace(W) if W is not None else None,
-                 "min_gamma": gamma if isinstance(gamma, cp.Variable) else None}.get(spec.objective)
+                solver_status=res.solver_status, n_lmis=len(lmis))
     if res.status.has_controller and objective is not None and spec.backoff > 0:
         # The optimum sits on the boundary of the LMIs, where interior-point solvers end
         # 'optimal_inaccurate' with residuals of either sign; a second, feasibility solve with the
@@ -345,8 +371,6 @@ def design_lmi(members, spec: LMISpec) -> Design:
             for v, val in first:
                 v.value = val
     diag["solve_time_s"] = diag["compile_time_s"] + diag["solver_time_s"]
-    result = design_result(spec, "lmi", model_info(ms, dms[0], states=states, scaling=spec.scaling), diag,
-                           ms[0].data_identity)
 
     if res.status is Status.FAILED and spec.objective != "feasibility" and res.solver_status == "solver_error":
         # The solver broke down on the objective; a feasibility pass (the same region and constraints,
@@ -371,26 +395,166 @@ def design_lmi(members, spec: LMISpec) -> Design:
     Xv, Yv = X.value, Y.value
     if Xv is None or Yv is None or not np.all(np.isfinite(Xv)) or not np.all(np.isfinite(Yv)):
         return result(Status.FAILED, msg=f"{res.solver} reported '{res.solver_status}' but returned no usable X, Y")
-    # verify in floating point: LMI residuals, then closed-loop eigenvalues of every member
-    Xs = (Xv + Xv.T) / 2
-    resid = []
-    for name, E in lmis:
-        Ev = np.asarray(E.value, dtype=float)
-        resid.append(float(np.max(np.linalg.eigvalsh((Ev + Ev.T) / 2))))
-    diag["lmi_residual"] = max(resid) if resid else None
-    diag["x_min_eig"] = float(np.min(np.linalg.eigvalsh(Xs)))
-    diag["lyapunov_X_scaled"] = Xs.tolist()  # the certificate: the common Lyapunov matrix (scaled states)
-    if W is not None and W.value is not None:
-        diag["cost_bound"] = float(np.trace(W.value))
-    Ks = np.linalg.solve(Xs.T, Yv.T).T  # Y X^-1
-    K = S.gain_to_physical(Ks)
-    diag["gain_norm"] = float(np.linalg.norm(K, 2))
-    diag["gain_norm_scaled"] = float(np.linalg.norm(Ks, 2))
-    diag["scaling_d"] = [float(x) for x in d]
     if isinstance(gamma, cp.Variable):
         diag["gamma"] = float(gamma.value)
     elif gamma is not None:
         diag["gamma"] = gamma
+    return result(res.status, X=(Xv + Xv.T) / 2, Y=Yv, msg=res.message,
+                  residuals=_residuals(Asc, Bsc, (Xv + Xv.T) / 2, Yv, spec, gamma=diag.get("gamma"), channel=channel))
+
+
+def _residuals(Asc, Bsc, X, Y, spec, **kw) -> float | None:
+    """The largest eigenvalue of any LMI at (X, Y), recomputed in floating point (<= 0: satisfied)."""
+    vals = [float(np.max(np.linalg.eigvalsh((F + F.T) / 2))) for _, F in _inequalities(Asc, Bsc, X, Y, spec, np.block, **kw)]
+    return max(vals) if vals else None
+
+
+def _svec_basis(n: int) -> np.ndarray:
+    """Basis of the symmetric n x n matrices: E[k] = e_i e_j' + e_j e_i' (i < j), e_i e_i' (i = j)."""
+    iu = np.triu_indices(n)
+    E = np.zeros((len(iu[0]), n, n))
+    k = np.arange(len(iu[0]))
+    E[k, iu[0], iu[1]] = 1.0
+    E[k, iu[1], iu[0]] = 1.0
+    return E
+
+
+def _central_cost(spec, Asc, Bsc, channel, cost, diag, result):
+    """'guaranteed_cost' on the central path: a unique, strictly feasible minimizer (see LMISpec.objective).
+
+    minimize f = tr(X^-1) + mu phi(X, Y), phi the log barrier of every LMI and of 0 < X < lyapunov_bound I,
+    with mu nu = cost_gap f at the solution (nu: the barrier's degree, the LMIs' sizes summed): the best
+    guaranteed cost over the same set is at least f - mu nu = (1 - cost_gap) f.
+    """
+    t0 = time.perf_counter()
+    n = Asc[0].shape[0]
+    bound = float(spec.lyapunov_bound)
+    gamma = spec.hinf.get("gamma") if spec.hinf is not None else None
+    if channel is not None and gamma is None:
+        raise SynthesisInputError("objective 'guaranteed_cost' with an hinf channel needs its gamma (a number)")
+    frame = _CostFrames(Asc, Bsc, channel, cost, gamma, bound, spec)
+    opts = dict(spec.solver_options or {})
+    steps = int(opts.get("max_steps", 400))
+    diag["compile_time_s"] = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    try:
+        with threadpool_limits(1, user_api="blas"):   # tiny matrices: threads only cost (see _barrier)
+            _, lmis, x0, _ = frame(np.concatenate([np.eye(n)[np.triu_indices(n)] * min(1.0, bound / 2), np.zeros(n)]))
+            shifted = {L.name for L in lmis if not L.name.startswith("X ")}
+            start = strictly_feasible_point(lmis, x0, shifted=shifted, max_steps=steps)
+            r = None if start is None else central_point(frame, start, float(spec.cost_gap), max_steps=steps,
+                                                         tol=float(opts.get("tol", 1e-10)))
+    except BarrierError as exc:
+        diag.update(solver="central_path", solver_status="failed", solver_time_s=time.perf_counter() - t1)
+        return result(Status.FAILED, msg=f"the central-path solve failed: {exc}. Try a smaller lyapunov_bound, a "
+                                         f"larger cost_gap or fewer elastic modes in the design model")
+    if r is None:
+        diag.update(solver="central_path", solver_status="infeasible", solver_time_s=time.perf_counter() - t1)
+        return result(Status.INFEASIBLE, msg=f"infeasible: no point lies strictly inside every LMI with X < "
+                                             f"{bound:g} I (phase one's gap bound proves it)")
+    X, Y = frame.unpack(r.x)
+    f = float(np.trace(np.linalg.inv(X)))
+    nu = sum(L.size for L in lmis)
+    diag.update(solver="central_path", solver_status="optimal", solver_time_s=time.perf_counter() - t1,
+                newton_steps=r.newton_steps, newton_decrement=r.decrement, n_lmis=len(lmis), barrier_mu=r.mu,
+                cost_lower_bound=f - r.mu * nu)
+    diag["solve_time_s"] = diag["compile_time_s"] + diag["solver_time_s"]
+    return result(Status.OPTIMAL, X=X, Y=Y,
+                  residuals=_residuals(Asc, Bsc, X, Y, spec, gamma=gamma, channel=channel, cost=cost))
+
+
+class _CostFrames:
+    """The guaranteed-cost LMIs in the frame centred on a point (X, Y): X = L Xt L', Y = Yt L', L L' = X.
+
+    Each LMI is congruent to itself in the new variables (A -> L^-1 A L, B -> L^-1 B, Q^1/2 -> Q^1/2 L,
+    Bw -> L^-1 Bw, Cz -> Cz L; the bound X < b I -> Xt < b L^-1 L^-T), and the objective tr(X^-1) is
+    tr(Xt^-1 M) with M = L^-1 L^-T: the central point is the same, and at Xt = I the barrier's Hessian
+    in Xt is well scaled however far apart X's eigenvalues lie.
+    """
+
+    def __init__(self, As, Bs, channel, cost, gamma, bound, spec):
+        self.As, self.Bs, self.channel, self.cost = As, Bs, channel, cost
+        self.gamma, self.bound, self.spec = gamma, bound, spec
+        self.n = As[0].shape[0]
+        self.E = _svec_basis(self.n)
+        self.nx = self.E.shape[0]
+
+    def unpack(self, x):
+        return np.tensordot(x[:self.nx], self.E, axes=(0, 0)), x[self.nx:].reshape(1, self.n)
+
+    def __call__(self, x):
+        n, nx, E = self.n, self.nx, self.E
+        X, Y = self.unpack(x)
+        L = np.linalg.cholesky(X)
+        Li = np.linalg.inv(L)
+        As = [Li @ A @ L for A in self.As]
+        Bs = [Li @ B for B in self.Bs]
+        channel = None if self.channel is None else (Li @ self.channel[0], self.channel[1] @ L, self.channel[2])
+        cost = (self.cost[0] @ L, self.cost[1])
+        M = Li @ Li.T
+        Bt = self.bound * M
+        m = nx + n
+        spec, gamma = self.spec, self.gamma
+
+        def all_lmis(xt):
+            Xt, Yt = self.unpack(xt)
+            ineq = _inequalities(As, Bs, Xt, Yt, spec, np.block, gamma=gamma, channel=channel, cost=cost)
+            return [(name, -F) for name, F in ineq] + [("X > 0", Xt), ("X < lyapunov_bound I", Bt - Xt)]
+
+        lmis = affine_lmis(all_lmis, m)
+
+        def objective(xt, hess=True):   # tr(Xt^-1 M)
+            Xt = np.tensordot(xt[:nx], E, axes=(0, 0))
+            try:
+                C = np.linalg.cholesky(Xt)
+            except np.linalg.LinAlgError:
+                return np.inf, None, None
+            Ci = np.linalg.inv(C)
+            Z = Ci.T @ Ci
+            f = float(np.sum(Z * M))
+            if not hess:
+                return f, None, None
+            ZMZ = Z @ M @ Z
+            g = np.zeros(m)
+            g[:nx] = -np.einsum("kij,ji->k", E, ZMZ)            # -tr(E_k Z M Z)
+            A1 = (Z @ E @ Z).reshape(nx, -1)                       # Z E_i Z
+            A2 = (M @ Z @ E).reshape(nx, -1)                       # M Z E_j
+            Hx = A1 @ A2.T                                         # tr(Z E_i Z E_j Z M)
+            H = np.zeros((m, m))
+            H[:nx, :nx] = Hx + Hx.T
+            return f, g, H
+
+        xt = np.concatenate([np.eye(n)[np.triu_indices(n)], (Y @ Li.T).ravel()])
+
+        def back(xt):
+            Xt, Yt = self.unpack(xt)
+            Xn = L @ Xt @ L.T
+            return np.concatenate([((Xn + Xn.T) / 2)[np.triu_indices(n)], (Yt @ L.T).ravel()])
+
+        return objective, lmis, xt, back
+
+
+def _finish(spec, ms, dms, use, S, diag, status, *, X=None, Y=None, msg="", residuals=None):
+    """The Design: from the solver's (X, Y), the gain, verified by the closed-loop eigenvalues of every member."""
+    result = design_result(spec, "lmi", model_info(ms, dms[0], states=dms[0].states, scaling=spec.scaling), diag,
+                           ms[0].data_identity)
+    diag["vertices_used"] = [[ms[i].mach, ms[i].alpha0] for i in use]
+    diag["n_states"] = len(dms[0].states)
+    if X is None:
+        return result(status, msg=msg)
+    region = spec.region
+    d = S.d
+    Xs = X
+    diag["lmi_residual"] = residuals
+    diag["x_min_eig"] = float(np.min(np.linalg.eigvalsh(Xs)))
+    diag["lyapunov_X_scaled"] = Xs.tolist()  # the certificate: the common Lyapunov matrix (scaled states)
+    if spec.objective == "guaranteed_cost":
+        diag["cost_bound"] = float(np.trace(np.linalg.inv(Xs)))
+    Ks = np.linalg.solve(Xs.T, Y.T).T  # Y X^-1
+    K = S.gain_to_physical(Ks)
+    diag["gain_norm"] = float(np.linalg.norm(K, 2))
+    diag["gain_norm_scaled"] = float(np.linalg.norm(Ks, 2))
+    diag["scaling_d"] = [float(x) for x in d]
     worst = []
     bad = []
     for m, dm in zip(ms, dms):
@@ -401,14 +565,14 @@ def design_lmi(members, spec: LMISpec) -> Design:
             bad.append((m.name, v[0]))
     diag["worst_margin"] = float(min(worst))
     diag["member_margins"] = [float(w) for w in worst]
-    ctrl = static_gain(K, states, spec.name)
+    ctrl = static_gain(K, dms[0].states, spec.name)
     if bad:
-        return result(Status.FAILED, msg=f"{res.solver} said '{res.solver_status}' but the closed loop leaves the "
-                                         f"region: {bad[0][0]} has {bad[0][1][1]} at {bad[0][1][0]:.4g}")
-    status = res.status
-    if status is Status.OPTIMAL and diag["lmi_residual"] is not None and diag["lmi_residual"] > 0:
+        return result(Status.FAILED, msg=f"{diag.get('solver')} said '{diag.get('solver_status')}' but the closed "
+                                         f"loop leaves the region: {bad[0][0]} has {bad[0][1][1]} at "
+                                         f"{bad[0][1][0]:.4g}")
+    if status is Status.OPTIMAL and residuals is not None and residuals > 0:
         status = Status.INACCURATE
-    msg = "" if status is Status.OPTIMAL else (res.message or "LMI residual slightly positive; eigenvalues verified")
+    msg = "" if status is Status.OPTIMAL else (msg or "LMI residual slightly positive; eigenvalues verified")
     return result(status, ctrl, msg)
 
 
