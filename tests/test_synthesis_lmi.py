@@ -183,3 +183,97 @@ def test_every_region_is_inside_the_left_half_plane():
     assert not PoleRegion().contains([0j]) and PoleRegion().contains([-1e-3 + 5j])
     assert not PoleRegion(max_frequency=100.0).contains([1 + 0j])
     assert PoleRegion(min_damping=0.1).violations(0.5 + 1j)
+
+
+# --- the guaranteed cost on the central path (issue 21: well-posed, reproducible LMI designs) -------------------
+
+def _design_model_scaled(m, elastic_modes, d):
+    dm = design_model(m, elastic_modes=elastic_modes, outputs=[])
+    return dm, dm.sys.A * (d[None, :] / d[:, None]), dm.sys.B / d[:, None]
+
+
+def test_guaranteed_cost_on_one_vertex_is_the_lqr_cost_within_its_gap():
+    """One vertex, every state weighted, no decay: the best guaranteed cost is the LQR's tr P (scipy's Riccati
+    solver, in the same scaled coordinates). The central point's cost lies in [tr P, tr P / (1 - cost_gap)], its
+    reported lower bound is below tr P, and its gain approaches the LQR gain as the gap shrinks."""
+    import scipy.linalg
+
+    m = FAM.at(6, 2)
+    dm = design_model(m, elastic_modes=(1,), outputs=[])
+    Q = {s: 1.0 for s in dm.states} | {"theta": 100.0}
+    errs = []
+    for gap in (0.05, 0.005):
+        d = design_lmi([m], LMISpec(name="gc", objective="guaranteed_cost", Q=Q, R=1.0, elastic_modes=(1,),
+                                    region=PoleRegion(decay_rate=0.0), cost_gap=gap))
+        assert d.status is Status.OPTIMAL, d.message
+        sd = np.array(d.diagnostics["scaling_d"])
+        _, As, Bs = _design_model_scaled(m, (1,), sd)
+        q = np.array([Q[s] for s in dm.states]) * sd ** 2
+        P = scipy.linalg.solve_continuous_are(As, Bs, np.diag(q), np.eye(1))
+        f = d.diagnostics["cost_bound"]
+        assert np.trace(P) * (1 - 1e-9) <= f <= np.trace(P) / (1 - gap)
+        assert d.diagnostics["cost_lower_bound"] <= np.trace(P) * (1 + 1e-9)
+        K_lqr = -(Bs.T @ P) / sd[None, :]          # u = -R^-1 B' P x_s, in physical states
+        errs.append(np.linalg.norm(d.controller.D - K_lqr) / np.linalg.norm(K_lqr))
+    assert errs[1] < errs[0] / 2, errs   # slowly: the cost is flat along the weakly controllable directions
+
+
+def test_central_cost_agrees_with_clarabel_on_the_same_problem():
+    """The same restricted problem (cost and decay LMIs on the extreme vertices of Mach 6, X < lyapunov_bound I,
+    minimize tr X^-1 through tr W, W >= X^-1), written here in cvxpy and solved by Clarabel: its optimal value
+    lies between the central point's proven lower bound (1 - cost_gap) f and f itself."""
+    import cvxpy as cp
+
+    bound = 1e4   # Mach 6's two vertices: with both Mach numbers, or a bound of 100, Clarabel fails (SolverError)
+    spec = LMISpec(name="x", objective="guaranteed_cost", Q={"theta": 100.0, "thetadot": 30.0}, R=1.0,
+                   region=PoleRegion(decay_rate=0.1), lyapunov_bound=bound)
+    d = design_lmi(FAM.select(machs=[6]), spec)
+    assert d.status is Status.OPTIMAL, d.message
+    f, lb = d.diagnostics["cost_bound"], d.diagnostics["cost_lower_bound"]
+    sd = np.array(d.diagnostics["scaling_d"])
+    verts = [FAM.at(*p) for p in d.diagnostics["vertices_used"]]
+    dm = design_model(verts[0], elastic_modes=(1, 2), outputs=[])
+    n = len(dm.states)
+    qh = np.zeros((2, n))
+    qh[0, dm.states.index("theta")] = 10.0 * sd[dm.states.index("theta")]
+    qh[1, dm.states.index("thetadot")] = np.sqrt(30.0) * sd[dm.states.index("thetadot")]
+    X = cp.Variable((n, n), symmetric=True)
+    Y = cp.Variable((1, n))
+    W = cp.Variable((n, n), symmetric=True)
+    cons = [X << bound * np.eye(n), cp.bmat([[W, np.eye(n)], [np.eye(n), X]]) >> 0]
+    for v in verts:
+        _, A, B = _design_model_scaled(v, (1, 2), sd)
+        M = A @ X + B @ Y
+        cons.append(M + M.T + 0.2 * X << 0)
+        cost = cp.bmat([[M + M.T, X @ qh.T, Y.T], [qh @ X, -np.eye(2), np.zeros((2, 1))],
+                        [Y, np.zeros((1, 2)), -np.eye(1)]])
+        cons.append((cost + cost.T) / 2 << 0)
+    prob = cp.Problem(cp.Minimize(cp.trace(W)), cons)
+    prob.solve(solver="CLARABEL")
+    assert prob.status in ("optimal", "optimal_inaccurate"), prob.status
+    assert lb * (1 - 1e-3) <= prob.value <= f * (1 + 1e-3), (lb, prob.value, f)
+
+
+@pytest.mark.parametrize("name", ["lmi_all", "lmi_full"])
+def test_reference_lmi_gain_does_not_move_with_the_newton_tolerance_or_blas_threads(name):
+    """Issue 21, 4(a) and (c): the controller moves by less than 1e-3 (relative; a static gain's frequency
+    response is the gain) when the solver's tolerance changes by 10x either way and when one or two BLAS
+    threads run. (Another BLAS kernel, 4(b), is in benchmarks/bench_reproducibility.py: OPENBLAS_CORETYPE is
+    not changed in tests.)"""
+    import dataclasses
+
+    from threadpoolctl import threadpool_limits
+
+    from robust_hsv.synthesis.specs import default_designs_dir, load_spec
+
+    spec = load_spec(default_designs_dir() / f"{name}.toml")
+    members = FAM.select(machs=[6, 10])
+    with threadpool_limits(2):
+        ref = design_lmi(members, spec).controller.D
+    gains = []
+    for tol in (1e-9, 1e-11):
+        gains.append(design_lmi(members, dataclasses.replace(spec, solver_options={"tol": tol})).controller.D)
+    with threadpool_limits(1):
+        gains.append(design_lmi(members, spec).controller.D)
+    for K in gains:
+        assert np.linalg.norm(K - ref) <= 1e-3 * np.linalg.norm(ref)
