@@ -18,8 +18,12 @@ def _run(cmd, **kw):
 
 @pytest.fixture(scope="module")
 def venv(tmp_path_factory):
-    """A fresh venv outside the repository with the wheel installed (its dependencies from this interpreter's
-    site-packages: --system-site-packages, so no download; the wheel itself with --no-deps)."""
+    """A fresh venv outside the repository with the wheel installed (--no-deps): its dependencies come from the
+    running interpreter's site-packages, named in a .pth file in the venv, so nothing is downloaded, however the
+    suite was started (system interpreter, venv, conda). --system-site-packages would reach the *base*
+    interpreter's site-packages, which inside a venv hold none of the dependencies. A .pth line only appends its
+    folder to sys.path (the .pth files there are not run), so the checkout's editable install stays out of it,
+    and the venv's own site-packages, with the wheel, come first."""
     tmp = tmp_path_factory.mktemp("wheel")
     try:
         import setuptools  # noqa: F401
@@ -31,13 +35,18 @@ def venv(tmp_path_factory):
     whl = next((tmp / "dist").glob("robust_hsv-*.whl"))
     from importlib.metadata import version
 
+    import site
+
     py = tmp / "venv" / "bin" / "python"
-    if tuple(int(x) for x in version("pip").split(".")[:2]) >= (22, 3):
-        # the venv without its own pip (ensurepip is 3 s); this interpreter's pip installs into it (--python)
-        _run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(tmp / "venv")])
+    new_pip = tuple(int(x) for x in version("pip").split(".")[:2]) >= (22, 3)
+    # without its own pip where this interpreter's pip can install into it (--python; ensurepip is 3 s)
+    _run([sys.executable, "-m", "venv", *(["--without-pip"] if new_pip else []), str(tmp / "venv")])
+    inner = _run([str(py), "-c", "import site; print(site.getsitepackages()[0])"]).stdout.strip()
+    outer = [p for p in site.getsitepackages() + [site.getusersitepackages()] if Path(p).is_dir()]
+    (Path(inner) / "_outer_site_packages.pth").write_text("".join(f"{p}\n" for p in outer))
+    if new_pip:
         _run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q", str(whl)])
     else:
-        _run([sys.executable, "-m", "venv", "--system-site-packages", str(tmp / "venv")])
         _run([str(py), "-m", "pip", "install", "--no-deps", "-q", str(whl)])
     return tmp, py
 
