@@ -1,5 +1,6 @@
 """The robust-hsv command line: output, files, and exit code 2 with one line for bad input."""
 
+import re
 import subprocess
 import sys
 
@@ -80,8 +81,51 @@ def test_compare_end_to_end(compare_run):
     assert not list(out.glob(".*tmp"))
 
 
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def _printed_agree(a: str, b: str, rel: float = 0.01) -> bool:
+    """Two printed numbers agree: within one unit of the last printed digit of the coarser, or within rel."""
+    def unit(t):
+        mant = t.lower().split("e")[0]
+        exp = int(t.lower().split("e")[1]) if "e" in t.lower() else 0
+        dec = len(mant.split(".")[1]) if "." in mant else 0
+        return 10.0 ** (exp - dec)
+
+    x, y = float(a), float(b)
+    return abs(x - y) <= max(unit(a), unit(b)) * (1 + 1e-9) or abs(x - y) <= rel * max(abs(x), abs(y))
+
+
+def _block_mismatches(committed: str, produced: str) -> list:
+    """Where two results blocks differ beyond the floating-point path: every word must be the same, every number
+    the same within one unit of its last printed digit or 1 % (the robust margins and exact margins print 3
+    significant digits; a change of 1e-9 in a gain can move a rounded digit, nothing more)."""
+    out = []
+    la, lb = committed.splitlines(), produced.splitlines()
+    if len(la) != len(lb):
+        return [f"{len(la)} lines committed, {len(lb)} produced"]
+    for a, b in zip(la, lb):
+        if _NUMBER.sub("#", a) != _NUMBER.sub("#", b):
+            out.append(f"words differ:\n  committed: {a[:300]}\n  produced:  {b[:300]}")
+            continue
+        bad = [(x, y) for x, y in zip(_NUMBER.findall(a), _NUMBER.findall(b)) if not _printed_agree(x, y)]
+        if bad:
+            out.append(f"numbers differ {bad[:5]} in: {a[:120]}")
+    return out
+
+
+def test_printed_numbers_agree_within_their_last_digit_and_no_further():
+    assert _printed_agree("4.6", "4.7") and _printed_agree("0.973", "0.974") and _printed_agree("1.2e-06", "1.3e-06")
+    assert not _printed_agree("4.6", "5.0") and not _printed_agree("23.0", "13.4")
+    assert _block_mismatches("| a | 4.6 | x |", "| a | 4.6 | x |") == []
+    assert _block_mismatches("| a | 4.6 | optimal |", "| a | 4.6 | inaccurate |")
+    assert _block_mismatches("| a | 23.0 |", "| a | 13.4 |")
+
+
 def test_the_readme_results_table_is_what_compare_produces(compare_run):
-    """README.md's results block is generated (robust-hsv compare --update-readme README.md); it must not drift."""
+    """README.md's results block is generated (robust-hsv compare --update-readme README.md); it must not drift.
+    Compared word for word, and number by number within the printed precision (issue 21: no test depends on the
+    floating-point path beyond a stated tolerance)."""
     from robust_hsv.report import README_BEGIN, README_END
 
     def block(text):
@@ -89,7 +133,9 @@ def test_the_readme_results_table_is_what_compare_produces(compare_run):
 
     produced = block(compare_run["readme"].read_text())
     committed = block((REPO / "README.md").read_text())
-    assert committed == produced, "README results table is stale: run `robust-hsv compare --update-readme README.md`"
+    bad = _block_mismatches(committed, produced)
+    assert not bad, ("README results table is stale: run `robust-hsv compare --update-readme README.md`\n"
+                     + "\n".join(bad[:10]))
 
 
 def test_check_exits_1_when_a_verdict_is_not_pass(tmp_path, capsys):

@@ -9,7 +9,7 @@ validation. Judging these numbers against requirements is
 from .margins import (BrokenLoop, Crossing, DiskMargin, ExactMargin, ExactMargins, crossings, delay_margin,
                       disk_margin, exact_margins, frequency_grid, peak_gain)
 
-from .norms import hinf_norm
+from .norms import hinf_norm, response_difference
 
-__all__ = ["hinf_norm", "BrokenLoop", "Crossing", "DiskMargin", "ExactMargin", "ExactMargins", "crossings", "delay_margin",
+__all__ = ["hinf_norm", "response_difference", "BrokenLoop", "Crossing", "DiskMargin", "ExactMargin", "ExactMargins", "crossings", "delay_margin",
            "disk_margin", "exact_margins", "frequency_grid", "peak_gain"]

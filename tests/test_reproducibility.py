@@ -1,0 +1,72 @@
+"""Every reference design is the same however many BLAS threads run (issue 21, item 5).
+
+Each reference spec is synthesized in two child processes, one with one BLAS thread and one with two, and the
+controllers' frequency responses are compared: within 1e-6 (relative), 1e-3 for an LMI design (the issue's
+bounds). Another BLAS kernel (OPENBLAS_CORETYPE) is not tried here: the machines set it where older OpenBLAS
+builds compute wrong results, and tests leave it alone; benchmarks/bench_reproducibility.py tries it.
+"""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import robust_hsv as rh
+from robust_hsv.analysis import response_difference
+from robust_hsv.synthesis.specs import reference_specs
+
+DESIGN = "import sys; from robust_hsv.cli import main; sys.exit(main(sys.argv[1:]))"
+OMEGA = np.logspace(-2, 3.5, 300)   # rad/s: below the pitch mode to above the actuator
+
+
+def build_in_child(out, **env):
+    """Start ``robust-hsv design --out OUT`` in a child process with these environment variables."""
+    e = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    e.update({k: str(v) for k, v in env.items()})
+    return subprocess.Popen([sys.executable, "-c", DESIGN, "design", "--out", str(out)], env=e,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def controllers(design):
+    return design.schedule if design.schedule else ((None, design.controller),)
+
+
+def differences(dir_a, dir_b) -> dict:
+    """design name -> (method, largest relative frequency-response difference over its controllers)."""
+    out = {}
+    for spec in reference_specs():
+        a = rh.load_design(dir_a / f"{spec.name}.json")
+        b = rh.load_design(dir_b / f"{spec.name}.json")
+        assert a.ok and b.ok, spec.name
+        out[spec.name] = (a.method, max(response_difference(Ka, Kb, OMEGA)
+                                        for (_, Ka), (_, Kb) in zip(controllers(a), controllers(b))))
+    return out
+
+
+def tolerance(method: str) -> float:
+    return 1e-3 if method == "lmi" else 1e-6
+
+
+@pytest.mark.xdist_group("children")
+def test_every_reference_design_is_the_same_with_one_or_two_blas_threads(tmp_path):
+    runs = {n: build_in_child(tmp_path / f"threads{n}", OPENBLAS_NUM_THREADS=n, OMP_NUM_THREADS=n) for n in (1, 2)}
+    for n, p in runs.items():
+        out, err = p.communicate(timeout=600)
+        assert p.returncode == 0, f"{n} thread(s): {err[-2000:]}"
+    diff = differences(tmp_path / "threads1", tmp_path / "threads2")
+    assert set(diff) == {s.name for s in reference_specs()}
+    bad = {k: v for k, (m, v) in diff.items() if not v <= tolerance(m)}
+    assert not bad, bad
+
+
+def test_response_difference_is_python_controls_frequency_response():
+    """A hand case: K1 = 1 / (s + 1), K2 = 1.01 / (s + 1): the difference is 1 % of the peak at every frequency."""
+    import control as ct
+
+    K1 = ct.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["u"], outputs=["y"])
+    K2 = ct.ss([[-1.0]], [[1.0]], [[1.01]], [[0.0]], inputs=["u"], outputs=["y"])
+    assert response_difference(K1, K2, np.logspace(-2, 2, 50)) == pytest.approx(0.01, rel=1e-9)
+    with pytest.raises(ValueError, match="differ in their signals"):
+        response_difference(K1, ct.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["v"], outputs=["y"]), [1.0])
