@@ -240,6 +240,11 @@ def _cmd_plants(args) -> int:
     from ._io import atomic_savefig
     from .plots import pole_map
 
+    out_dir = Path(args.out)
+    if out_dir.exists() and not out_dir.is_dir():   # said before the tables, not after them
+        from .errors import InputError
+
+        raise InputError(f"--out {args.out}: is a file; a folder for the pole map is expected")
     fam = family(args.machs, args.alpha0s, data=args.data)
     print(f"robust-hsv plants: {len(fam)} members from {fam.data.folder} (data identity {fam.data.identity[:12]})")
     for m in fam:
@@ -247,7 +252,7 @@ def _cmd_plants(args) -> int:
         print()
         print(t.format(f"{m.name} deg: pitch root {t.pitch.s.real:+.4f} rad/s, "
                        f"min elastic damping {100 * t.min_elastic_damping:.2f} %"))
-    out = Path(args.out) / "pole_map.png"
+    out = out_dir / "pole_map.png"
     fig = pole_map(fam)
     atomic_savefig(fig, out, dpi=130)
     print(f"\nwrote {out}")

@@ -202,12 +202,19 @@ class ModalBasis:
 
 
 def _as_A(sys_or_A) -> np.ndarray:
-    A = getattr(sys_or_A, "A", sys_or_A)
-    A = np.asarray(A, dtype=float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] < N_PLANT:
-        from .errors import InputError
+    from .errors import InputError
 
+    A = getattr(sys_or_A, "A", sys_or_A)
+    try:
+        A = np.asarray(A, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"expected a StateSpace or a square matrix of numbers, got {type(sys_or_A).__name__}") from None
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] < N_PLANT:
         raise InputError(f"expected a square A of at least {N_PLANT} states (the plant's first), got shape {A.shape}")
+    if not np.all(np.isfinite(A)):
+        bad = np.argwhere(~np.isfinite(A))[0]
+        raise InputError(f"A holds a non-finite entry ({A[tuple(bad)]} at row {bad[0]}, column {bad[1]}); "
+                         f"poles need a finite matrix")
     return A
 
 

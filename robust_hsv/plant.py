@@ -161,11 +161,29 @@ def plant_matrices(mach, alpha0=2.0, *, data=None):
     return A, B
 
 
+def _values(name: str, v, *, numbers: bool = True) -> tuple:
+    """A sequence (of real numbers) as a tuple; InputError naming the argument otherwise."""
+    if isinstance(v, (str, bytes)) or not hasattr(v, "__iter__") or (isinstance(v, np.ndarray) and v.ndim != 1):
+        raise InputError(f"{name} must be a sequence of numbers, e.g. [6, 10], got {v!r}")
+    out = tuple(v)
+    if not numbers:
+        return out
+    bad = [x for x in out if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating))
+           or not np.isfinite(x)]
+    if bad:
+        raise InputError(f"{name} must hold finite numbers, got {list(out)!r}")
+    return out
+
+
 def _normalize_stations(pd: PlantData, sensor_stations):
+    if isinstance(sensor_stations, np.ndarray) and sensor_stations.ndim == 0:
+        sensor_stations = sensor_stations.item()
     if sensor_stations is None:
         sensor_stations = (pd.vehicle.default_sensor_station_in,)
     elif np.isscalar(sensor_stations):
         sensor_stations = (sensor_stations,)
+    else:
+        sensor_stations = _values("sensor_stations", sensor_stations, numbers=False)   # check_station: each
     out = []
     for x in sensor_stations:
         x = check_station(pd, x)
@@ -340,8 +358,12 @@ class Family(Sequence):
     def alpha0s(self) -> tuple:
         return tuple(sorted({m.alpha0 for m in self.members}))
 
-    def at(self, mach, alpha0) -> Member:
+    def at(self, mach, alpha0=None) -> Member:
         """The member at (mach, alpha0); a ValueError lists the members held."""
+        ok = all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) for v in (mach, alpha0))
+        if not ok:
+            raise InputError(f"Family.at(mach, alpha0) takes a Mach number and an alpha0 in deg, got "
+                             f"at({mach!r}, {alpha0!r}); the family holds {[x.name for x in self.members]}")
         for m in self.members:
             if m.mach == float(mach) and m.alpha0 == float(alpha0):
                 return m
@@ -381,8 +403,8 @@ def family(machs=None, alpha0s=None, *, sensor_stations=None, data=None) -> Fami
         Members ordered by Mach, then alpha0.
     """
     pd = load_plant_data(data)
-    machs = pd.machs if machs is None else tuple(machs)
-    alpha0s = pd.schedule.grid_deg if alpha0s is None else tuple(alpha0s)
+    machs = pd.machs if machs is None else _values("machs", machs)
+    alpha0s = pd.schedule.grid_deg if alpha0s is None else _values("alpha0s", alpha0s)
     if not machs or not alpha0s:
         raise InputError("machs and alpha0s must each hold at least one value")
     for m in machs:

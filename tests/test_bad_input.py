@@ -387,8 +387,10 @@ def test_written_files_get_the_mode_a_plain_open_gives(tmp_path):
 
 @pytest.mark.parametrize("region", [{"decay_rate": 2.0}, {"decay_rate": 1e4}, {"max_frequency": 1e-3}])
 def test_an_empty_lmi_region_is_infeasible_not_failed(region):
-    """With the reference guaranteed-cost objective Clarabel breaks down on these regions; a feasibility pass
-    tells the empty region from a numerical failure, and nothing already set (scaling='balance') is suggested."""
+    """An empty region is 'infeasible', not 'failed': for the reference guaranteed-cost objective, phase one of
+    the central-path method proves it (its gap bound); for the cvxpy objectives (min_gain here), where Clarabel
+    breaks down on some of these regions, a feasibility pass tells the empty region from a numerical failure;
+    nothing already set (scaling='balance') is suggested."""
     import dataclasses
 
     from robust_hsv.synthesis.specs import load_spec, synthesize
@@ -401,7 +403,10 @@ def test_an_empty_lmi_region_is_infeasible_not_failed(region):
     spec = dataclasses.replace(base, region=dataclasses.replace(base.region, **region))
     d = synthesize(spec, rh.family())
     assert d.status is Status.INFEASIBLE, d.message
-    assert "feasibility pass" in d.message and "scaling='balance'" not in d.message
+    assert "phase one" in d.message and "scaling='balance'" not in d.message
+    d = synthesize(dataclasses.replace(spec, objective="min_gain", solver=None), rh.family())
+    assert d.status is Status.INFEASIBLE, d.message
+    assert "infeasible" in d.message and "scaling='balance'" not in d.message
 
 
 # ---------------------------------------------------------------- issue 14: compare's outputs

@@ -31,11 +31,16 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-__all__ = ["AffineLMI", "affine_lmis", "BarrierResult", "central_point", "strictly_feasible_point", "BarrierError"]
+__all__ = ["AffineLMI", "affine_lmis", "BarrierResult", "central_point", "strictly_feasible_point", "BarrierError",
+           "NoInterior"]
 
 
 class BarrierError(ArithmeticError):
     """Newton's method could not proceed (no descent direction, no feasible step)."""
+
+
+class NoInterior(BarrierError):
+    """Phase one found no point strictly inside every LMI; the message says how that was decided."""
 
 
 @dataclass(frozen=True)
@@ -102,6 +107,8 @@ class BarrierResult:
 
 def _newton_direction(H, g):
     """-H^-1 g with Jacobi scaling (H's diagonal spans many decades here); eigh where Cholesky fails."""
+    if not (np.all(np.isfinite(H)) and np.all(np.isfinite(g))):
+        raise BarrierError("the Newton system overflowed (the iterate approaches the LMIs' boundary without end)")
     dd = np.sqrt(np.maximum(np.diag(H), np.finfo(float).tiny))
     Hs = H / dd[:, None] / dd[None, :]
     gs = g / dd
@@ -210,11 +217,14 @@ def central_point(frame, x0, gap, *, tol=1e-10, max_steps=400) -> BarrierResult:
 
 
 def strictly_feasible_point(lmis, x0, *, shifted, max_steps=400):
-    """A point strictly inside every LMI, or None where the LMIs have no interior (proven by the gap bound).
+    """A point strictly inside every LMI; :class:`NoInterior` where there is none.
 
     Phase one: minimize s with ``S_L(x) + s I > 0`` for the LMIs named in
     ``shifted`` (the others must hold at x0 already), by the barrier method,
-    stopping as soon as s < 0.
+    stopping as soon as s < 0. No interior is decided by the gap bound
+    (s* >= s(t) - nu / t > 0: proven), or where s falls below 1e-12 of its
+    start without crossing 0 (the infimum of s is 0: the LMIs hold at best
+    on their boundary, as a homogeneous set of LMIs does at x = 0).
     """
     x0 = np.asarray(x0, dtype=float)
     m = len(x0)
@@ -238,12 +248,21 @@ def strictly_feasible_point(lmis, x0, *, shifted, max_steps=400):
 
     t = 1.0 / max(s0, 1e-12)
     steps = 0
+    start = z[-1]
     while steps < max_steps:
-        r = _center(lin, aug, z, 1.0 / t, 1e-6, max_steps, steps, stop=lambda zz: zz[-1] < 0)
+        try:
+            r = _center(lin, aug, z, 1.0 / t, 1e-6, max_steps, steps, stop=lambda zz: zz[-1] < 0)
+        except BarrierError as exc:
+            raise NoInterior(f"phase one stopped with the worst LMI violation at {z[-1]:.3g} (from {start:.3g}): "
+                             f"{exc}") from None
         z, steps = r.x, r.newton_steps
         if z[-1] < 0:
             return z[:m]
-        if z[-1] - nu / t > 0:     # s* >= s(t) - nu / t > 0: no interior
-            return None
+        if z[-1] - nu / t > 0:
+            raise NoInterior(f"phase one's gap bound proves it: the worst LMI violation is at least "
+                             f"{z[-1] - nu / t:.3g} everywhere")
+        if z[-1] < 1e-12 * start:
+            raise NoInterior(f"phase one drives the worst LMI violation from {start:.3g} to {z[-1]:.3g} but not "
+                             f"below 0: at best the LMIs hold on their boundary")
         t *= 8.0
     raise BarrierError(f"phase one did not end in {max_steps} Newton steps")

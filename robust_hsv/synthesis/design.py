@@ -234,6 +234,29 @@ def _controller_dict(K) -> dict:
             "states": list(K.state_labels), "inputs": list(K.input_labels), "outputs": list(K.output_labels)}
 
 
+def _digests(obj: dict) -> dict:
+    """SHA-256 of each controller field as written in the file (plain JSON), the schedule's included.
+
+    What the file's status and diagnostics vouch for; a field edited afterwards no longer matches.
+    """
+    import hashlib
+
+    parts = {}
+    ctrls = [("controller", obj.get("controller"))] + [(f"schedule[{i}].controller", e.get("controller"))
+                                                       for i, e in enumerate(obj.get("schedule") or [])
+                                                       if isinstance(e, dict)]
+    for where, c in ctrls:
+        if not isinstance(c, dict):
+            continue
+        for k in ("A", "B", "C", "D", "states", "inputs", "outputs"):
+            text = json.dumps(c.get(k), sort_keys=True, separators=(",", ":"))
+            parts[f"{where}.{k}"] = hashlib.sha256(text.encode()).hexdigest()
+    for i, e in enumerate(obj.get("schedule") or []):
+        if isinstance(e, dict):
+            parts[f"schedule[{i}].mach"] = hashlib.sha256(json.dumps(e.get("mach")).encode()).hexdigest()
+    return parts
+
+
 def design_to_dict(d: Design) -> dict:
     ctrl = _controller_dict(d.controller) if d.controller is not None else None
     out = {
@@ -250,6 +273,8 @@ def design_to_dict(d: Design) -> dict:
     }
     if d.schedule:
         out["schedule"] = [{"mach": m, "controller": _controller_dict(K)} for m, K in d.schedule]
+    if ctrl is not None:
+        out["controller_digest"] = _digests(json.loads(json.dumps(out)))
     return out
 
 
@@ -347,6 +372,17 @@ def load_design(path, *, data=None, check_identity: bool = True) -> Design:
             raise DesignFileError(f"{path}: field 'schedule' must be a list of {{mach, controller}} objects")
         schedule = tuple((float(e["mach"]), _controller_from(e.get("controller"), path, f"schedule[{i}].controller"))
                          for i, e in enumerate(sch))
+    if ctrl is not None:   # the controller must be the one the status and diagnostics vouch for
+        saved = obj.get("controller_digest")
+        if not isinstance(saved, dict):
+            raise DesignFileError(f"{path}: no 'controller_digest': nothing says that the controller is the one its "
+                                  f"status ({obj['status']}) and diagnostics were computed for; re-run the design")
+        now = _digests(obj)
+        changed = sorted(k for k in set(saved) | set(now) if saved.get(k) != now.get(k))
+        if changed:
+            raise DesignFileError(f"{path}: the controller was edited after the design was made ({', '.join(changed)} "
+                                  f"no longer match the file's controller_digest); its status and diagnostics do not "
+                                  f"vouch for it: re-run the design")
     m = obj["model"]
     try:
         model = DesignModelInfo(

@@ -40,7 +40,7 @@ from threadpoolctl import threadpool_limits
 from .registry import register_method
 from ..scaling import balancing_scaling, identity_scaling
 from ..uncertainty.polytope import Polytope
-from ._barrier import BarrierError, affine_lmis, central_point, strictly_feasible_point
+from ._barrier import BarrierError, NoInterior, affine_lmis, central_point, strictly_feasible_point
 from ._cvxpy import solve
 from .common import (
     SynthesisInputError, check_common_fields, design_result, is_positive_number, model_info, pick_members,
@@ -442,16 +442,15 @@ def _central_cost(spec, Asc, Bsc, channel, cost, diag, result):
             _, lmis, x0, _ = frame(np.concatenate([np.eye(n)[np.triu_indices(n)] * min(1.0, bound / 2), np.zeros(n)]))
             shifted = {L.name for L in lmis if not L.name.startswith("X ")}
             start = strictly_feasible_point(lmis, x0, shifted=shifted, max_steps=steps)
-            r = None if start is None else central_point(frame, start, float(spec.cost_gap), max_steps=steps,
-                                                         tol=float(opts.get("tol", 1e-10)))
+            r = central_point(frame, start, float(spec.cost_gap), max_steps=steps, tol=float(opts.get("tol", 1e-10)))
+    except NoInterior as exc:
+        diag.update(solver="central_path", solver_status="infeasible", solver_time_s=time.perf_counter() - t1)
+        return result(Status.INFEASIBLE, msg=f"infeasible: no point lies strictly inside every LMI with X < "
+                                             f"{bound:g} I ({exc})")
     except BarrierError as exc:
         diag.update(solver="central_path", solver_status="failed", solver_time_s=time.perf_counter() - t1)
         return result(Status.FAILED, msg=f"the central-path solve failed: {exc}. Try a smaller lyapunov_bound, a "
                                          f"larger cost_gap or fewer elastic modes in the design model")
-    if r is None:
-        diag.update(solver="central_path", solver_status="infeasible", solver_time_s=time.perf_counter() - t1)
-        return result(Status.INFEASIBLE, msg=f"infeasible: no point lies strictly inside every LMI with X < "
-                                             f"{bound:g} I (phase one's gap bound proves it)")
     X, Y = frame.unpack(r.x)
     f = float(np.trace(np.linalg.inv(X)))
     nu = sum(L.size for L in lmis)
