@@ -112,6 +112,7 @@ class RunFolder:
             raise InputError(f"{flag} is empty: name a folder for the report (default: ./report)")
         self.out = Path(out)
         self.committed = False
+        self._lock = None
         if self.out.exists() and not self.out.is_dir():
             raise InputError(f"{flag} {self.out}: is a file, not a folder; name a folder for the report")
         if self.out.is_dir():
@@ -124,6 +125,7 @@ class RunFolder:
                     "(or a former report folder)")
         try:
             self.out.parent.mkdir(parents=True, exist_ok=True)
+            self._lock = _lock(self.out.parent / f".{self.out.name}.lock", flag, self.out)
             self.stage = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.new-", dir=self.out.parent))
         except OSError as exc:
             raise InputError(f"{flag} {self.out}: cannot write there ({exc.strerror or exc})") from None
@@ -154,6 +156,63 @@ class RunFolder:
     def __enter__(self):
         return self
 
+    def release(self):
+        """Let another run write this report (the lock is also released when the process ends, however)."""
+        if self._lock is not None:
+            self._lock.close()
+            self._lock = None
+
     def __exit__(self, exc_type, exc, tb):
         self.discard()
+        self.release()
         return False
+
+
+def _lock(path: Path, flag, out):
+    """An exclusive lock on ``path`` (kept open); InputError when another process holds it.
+
+    flock: the kernel releases it when the holder ends, even by SIGKILL, so a killed run never blocks the
+    next one. The lock file is removed when the run releases it (a killed run leaves it, unlocked); a lock
+    taken on a file that was removed meanwhile is taken again on the new one. None where the platform has
+    no flock.
+    """
+    from .errors import InputError
+
+    try:
+        import fcntl
+    except ImportError:   # not POSIX: no lock
+        return None
+    for _ in range(5):
+        f = open(path, "a+")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            who = f.read().strip()
+            f.close()
+            raise InputError(f"{flag} {out}: another robust-hsv run is writing this report now (lock {path}"
+                             f"{', process ' + who if who else ''}); wait for it to end or name another folder") from None
+        try:
+            same = os.fstat(f.fileno()).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            f.seek(0)
+            f.truncate()
+            f.write(f"{os.getpid()}\n")
+            f.flush()
+            return _Lock(f, path)
+        f.close()
+    raise InputError(f"{flag} {out}: could not take the lock {path} (it keeps being replaced)")
+
+
+class _Lock:
+    def __init__(self, f, path):
+        self.f, self.path = f, path
+
+    def close(self):
+        try:
+            os.unlink(self.path)   # while still holding it: a run that opens it now sees a removed file and retries
+        except FileNotFoundError:
+            pass
+        self.f.close()

@@ -162,7 +162,7 @@ def _cmd_compare(args, keep=None, argv=()) -> int:
         print(f"robust-hsv compare: {len(specs)} designs on {len(fam)} members "
               f"(Mach {', '.join(f'{m:g}' for m in fam.machs)}; alpha0 {', '.join(f'{a:g}' for a in fam.alpha0s)} "
               "deg)", file=sys.stderr)
-        from .parallel import free_cores, process_pool
+        from .parallel import free_cores, process_pool, stop_pool
         from .runs import run_designs
 
         jobs = min(args.jobs if args.jobs is not None else free_cores(), len(specs))
@@ -173,9 +173,12 @@ def _cmd_compare(args, keep=None, argv=()) -> int:
         try:
             results = run_designs(specs, full, fam, robust=not args.no_robust, figures_dir=figdir, executor=pool,
                                   progress=_progress)
-        finally:
+        except BaseException:   # Ctrl-C or an error: no worker goes on with a design nobody waits for
             if pool is not None:
-                pool.shutdown(cancel_futures=True)
+                stop_pool(pool)
+            raise
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
         done = {r.name: r for r in results}
         reports, failed, skipped, timings, fig_names = [], [], [], [], []
         for spec in specs:   # in the specs' order, whatever order they finished in

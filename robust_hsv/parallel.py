@@ -20,7 +20,7 @@ import os
 
 from .errors import InputError
 
-__all__ = ["InProcessExecutor", "run_map", "chunks", "free_cores", "process_pool", "check_executor"]
+__all__ = ["InProcessExecutor", "run_map", "chunks", "free_cores", "process_pool", "check_executor", "stop_pool"]
 
 
 class InProcessExecutor(cf.Executor):
@@ -86,7 +86,43 @@ def process_pool(max_workers: int | None = None):
     n = free_cores() if max_workers is None else int(max_workers)
     if n < 2:
         return None
-    return cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+    return cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
+                                  initializer=_watch_parent, initargs=(os.getpid(),))
+
+
+def _watch_parent(parent_pid: int, period_s: float = 0.5):
+    """In a worker: end this process when its parent is gone (killed, even by SIGKILL, which no handler sees).
+
+    A daemon thread polls the parent's pid; an orphan is re-parented, so its parent pid changes.
+    """
+    import threading
+    import time
+
+    def watch():
+        while True:
+            time.sleep(period_s)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="robust-hsv-parent-watch").start()
+
+
+def stop_pool(pool) -> None:
+    """Stop a process pool now: pending work cancelled, running workers terminated (an interrupted run).
+
+    ``shutdown`` alone would wait for the running designs to finish; Python 3.14 has
+    ``terminate_workers()``, older versions keep the worker processes in ``_processes``.
+    """
+    terminate = getattr(pool, "terminate_workers", None)
+    if terminate is not None:
+        terminate()
+        return
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.join(5)
 
 
 # ----------------------------------------------------------------------------- pickling control.StateSpace

@@ -1,5 +1,7 @@
 """Bad input, all in one place: each a clear error naming the file, block, argument or value."""
 
+import os
+
 import numpy as np
 import re
 
@@ -537,3 +539,135 @@ def test_issue_14_cases_each_have_a_test():
         fname, test = ref.split("::")
         names = {n.name for n in ast.walk(ast.parse((here / fname).read_text())) if isinstance(n, ast.FunctionDef)}
         assert test in names, f"{case!r}: {ref} does not exist"
+
+
+# ---------------------------------------------------------------- issue 21, item 6: the cases left open
+
+def test_an_edited_controller_is_refused_naming_what_changed(tmp_path):
+    """A design file's controller gain edited by hand (x10) still stabilizes its design model, so the status it
+    carries would pass the re-check; the digest of the controller the evidence was computed for catches it."""
+    import json
+
+    from robust_hsv.synthesis.design import DesignFileError
+    from robust_hsv.synthesis.specs import load_spec, synthesize
+
+    from conftest import DESIGNS
+
+    d = synthesize(load_spec(DESIGNS / "lqr_m6.toml"), rh.family(machs=[6]))
+    p = rh.save_design(d, tmp_path / "d.json")
+    assert rh.load_design(p).status is d.status            # untouched: loads as it was saved
+    obj = json.loads(p.read_text())
+    obj["controller"]["D"] = [[10.0 * x for x in obj["controller"]["D"][0]]]
+    p.write_text(json.dumps(obj))
+    with pytest.raises(DesignFileError, match=r"controller was edited .*\(controller\.D no longer match"):
+        rh.load_design(p)
+    del obj["controller_digest"]
+    p.write_text(json.dumps(obj))
+    with pytest.raises(DesignFileError, match="no 'controller_digest'"):
+        rh.load_design(p)
+
+
+def test_a_second_compare_into_the_same_folder_is_refused_while_the_first_runs(tmp_path, capsys):
+    from robust_hsv._io import RunFolder
+
+    out = tmp_path / "rep"
+    with RunFolder(out):   # the first run, still writing
+        rc, _, err = _cli(["compare", "--designs", "lqr_m6", "--no-robust", "--no-figures", "--out", str(out)], capsys)
+        assert rc == 2 and "another robust-hsv run is writing this report now" in err and str(os.getpid()) in err
+        assert len(err.strip().splitlines()) == 1
+    with RunFolder(out):   # released: the next run may write
+        pass
+    assert sorted(p.name for p in tmp_path.iterdir()) == []   # no lock file and no staging folder left
+
+
+def _children(pid: int) -> set:
+    """The pids whose parent is ``pid`` (Linux /proc)."""
+    out = set()
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as f:
+                    if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        out.add(int(d))
+            except (OSError, IndexError, ValueError):
+                pass
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the process table from /proc (Linux)")
+@pytest.mark.parametrize("how", ["SIGKILL", "SIGINT"])
+def test_no_worker_outlives_a_killed_or_interrupted_compare(tmp_path, how):
+    """compare's worker processes end within a few seconds of their parent: killed (SIGKILL, which no handler
+    sees: each worker watches its parent) or interrupted (SIGINT: the parent stops the pool)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-c", "import sys; from robust_hsv.cli import main; sys.exit(main(sys.argv[1:]))",
+           "compare", "--designs", "lqr_m6,hinf_state_m6", "--jobs", "2", "--no-figures", "--out", str(tmp_path / "r")]
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        workers, t0 = set(), time.monotonic()
+        while time.monotonic() - t0 < 60 and len(workers) < 2:
+            workers = {c for c in _children(p.pid) if "spawn_main" in open(f"/proc/{c}/cmdline").read()}
+            time.sleep(0.2)
+        assert len(workers) >= 2, "the workers did not start"
+        time.sleep(1.0)   # inside their designs
+        os.kill(p.pid, getattr(signal, how))
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 10 and any(_alive(w) for w in workers):
+            time.sleep(0.2)
+        left = [w for w in workers if _alive(w)]
+        assert not left, f"workers {left} outlived their parent ({how})"
+        if how == "SIGINT":
+            assert p.wait(timeout=30) == 130
+            assert "interrupted" in p.stderr.read()
+    finally:
+        if p.poll() is None:
+            p.kill()
+        p.wait()
+
+
+def test_wrong_types_give_one_line_errors():
+    with pytest.raises(ValueError, match=r"machs must be a sequence of numbers, e\.g\. \[6, 10\], got 6"):
+        rh.family(machs=6)
+    with pytest.raises(ValueError, match=r"alpha0s must hold finite numbers"):
+        rh.family(alpha0s=[0, float("nan")])
+    fam = rh.family(machs=[6], alpha0s=[2])
+    with pytest.raises(ValueError, match=r"Family\.at\(mach, alpha0\) takes a Mach number and an alpha0 in deg, "
+                                         r"got at\('x', None\)"):
+        fam.at("x")
+    with pytest.raises(ValueError, match=r"got at\(6, 'x'\)"):
+        fam.at(6, "x")
+    A = rh.plant(6).A.copy()
+    A[3, 4] = np.nan
+    with pytest.raises(ValueError, match=r"non-finite entry \(nan at row 3, column 4\)"):
+        rh.classify_poles(A)
+    # a 0-d array is a number (numpy's own convention); a 2-d one is not a list of stations
+    np.testing.assert_array_equal(rh.plant(6, sensor_stations=np.array(735.0)).C, rh.plant(6, sensor_stations=735.0).C)
+    with pytest.raises(ValueError, match="sensor_stations must be a sequence of numbers"):
+        rh.plant(6, sensor_stations=np.array([[735.0]]))
+
+
+@pytest.mark.parametrize("method", ["lqr", "hinf_state", "lmi"])
+def test_a_weight_table_given_as_true_is_refused(method):
+    from robust_hsv.synthesis.specs import SpecFileError, spec_from_dict
+
+    with pytest.raises(SpecFileError, match=r"t\.toml: spec 'x': Q must be a table of weights .*got True"):
+        spec_from_dict({"name": "x", "method": method, "Q": True}, "t.toml")
+
+
+def test_plants_out_naming_a_file_is_refused_before_the_tables(tmp_path, capsys):
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    rc, out, err = _cli(["plants", "--machs", "6", "--alpha0s", "2", "--out", str(f)], capsys)
+    assert rc == 2 and out == "" and "is a file; a folder for the pole map is expected" in err
