@@ -126,8 +126,10 @@ def test_a_failed_backoff_resolve_does_not_leave_its_iterate(monkeypatch):
     import robust_hsv.synthesis.lmi as lmi_mod
     from robust_hsv.synthesis._cvxpy import SolveResult
 
-    spec = dict(name="b", members=((6.0, 2.0),), region=PoleRegion(decay_rate=0.1), objective="min_gain")
+    # the problem of test_one_gain_for_all_members_in_the_region, which Clarabel solves on every machine tried
+    spec = dict(name="b", region=PoleRegion(decay_rate=0.3), objective="min_gain")
     ref = design_lmi(FAM, LMISpec(**spec, backoff=0.0))
+    assert ref.ok, ref.message   # the first solve must give a gain for the test to mean anything
     real = lmi_mod.solve
     calls = []
 
