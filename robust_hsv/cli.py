@@ -87,7 +87,7 @@ def _load_specs(args):
 
 
 def _cmd_design(args) -> int:
-    from . import family
+    from .plant import family
     from .synthesis import save_design
     from .synthesis.specs import default_designs_dir, spec_stations, synthesize
 
@@ -125,12 +125,11 @@ def _cmd_compare(args, keep=None, argv=()) -> int:
     import json
     import time
 
-    from . import family
+    from .plant import family
     from ._io import RunFolder, atomic_write_text
     from .report import (check_readme, comparison_rows, format_table, run_manifest, timings_csv, update_readme,
                          write_tables)
-    from .synthesis.specs import SpecFileError, default_designs_dir, reference_specs, spec_stations, synthesize
-    from .validation import validate
+    from .synthesis.specs import SpecFileError, default_designs_dir, reference_specs, spec_stations
 
     t0 = time.perf_counter()
     started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
@@ -239,7 +238,8 @@ def _cmd_compare(args, keep=None, argv=()) -> int:
 
 
 def _cmd_plants(args) -> int:
-    from . import classify_poles, family
+    from .modes import classify_poles
+    from .plant import family
     from ._io import atomic_savefig
     from .plots import pole_map
 

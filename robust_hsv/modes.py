@@ -32,7 +32,6 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 
-from .data import N_MODES
 from .layout import ACTUATOR, ETA, N_STATES
 
 __all__ = ["PoleKind", "Pole", "ModeTable", "ModalBasis", "modal_basis", "classify_poles"]
@@ -191,14 +190,6 @@ class ModalBasis:
         """Open-loop modal coordinates of plant-state vectors (columns of ``x``, 21 rows)."""
         return self.inverse @ (x / self.scale[:, None] if x.ndim == 2 else x / self.scale)
 
-    def group_masks(self) -> dict:
-        """Boolean masks over the 21 eigenvalues, one per (kind, mode) group."""
-        kinds = np.array([k.value for k in self.kinds])
-        modes = np.array([-1 if m is None else m for m in self.modes])
-        g = {("elastic", j): (kinds == "elastic") & (modes == j) for j in range(1, N_MODES + 1)}
-        for k in ("pitch", "plunge", "actuator"):
-            g[(k, None)] = kinds == k
-        return g
 
 
 def _as_A(sys_or_A) -> np.ndarray:
@@ -216,15 +207,6 @@ def _as_A(sys_or_A) -> np.ndarray:
         raise InputError(f"A holds a non-finite entry ({A[tuple(bad)]} at row {bad[0]}, column {bad[1]}); "
                          f"poles need a finite matrix")
     return A
-
-
-def _pair_partner(lam: np.ndarray, k: int, used) -> int | None:
-    """Index of the complex conjugate of lam[k] among unused eigenvalues."""
-    cand = [i for i in range(len(lam)) if i != k and i not in used]
-    if not cand or abs(lam[k].imag) <= _IMAG_TOL * max(1.0, abs(lam[k])):
-        return None
-    d = [abs(lam[i] - np.conj(lam[k])) for i in cand]
-    return cand[int(np.argmin(d))]
 
 
 def modal_basis(sys_or_A) -> ModalBasis:

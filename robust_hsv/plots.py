@@ -13,7 +13,8 @@ import numpy as np
 from .errors import InputError
 from .modes import PoleKind, classify_poles
 
-__all__ = ["pole_map", "station_sweep_plot", "rms_deflection_plot"]
+__all__ = ["pole_map", "closed_loop_pole_map", "loop_bode_nichols", "disturbance_responses", "robust_margin_bars",
+           "station_sweep_plot", "rms_deflection_plot"]
 
 
 def pole_map(fam, *, nominal_alpha0=None, title="Open-loop poles (paper Fig. 8)"):

@@ -47,9 +47,8 @@ class StateScaling:
 
     def matrices(self, A, B, C, D):
         """Scaled (A, B, C, D)."""
-        self._check(A.shape[0])
-        d = self.d
-        return A * (d[None, :] / d[:, None]), B / d[:, None], C * d[None, :], D
+        As, Bs = self.state_matrices(A, B)
+        return As, Bs, C * self.d[None, :], D
 
     def packed(self, M: np.ndarray, nx: int) -> np.ndarray:
         """Scale a packed ``[[A, B], [C, D]]`` matrix whose first ``nx`` rows/columns are states."""
@@ -69,8 +68,11 @@ class StateScaling:
         """State-feedback gain in physical states from one designed on scaled states."""
         return np.asarray(K_scaled) / self.d[None, :]
 
-    def inverse(self) -> "StateScaling":
-        return StateScaling(1.0 / self.d)
+    def state_matrices(self, A, B):
+        """Scaled (A, B): ``D^-1 A D``, ``D^-1 B``."""
+        self._check(np.shape(A)[0])
+        d = self.d
+        return np.asarray(A) * (d[None, :] / d[:, None]), np.asarray(B) / d[:, None]
 
 
 def identity_scaling(n: int) -> StateScaling:

@@ -264,9 +264,9 @@ def lyapunov_covariance(A, B) -> tuple:
     if not absc < 0:
         raise InputError(f"the system is not stable (spectral abscissa {absc:+.3g} 1/s): no steady-state RMS; "
                          "close the loop first, or take the open loop's stable part (stable_part)")
-    d = balancing_scaling([A]).d
-    As = A * (d[None, :] / d[:, None])
-    Bs = B / d[:, None]
+    S = balancing_scaling([A])
+    d = S.d
+    As, Bs = S.state_matrices(A, B)
     Q = Bs @ Bs.T
     Ps = scipy.linalg.solve_continuous_lyapunov(As, -Q)
     Ps = (Ps + Ps.T) / 2

@@ -531,7 +531,7 @@ def exact_margins(loop: BrokenLoop, *, max_gain_db: float = 40.0, gain_step_db: 
     n_g = int(math.ceil(max_gain_db / gain_step_db)) + 1
     n_p = int(math.ceil(180.0 / phase_step_deg)) + 1
 
-    def edge(c_of, ts, unit):
+    def edge(c_of, ts):
         e = _edge(loop, c_of, ts, tol)
         if e is None:
             return ExactMargin(math.copysign(math.inf, ts[-1]))
@@ -542,7 +542,7 @@ def exact_margins(loop: BrokenLoop, *, max_gain_db: float = 40.0, gain_step_db: 
         return ExactMargin(float(0.5 * (lo + hi)), complex(lam[k]), k, c)
 
     gains = lambda g: 10.0 ** (np.asarray(g) / 20.0)  # noqa: E731
-    up = edge(gains, np.linspace(0.0, max_gain_db, n_g), "dB")
-    down = edge(gains, np.linspace(0.0, -max_gain_db, n_g), "dB")
-    ph = edge(lambda p: np.exp(-1j * np.radians(p)), np.linspace(0.0, 180.0, n_p), "deg")
+    up = edge(gains, np.linspace(0.0, max_gain_db, n_g))
+    down = edge(gains, np.linspace(0.0, -max_gain_db, n_g))
+    ph = edge(lambda p: np.exp(-1j * np.radians(p)), np.linspace(0.0, 180.0, n_p))
     return ExactMargins(up, down, ph)

@@ -39,13 +39,6 @@ SB10AD_INFO = {
 }
 
 
-def _sb10ad_once(n, m, np_, ncon, nmeas, gamma, A, B, C, D, job, gtol):
-    import slycot
-
-    out = slycot.sb10ad(n, m, np_, ncon, nmeas, gamma, A, B, C, D, job=job, gtol=gtol)
-    return tuple(np.asarray(x) if not np.isscalar(x) else x for x in out)
-
-
 def _sb10ad_bracketed(A, B, C, D, ncon, nmeas, gamma0, gamma_max, gtol):
     """sb10ad job=1 from a finite gamma, raising the start by decades while it is 'too small' (info 6)."""
     import slycot

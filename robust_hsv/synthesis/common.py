@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["SynthesisInputError", "check_common_fields", "design_result", "model_info", "static_gain", "pick_member", "pick_members", "pbh_uncontrollable", "pbh_unobservable", "pbh_sigmas", "timer",
-           "state_weights", "check_state_feedback_pairs", "riccati_residual"]
+           "state_weights", "check_state_feedback_pairs", "riccati_residual", "geometric_bisection"]
 
 
 class SynthesisInputError(InputError):
@@ -62,7 +62,7 @@ def pbh_sigmas(A, B) -> list:
 
     n = A.shape[0]
     S = balancing_scaling(A)
-    Ab, Bb = A * (S.d[None, :] / S.d[:, None]), B / S.d[:, None]
+    Ab, Bb = S.state_matrices(A, B)
     nrm = np.linalg.norm(Bb, axis=0, keepdims=True)
     if Bb.size == 0 or not np.any(nrm):
         return [(complex(lam), 0.0) for lam in np.linalg.eigvals(Ab)]
@@ -259,6 +259,26 @@ def design_result(spec, method: str, info, diag: dict, data_identity: str):
         return Design(spec.name, method, ctrl, info, spec.to_dict(), status, diag, msg, data_identity)
 
     return result
+
+
+def geometric_bisection(admissible, lo: float, hi: float, rtol: float) -> tuple:
+    """Bisect on a log scale between an inadmissible ``lo`` and an admissible ``hi`` until hi / lo <= 1 + rtol.
+
+    The one gamma bisection of the H-infinity designs (state feedback, the LQG's H-infinity filter).
+
+    Returns
+    -------
+    (hi, calls) : the smallest admissible value found and how many times ``admissible`` was called.
+    """
+    calls = 0
+    while hi / lo > 1 + rtol:
+        mid = math.sqrt(hi * lo)
+        calls += 1
+        if admissible(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi, calls
 
 
 def static_gain(F, states, name: str):

@@ -45,8 +45,8 @@ from .registry import register_method
 from ..scaling import balancing_scaling
 from ._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, run_with_timeout
 from .common import (
-    SynthesisInputError, check_common_fields, check_state_feedback_pairs, design_result, model_info, pick_member,
-    riccati_residual, state_weights, static_gain, timer,
+    SynthesisInputError, check_common_fields, check_state_feedback_pairs, design_result, geometric_bisection,
+    model_info, pick_member, riccati_residual, state_weights, static_gain, timer,
 )
 from .design import Design, Status
 from ..analysis.norms import hinf_norm
@@ -202,14 +202,8 @@ def _bisect(A, G2, G1, Q, gamma0, gamma_max, gtol):
         hi, lo = lo, lo / 10
         if lo < 1e-9:
             return hi, solves
-    while hi / lo > 1 + gtol:
-        mid = math.sqrt(hi * lo)
-        solves += 1
-        if _solve(A, G2, G1, Q, mid) is not None:
-            hi = mid
-        else:
-            lo = mid
-    return hi, solves
+    hi, calls = geometric_bisection(lambda g: _solve(A, G2, G1, Q, g) is not None, lo, hi, gtol)
+    return hi, solves + calls
 
 
 def design_hinf_state(members, spec: HinfStateSpec) -> Design:

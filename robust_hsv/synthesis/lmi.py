@@ -301,8 +301,7 @@ def design_lmi(members, spec: LMISpec) -> Design:
     use = _extreme(dms) if spec.vertices == "extreme" else list(range(len(dms)))
     S = balancing_scaling([d.sys.A for d in dms]) if spec.scaling == "balance" else identity_scaling(len(states))
     d = S.d
-    Asc = [dms[i].sys.A * (d[None, :] / d[:, None]) for i in use]
-    Bsc = [dms[i].sys.B / d[:, None] for i in use]
+    Asc, Bsc = zip(*(S.state_matrices(dms[i].sys.A, dms[i].sys.B) for i in use))
     channel = None
     if spec.hinf is not None:
         Bw, Cz, Dzu = _hinf_channel(spec, list(states))

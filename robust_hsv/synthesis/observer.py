@@ -40,7 +40,7 @@ import scipy.linalg
 
 from ..scaling import balancing_scaling
 from ..sensors import sensor_names
-from .common import SynthesisInputError, check_common_fields, pick_member, riccati_residual, timer
+from .common import SynthesisInputError, check_common_fields, geometric_bisection, pick_member, riccati_residual, timer
 from .design import Design, DesignModelInfo, Status
 from .hinf_state import disturbance_columns
 from .models import design_model
@@ -250,13 +250,7 @@ def _hinf_filter_gamma_min(A, C, F, W, V, *, rtol=1e-3):
     hi, lo = _GAMMA_CAP * scale, 1e-6 * scale
     if _hinf_filter(A, C, F, W, V, hi) is None:
         raise np.linalg.LinAlgError("no admissible H-infinity filter even at a very large gamma")
-    while hi / lo > 1 + rtol:
-        mid = math.sqrt(hi * lo)
-        if _hinf_filter(A, C, F, W, V, mid) is None:
-            lo = mid
-        else:
-            hi = mid
-    return hi
+    return geometric_bisection(lambda g: _hinf_filter(A, C, F, W, V, g) is not None, lo, hi, rtol)[0]
 
 
 register_method("lqg", LQGSpec, design_lqg,

@@ -610,7 +610,7 @@ class TuningProblem:
         from ..loops import measurement_matrices
         from ..modes import modal_basis
         from ..analysis.margins import BrokenLoop, frequency_grid
-        from ..validation.requirements import Requirements
+        from ..requirements import Requirements
 
         self.spec = spec
         self.params = tuple(dataclasses.replace(p, start=float(starts[p.name])) if starts and p.name in starts else p

@@ -29,7 +29,7 @@ from .actuator import ActuatorMetric, ActuatorResult, disturbance_response
 from .margins import LoopMargins, MarginsMetric, ModeStabilization, judge_loop, loop_grid
 from .metric import Column, MemberContext, Metric
 from .report import ElasticModeResult, MemberResult, ValidationReport
-from .requirements import FAIL, WARN, Finding, Limits, Requirements
+from ..requirements import FAIL, WARN, Finding, Limits, Requirements
 from .robust import RobustMetric, RobustResult
 from .stability import ElasticMode, ModesResult, StabilityMetric
 from .turbulence import TurbulenceMetric, TurbulenceResult

@@ -10,7 +10,7 @@ import scipy.linalg
 
 from ..layout import state_index
 from .metric import Column, Metric
-from .requirements import WARN, Finding, Limits
+from ..requirements import WARN, Finding, Limits
 
 __all__ = ["ActuatorResult", "ActuatorMetric", "disturbance_response"]
 

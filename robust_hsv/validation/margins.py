@@ -32,7 +32,7 @@ import numpy as np
 from ..analysis.margins import (BrokenLoop, crossings, delay_margin, disk_margin, exact_margins, frequency_grid,
                                 peak_gain)
 from .metric import Column, Metric
-from .requirements import WARN, Finding, Requirements
+from ..requirements import WARN, Finding, Requirements
 
 __all__ = ["ModeStabilization", "LoopMargins", "judge_loop", "MarginsMetric", "loop_grid"]
 

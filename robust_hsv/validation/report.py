@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .requirements import FAIL, Limits, Requirements
+from ..requirements import FAIL, Limits, Requirements
 
 __all__ = ["ElasticModeResult", "MemberResult", "ValidationReport", "BASE_COLUMNS"]
 

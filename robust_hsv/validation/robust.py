@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import InputError
 from .metric import Column, Metric
-from .requirements import WARN, Finding
+from ..requirements import WARN, Finding
 
 __all__ = ["RobustResult", "RobustMetric"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .metric import Column, Metric
-from .requirements import FAIL, Finding
+from ..requirements import FAIL, Finding
 
 __all__ = ["ElasticMode", "ModesResult", "StabilityMetric"]
 

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from .metric import Column, Metric
-from .requirements import WARN, Finding
+from ..requirements import WARN, Finding
 
 __all__ = ["TurbulenceMetric", "TurbulenceResult"]
 

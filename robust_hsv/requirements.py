@@ -1,5 +1,7 @@
 """What a design is judged against: margin requirements, actuator limits, and the findings a judgement makes.
 
+Below synthesis and validation (both read it: the tuner tunes to the same thresholds the judge holds).
+
 Defaults follow MIL-F-9490D (Flight Control Systems -- Design, Installation
 and Test of Piloted Aircraft, General Specification For, 1975, Sec. 3.1.3.6,
 Table III) for a vehicle of this class: 6 dB / 45 deg at the rigid-body
@@ -12,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from ..errors import InputError
+from .errors import InputError
 
 __all__ = ["Requirements", "Limits", "Finding", "FAIL", "WARN"]
 
