@@ -230,7 +230,7 @@ def _cmd_compare(args, keep=None, argv=()) -> int:
     print(f"\nwrote {n} files to {out}/ in {time.perf_counter() - t0:.1f} s"
           + (f" (and {args.update_readme})" if args.update_readme else ""))
     if args.check:
-        bad = [r["design"] for r in rows if not r["verdict"].startswith("PASS")] + [d.name for d in failed]
+        bad = [r.design.name for r in reports if not r.passed] + [d.name for d in failed]
         if bad:
             print(f"robust-hsv compare --check: not PASS: {', '.join(bad)}", file=sys.stderr)
             return 1

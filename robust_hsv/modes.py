@@ -34,7 +34,7 @@ from scipy.optimize import linear_sum_assignment
 
 from .layout import ACTUATOR, ETA, N_STATES
 
-__all__ = ["PoleKind", "Pole", "ModeTable", "ModalBasis", "modal_basis", "classify_poles"]
+__all__ = ["BranchMeeting", "RootLabel", "PoleKind", "Pole", "ModeTable", "ModalBasis", "modal_basis", "classify_poles"]
 
 N_PLANT = N_STATES
 _ETA, _ACT = ETA, ACTUATOR
@@ -94,13 +94,53 @@ class Pole:
 
 
 @dataclass(frozen=True)
+class RootLabel:
+    """What a root is, as data: ``label`` (a pole label such as 'elastic 2', or a description such as 'a
+    rigid-body root') and the details a report prints after it in parentheses.
+
+    ``str()`` is ``label (detail) (detail) ...``; code that needs the mode reads ``label``, not the text.
+    """
+
+    label: str
+    details: tuple = ()
+
+    def __str__(self) -> str:
+        return self.label + "".join(f" ({d})" for d in self.details)
+
+
+@dataclass(frozen=True)
+class BranchMeeting:
+    """Where root-locus branches of different labels met and nothing told them apart.
+
+    ``groups``: the labels of the branches that met ('pitch', 'plunge',
+    'actuator', 'controller' or 'elastic <j>'), sorted; ``s``: where
+    (rad/s); ``fraction``: the loop-gain fraction tau of the continuation.
+    ``str()`` is the sentence the reports print.
+    """
+
+    groups: tuple
+    s: complex
+    fraction: float
+
+    @property
+    def elastic(self) -> bool:
+        """An elastic label is among the branches that met."""
+        return any(g.startswith("elastic ") for g in self.groups)
+
+    def __str__(self) -> str:
+        return (f"{' / '.join(self.groups)} branches meet near {self.s.real:.4g}{self.s.imag:+.4g}j "
+                f"(loop gain fraction {self.fraction:.3g})")
+
+
+@dataclass(frozen=True)
 class ModeTable:
     """The labelled poles of one model; conjugate pairs appear once (Im >= 0).
 
     ``ambiguous`` lists, for a closed loop labelled by continuation, every
     place where branches of different labels met and neither distance nor
-    eigenvector continuity told them apart: the labels of those branches are a
-    convention there, not a fact (empty when every label is decided).
+    eigenvector continuity told them apart (:class:`BranchMeeting`): the
+    labels of those branches are a convention there, not a fact (empty when
+    every label is decided).
     """
 
     poles: tuple
@@ -403,7 +443,7 @@ def classify_poles(sys_or_A, reference=None) -> ModeTable:
     for t, s, g in amb:  # one note per meeting (the two poles of a breakaway report it twice)
         if (round(t, 3), g) not in seen:
             seen.add((round(t, 3), g))
-            notes.append(f"{' / '.join(g)} branches meet near {s.real:.4g}{s.imag:+.4g}j (loop gain fraction {t:.3g})")
+            notes.append(BranchMeeting(tuple(g), complex(s), float(t)))
     return _table(lam1, kinds, modes, origin, ambiguous=notes)
 
 

@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from enum import Enum
 
 from .errors import InputError
 
-__all__ = ["Requirements", "Limits", "Finding", "FAIL", "WARN"]
+__all__ = ["Requirements", "Limits", "Finding", "FAIL", "WARN", "Level", "Verdict"]
 
 FAIL = "fail"   # the design does not stabilize every member
 WARN = "warn"   # stable, but a requirement is not met
@@ -29,6 +30,44 @@ class Finding:
     metric: str
     severity: str
     text: str
+
+
+class Level(str, Enum):
+    """A verdict's level: every requirement met, stable but short of one, or not stable on every member."""
+
+    PASS = "PASS"
+    WARN = "WARN"
+    FAIL = "FAIL"
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A design's verdict as data: its level, the findings behind it (worst first), what it passed.
+
+    ``str()`` is the one-line verdict the reports print ('PASS: ...', 'WARN: stable on all members, but
+    ...', 'FAIL: ...'); nothing reads that text back.
+    """
+
+    level: Level
+    findings: tuple = ()
+    passed_checks: tuple = ()
+
+    @classmethod
+    def of(cls, findings, passed_checks=()) -> "Verdict":
+        fs = tuple(findings)
+        level = Level.FAIL if any(f.severity == FAIL for f in fs) else Level.WARN if fs else Level.PASS
+        return cls(level, fs, tuple(p for p in passed_checks if p) if level is Level.PASS else ())
+
+    @property
+    def passed(self) -> bool:
+        return self.level is Level.PASS
+
+    def __str__(self) -> str:
+        if self.level is Level.FAIL:
+            return "FAIL: " + "; ".join(f.text for f in self.findings)
+        if self.level is Level.WARN:
+            return "WARN: stable on all members, but " + "; ".join(f.text for f in self.findings)
+        return "PASS: " + ", ".join(self.passed_checks)
 
 
 def _positive(obj, names, *, allow_none=()):

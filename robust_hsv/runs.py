@@ -94,7 +94,7 @@ def run_designs(specs, full, fam=None, *, robust: bool = True, figures_dir=None,
             if progress is not None:
                 d = r.design
                 what = ("not synthesized" if r.skipped else d.status.value if not d.ok
-                        else r.report.verdict.split(":")[0])
+                        else r.report.judgement.level.value)
                 progress(f"[{len(done)}/{len(specs)}] {r.name}: {what} ({sum(t['seconds'] for t in r.timings):.1f} s)")
     except BaseException:
         for f in futs:

@@ -662,7 +662,7 @@ def test_wrong_types_give_one_line_errors():
 def test_a_weight_table_given_as_true_is_refused(method):
     from robust_hsv.synthesis.specs import SpecFileError, spec_from_dict
 
-    with pytest.raises(SpecFileError, match=r"t\.toml: spec 'x': Q must be a table of weights .*got True"):
+    with pytest.raises(SpecFileError, match=r"t\.toml: spec 'x': Q must be a table of state weights .*got True"):
         spec_from_dict({"name": "x", "method": method, "Q": True}, "t.toml")
 
 

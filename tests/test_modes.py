@@ -127,6 +127,7 @@ def test_a_meeting_of_branches_is_reported_not_silent():
     d = design_lqr(fam, LQRSpec(design_point=(6, -1), Q={"theta": 100, "thetadot": 1}, elastic_modes=(1, 2)))
     m = fam.at(6, -1)
     t = rh.classify_poles(rh.closed_loop(m.sys, d.controller).A, reference=m.sys)
-    assert t.ambiguous and all("elastic" not in a for a in t.ambiguous)
-    assert any("pitch / plunge" in a for a in t.ambiguous)
+    assert t.ambiguous and not any(a.elastic for a in t.ambiguous)
+    assert any(a.groups == ("pitch", "plunge") for a in t.ambiguous)
+    assert any("pitch / plunge branches meet near" in str(a) for a in t.ambiguous)
     assert rh.classify_poles(m.sys).ambiguous == ()  # open loop: labels from eigenvectors, nothing to track

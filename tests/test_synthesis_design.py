@@ -83,11 +83,21 @@ def _swap01(o):
     ("tuned_scheduled", lambda o: o["schedule"][1]["controller"].update(D=[[5.0, 5.0, 5.0, 5.0]]), "Mach 10"),
 ])
 def test_an_edited_design_file_is_refused(ref_designs, tmp_path, which, edit, needle):
-    """A file whose controller or metadata was edited does not load as what its status says (issue 14)."""
+    """A file whose controller or metadata was edited does not load as what its status says (issue 14). An edited
+    controller is caught by its digest (issue 21); with the digest forged to match, the checks behind it (signals,
+    the re-closed loop) still catch it."""
+    from robust_hsv.synthesis.design import _digests
+
     p = save_design(ref_designs[which], tmp_path / "d.json")
     assert load_design(p).ok   # as saved: loads, its recorded checks hold
     o = json.loads(p.read_text())
+    before = _digests(o)
     edit(o)
+    if _digests(o) != before:
+        p.write_text(json.dumps(o))
+        with pytest.raises(DesignFileError, match="the controller was edited after the design was made"):
+            load_design(p)
+        o["controller_digest"] = _digests(o)   # a forger who also rewrites the digest
     p.write_text(json.dumps(o))
     with pytest.raises(DesignFileError, match=needle) as e:
         load_design(p)

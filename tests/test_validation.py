@@ -186,7 +186,7 @@ def test_lqr_m6_gain_margin_inside_the_mode2_band(ref_reports, ref_family):
     m = next(x for x in r.members if x.name == "M6 a0=-1")
     lm = m.margins
     assert lm.exact.gain_up.value == pytest.approx(3.44, abs=0.01)  # pin: python-control agrees (below)
-    assert "elastic 2" in lm.exact_roots["gain_up"] and abs(lm.exact.gain_up.root.imag) == pytest.approx(24.53, abs=0.01)
+    assert lm.exact_roots["gain_up"].label == "elastic 2" and abs(lm.exact.gain_up.root.imag) == pytest.approx(24.53, abs=0.01)
     assert next(s for s in lm.modes if s.mode == 2).how == "insufficient"
     L = loop_transfer(ref_family.at(6, -1).sys, ref_designs_controller(r))
     gms, _, _, wpcs, _, _ = ct.stability_margins(L, returnall=True)

@@ -223,8 +223,8 @@ def check_common_fields(spec) -> None:
                                       f"wing_pos rad), got {nz!r}")
     for k in ("Q", "W1", "W2", "W3"):   # tables of weights: a TOML 'Q = true' must not pass as one
         if k in fields and getattr(spec, k) is not None and not isinstance(getattr(spec, k), dict):
-            raise SynthesisInputError(f"{where}: {k} must be a table of weights {{name = number, ...}}, "
-                                      f"got {getattr(spec, k)!r}")
+            what = "state weights {state name = weight, ...}" if k == "Q" else "weight parameters {name = number, ...}"
+            raise SynthesisInputError(f"{where}: {k} must be a table of {what}, got {getattr(spec, k)!r}")
     if "solver" in fields:
         from ._cvxpy import SOLVER_NAMES
 

@@ -24,17 +24,17 @@ import numpy as np
 
 from ..errors import InputError
 from ..loops import broken_loop, closed_loop_A_stack, measurement_matrices
-from ..modes import _track, classify_poles, modal_basis
+from ..modes import RootLabel, _track, classify_poles, modal_basis
 from .actuator import ActuatorMetric, ActuatorResult, disturbance_response
 from .margins import LoopMargins, MarginsMetric, ModeStabilization, judge_loop, loop_grid
 from .metric import Column, MemberContext, Metric
 from .report import ElasticModeResult, MemberResult, ValidationReport
-from ..requirements import FAIL, WARN, Finding, Limits, Requirements
+from ..requirements import FAIL, WARN, Finding, Level, Limits, Requirements, Verdict
 from .robust import RobustMetric, RobustResult
 from .stability import ElasticMode, ModesResult, StabilityMetric
 from .turbulence import TurbulenceMetric, TurbulenceResult
 
-__all__ = ["Limits", "Requirements", "Finding", "FAIL", "WARN", "Metric", "Column", "MemberContext",
+__all__ = ["Limits", "Requirements", "Finding", "FAIL", "WARN", "Level", "Verdict", "Metric", "Column", "MemberContext",
            "StabilityMetric", "MarginsMetric", "ActuatorMetric", "TurbulenceMetric", "TurbulenceResult", "RobustMetric",
            "default_metrics",
            "ElasticMode", "ModesResult", "LoopMargins", "ModeStabilization", "ActuatorResult", "RobustResult",
@@ -78,7 +78,7 @@ def _root_labeller(loop, cl_table):
         # the root sits on the imaginary axis by construction: its real part is rounding (1e-8 and below, and it
         # changes with the BLAS's summation order), so only its frequency is printed
         re = f"{s.real:+.2g}" if abs(s.real) > 1e-6 * max(1.0, abs(s)) else ""
-        return f"{labels[branch]} (root {re}{s.imag:+.4g}j rad/s)"
+        return RootLabel(labels[branch], (f"root {re}{s.imag:+.4g}j rad/s",))
 
     return label
 

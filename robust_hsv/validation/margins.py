@@ -32,6 +32,7 @@ import numpy as np
 from ..analysis.margins import (BrokenLoop, crossings, delay_margin, disk_margin, exact_margins, frequency_grid,
                                 peak_gain)
 from .metric import Column, Metric
+from ..modes import RootLabel
 from ..requirements import WARN, Finding, Requirements
 
 __all__ = ["ModeStabilization", "LoopMargins", "judge_loop", "MarginsMetric", "loop_grid"]
@@ -256,7 +257,7 @@ def judge_loop(loop: BrokenLoop, *, ol_elastic=(), req: Requirements = Requireme
     ex, roots = None, {}
     if exact and stable:
         ex = exact_margins(loop)
-        name = label_root or (lambda c, k, s: f"the root at {s.real:.3g}{s.imag:+.4g}j rad/s")
+        name = label_root or (lambda c, k, s: RootLabel(f"the root at {s.real:.3g}{s.imag:+.4g}j rad/s"))
         for key, e in (("gain_up", ex.gain_up), ("gain_down", ex.gain_down), ("phase", ex.phase)):
             if e.found:
                 roots[key] = name(e.c, e.root_index, e.root)
@@ -378,7 +379,7 @@ class MarginsMetric(Metric):
                  if k in m.margins.exact_roots]
         first = min(edges, key=lambda t: t[0], default=None)
         limited = ("-" if first is None else
-                   f"{first[1].margins.exact_roots[first[2]].split(' (')[0]} ({first[2].replace('_', ' ')})")
+                   f"{first[1].margins.exact_roots[first[2]].label} ({first[2].replace('_', ' ')})")
         return {"gain_margin_db": worst("rigid_gain_margin_db"), "phase_margin_deg": worst("rigid_phase_margin_deg"),
                 "exact_gain_margin_db": worst("exact_gain_margin_db"),
                 "exact_phase_margin_deg": worst("exact_phase_margin_deg"),

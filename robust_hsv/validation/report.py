@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..requirements import FAIL, Limits, Requirements
+from ..requirements import FAIL, Limits, Requirements, Verdict
 
 __all__ = ["ElasticModeResult", "MemberResult", "ValidationReport", "BASE_COLUMNS"]
 
@@ -211,7 +211,7 @@ class ValidationReport:
         if not amb:
             return []
         elastic = [m.name for m in amb if not m.results["modes"].elastic_decided]
-        kinds = sorted({a.split(" branches")[0] for m in amb for a in m.results["modes"].ambiguous})
+        kinds = sorted({" / ".join(a.groups) for m in amb for a in m.results["modes"].ambiguous})
         txt = (f"pole labels by continuation are a convention where {', '.join(kinds)} branches meet "
                f"({len(amb)}/{len(self.members)} members); ")
         txt += (f"elastic labels undecided on {', '.join(elastic)}" if elastic else "every elastic label is decided")
@@ -225,19 +225,19 @@ class ValidationReport:
         return out
 
     @property
-    def verdict(self) -> str:
-        """'PASS: ...', 'WARN: stable on all members, but ...' or 'FAIL: ...' in one line."""
+    def judgement(self) -> Verdict:
+        """The verdict as data (:class:`~robust_hsv.requirements.Verdict`): level, findings, checks passed."""
         fs = self.findings()
-        if any(f.severity == FAIL for f in fs):
-            return "FAIL: " + "; ".join(f.text for f in fs)
-        if fs:
-            return "WARN: stable on all members, but " + "; ".join(f.text for f in fs)
-        parts = [p for p in (mt.passed(self) for mt in self.metrics) if p]
-        return "PASS: " + ", ".join(parts)
+        return Verdict.of(fs, [] if fs else [mt.passed(self) for mt in self.metrics])
+
+    @property
+    def verdict(self) -> str:
+        """'PASS: ...', 'WARN: stable on all members, but ...' or 'FAIL: ...' in one line (``str(judgement)``)."""
+        return str(self.judgement)
 
     @property
     def passed(self) -> bool:
-        return self.verdict.startswith("PASS")
+        return self.judgement.passed
 
     def columns(self) -> tuple:
         """(key, header, fmt) of the comparison table: the base columns, then each metric's."""

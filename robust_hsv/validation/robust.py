@@ -27,6 +27,7 @@ import numpy as np
 
 from ..errors import InputError
 from .metric import Column, Metric
+from ..modes import RootLabel
 from ..requirements import WARN, Finding
 
 __all__ = ["RobustResult", "RobustMetric"]
@@ -34,7 +35,7 @@ __all__ = ["RobustResult", "RobustMetric"]
 
 @dataclass(frozen=True)
 class RobustResult:
-    """Robust margins of a design per Mach: ``alpha0`` and ``structural`` map Mach -> RobustMargin; ``limiting`` Mach -> str."""
+    """Robust margins of a design per Mach: ``alpha0`` and ``structural`` map Mach -> RobustMargin; ``limiting`` Mach -> RootLabel."""
 
     alpha0: dict
     structural: dict
@@ -57,7 +58,7 @@ class _FamilyView(list):
         self.data = data
 
 
-def _limiting_mode(rm, unc, K, elastic_w) -> str:
+def _limiting_mode(rm, unc, K, elastic_w) -> RootLabel:
     """Which mode limits the structural margin: the root that crosses at the destabilizing delta, else the mu peak.
 
     The root is labelled by continuation (:func:`robust_hsv.modes.classify_poles`) from the open-loop plant of
@@ -73,17 +74,20 @@ def _limiting_mode(rm, unc, K, elastic_w) -> str:
         table = classify_poles(A, reference=unc.M.A[:n, :n])
         p = max(table.poles, key=lambda q: q.s.real)
         big = max(zip(np.abs(rm.delta), rm.params))[1]
-        return f"{p.label} (root {p.s.real:+.2g}{p.s.imag:+.3g}j rad/s at the destabilizing delta; largest: {big})"
+        return RootLabel(p.label, (f"root {p.s.real:+.2g}{p.s.imag:+.3g}j rad/s at the destabilizing delta; "
+                                   f"largest: {big}",))
     if np.isfinite(rm.peak_freq_rad_s):
-        return f"{_nearest_mode(rm.peak_freq_rad_s, elastic_w)} (mu peak at {rm.peak_freq_rad_s:.3g} rad/s)"
-    return "none found"
+        near = _nearest_mode(rm.peak_freq_rad_s, elastic_w)
+        return RootLabel(near.label, near.details + (f"mu peak at {rm.peak_freq_rad_s:.3g} rad/s",))
+    return RootLabel("none found")
 
 
-def _nearest_mode(w, elastic_w) -> str:
+def _nearest_mode(w, elastic_w) -> RootLabel:
     if not elastic_w:
-        return f"{w:.3g} rad/s"
+        return RootLabel(f"{w:.3g} rad/s")
     j, w0 = min(elastic_w.items(), key=lambda t: abs(np.log(max(w, 1e-9) / t[1])))
-    return f"elastic mode {j}" if abs(np.log(max(w, 1e-9) / w0)) < 0.2 else f"a rigid-body root ({w:.3g} rad/s)"
+    return (RootLabel(f"elastic mode {j}") if abs(np.log(max(w, 1e-9) / w0)) < 0.2
+            else RootLabel("a rigid-body root", (f"{w:.3g} rad/s",)))
 
 
 class RobustMetric(Metric):
@@ -183,7 +187,7 @@ class RobustMetric(Metric):
         return {"robust_margin_lower": lo(r.alpha0, "lower"), "robust_margin_upper": lo(r.alpha0, "upper"),
                 "structural_margin_lower": lo(r.structural, "lower"),
                 "structural_margin_upper": lo(r.structural, "upper"),
-                "structural_limited_by": (f"M{worst:g}: {r.limiting[worst].split(' (')[0]}" if worst is not None
+                "structural_limited_by": (f"M{worst:g}: {r.limiting[worst].label}" if worst is not None
                                           else "-")}
 
     def passed(self, report) -> str:

@@ -39,7 +39,7 @@ class ModesResult:
 
     @property
     def elastic_decided(self) -> bool:
-        return not any("elastic" in a for a in self.ambiguous)
+        return not any(a.elastic for a in self.ambiguous)
 
 
 class StabilityMetric(Metric):
