@@ -212,3 +212,37 @@ def test_zero_frequency_crossing_of_the_sensor_design_at_mach6(ref_reports):
         zero = [g for w, g in m.margins.phase_crossings if w == 0.0]
         assert len(zero) == 1 and -2.2 < zero[0] < -1.5, m.name
         assert m.margins.exact.gain_down.value == pytest.approx(zero[0], abs=0.01)
+
+
+def test_a_new_metric_is_one_class_and_no_other_edit():
+    """Issue 24: a metric written here, passed to validate, reaches the verdict, the comparison row and the
+    tables without an edit anywhere in the package (its numbers from the closed-loop eigenvalues: the largest
+    closed-loop frequency, held to a deliberately tight limit so that it finds something)."""
+    import robust_hsv as rh
+    from robust_hsv.report import comparison_rows, to_csv, to_markdown
+    from robust_hsv.synthesis.specs import default_designs_dir, load_spec
+    from robust_hsv.validation import WARN, Column, Finding, Metric, default_metrics, validate
+
+    class FastestPole(Metric):
+        name = "fastest"
+        columns = (Column("fastest_pole_rad_s", "fastest pole (rad/s)", "{:.4g}"),)
+
+        def member(self, ctx):
+            return float(np.abs(np.linalg.eigvals(ctx.A_cl)).max())
+
+        def summary(self, report):
+            return {"fastest_pole_rad_s": max(m.results[self.name] for m in report.members)}
+
+        def findings(self, report):
+            v = self.summary(report)["fastest_pole_rad_s"]
+            return [Finding(self.name, WARN, f"a pole at {v:.4g} rad/s (> 1 rad/s)")] if v > 1.0 else []
+
+    design = rh.synthesize(load_spec(default_designs_dir() / "lqr_m6.toml"), rh.family(machs=[6], alpha0s=[-1]))
+    fam = rh.family(machs=[6], alpha0s=[2])
+    r = validate(design, fam, metrics=default_metrics(robust=False) + (FastestPole(),))
+    expected = float(np.abs(np.linalg.eigvals(rh.closed_loop(fam.at(6, 2).sys, design.controller).A)).max())
+    assert r.summary()["fastest_pole_rad_s"] == pytest.approx(expected, rel=1e-9)
+    assert f"a pole at {expected:.4g} rad/s (> 1 rad/s)" in r.verdict and not r.passed
+    row = comparison_rows([r])[0]
+    assert row["fastest_pole_rad_s"] == pytest.approx(expected, rel=1e-9)
+    assert "fastest pole (rad/s)" in to_markdown([row]) and "fastest_pole_rad_s" in to_csv([row]).splitlines()[0]
