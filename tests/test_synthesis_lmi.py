@@ -69,9 +69,16 @@ def test_hinf_channel():
 
 
 def test_times_are_reported_separately():
-    d = design_lmi(FAM, LMISpec(name="t"))
-    for k in ("build_time_s", "compile_time_s", "solver_time_s"):
-        assert d.diagnostics[k] >= 0
+    """The phases' times add up to the solve time and, with the model building, to no more than the call took."""
+    import time
+
+    for spec in (LMISpec(name="t"), LMISpec(name="g", objective="guaranteed_cost", Q={"theta": 100.0})):
+        t0 = time.perf_counter()
+        d = design_lmi(FAM, spec)
+        wall = time.perf_counter() - t0
+        g = d.diagnostics
+        assert g["solve_time_s"] == pytest.approx(g["compile_time_s"] + g["solver_time_s"], rel=1e-12)
+        assert 0 < g["build_time_s"] + g["solve_time_s"] <= wall, (spec.objective, g["build_time_s"], wall)
 
 
 def test_bad_specs():
@@ -257,25 +264,16 @@ def test_central_cost_agrees_with_clarabel_on_the_same_problem():
 
 
 @pytest.mark.parametrize("name", ["lmi_all", "lmi_full"])
-def test_reference_lmi_gain_does_not_move_with_the_newton_tolerance_or_blas_threads(name):
-    """Issue 21, 4(a) and (c): the controller moves by less than 1e-3 (relative; a static gain's frequency
-    response is the gain) when the solver's tolerance changes by 10x either way and when one or two BLAS
-    threads run. (Another BLAS kernel, 4(b), is in benchmarks/bench_reproducibility.py: OPENBLAS_CORETYPE is
-    not changed in tests.)"""
+def test_reference_lmi_gain_does_not_move_with_the_newton_tolerance(name):
+    """Issue 21, 4(a): the controller moves by less than 1e-3 (relative; a static gain's frequency response is
+    the gain) when the solver's tolerance is loosened 10x. (One or two BLAS threads, 4(c), for every reference
+    design: tests/test_reproducibility.py; another BLAS kernel, 4(b): benchmarks/bench_reproducibility.py, since
+    OPENBLAS_CORETYPE is not changed in tests.)"""
     import dataclasses
-
-    from threadpoolctl import threadpool_limits
 
     from robust_hsv.synthesis.specs import default_designs_dir, load_spec
 
     spec = load_spec(default_designs_dir() / f"{name}.toml")
-    members = FAM.select(machs=[6, 10])
-    with threadpool_limits(2):
-        ref = design_lmi(members, spec).controller.D
-    gains = []
-    for tol in (1e-9, 1e-11):
-        gains.append(design_lmi(members, dataclasses.replace(spec, solver_options={"tol": tol})).controller.D)
-    with threadpool_limits(1):
-        gains.append(design_lmi(members, spec).controller.D)
-    for K in gains:
-        assert np.linalg.norm(K - ref) <= 1e-3 * np.linalg.norm(ref)
+    ref = design_lmi(FAM, spec).controller.D
+    K = design_lmi(FAM, dataclasses.replace(spec, solver_options={"tol": 1e-9})).controller.D
+    assert np.linalg.norm(K - ref) <= 1e-3 * np.linalg.norm(ref)

@@ -210,7 +210,8 @@ def test_the_sensor_only_reference_meets_issue_11s_target(ref_designs, ref_repor
     s = r.summary()
     req, lim = r.requirements, r.limits   # the validation's thresholds: 6 dB / 45 deg rigid
     assert r.stable_all and len(r.members) == 10
-    assert round(s["min_elastic_damping"], 2) >= 1.50 and round(s["ol_min_elastic_damping"], 2) == 1.50
+    # issue 11's target as the issue states it, 1.50 %, compared unrounded (the open-loop minimum is 1.50135 %)
+    assert s["min_elastic_damping"] >= 1.50 and 1.50 <= s["ol_min_elastic_damping"] < 1.505
     assert s["gain_margin_db"] >= req.rigid_gain_margin_db and s["phase_margin_deg"] >= req.rigid_phase_margin_deg
     for m in r.members:
         ex = m.results["margins"].exact
