@@ -64,7 +64,7 @@ from .layout import N_STATES, RATES, state_index
 
 __all__ = ["GUST_INPUT", "NOISE_INPUT", "gust_column", "gust_plant", "Dryden", "dryden", "TurbulenceData",
            "load_turbulence_data", "lyapunov_covariance", "stable_part", "RMSResult", "rms_response",
-           "rms_outputs", "gust_closed_loop"]
+           "rms_outputs", "gust_open_loop", "gust_closed_loop"]
 
 GUST_INPUT = "w_g"        # vertical gust velocity, ft/s, up positive
 NOISE_INPUT = "n_w"       # unit-intensity white noise driving the Dryden filter
@@ -388,6 +388,20 @@ def _generalized(sys, turbulence, names, pd):
     Bw = np.vstack([np.zeros((n, 1)), F.B])
     Bu = np.vstack([G.B[:, 0:1], np.zeros((nf, 1))])
     return G, F, A, Bw, Bu, np.hstack([Cz, Dz[:, 1:2] @ F.C]), Dz[:, 0:1]
+
+
+def gust_open_loop(sys: ct.StateSpace, turbulence: Dryden, *, outputs=None, data=None) -> ct.StateSpace:
+    """The open loop driven by the Dryden filter's white noise: input ``n_w``, the named outputs.
+
+    States: the plant's 21, then the filter's 2. Unstable (the pitch mode): take :func:`stable_part` of it
+    for a spectrum or an RMS (the Dryden filter is strictly proper, so D = 0).
+    """
+    from .data import load_plant_data
+
+    pd = load_plant_data(data)
+    names = list(outputs) if outputs is not None else rms_outputs(sys, data=pd)
+    _, _, A, Bw, _, Cz, _ = _generalized(sys, turbulence, names, pd)
+    return ct.ss(A, Bw, Cz, np.zeros((Cz.shape[0], 1)), inputs=[NOISE_INPUT], outputs=names)
 
 
 def gust_closed_loop(sys: ct.StateSpace, controller: ct.StateSpace, turbulence: Dryden, *, outputs=None,

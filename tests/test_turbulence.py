@@ -223,3 +223,19 @@ def test_the_metric_in_validation_and_the_figure(lqr):
     import matplotlib.pyplot as plt
 
     plt.close(fig)
+
+
+def test_gust_open_loop_is_what_the_open_loop_rms_is_taken_of():
+    """gust_open_loop (public, for notebook 06's spectrum): its stable part's Lyapunov covariance gives
+    rms_response's open-loop RMS."""
+    import robust_hsv as rh
+    from robust_hsv.turbulence import dryden, gust_open_loop, lyapunov_covariance, rms_response, stable_part
+
+    m = rh.family(machs=[6], alpha0s=[2]).at(6, 2)
+    d6 = dryden(6)
+    G = gust_open_loop(m.sys, d6, outputs=["delta_47"])
+    assert list(G.input_labels) == ["n_w"] and list(G.output_labels) == ["delta_47"] and G.nstates == 23
+    As, Bs, Cs = stable_part(G.A, G.B, G.C)
+    P, _ = lyapunov_covariance(As, Bs)
+    rms = float(np.sqrt((Cs @ P @ Cs.T)[0, 0]))
+    assert rms == pytest.approx(rms_response(m.sys, turbulence=d6, outputs=["delta_47"]).rms["delta_47"], rel=1e-9)
