@@ -307,7 +307,7 @@ def _read_block(folder: Path, rel: str, block: str, shape: tuple) -> Block:
     return Block(block, arr, path, header["source"])
 
 
-def _num(table: dict, key: str, path: Path, section: str) -> float:
+def table_number(table: dict, key: str, path: Path, section: str) -> float:
     if key not in table:
         raise PlantDataError(path, section, f"key '{key}' is missing")
     v = table[key]
@@ -331,7 +331,7 @@ def _section_file(t: dict, manifest: Path, key: str) -> str:
     return _str(sec, "file", manifest, key)
 
 
-def _read_toml(path: Path, block: str) -> dict:
+def read_toml(path: Path, block: str) -> dict:
     if not path.exists():
         raise PlantDataError(path, block, "file not found")
     try:
@@ -414,11 +414,11 @@ def _read_sensitivities(folder: Path, rel: str, machs) -> dict:
 
 def _read_schedule(folder: Path, rel: str, machs) -> Alpha0Schedule:
     path = folder / rel
-    t = _read_toml(path, "alpha0_schedule")
+    t = read_toml(path, "alpha0_schedule")
     sec = "alpha0_schedule"
-    nominal = _num(t, "alpha0_nominal_deg", path, sec)
-    lo = _num(t, "alpha0_min_deg", path, sec)
-    hi = _num(t, "alpha0_max_deg", path, sec)
+    nominal = table_number(t, "alpha0_nominal_deg", path, sec)
+    lo = table_number(t, "alpha0_min_deg", path, sec)
+    hi = table_number(t, "alpha0_max_deg", path, sec)
     if not lo <= nominal <= hi:
         raise PlantDataError(path, sec, f"need alpha0_min_deg <= alpha0_nominal_deg <= alpha0_max_deg, got {lo}, {nominal}, {hi}")
     grid = t.get("alpha0_grid_deg")
@@ -432,11 +432,11 @@ def _read_schedule(folder: Path, rel: str, machs) -> Alpha0Schedule:
     if not isinstance(entries, list):
         raise PlantDataError(path, sec, "no [[mach]] tables with kappa_z_per_deg and kappa_m_per_deg")
     for e in entries:
-        m = _num(e, "mach", path, "mach")
+        m = table_number(e, "mach", path, "mach")
         if m in kz:
             raise PlantDataError(path, sec, f"[[mach]] entry for Mach {m:g} is given twice; keep one")
-        kz[m] = _num(e, "kappa_z_per_deg", path, f"mach {m:g}")
-        km[m] = _num(e, "kappa_m_per_deg", path, f"mach {m:g}")
+        kz[m] = table_number(e, "kappa_z_per_deg", path, f"mach {m:g}")
+        km[m] = table_number(e, "kappa_m_per_deg", path, f"mach {m:g}")
     for m in machs:
         if m not in kz:
             raise PlantDataError(path, sec, f"no [[mach]] entry for Mach {m:g}")
@@ -516,7 +516,7 @@ def _freeze(obj, _seen=None):
 
 
 def _load(folder: Path, manifest: Path) -> PlantData:
-    t = _read_toml(manifest, "manifest")
+    t = read_toml(manifest, "manifest")
     if t.get("schema") != 1:
         raise PlantDataError(manifest, "manifest", f"schema = 1 expected, got {t.get('schema')!r}")
     files = [manifest]
@@ -524,12 +524,12 @@ def _load(folder: Path, manifest: Path) -> PlantData:
     if not isinstance(v, dict):
         raise PlantDataError(manifest, "vehicle", "section [vehicle] is missing")
     vehicle = Vehicle(
-        weight_lb=_num(v, "weight_lb", manifest, "vehicle"),
-        iyy_lbm_in2=_num(v, "iyy_lbm_in2", manifest, "vehicle"),
-        length_ft=_num(v, "length_ft", manifest, "vehicle"),
-        g0_ft_s2=_num(v, "g0_ft_s2", manifest, "vehicle"),
-        cg_station_in=_num(v, "cg_station_in", manifest, "vehicle"),
-        default_sensor_station_in=_num(v, "default_sensor_station_in", manifest, "vehicle"),
+        weight_lb=table_number(v, "weight_lb", manifest, "vehicle"),
+        iyy_lbm_in2=table_number(v, "iyy_lbm_in2", manifest, "vehicle"),
+        length_ft=table_number(v, "length_ft", manifest, "vehicle"),
+        g0_ft_s2=table_number(v, "g0_ft_s2", manifest, "vehicle"),
+        cg_station_in=table_number(v, "cg_station_in", manifest, "vehicle"),
+        default_sensor_station_in=table_number(v, "default_sensor_station_in", manifest, "vehicle"),
     )
     for k in ("weight_lb", "iyy_lbm_in2", "length_ft", "g0_ft_s2"):
         if getattr(vehicle, k) <= 0:
@@ -538,7 +538,7 @@ def _load(folder: Path, manifest: Path) -> PlantData:
     act = t.get("actuator")
     if not isinstance(act, dict):
         raise PlantDataError(manifest, "actuator", "section [actuator] is missing")
-    b19 = _num(act, "b19", manifest, "actuator")
+    b19 = table_number(act, "b19", manifest, "actuator")
     if b19 == 0:
         raise PlantDataError(manifest, "actuator", "'b19' must be nonzero (the actuator's command gain, rad/s per rad)")
     a33 = _read_block(folder, _str(act, "a33", manifest, "actuator"), "A33", (3, 3))
@@ -557,7 +557,7 @@ def _load(folder: Path, manifest: Path) -> PlantData:
         raise PlantDataError(manifest, "flight_condition", "no [[flight_condition]] tables")
     machs = []
     for fc in fcs:
-        m = _num(fc, "mach", manifest, "flight_condition")
+        m = table_number(fc, "mach", manifest, "flight_condition")
         if m in machs:
             raise PlantDataError(manifest, "flight_condition", f"Mach {m:g} is listed twice")
         machs.append(m)
@@ -582,9 +582,9 @@ def _load(folder: Path, manifest: Path) -> PlantData:
             _check_source_mach(b, m)
         conditions[m] = FlightCondition(
             mach=m,
-            altitude_ft=_num(fc, "altitude_ft", manifest, sec),
-            dynamic_pressure_psf=_num(fc, "dynamic_pressure_psf", manifest, sec),
-            velocity_ft_s=_num(fc, "velocity_ft_s", manifest, sec),
+            altitude_ft=table_number(fc, "altitude_ft", manifest, sec),
+            dynamic_pressure_psf=table_number(fc, "dynamic_pressure_psf", manifest, sec),
+            velocity_ft_s=table_number(fc, "velocity_ft_s", manifest, sec),
             sensitivities=sens[m],
             **blocks,
         )

@@ -305,7 +305,7 @@ def _eig_matched(M: np.ndarray, ref: np.ndarray):
     return lam[c], V / np.linalg.norm(V, axis=0)
 
 
-def _track(A0: np.ndarray, A1: np.ndarray, lam0: np.ndarray, max_depth: int = 12, groups=None):
+def track_branches(A0: np.ndarray, A1: np.ndarray, lam0: np.ndarray, max_depth: int = 12, groups=None):
     """Follow the eigenvalues of A0 + tau (A1 - A0) from tau = 0 to 1.
 
     Returns ``(perm, eig(A1), ambiguous)``: ``eig(A1)[perm[k]]`` is the end of
@@ -435,7 +435,7 @@ def classify_poles(sys_or_A, reference=None) -> ModeTable:
     kinds0 = list(basis.kinds) + [PoleKind.CONTROLLER] * len(lamK)
     modes0 = list(basis.modes) + [None] * len(lamK)
     groups = [f"elastic {m}" if k is PoleKind.ELASTIC else k.value for k, m in zip(kinds0, modes0)]
-    perm, lam1, amb = _track(A0, A, lam0, groups=groups)
+    perm, lam1, amb = track_branches(A0, A, lam0, groups=groups)
     kinds, modes, origin = [None] * n, [None] * n, np.zeros(n, complex)
     for k in range(n):
         kinds[perm[k]], modes[perm[k]], origin[perm[k]] = kinds0[k], modes0[k], lam0[k]

@@ -183,19 +183,19 @@ class TurbulenceData:
 
 def load_turbulence_data(data=None) -> TurbulenceData:
     """Read ``turbulence.toml`` beside the plant data's ``plant.toml``; PlantDataError naming the file otherwise."""
-    from .data import _num, _read_toml, load_plant_data
+    from .data import table_number, read_toml, load_plant_data
     from .errors import PlantDataError
 
     pd = load_plant_data(data)
     path = Path(pd.folder) / "turbulence.toml"
-    t = _read_toml(path, "turbulence")
+    t = read_toml(path, "turbulence")
     if t.get("schema") != 1:
         raise PlantDataError(path, "turbulence", f"schema = 1 expected, got {t.get('schema')!r}")
     dr = t.get("dryden")
     if not isinstance(dr, dict):
         raise PlantDataError(path, "dryden", "section [dryden] is missing")
-    L = _num(dr, "scale_length_ft", path, "dryden")
-    p = _num(dr, "probability_of_exceedance", path, "dryden")
+    L = table_number(dr, "scale_length_ft", path, "dryden")
+    p = table_number(dr, "probability_of_exceedance", path, "dryden")
     it = t.get("intensity")
     if not isinstance(it, dict):
         raise PlantDataError(path, "intensity", "section [intensity] is missing")
@@ -205,7 +205,7 @@ def load_turbulence_data(data=None) -> TurbulenceData:
         raise PlantDataError(path, "intensity", f"altitude_ft must be increasing numbers, got {alt!r}")
     curves = {}
     for c in it.get("curve", []):
-        q = _num(c, "probability", path, "intensity.curve")
+        q = table_number(c, "probability", path, "intensity.curve")
         s = c.get("sigma_ft_s")
         if (not isinstance(s, list) or len(s) != len(alt) or not all(isinstance(v, (int, float)) for v in s)
                 or any(v < 0 for v in s)):

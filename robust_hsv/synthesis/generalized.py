@@ -36,7 +36,7 @@ import numpy as np
 from ..errors import InputError
 from ..sensors import sensor_names
 from .common import MEASURABLE, SynthesisInputError, pbh_sigmas, pbh_uncontrollable, pbh_unobservable
-from .weights import _pos
+from .weights import positive_parameter
 
 __all__ = ["GeneralizedPlant", "HinfAssumptionError", "AssumptionReport", "MEASURABLE", "mixed_sensitivity",
            "check_hinf_assumptions"]
@@ -160,7 +160,7 @@ def mixed_sensitivity(G: ct.StateSpace, *, station, W1, W2, W3=None, measure=("t
         z.append("z_T")
     w = ["r"] + [f"n_{m}" for m in measure]
     if input_sensitivity is not None:
-        wsi = _pos(input_sensitivity, "input_sensitivity")
+        wsi = positive_parameter(input_sensitivity, "input_sensitivity")
         blocks.append(ct.summing_junction(inputs=["delta_cmd", "d_u"], outputs="u_plant", name="sum_u"))
         blocks.append(ct.ss([], [], [], [[wsi]], inputs=["u_plant"], outputs=["z_Si"], name="W_Si"))
         z.append("z_Si")

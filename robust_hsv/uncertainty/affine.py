@@ -30,7 +30,7 @@ import numpy as np
 from ..data import N_MODES
 from ..errors import InputError
 from ..layout import N_STATES, state_index
-from .params import RealParam, _check_k, check_delta, check_unique, sample_deltas  # noqa: F401 (re-exported)
+from .params import RealParam, check_k, check_delta, check_unique, sample_deltas  # noqa: F401 (re-exported)
 from ._systems import Signals, as_systems, pack, signals_of, to_ss
 
 __all__ = [
@@ -131,7 +131,7 @@ class AffineModel:
 
     def scaled(self, k: float) -> "AffineModel":
         """Every range k times as wide about its middle: ``M0 + sum (k delta_i) M_i``."""
-        k = _check_k(k)
+        k = check_k(k)
         return replace(self, params=tuple(p.scaled(k) for p in self.params), Mi=tuple(k * M for M in self.Mi))
 
     def scale_states(self, scaling) -> "AffineModel":

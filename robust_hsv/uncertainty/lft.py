@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 import control as ct
 import numpy as np
 
-from .params import _check_k, check_delta, check_unique, sample_deltas
+from .params import check_k, check_delta, check_unique, sample_deltas
 from ._systems import Signals
 
 __all__ = ["UncertainLFT", "lft"]
@@ -108,7 +108,7 @@ class UncertainLFT:
 
     def scaled(self, k: float) -> "UncertainLFT":
         """Every range k times as wide: the w columns of M times k (Delta -> k Delta)."""
-        k = _check_k(k)
+        k = check_k(k)
         nw = self.nw
         B, D = self.M.B.copy(), self.M.D.copy()
         B[:, :nw] *= k

@@ -123,7 +123,7 @@ def sample_deltas(n, p: int, rng=None) -> np.ndarray:
     return np.random.default_rng(rng).uniform(-1.0, 1.0, size=(int(n), p))
 
 
-def _check_k(k) -> float:
+def check_k(k) -> float:
     try:
         k = float(k)
     except (TypeError, ValueError):

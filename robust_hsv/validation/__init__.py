@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..loops import broken_loop, closed_loop_A_stack, measurement_matrices
-from ..modes import RootLabel, _track, classify_poles, modal_basis
+from ..modes import RootLabel, track_branches, classify_poles, modal_basis
 from .actuator import ActuatorMetric, ActuatorResult, disturbance_response
 from .margins import LoopMargins, MarginsMetric, ModeStabilization, judge_loop, loop_grid
 from .metric import Column, MemberContext, Metric
@@ -73,7 +73,7 @@ def _root_labeller(loop, cl_table):
     labels = [min(ref, key=lambda t: abs(t[0] - s))[1] for s in lam1]
 
     def label(c, k, s):
-        perm, _, _ = _track(A1.astype(complex), loop.closed_loop_A(c).astype(complex), lam1, groups=labels)
+        perm, _, _ = track_branches(A1.astype(complex), loop.closed_loop_A(c).astype(complex), lam1, groups=labels)
         branch = int(np.nonzero(perm == k)[0][0])
         # the root sits on the imaginary axis by construction: its real part is rounding (1e-8 and below, and it
         # changes with the BLAS's summation order), so only its frequency is printed
