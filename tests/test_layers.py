@@ -81,6 +81,6 @@ def test_the_walker_sees_imports_inside_functions_and_relative_ones(tmp_path):
     """The check itself: a function-level relative import of a higher layer is seen."""
     p = PKG / "synthesis" / "lqr.py"
     assert "robust_hsv.scaling" in imports(p) and "robust_hsv.synthesis.common" in imports(p)
-    tuned = imports(PKG / "synthesis" / "tuned.py")
+    tuned = imports(PKG / "synthesis" / "tuned" / "objective.py")
     assert "robust_hsv.requirements" in tuned          # imported inside a function there
     assert layer_of("robust_hsv.validation.margins") > layer_of("robust_hsv.synthesis.tuned")

@@ -35,7 +35,7 @@ def test_registered_in_one_module():
 
 def test_controller_state_space_matches_its_frequency_response():
     """The controller built for validation (state space) and the one the tuner evaluates (product of stages) agree."""
-    from robust_hsv.synthesis.tuned import _controller_response
+    from robust_hsv.synthesis.tuned import controller_response
 
     spec = TunedSpec(stations=(690.0, 1420.0), gains={"k": 1.3, "k_theta": 4.0, "k_q": 1.5, "k_i": 0.4,
                                                         "b_theta": 0.3, "b_q": 0.7},
@@ -49,7 +49,7 @@ def test_controller_state_space_matches_its_frequency_response():
     K = controller_from_values(spec, vals)
     w = np.geomspace(0.01, 1000, 50)
     ref = K(1j * w)[0]   # python-control's evaluation of the state space, (n_inputs, n_w)
-    assert np.allclose(_controller_response(spec, vals, 1j * w), ref, rtol=1e-8, atol=1e-12)
+    assert np.allclose(controller_response(spec, vals, 1j * w), ref, rtol=1e-8, atol=1e-12)
     assert K.input_labels == list(spec.signals()) and K.output_labels == ["delta_cmd"]
     assert K.nstates == 1 + 2 + 2 + 1 + 2 + 2 + 2  # integral, sensor, delay (Pade 2), lead-lag, three biquads
 
@@ -57,7 +57,7 @@ def test_controller_state_space_matches_its_frequency_response():
 def test_accelerometer_and_wing_position_inputs(m10):
     """k_az and k_wing add az at the last station and wing_pos to the inputs; the state space, the tuner's
     response and the judged margins agree with them in."""
-    from robust_hsv.synthesis.tuned import _controller_response
+    from robust_hsv.synthesis.tuned import controller_response
 
     blend = TunedSpec(stations=(690.0, 1420.0), gains={"k_theta": 6.0, "k_az": 0.001, "k_wing": -1.5})
     assert blend.signals() == ("theta_x690", "q_x690", "theta_x1420", "q_x1420", "az_x1420", "wing_pos")
@@ -66,7 +66,7 @@ def test_accelerometer_and_wing_position_inputs(m10):
     vals = {p.name: p.start for p in spec.parameters()}
     K = controller_from_values(spec, vals)
     w = np.geomspace(0.01, 1000, 30)
-    assert np.allclose(_controller_response(spec, vals, 1j * w), K(1j * w)[0], rtol=1e-8, atol=1e-12)
+    assert np.allclose(controller_response(spec, vals, 1j * w), K(1j * w)[0], rtol=1e-8, atol=1e-12)
     # each extra input's DC gain is its own gain (through the unit-DC roll-off)
     assert np.allclose(K(0)[0, 2:], [0.0005, -0.5]) and K(0)[0, 0] == pytest.approx(6.0)
     fam = m10
@@ -359,7 +359,7 @@ def test_a_goal_on_a_signal_the_members_lack(m10):
 def test_per_signal_sensor_models():
     """A model per kind of signal (gyros, accelerometer, wing position): the state space and the tuner's
     response agree, each input sees its own model, and a common model is still applied once."""
-    from robust_hsv.synthesis.tuned import _controller_response
+    from robust_hsv.synthesis.tuned import controller_response
 
     gains = {"k_theta": 4.0, "k_q": 1.5, "k_i": 0.3, "k_az": 0.001, "k_wing": -0.8}
     stages = ({"kind": "lead_lag", "zero": 2.0, "pole": 9.0},)
@@ -369,13 +369,13 @@ def test_per_signal_sensor_models():
     vals = {p.name: p.start for p in per.parameters()}
     K = controller_from_values(per, vals)
     w = np.geomspace(0.01, 1000, 40)
-    assert np.allclose(_controller_response(per, vals, 1j * w), K(1j * w)[0], rtol=1e-8, atol=1e-12)
+    assert np.allclose(controller_response(per, vals, 1j * w), K(1j * w)[0], rtol=1e-8, atol=1e-12)
     assert K.nstates == 1 + 2 + 2 + 2 + 1          # integral, gyro model, accel model, delay, lead-lag
     assert {"sensor_gyro_x1", "sensor_accel_x2", "integral_theta"} <= set(K.state_labels)
     # at 8 Hz the accelerometer's model (8 Hz, zeta 0.6) is down to 1/(2 zeta); the wing channel is ideal
     s8 = 2j * np.pi * 8.0
-    ratio_az = (_controller_response(per, vals, np.array([s8]))[2] /
-                _controller_response(dataclasses_replace(per, sensor={"delay_s": 0.01}), vals, np.array([s8]))[2])
+    ratio_az = (controller_response(per, vals, np.array([s8]))[2] /
+                controller_response(dataclasses_replace(per, sensor={"delay_s": 0.01}), vals, np.array([s8]))[2])
     assert abs(ratio_az[0]) == pytest.approx(1 / (2 * 0.6), rel=1e-9)
     common = TunedSpec(stations=(735.0,), gains=gains, stages=stages, sensor={"bandwidth_hz": 20.0, "damping": 0.7})
     Kc = controller_from_values(common, {p.name: p.start for p in common.parameters()})

@@ -2,7 +2,7 @@
 fixed-structure multi-model tuning from sensors, observer-based (LQG) output feedback; each returns a Design.
 
 Each method is one module (``lqr.py``, ``hinf.py``, ``hinf_state.py``,
-``lmi.py``, ``tuned.py``, ``observer.py``) that registers its spec class and designer in
+``lmi.py``, ``tuned/``, ``observer.py``) that registers its spec class and designer in
 :mod:`.registry`; spec files, ``synthesize`` and the CLI find methods
 there. May import: the plant layers (data, plant, sensors, modes, loops,
 scaling, uncertainty) and the solver backends (``_slycot``, ``_cvxpy``);
