@@ -319,8 +319,8 @@ def station_sweep_plot(sweep, *, title=None):
     ax.axhline(0, color="0.4", lw=0.8)
     b = int(np.argmin(np.where(ok, y, np.inf)))
     ax.plot(x[b], 100 * y[b], "*", ms=16, color="C1", label=f"best: {x[b]:g} in")
-    for xi, yi, t in zip(x[ok], y[ok], np.array(sweep.binding, dtype=object)[ok]):
-        ax.annotate(str(t).split(" on ")[0], (xi, 100 * yi), textcoords="offset points", xytext=(4, 6), fontsize=8)
+    for xi, yi, t in zip(x[ok], y[ok], np.array(sweep.binding_requirement, dtype=object)[ok]):
+        ax.annotate(str(t), (xi, 100 * yi), textcoords="offset points", xytext=(4, 6), fontsize=8)
     what = "station" if sweep.fixed is None else f"second station (first at {sweep.fixed:g} in)"
     ax.set_xlabel(f"{what}, in from the nose")
     ax.set_ylabel("worst shortfall (%)  (< 0: all targets met)")

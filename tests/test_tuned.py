@@ -122,7 +122,7 @@ def test_notch_lands_on_the_mode_it_must_gain_stabilize(m10):
                               "elastic_phase_margin_deg": 179.0}, max_evaluations=200)
     d = design_tuned(m10, spec)
     assert d.diagnostics["parameters"]["stage2.freq"] == pytest.approx(w1, rel=0.03)
-    assert d.diagnostics["binding"].startswith("mode1")
+    assert d.diagnostics["binding_requirement"] == "mode1" and d.diagnostics["binding"].startswith("mode1 on ")
 
 
 def test_bounds_seed_and_determinism(m10):
@@ -298,6 +298,7 @@ def test_station_sweep_retunes_at_each_station_and_reports_the_best(m10):
     one = design_tuned(m10, spec)       # the sweep's 735 in point is this design
     assert sw.objective[1] == pytest.approx(one.diagnostics["objective"], rel=1e-12)
     assert sw.best == sw.stations[int(np.argmin(sw.objective))] and len(sw.binding) == 2
+    assert sw.binding_requirement[1] == one.diagnostics["binding_requirement"]
     fig = station_sweep_plot(sw)
     assert fig.axes[0].get_xlabel().startswith("station")
 

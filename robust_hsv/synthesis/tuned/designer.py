@@ -131,7 +131,8 @@ def design_tuned(members, spec: TunedSpec, *, executor=None) -> Design:
         Diagnostics: ``parameters`` (name -> value), ``at_bound`` (parameters within 0.1 % of a bound),
         ``objective`` (worst normalized shortfall: <= 0 means every tuning target is met),
         ``exact_check_unstable`` (the scaled/rotated loops the eigenvalue check found unstable),
-        ``binding`` (the member and requirement of the worst shortfall), ``shortfalls`` (per requirement,
+        ``binding`` (the member and requirement of the worst shortfall; also as data in
+        ``binding_requirement`` and ``binding_member``), ``shortfalls`` (per requirement,
         worst over members), per-start objectives, ``evaluations``, ``solve_time_s``. Status ``optimal``
         when every target is met and every closed loop is stable, ``infeasible`` (with no controller)
         when the best point leaves a member unstable, ``inaccurate`` when stable but a target is short
@@ -197,6 +198,7 @@ def _tune(ms, spec: TunedSpec, executor=None):
     diag["objective"] = float(max(graded.values()))
     worst = max(graded, key=graded.get)
     diag["binding"] = f"{worst[1]} on {worst[0]}"
+    diag["binding_requirement"], diag["binding_member"] = worst[1], worst[0]
     per_req = {}
     for (mname, req), v in graded.items():
         per_req[req] = max(per_req.get(req, -np.inf), v)

@@ -28,8 +28,10 @@ class StationSweep:
         Worst shortfall after tuning at each station (<= 0: every target met); ``inf`` where no
         stabilizing point was found.
     binding : tuple of str
-        The requirement and member that bind there.
+        The requirement and member that bind there (or why nothing was tuned), as the reports print it.
     parameters : tuple of dict
+    binding_requirement : tuple of str or None
+        The binding requirement's name at each station (None where nothing was tuned).
     """
 
     stations: tuple
@@ -37,6 +39,7 @@ class StationSweep:
     objective: tuple
     binding: tuple
     parameters: tuple
+    binding_requirement: tuple = ()
 
     @property
     def best(self) -> float:
@@ -94,15 +97,16 @@ def station_sweep(spec: TunedSpec, stations, *, members=None, data=None, progres
             continue
         jobs.append((build(st), dc.replace(spec, stations=st, name=f"{spec.name}-x{x:g}".replace(".", "p"))))
     done = iter(run_map(_station_point, [j for j in jobs if j is not None], executor=executor))
-    obj, bind, pars = [], [], []
+    obj, bind, pars, req = [], [], [], []
     for x, j in zip(xs, jobs):
         if j is None:
-            obj.append(math.inf), bind.append("same station twice"), pars.append({})
+            obj.append(math.inf), bind.append("same station twice"), pars.append({}), req.append(None)
             continue
         d = next(done)
         if progress:
             progress(f"station {x:g} in: worst shortfall {d.diagnostics['objective']:.3g} ({d.status.value})")
         obj.append(d.diagnostics["objective"] if d.ok else math.inf)
         bind.append(d.diagnostics["binding"] if d.ok else d.message)
+        req.append(d.diagnostics.get("binding_requirement") if d.ok else None)
         pars.append(dict(d.diagnostics.get("parameters", {})))
-    return StationSweep(tuple(xs), fixed, tuple(obj), tuple(bind), tuple(pars))
+    return StationSweep(tuple(xs), fixed, tuple(obj), tuple(bind), tuple(pars), tuple(req))
