@@ -119,7 +119,7 @@ def _designs_wanted(text: str) -> list:
     return want
 
 
-def _cmd_compare(args, keep=None, argv=()) -> int:
+def _cmd_compare(args, argv=()) -> int:
     import dataclasses
     import datetime
     import json
@@ -192,9 +192,6 @@ def _cmd_compare(args, keep=None, argv=()) -> int:
                 print(f"  {r.name}: {r.design.status.value} -- {r.design.message}", file=sys.stderr)
             else:
                 reports.append(r.report)
-        if keep is not None:  # the caller (the test suite) reuses what this run made
-            keep.update(family=full, designs={r.design.name: r.design for r in reports} | {d.name: d for d in failed},
-                        reports={r.design.name: r for r in reports})
         rows = comparison_rows(reports)
         print()
         print(format_table(rows))
@@ -262,12 +259,9 @@ def _cmd_plants(args) -> int:
     return 0
 
 
-def main(argv=None, *, keep=None) -> int:
-    """Entry point of the ``robust-hsv`` console script.
-
-    ``keep``: a dict that ``compare`` fills with the family, the designs and the reports it made (for callers
-    that want the objects, not only the files).
-    """
+def main(argv=None) -> int:
+    """Entry point of the ``robust-hsv`` console script (the objects compare makes come from
+    :func:`robust_hsv.runs.run_designs`, for callers that want them rather than the files)."""
     import matplotlib
 
     matplotlib.use("Agg")  # files only: no window, on any machine
@@ -282,7 +276,7 @@ def main(argv=None, *, keep=None) -> int:
         if args.command == "design":
             return _cmd_design(args)
         if args.command == "compare":
-            return _cmd_compare(args, keep, argv)
+            return _cmd_compare(args, argv)
     except WorkbenchError as exc:  # the workbench's own errors: the message names the problem
         print(f"robust-hsv {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -14,13 +14,16 @@ SEED = REPO.parent / "shared" / "seed" / "000_4a4bf09be904bb75.txt"
 
 
 def pytest_collection_modifyitems(config, items):
-    """With pytest-xdist (``-n``, ``--dist loadgroup``), every test that stands on the session's compare run goes
+    """With pytest-xdist (``-n``, ``--dist loadgroup``), every test that stands on the session's reference run goes
     to one worker, so that the run is made once; the other tests are shared out. Those tests come first, so
     the longest fixture starts at once while the other workers take the rest."""
+    def uses(item):
+        return "reference_run" in getattr(item, "fixturenames", ())
+
     for item in items:
-        if "compare_run" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("compare_run"))
-    items.sort(key=lambda item: "compare_run" not in getattr(item, "fixturenames", ()))
+        if uses(item):
+            item.add_marker(pytest.mark.xdist_group("reference_run"))
+    items.sort(key=lambda item: not uses(item))
 
 
 @pytest.fixture(scope="session")
@@ -42,37 +45,40 @@ def data_copy(tmp_path):
 
 
 @pytest.fixture(scope="session")
-def ref_family(compare_run):
-    """The whole family with every sensor station the reference specs measure (the one compare used)."""
-    return compare_run["kept"]["family"]
+def reference_run():
+    """Every reference design in designs/, synthesized and judged on the whole family once per test session, in
+    process through the API (robust_hsv.runs.run_designs, a process pool: the work compare does, without the
+    command line or figures). ``{"family", "specs", "designs", "reports"}``; the CLI's own tests run the CLI."""
+    from robust_hsv.parallel import process_pool
+    from robust_hsv.runs import run_designs
+    from robust_hsv.synthesis.specs import reference_specs, spec_stations
+
+    specs = reference_specs()
+    stations = sorted({x for s in specs for x in spec_stations(s)}) or None
+    full = rh.family(sensor_stations=stations)
+    pool = process_pool()
+    try:
+        results = run_designs(specs, full, full, robust=True, executor=pool)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    return {"family": full, "specs": specs, "designs": {r.name: r.design for r in results if r.design is not None},
+            "reports": {r.name: r.report for r in results if r.report is not None}}
 
 
 @pytest.fixture(scope="session")
-def ref_designs(compare_run):
-    """Every reference design in designs/, synthesized once per test session by the compare run (name -> Design)."""
-    return compare_run["kept"]["designs"]
+def ref_family(reference_run):
+    """The whole family with every sensor station the reference specs measure."""
+    return reference_run["family"]
 
 
 @pytest.fixture(scope="session")
-def ref_reports(compare_run):
-    """Each reference design validated on the whole family by the compare run (name -> report)."""
-    return compare_run["kept"]["reports"]
+def ref_designs(reference_run):
+    """Every reference design in designs/, synthesized once per test session (name -> Design)."""
+    return reference_run["designs"]
 
 
 @pytest.fixture(scope="session")
-def compare_run(tmp_path_factory):
-    """The main job as the README runs it, once per session, with --update-readme on a copy of the README."""
-    import contextlib
-    import io
-
-    from robust_hsv.cli import main
-
-    tmp = tmp_path_factory.mktemp("compare")
-    readme = tmp / "README.md"
-    shutil.copy(REPO / "README.md", readme)
-    out, err = io.StringIO(), io.StringIO()
-    kept = {}
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(["compare", "--out", str(tmp / "report"), "--update-readme", str(readme)], keep=kept)
-    return {"rc": rc, "out": out.getvalue(), "err": err.getvalue(), "dir": tmp / "report", "readme": readme,
-            "kept": kept}
+def ref_reports(reference_run):
+    """Each reference design validated on the whole family (name -> report)."""
+    return reference_run["reports"]

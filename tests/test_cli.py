@@ -49,22 +49,40 @@ def test_malformed_data_folder_from_the_console_script(data_copy, tmp_path):
     assert "A21.csv [A21]: expected 9 rows" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_compare_end_to_end(compare_run):
-    """The main job, as the README runs it (all reference designs, the whole family, robust margins, figures)."""
+@pytest.fixture(scope="module")
+def cli_run(tmp_path_factory):
+    """The command line's own run: two reference designs (a state feedback and a scheduled sensor design) on the
+    extreme alpha0 members of both Mach numbers, robust margins and figures included, --update-readme on a copy
+    of the README. (The reference designs on every member come from the in-process reference run.)"""
+    import contextlib
+    import io
+    import shutil
+
+    tmp = tmp_path_factory.mktemp("compare")
+    readme = tmp / "README.md"
+    shutil.copy(REPO / "README.md", readme)
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(["compare", "--designs", "lqr_m6,tuned_scheduled", "--alpha0s", "-1,3", "--out", str(tmp / "report"),
+                   "--update-readme", str(readme)])
+    return {"rc": rc, "out": out.getvalue(), "err": err.getvalue(), "dir": tmp / "report", "readme": readme}
+
+
+def test_compare_end_to_end(cli_run):
+    """The main job's command line: progress per design, the table and the verdicts printed, the tables, the
+    figures and the manifest written, nothing staged left behind."""
     import csv
+    import json
 
-    out = compare_run["dir"]
-    assert compare_run["rc"] == 0, compare_run["err"][-2000:]
     from robust_hsv.parallel import free_cores
-    from robust_hsv.synthesis.specs import reference_specs
 
-    names = {s.name for s in reference_specs()}
-    assert f"[{len(names)}/{len(names)}]" in compare_run["err"]   # progress, one line per design as it finishes
-    assert ("worker processes" in compare_run["err"]) == (free_cores() > 1)
-    assert {"lqr_m6", "lmi_all", "lmi_full", "hinf_m10_x735", "hinf_state_m6", "tuned_blend",
-            "lqg_hinf_state_m6"} <= names
+    out = cli_run["dir"]
+    assert cli_run["rc"] == 0, cli_run["err"][-2000:]
+    names = {"lqr_m6", "tuned_scheduled"}
+    assert "[2/2]" in cli_run["err"]   # progress, one line per design as it finishes
+    assert ("worker processes" in cli_run["err"]) == (free_cores() > 1)
     for name in sorted(names):
-        assert name in compare_run["out"]
+        assert name in cli_run["out"]
         for fig in (f"poles_{name}.png", f"loop_{name}.png", f"response_{name}.png"):
             assert (out / fig).read_bytes()[:4] == b"\x89PNG"
     rows = list(csv.DictReader((out / "comparison.csv").open()))
@@ -74,11 +92,28 @@ def test_compare_end_to_end(compare_run):
         assert float(r["structural_margin_lower"]) <= float(r["structural_margin_upper"])
         assert float(r["structural_margin_lower"]) <= float(r["robust_margin_lower"]) + 1e-9
         assert "elastic" in r["structural_limited_by"] or "pitch" in r["structural_limited_by"]
-        assert f"{r['design']}: {r['verdict']}" in compare_run["out"]
+        assert f"{r['design']}: {r['verdict']}" in cli_run["out"]
     assert (out / "comparison.md").read_text().startswith("# Design comparison")
     assert (out / "robust_margins.png").exists() and (out / "pole_map_open_loop.png").exists()
     assert (out / "turbulence_deflection.png").read_bytes()[:4] == b"\x89PNG"
+    m = json.loads((out / "manifest.json").read_text())
+    assert [d["name"] for d in m["designs"]] == ["lqr_m6", "tuned_scheduled"] and m["family"]["alpha0s_deg"] == [-1, 3]
     assert not list(out.glob(".*tmp"))
+
+
+def test_update_readme_writes_the_runs_table_into_the_block(cli_run):
+    """--update-readme rewrites the block between the markers with the run's table and verdicts, nothing else."""
+    from robust_hsv.report import README_BEGIN, README_END
+
+    before, after = (REPO / "README.md").read_text(), cli_run["readme"].read_text()
+    i, j = after.index(README_BEGIN), after.index(README_END)
+    assert after[:i] == before[:before.index(README_BEGIN)] and after[j:] == before[before.index(README_END):]
+    block = after[i:j]
+    md = (cli_run["dir"] / "comparison.md").read_text()
+    for line in md.splitlines():
+        if line.startswith("| lqr_m6 ") or line.startswith("| tuned_scheduled ") or line.startswith("- **"):
+            # the table rows (without the timing column) and the verdicts
+            assert (line if line.startswith("- **") else line.rsplit(" |", 2)[0]) in block, line[:80]
 
 
 _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
@@ -122,16 +157,18 @@ def test_printed_numbers_agree_within_their_last_digit_and_no_further():
     assert _block_mismatches("| a | 23.0 |", "| a | 13.4 |")
 
 
-def test_the_readme_results_table_is_what_compare_produces(compare_run):
-    """README.md's results block is generated (robust-hsv compare --update-readme README.md); it must not drift.
-    Compared word for word, and number by number within the printed precision (issue 21: no test depends on the
-    floating-point path beyond a stated tolerance)."""
-    from robust_hsv.report import README_BEGIN, README_END
+def test_the_readme_results_table_is_what_compare_produces(reference_run):
+    """README.md's results block is generated (robust-hsv compare --update-readme README.md, which writes
+    report.readme_table of its rows); it must not drift from what the reference designs give today. Compared word
+    for word, and number by number within the printed precision (issue 21: no test depends on the floating-point
+    path beyond a stated tolerance)."""
+    from robust_hsv.report import README_BEGIN, README_END, comparison_rows, readme_table
 
     def block(text):
         return text[text.index(README_BEGIN):text.index(README_END)]
 
-    produced = block(compare_run["readme"].read_text())
+    reports = [reference_run["reports"][s.name] for s in reference_run["specs"]]
+    produced = block(readme_table(comparison_rows(reports)) + "\n")
     committed = block((REPO / "README.md").read_text())
     bad = _block_mismatches(committed, produced)
     assert not bad, ("README results table is stale: run `robust-hsv compare --update-readme README.md`\n"
