@@ -52,8 +52,8 @@ def test_malformed_data_folder_from_the_console_script(data_copy, tmp_path):
 @pytest.fixture(scope="module")
 def cli_run(tmp_path_factory):
     """The command line's own run: two reference designs (a state feedback and a scheduled sensor design) on the
-    extreme alpha0 members of both Mach numbers, robust margins and figures included, --update-readme on a copy
-    of the README. (The reference designs on every member come from the in-process reference run.)"""
+    alpha0 = 2 deg members of both Mach numbers, figures included, robust margins left out (what they print is
+    checked on the reference run below), --update-readme on a copy of the README."""
     import contextlib
     import io
     import shutil
@@ -63,8 +63,8 @@ def cli_run(tmp_path_factory):
     shutil.copy(REPO / "README.md", readme)
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(["compare", "--designs", "lqr_m6,tuned_scheduled", "--alpha0s", "-1,3", "--out", str(tmp / "report"),
-                   "--update-readme", str(readme)])
+        rc = main(["compare", "--designs", "lqr_m6,tuned_scheduled", "--alpha0s", "2", "--no-robust",
+                   "--out", str(tmp / "report"), "--update-readme", str(readme)])
     return {"rc": rc, "out": out.getvalue(), "err": err.getvalue(), "dir": tmp / "report", "readme": readme}
 
 
@@ -88,17 +88,28 @@ def test_compare_end_to_end(cli_run):
     rows = list(csv.DictReader((out / "comparison.csv").open()))
     assert {r["design"] for r in rows} == names
     assert all(r["stable_all"] == "True" for r in rows)
-    for r in rows:  # both robust margins, per the worst Mach, and what limits the structural one
-        assert float(r["structural_margin_lower"]) <= float(r["structural_margin_upper"])
-        assert float(r["structural_margin_lower"]) <= float(r["robust_margin_lower"]) + 1e-9
-        assert "elastic" in r["structural_limited_by"] or "pitch" in r["structural_limited_by"]
+    for r in rows:
         assert f"{r['design']}: {r['verdict']}" in cli_run["out"]
     assert (out / "comparison.md").read_text().startswith("# Design comparison")
-    assert (out / "robust_margins.png").exists() and (out / "pole_map_open_loop.png").exists()
+    assert (out / "pole_map_open_loop.png").exists()
     assert (out / "turbulence_deflection.png").read_bytes()[:4] == b"\x89PNG"
     m = json.loads((out / "manifest.json").read_text())
-    assert [d["name"] for d in m["designs"]] == ["lqr_m6", "tuned_scheduled"] and m["family"]["alpha0s_deg"] == [-1, 3]
+    assert [d["name"] for d in m["designs"]] == ["lqr_m6", "tuned_scheduled"] and m["family"]["alpha0s_deg"] == [2]
     assert not list(out.glob(".*tmp"))
+
+
+def test_every_reference_row_carries_both_robust_margins(reference_run):
+    """The comparison rows of the reference designs: both robust margin intervals per the worst Mach, ordered,
+    the structural one inside the alpha0 one, and what limits the structural one."""
+    from robust_hsv.report import comparison_rows
+
+    rows = comparison_rows([reference_run["reports"][s.name] for s in reference_run["specs"]])
+    assert [r["design"] for r in rows] == [s.name for s in reference_run["specs"]]
+    for r in rows:
+        assert r["stable_all"]
+        assert r["structural_margin_lower"] <= r["structural_margin_upper"]
+        assert r["structural_margin_lower"] <= r["robust_margin_lower"] + 1e-9
+        assert "elastic" in r["structural_limited_by"] or "pitch" in r["structural_limited_by"]
 
 
 def test_update_readme_writes_the_runs_table_into_the_block(cli_run):

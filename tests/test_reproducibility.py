@@ -1,8 +1,8 @@
 """Every reference design is the same however many BLAS threads run (issue 21, item 5).
 
-Each reference spec is synthesized in two child processes, one with one BLAS thread and one with two, and the
-controllers' frequency responses are compared: within 1e-6 (relative), 1e-3 for an LMI design (the issue's
-bounds). Another BLAS kernel (OPENBLAS_CORETYPE) is not tried here: the machines set it where older OpenBLAS
+Each reference spec is synthesized twice in two processes: by the session's reference run (process-pool
+workers with one BLAS thread) and by ``robust-hsv design`` in a child process with two, and the controllers'
+frequency responses are compared: within 1e-6 (relative), 1e-3 for an LMI design (the issue's bounds). Another BLAS kernel (OPENBLAS_CORETYPE) is not tried here: the machines set it where older OpenBLAS
 builds compute wrong results, and tests leave it alone; benchmarks/bench_reproducibility.py tries it.
 """
 
@@ -33,11 +33,11 @@ def controllers(design):
     return design.schedule if design.schedule else ((None, design.controller),)
 
 
-def differences(dir_a, dir_b) -> dict:
+def differences(designs, dir_b) -> dict:
     """design name -> (method, largest relative frequency-response difference over its controllers)."""
     out = {}
     for spec in reference_specs():
-        a = rh.load_design(dir_a / f"{spec.name}.json")
+        a = designs[spec.name]
         b = rh.load_design(dir_b / f"{spec.name}.json")
         assert a.ok and b.ok, spec.name
         out[spec.name] = (a.method, max(response_difference(Ka, Kb, OMEGA)
@@ -49,13 +49,12 @@ def tolerance(method: str) -> float:
     return 1e-3 if method == "lmi" else 1e-6
 
 
-@pytest.mark.xdist_group("children")
-def test_every_reference_design_is_the_same_with_one_or_two_blas_threads(tmp_path):
-    runs = {n: build_in_child(tmp_path / f"threads{n}", OPENBLAS_NUM_THREADS=n, OMP_NUM_THREADS=n) for n in (1, 2)}
-    for n, p in runs.items():
-        out, err = p.communicate(timeout=600)
-        assert p.returncode == 0, f"{n} thread(s): {err[-2000:]}"
-    diff = differences(tmp_path / "threads1", tmp_path / "threads2")
+def test_every_reference_design_is_the_same_with_one_or_two_blas_threads(tmp_path, ref_designs):
+    p = build_in_child(tmp_path / "threads2", OPENBLAS_NUM_THREADS=2, OMP_NUM_THREADS=2)
+    out, err = p.communicate(timeout=600)
+    assert p.returncode == 0, f"two threads: {err[-2000:]}"
+    assert all(d.ok for d in ref_designs.values())
+    diff = differences(ref_designs, tmp_path / "threads2")
     assert set(diff) == {s.name for s in reference_specs()}
     bad = {k: v for k, (m, v) in diff.items() if not v <= tolerance(m)}
     assert not bad, bad

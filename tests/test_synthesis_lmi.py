@@ -264,7 +264,7 @@ def test_central_cost_agrees_with_clarabel_on_the_same_problem():
 
 
 @pytest.mark.parametrize("name", ["lmi_all", "lmi_full"])
-def test_reference_lmi_gain_does_not_move_with_the_newton_tolerance(name):
+def test_reference_lmi_gain_does_not_move_with_the_newton_tolerance(name, ref_designs):
     """Issue 21, 4(a): the controller moves by less than 1e-3 (relative; a static gain's frequency response is
     the gain) when the solver's tolerance is loosened 10x. (One or two BLAS threads, 4(c), for every reference
     design: tests/test_reproducibility.py; another BLAS kernel, 4(b): benchmarks/bench_reproducibility.py, since
@@ -274,6 +274,6 @@ def test_reference_lmi_gain_does_not_move_with_the_newton_tolerance(name):
     from robust_hsv.synthesis.specs import default_designs_dir, load_spec
 
     spec = load_spec(default_designs_dir() / f"{name}.toml")
-    ref = design_lmi(FAM, spec).controller.D
+    ref = ref_designs[name].controller.D      # the session's reference run: the default tolerance
     K = design_lmi(FAM, dataclasses.replace(spec, solver_options={"tol": 1e-9})).controller.D
     assert np.linalg.norm(K - ref) <= 1e-3 * np.linalg.norm(ref)
