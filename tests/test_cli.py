@@ -142,19 +142,49 @@ def _printed_agree(a: str, b: str, rel: float = 0.01) -> bool:
     return abs(x - y) <= max(unit(a), unit(b)) * (1 + 1e-9) or abs(x - y) <= rel * max(abs(x), abs(y))
 
 
-def _block_mismatches(committed: str, produced: str) -> list:
-    """Where two results blocks differ beyond the floating-point path: every word must be the same, every number
-    the same within one unit of its last printed digit or 1 % (the robust margins and exact margins print 3
-    significant digits; a change of 1e-9 in a gain can move a rounded digit, nothing more)."""
+#: relative tolerance of the robust-margin bounds, in the table's k columns and in the verdicts' "k in [a, b]":
+#: each is a proven bound (a mu certificate found by local minimization) or a destabilizing point found by a
+#: search, so their path through floating point moves them: measured 2-5 % between OpenBLAS's SkylakeX and
+#: SandyBridge kernels on designs that agree to 1e-7 (lmi_all Mach 10 0.196 / 0.187, tuned_notch 0.668 / 0.647)
+BOUND_TOL = 0.10
+BOUND_COLUMNS = ("k lower", "k upper", "k struct lower", "k struct upper")
+_INTERVAL = re.compile(r"k in \[[^\]]*\]")
+
+
+def _block_mismatches(committed: str, produced: str, *, conventions=()) -> list:
+    """Where two results blocks differ beyond the floating-point path: every word the same; every number the same
+    within one unit of its last printed digit or 1 %, the robust-margin bounds within BOUND_TOL, and the 'worst
+    pitch Re' of a design in ``conventions`` (its pitch label is a convention where pitch and plunge branches
+    meet, so which pole carries it moves with the path) only of the same sign."""
     out = []
     la, lb = committed.splitlines(), produced.splitlines()
     if len(la) != len(lb):
         return [f"{len(la)} lines committed, {len(lb)} produced"]
+    header = next((ln for ln in la if ln.startswith("| design |")), "")
+    cols = [c.strip() for c in header.strip().strip("|").split("|")] if header else []
     for a, b in zip(la, lb):
         if _NUMBER.sub("#", a) != _NUMBER.sub("#", b):
             out.append(f"words differ:\n  committed: {a[:300]}\n  produced:  {b[:300]}")
             continue
-        bad = [(x, y) for x, y in zip(_NUMBER.findall(a), _NUMBER.findall(b)) if not _printed_agree(x, y)]
+        bad = []
+        if a.startswith("| ") and not a.startswith("| design |"):
+            ca, cb = a.strip().strip("|").split("|"), b.strip().strip("|").split("|")
+            design = ca[0].strip()
+            for col, x, y in zip(cols + [""] * len(ca), ca, cb):
+                for u, v in zip(_NUMBER.findall(x), _NUMBER.findall(y)):
+                    if col == "worst pitch Re (1/s)" and design in conventions:
+                        ok = (float(u) < 0) == (float(v) < 0)
+                    else:
+                        ok = _printed_agree(u, v, BOUND_TOL if col in BOUND_COLUMNS else 0.01)
+                    if not ok:
+                        bad.append((col, u, v))
+        else:
+            ia, ib = _INTERVAL.findall(a), _INTERVAL.findall(b)
+            for x, y in zip(ia, ib):
+                bad += [("k interval", u, v) for u, v in zip(_NUMBER.findall(x), _NUMBER.findall(y))
+                        if not _printed_agree(u, v, BOUND_TOL)]
+            rest_a, rest_b = _INTERVAL.sub("", a), _INTERVAL.sub("", b)
+            bad += [(u, v) for u, v in zip(_NUMBER.findall(rest_a), _NUMBER.findall(rest_b)) if not _printed_agree(u, v)]
         if bad:
             out.append(f"numbers differ {bad[:5]} in: {a[:120]}")
     return out
@@ -166,6 +196,14 @@ def test_printed_numbers_agree_within_their_last_digit_and_no_further():
     assert _block_mismatches("| a | 4.6 | x |", "| a | 4.6 | x |") == []
     assert _block_mismatches("| a | 4.6 | optimal |", "| a | 4.6 | inaccurate |")
     assert _block_mismatches("| a | 23.0 |", "| a | 13.4 |")
+    head = "| design | worst pitch Re (1/s) | k struct lower |\n"
+    assert _block_mismatches(head + "| d | -0.547 | 0.668 |", head + "| d | -0.547 | 0.647 |") == []   # a bound: 10 %
+    assert _block_mismatches(head + "| d | -0.547 | 0.668 |", head + "| d | -0.547 | 0.55 |")
+    assert _block_mismatches(head + "| d | -0.547 | 0.6 |", head + "| d | -0.647 | 0.6 |")
+    assert _block_mismatches(head + "| d | -0.547 | 0.6 |", head + "| d | -0.647 | 0.6 |", conventions={"d"}) == []
+    assert _block_mismatches(head + "| d | -0.547 | 0.6 |", head + "| d | +0.3 | 0.6 |", conventions={"d"})
+    assert _block_mismatches("- **d**: k in [0.196, 1.25] and 4.6 dB", "- **d**: k in [0.187, 1.25] and 4.6 dB") == []
+    assert _block_mismatches("- **d**: k in [0.196, 1.25] and 4.6 dB", "- **d**: k in [0.196, 1.25] and 4.9 dB")
 
 
 def test_the_readme_results_table_is_what_compare_produces(reference_run):
@@ -181,7 +219,9 @@ def test_the_readme_results_table_is_what_compare_produces(reference_run):
     reports = [reference_run["reports"][s.name] for s in reference_run["specs"]]
     produced = block(readme_table(comparison_rows(reports)) + "\n")
     committed = block((REPO / "README.md").read_text())
-    bad = _block_mismatches(committed, produced)
+    conventions = {r.design.name for r in reports for m in r.members if m.results.get("modes") is not None
+                   and any("pitch" in a.groups for a in m.results["modes"].ambiguous)}
+    bad = _block_mismatches(committed, produced, conventions=conventions)
     assert not bad, ("README results table is stale: run `robust-hsv compare --update-readme README.md`\n"
                      + "\n".join(bad[:10]))
 

@@ -538,7 +538,11 @@ def exact_margins(loop: BrokenLoop, *, max_gain_db: float = 40.0, gain_step_db: 
         lo, hi = e
         c = complex(c_of(np.array([hi]))[0])
         lam = np.linalg.eigvals(loop.closed_loop_A(c))
-        k = int(np.argmax(lam.real))
+        # the root that crosses: the largest real part; of a conjugate pair (a real loop gain) the one with
+        # Im >= 0, so that which of the two LAPACK lists first (it moves with the BLAS kernel) does not matter
+        top = lam.real.max()
+        near = np.flatnonzero(lam.real >= top - 1e-12 * max(1.0, float(np.abs(lam).max())))
+        k = int(near[np.argmax(lam[near].imag)])
         return ExactMargin(float(0.5 * (lo + hi)), complex(lam[k]), k, c)
 
     gains = lambda g: 10.0 ** (np.asarray(g) / 20.0)  # noqa: E731
