@@ -108,20 +108,17 @@ def lmi_scaling(counts, full: bool):
     print(f"growth t ~ V^{p:.2f}")
     OUT["lmi"] = {"rows": rows, "exponent": p}
     if full:
-        print("\n-- lmi_full (20 states, 4 vertices, guaranteed cost): where the time goes, Clarabel against SCS --")
+        print("\n-- lmi_full (20 states, 4 vertices, guaranteed cost on the central path): where the time goes --")
         spec = load_spec(default_designs_dir() / "lmi_full.toml")
         fam = rh.family()
-        res = {}
-        for solver, opts in (("CLARABEL", spec.solver_options), ("SCS", {"eps_abs": 1e-6, "eps_rel": 1e-6})):
-            s2 = dataclasses.replace(spec, solver=solver, solver_options=opts)
-            t, d = _t(synthesize, s2, fam)
-            dg = d.diagnostics
-            res[solver] = {"total_s": t, "cvxpy_s": dg.get("compile_time_s"), "solver_s": dg.get("solver_time_s"),
-                           "status": d.status.value, "message": d.message[:120]}
-            print(f"{solver:<9} total {t:6.2f} s: cvxpy (building the conic problem) {dg.get('compile_time_s', 0):.2f} s, "
-                  f"solver {dg.get('solver_time_s', 0):.2f} s -> {d.status.value} {d.message[:90]}")
+        t, d = _t(synthesize, spec, fam)
+        dg = d.diagnostics
+        res = {"central_path": {"total_s": t, "lmi_data_s": dg.get("compile_time_s"), "newton_s": dg.get("solver_time_s"),
+                                "newton_steps": dg.get("newton_steps"), "status": d.status.value}}
+        print(f"central path total {t:6.2f} s: affine LMI data {dg.get('compile_time_s', 0):.2f} s, Newton "
+              f"{dg.get('solver_time_s', 0):.2f} s ({dg.get('newton_steps')} steps) -> {d.status.value}")
         OUT["lmi_full"] = res
-        tgt = res["CLARABEL"]["total_s"]
+        tgt = res["central_path"]["total_s"]
         print(f"target <= 3 s: {'met' if tgt <= 3 else f'missed by {tgt - 3:.1f} s'}")
 
 
