@@ -88,6 +88,10 @@ def test_bad_specs():
         LMISpec(objective="fastest")
     with pytest.raises(SynthesisInputError, match="needs an hinf channel"):
         LMISpec(objective="min_gamma")
+    with pytest.raises(SynthesisInputError, match=r"cost_gap must be a number in \(0, 1\)"):
+        LMISpec(objective="guaranteed_cost", Q={"theta": 1.0}, cost_gap=1.0)
+    with pytest.raises(SynthesisInputError, match="solved by solver='central_path'"):
+        LMISpec(objective="guaranteed_cost", Q={"theta": 1.0}, solver="CLARABEL")
     with pytest.raises(SynthesisInputError, match="does not have"):
         design_lmi(FAM, LMISpec(objective="min_gamma", hinf={"w": "h", "z": ["theta"]}))
 

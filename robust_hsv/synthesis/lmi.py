@@ -83,11 +83,16 @@ class LMISpec:
         therefore solved on the central path instead (``solver =
         'central_path'``, :mod:`robust_hsv.synthesis._barrier`): the unique
         minimizer of tr X^-1 + mu phi(X, Y), phi the log barrier of every
-        LMI and of 0 < X < ``lyapunov_bound`` I, with mu set so that the cost
-        bound is within ``cost_gap`` of the best over the same set (mu nu <=
-        cost_gap times the largest vertex LQR cost, a lower bound on it).
-        That point lies strictly inside every LMI and Newton's method
-        reaches it to ~1e-12 whatever the floating-point path.
+        LMI and of 0 < X < ``lyapunov_bound`` I, with mu nu = cost_gap tr X^-1
+        at that point (nu: the LMIs' sizes summed), so that the best cost
+        bound over the same set is at least (1 - cost_gap) times the one
+        returned (``diagnostics['cost_lower_bound']``, the duality gap on the
+        central path). That point lies strictly inside every LMI, and
+        Newton's method reaches it to ~1e-8 (relative, in the gain) whatever
+        the floating-point path. It is one point of a flat optimal region, chosen
+        by ``cost_gap`` and ``lyapunov_bound`` (a near-optimal point found by
+        Clarabel after rescaling differs by about 23 % in the gain), not "the"
+        optimal gain.
     Q, R : dict {state: weight} and float
         Weights of 'guaranteed_cost'.
     lyapunov_bound : float
@@ -96,9 +101,10 @@ class LMISpec:
         problem bounded (the barrier would otherwise run X to infinity along
         the unweighted, stable directions).
     cost_gap : float
-        'guaranteed_cost': the returned cost bound is at most (1 + cost_gap)
-        times the best one with the same lyapunov_bound (0 < cost_gap; small
-        values sit closer to the flat optimum and are less well conditioned).
+        'guaranteed_cost': the returned cost bound is at most 1 / (1 - cost_gap)
+        times the best one with the same lyapunov_bound (0 < cost_gap < 1; small
+        values sit closer to the flat optimum and are less well conditioned;
+        measured on lmi_all: 0.02 and 0.1 move the gain by 10-11 % from 0.05).
 
 
     elastic_modes, h, unmodelled : design model
@@ -180,9 +186,11 @@ class LMISpec:
             if not ok:
                 raise SynthesisInputError(f"solver_options must be a table of option = number/bool/string, "
                                           f"got {self.solver_options!r}")
-        for k in ("lyapunov_bound", "cost_gap"):
-            if not is_positive_number(getattr(self, k)):
-                raise SynthesisInputError(f"{k} must be a positive number, got {getattr(self, k)!r}")
+        if not is_positive_number(self.lyapunov_bound):
+            raise SynthesisInputError(f"lyapunov_bound must be a positive number, got {self.lyapunov_bound!r}")
+        if not (is_positive_number(self.cost_gap) and self.cost_gap < 1):
+            raise SynthesisInputError(f"cost_gap must be a number in (0, 1) (the returned cost is within "
+                                      f"1 / (1 - cost_gap) of the best), got {self.cost_gap!r}")
         solver = self.solver
         if central != (solver == "central_path"):
             raise SynthesisInputError(
