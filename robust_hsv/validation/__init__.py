@@ -28,7 +28,7 @@ from ..modes import RootLabel, track_branches, classify_poles, modal_basis
 from .actuator import ActuatorMetric, ActuatorResult, disturbance_response
 from .margins import LoopMargins, MarginsMetric, ModeStabilization, judge_loop, loop_grid
 from .metric import Column, MemberContext, Metric
-from .report import ElasticModeResult, MemberResult, ValidationReport
+from .judgement import ElasticModeResult, MemberResult, ValidationReport
 from ..requirements import FAIL, WARN, Finding, Level, Limits, Requirements, Verdict
 from .robust import RobustMetric, RobustResult
 from .stability import ElasticMode, ModesResult, StabilityMetric

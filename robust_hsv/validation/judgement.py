@@ -1,4 +1,5 @@
-"""The validation report: every member's results by metric, design-level results, findings and the verdict."""
+"""A design's judgement: the ValidationReport (every member's results by metric, design-level results),
+its findings and its verdict."""
 
 from __future__ import annotations
 
