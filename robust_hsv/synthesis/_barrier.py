@@ -190,25 +190,26 @@ def central_point(frame, x0, gap, *, tol=1e-10, max_steps=400) -> BarrierResult:
     2), whatever the path.
     """
     x = np.asarray(x0, dtype=float)
-    objective, lmis, xt, back = frame(x)
+    here = frame(x)           # the start's frame: it also gives nu and f, and serves the first stage
+    objective, lmis, xt, _ = here
     nu = sum(L.size for L in lmis)
-    mu = max(objective(xt, False)[0] / nu, 1e-300)
+    f = objective(xt, False)[0]
+    mu = max(f / nu, 1e-300)
     steps = 0
 
-    def stage(x, mu, tol):
-        objective, lmis, xt, back = frame(x)
+    def stage(here, x, mu, tol):   # a stage works in the frame of its start (the first one's is built above)
+        objective, lmis, xt, back = here or frame(x)
         r = _center(objective, lmis, xt, mu, tol, max_steps, steps)
         return back(r.x), r, objective(r.x, False)[0]
 
-    f = objective(xt, False)[0]
     while mu > 8.0 * gap * f / nu:   # down the path, to near the fixed point
         mu /= 8.0
-        x, r, f = stage(x, mu, 1e-6)
-        steps = r.newton_steps
+        x, r, f = stage(here, x, mu, 1e-6)
+        here, steps = None, r.newton_steps
     for _ in range(60):   # the fixed point, each centering to tol
         mu = gap * f / nu
-        x, r, f = stage(x, mu, tol)
-        steps = r.newton_steps
+        x, r, f = stage(here, x, mu, tol)
+        here, steps = None, r.newton_steps
         if steps >= max_steps:
             raise BarrierError(f"{max_steps} Newton steps were not enough to reach the central point")
         if abs(gap * f / nu - mu) <= 1e-9 * mu:
@@ -253,8 +254,10 @@ def strictly_feasible_point(lmis, x0, *, shifted, max_steps=400):
         try:
             r = _center(lin, aug, z, 1.0 / t, 1e-6, max_steps, steps, stop=lambda zz: zz[-1] < 0)
         except BarrierError as exc:
-            raise NoInterior(f"phase one stopped with the worst LMI violation at {z[-1]:.3g} (from {start:.3g}): "
-                             f"{exc}") from None
+            if not 0 <= z[-1] < 1e-6 * start:   # not the boundary-only case: a numerical failure, said as one
+                raise
+            raise NoInterior(f"phase one drives the worst LMI violation from {start:.3g} to {z[-1]:.3g} but not "
+                             f"below 0 ({exc}): at best the LMIs hold on their boundary") from None
         z, steps = r.x, r.newton_steps
         if z[-1] < 0:
             return z[:m]
