@@ -241,19 +241,18 @@ def _digests(obj: dict) -> dict:
     """
     import hashlib
 
+    def h(v):
+        return hashlib.sha256(json.dumps(v, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+    ctrls = [("controller", obj.get("controller"))]
     parts = {}
-    ctrls = [("controller", obj.get("controller"))] + [(f"schedule[{i}].controller", e.get("controller"))
-                                                       for i, e in enumerate(obj.get("schedule") or [])
-                                                       if isinstance(e, dict)]
-    for where, c in ctrls:
-        if not isinstance(c, dict):
-            continue
-        for k in ("A", "B", "C", "D", "states", "inputs", "outputs"):
-            text = json.dumps(c.get(k), sort_keys=True, separators=(",", ":"))
-            parts[f"{where}.{k}"] = hashlib.sha256(text.encode()).hexdigest()
     for i, e in enumerate(obj.get("schedule") or []):
         if isinstance(e, dict):
-            parts[f"schedule[{i}].mach"] = hashlib.sha256(json.dumps(e.get("mach")).encode()).hexdigest()
+            ctrls.append((f"schedule[{i}].controller", e.get("controller")))
+            parts[f"schedule[{i}].mach"] = h(e.get("mach"))
+    for where, c in ctrls:
+        if isinstance(c, dict):
+            parts.update({f"{where}.{k}": h(c.get(k)) for k in ("A", "B", "C", "D", "states", "inputs", "outputs")})
     return parts
 
 
@@ -274,7 +273,7 @@ def design_to_dict(d: Design) -> dict:
     if d.schedule:
         out["schedule"] = [{"mach": m, "controller": _controller_dict(K)} for m, K in d.schedule]
     if ctrl is not None:
-        out["controller_digest"] = _digests(json.loads(json.dumps(out)))
+        out["controller_digest"] = _digests(out)   # out is plain JSON data already
     return out
 
 
