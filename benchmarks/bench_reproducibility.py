@@ -48,10 +48,6 @@ def _build(out: Path, **env) -> tuple:
     return time.perf_counter() - t, kernel
 
 
-def _controllers(d):
-    return d.schedule if d.schedule else ((None, d.controller),)
-
-
 def main() -> int:
     runs = {"baseline (default kernel, 1 thread)": dict(OPENBLAS_NUM_THREADS=1),
             "2 threads": dict(OPENBLAS_NUM_THREADS=2)}
@@ -74,7 +70,7 @@ def main() -> int:
             cells = []
             for label in list(runs)[1:]:
                 other = rh.load_design(dirs[label] / f"{spec.name}.json")
-                dv = max(response_difference(a, b, OMEGA) for (_, a), (_, b) in zip(_controllers(ref), _controllers(other)))
+                dv = max(response_difference(a, b, OMEGA) for (_, a), (_, b) in zip(ref.controllers, other.controllers))
                 ok &= dv <= bound
                 cells.append(f"{dv:26.2e}")
                 out.setdefault(spec.name, {})[label] = dv

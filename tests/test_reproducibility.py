@@ -17,7 +17,6 @@ import robust_hsv as rh
 from robust_hsv.analysis import response_difference
 from robust_hsv.synthesis.specs import reference_specs
 
-DESIGN = "import sys; from robust_hsv.cli import main; sys.exit(main(sys.argv[1:]))"
 OMEGA = np.logspace(-2, 3.5, 300)   # rad/s: below the pitch mode to above the actuator
 
 
@@ -25,12 +24,8 @@ def build_in_child(out, **env):
     """Start ``robust-hsv design --out OUT`` in a child process with these environment variables."""
     e = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
     e.update({k: str(v) for k, v in env.items()})
-    return subprocess.Popen([sys.executable, "-c", DESIGN, "design", "--out", str(out)], env=e,
+    return subprocess.Popen([sys.executable, "-m", "robust_hsv.cli", "design", "--out", str(out)], env=e,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def controllers(design):
-    return design.schedule if design.schedule else ((None, design.controller),)
 
 
 def differences(designs, dir_b) -> dict:
@@ -41,7 +36,7 @@ def differences(designs, dir_b) -> dict:
         b = rh.load_design(dir_b / f"{spec.name}.json")
         assert a.ok and b.ok, spec.name
         out[spec.name] = (a.method, max(response_difference(Ka, Kb, OMEGA)
-                                        for (_, Ka), (_, Kb) in zip(controllers(a), controllers(b))))
+                                        for (_, Ka), (_, Kb) in zip(a.controllers, b.controllers)))
     return out
 
 

@@ -150,6 +150,11 @@ class Design:
         raise InputError(f"design {self.name!r} schedules Mach {[m for m, _ in self.schedule]}, not Mach {mach:g}")
 
     @property
+    def controllers(self) -> tuple:
+        """``(mach, controller)`` for each controller the design flies: the schedule's, or ``((None, controller),)``."""
+        return self.schedule if self.schedule else ((None, self.controller),)
+
+    @property
     def ok(self) -> bool:
         return self.status.has_controller
 
