@@ -463,7 +463,7 @@ def _central_cost(spec, Asc, Bsc, channel, cost, diag, result):
     nu = sum(L.size for L in lmis)
     diag.update(solver="central_path", solver_status="optimal", solver_time_s=time.perf_counter() - t1,
                 newton_steps=r.newton_steps, newton_decrement=r.decrement, n_lmis=len(lmis), barrier_mu=r.mu,
-                cost_lower_bound=f - r.mu * nu)
+                cost_bound=f, cost_lower_bound=f - r.mu * nu)
     diag["solve_time_s"] = diag["compile_time_s"] + diag["solver_time_s"]
     return result(Status.OPTIMAL, X=X, Y=Y,
                   residuals=_residuals(Asc, Bsc, X, Y, spec, gamma=gamma, channel=channel, cost=cost))
@@ -549,18 +549,14 @@ def _finish(spec, ms, dms, use, S, diag, status, *, X=None, Y=None, msg="", resi
     if X is None:
         return result(status, msg=msg)
     region = spec.region
-    d = S.d
-    Xs = X
     diag["lmi_residual"] = residuals
-    diag["x_min_eig"] = float(np.min(np.linalg.eigvalsh(Xs)))
-    diag["lyapunov_X_scaled"] = Xs.tolist()  # the certificate: the common Lyapunov matrix (scaled states)
-    if spec.objective == "guaranteed_cost":
-        diag["cost_bound"] = float(np.trace(np.linalg.inv(Xs)))
-    Ks = np.linalg.solve(Xs.T, Y.T).T  # Y X^-1
+    diag["x_min_eig"] = float(np.min(np.linalg.eigvalsh(X)))
+    diag["lyapunov_X_scaled"] = X.tolist()  # the certificate: the common Lyapunov matrix (scaled states)
+    Ks = np.linalg.solve(X.T, Y.T).T  # Y X^-1
     K = S.gain_to_physical(Ks)
     diag["gain_norm"] = float(np.linalg.norm(K, 2))
     diag["gain_norm_scaled"] = float(np.linalg.norm(Ks, 2))
-    diag["scaling_d"] = [float(x) for x in d]
+    diag["scaling_d"] = [float(x) for x in S.d]
     worst = []
     bad = []
     for m, dm in zip(ms, dms):
