@@ -9,8 +9,8 @@ import time
 import numpy as np
 
 import robust_hsv as rh
-from robust_hsv.loops import closed_loop
-from robust_hsv.robustness import sampled_abscissa
+from robust_hsv.analysis.loops import closed_loop
+from robust_hsv.analysis.montecarlo import sampled_abscissa
 
 
 def main():

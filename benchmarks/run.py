@@ -29,9 +29,10 @@ from pathlib import Path
 import numpy as np
 
 import robust_hsv as rh
-from robust_hsv.loops import closed_loop
+from robust_hsv.analysis.loops import closed_loop
 from robust_hsv.parallel import free_cores
-from robust_hsv.robustness import lft_closed_loop, monte_carlo
+from robust_hsv.analysis.closed_lft import lft_closed_loop
+from robust_hsv.analysis.montecarlo import monte_carlo
 from robust_hsv.synthesis.specs import default_designs_dir, load_spec, synthesize
 
 OUT: dict = {}
@@ -232,7 +233,7 @@ def dask_speedup(n: int):
 _MEM_CHILD = """
 import resource, sys, time
 import robust_hsv as rh
-from robust_hsv.robustness import monte_carlo
+from robust_hsv.analysis.montecarlo import monte_carlo
 n = int(sys.argv[1])
 fam = rh.family(machs=[10])
 K = rh.design_lqr(rh.family(machs=[6], alpha0s=[2]), rh.LQRSpec(design_point=(6, 2), Q={'theta': 100, 'thetadot': 1})).controller

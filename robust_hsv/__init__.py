@@ -1,13 +1,13 @@
 """robust_hsv: a robust-control design workbench for an air-breathing hypersonic vehicle.
 
-Data flows one way: ``plants/`` -> :mod:`~robust_hsv.data` -> :mod:`~robust_hsv.plant`
+Data flows one way: ``plants/`` -> :mod:`~robust_hsv.model.data` -> :mod:`~robust_hsv.model.plant`
 (the family) -> uncertainty -> synthesis -> Design -> validation -> report -> CLI.
 """
 
-from .data import PlantData, load_plant_data, default_data_dir
-from .errors import InputError, PlantDataError, ScheduleError, WorkbenchError
-from .modes import ModeTable, Pole, PoleKind, classify_poles, modal_basis
-from .plant import (
+from robust_hsv.model.data import PlantData, load_plant_data, default_data_dir
+from robust_hsv.errors import InputError, PlantDataError, ScheduleError, WorkbenchError
+from robust_hsv.model.modes import ModeTable, Pole, PoleKind, classify_poles, modal_basis
+from robust_hsv.model.plant import (
     INPUT_NAME,
     STATE_NAMES,
     Family,
@@ -19,9 +19,9 @@ from .plant import (
     propulsive_increment,
     state_index,
 )
-from .scaling import StateScaling, balancing_scaling
-from .sensors import mode_shape_at, mode_slope_at
-from .uncertainty import (
+from robust_hsv.scaling import StateScaling, balancing_scaling
+from robust_hsv.model.sensors import mode_shape_at, mode_slope_at
+from robust_hsv.uncertainty import (
     AffineModel,
     MultiPolytope,
     Polytope,
@@ -34,27 +34,27 @@ from .uncertainty import (
     uncertain_plant,
 )
 
-from .synthesis import (
+from robust_hsv.synthesis import (
     Design, HinfSpec, HinfStateSpec, LMISpec, LQGSpec, LQRSpec, PoleRegion, Status, TunedSpec, design_hinf,
     design_hinf_state, design_lmi, design_lqg, design_lqr, design_model, design_tuned, load_design, save_design,
 )
-from .synthesis.specs import load_spec, reference_specs, synthesize
-from .loops import closed_loop, loop_transfer
-from .validation import Limits, Requirements, ValidationReport, validate
-from .robustness import RobustMargin, robust_margin
-from .report import comparison_rows, format_table
-from . import analysis  # noqa: F401  (robust_hsv.analysis.margins: crossings and exact margins)
-from . import parallel  # noqa: F401  (executors; registers pickling of control.StateSpace for worker processes)
+from robust_hsv.synthesis.specs import load_spec, reference_specs, synthesize
+from robust_hsv.analysis.loops import closed_loop, loop_transfer
+from robust_hsv.validation import Limits, Requirements, ValidationReport, validate
+from robust_hsv.analysis.robust_margin import RobustMargin, robust_margin
+from robust_hsv.reporting.tables import comparison_rows, format_table
+from robust_hsv import analysis  # noqa: F401  (robust_hsv.analysis.margins: crossings and exact margins)
+from robust_hsv import parallel  # noqa: F401  (executors; registers pickling of control.StateSpace for worker processes)
 
 __version__ = "0.1.0"
 
 
 def __getattr__(name):
-    # robust_hsv.plots imports matplotlib: load it only when asked for
+    # robust_hsv.reporting.plots imports matplotlib: load it only when asked for
     if name == "plots":
-        import importlib
+        import importlib  # only here: plots load matplotlib on first use
 
-        return importlib.import_module(".plots", __name__)
+        return importlib.import_module(".reporting.plots", __name__)
     raise AttributeError(f"module 'robust_hsv' has no attribute {name!r}")
 
 __all__ = [

@@ -3,6 +3,9 @@
 import os
 import tempfile
 from pathlib import Path
+from robust_hsv.errors import InputError
+import fnmatch
+import shutil
 
 __all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_savefig", "read_text", "RunFolder"]
 
@@ -104,10 +107,6 @@ class RunFolder:
     """
 
     def __init__(self, out, *, flag: str = "--out"):
-        import fnmatch
-
-        from .errors import InputError
-
         if str(out).strip() == "":
             raise InputError(f"{flag} is empty: name a folder for the report (default: ./report)")
         self.out = Path(out)
@@ -133,8 +132,6 @@ class RunFolder:
 
     def commit(self) -> Path:
         """Swap the staged run in for ``out``; returns ``out``."""
-        import shutil
-
         old = None
         if self.out.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.old-", dir=self.out.parent))
@@ -148,8 +145,6 @@ class RunFolder:
 
     def discard(self):
         """Remove the staged files; ``out`` is left as it was."""
-        import shutil
-
         if not self.committed:
             shutil.rmtree(self.stage, ignore_errors=True)
 
@@ -176,10 +171,8 @@ def _lock(path: Path, flag, out):
     taken on a file that was removed meanwhile is taken again on the new one. None where the platform has
     no flock.
     """
-    from .errors import InputError
-
     try:
-        import fcntl
+        import fcntl  # POSIX only: imported where the lock is taken
     except ImportError:   # not POSIX: no lock
         return None
     for _ in range(5):

@@ -8,6 +8,8 @@ killed. Used by the slycot backend (synthesis) and by the H-infinity norm
 from __future__ import annotations
 
 import multiprocessing as mp
+import pickle
+import traceback
 
 __all__ = ["SlycotTimeout", "SlycotFailure", "SlycotCrash", "run_with_timeout"]
 
@@ -33,7 +35,7 @@ def _is_solver_failure(exc) -> bool:
     if isinstance(exc, SlycotFailure):
         return True
     try:
-        import slycot.exceptions as se
+        import slycot.exceptions as se  # optional at import time: slycot is needed by the H-infinity methods only
     except ImportError:  # pragma: no cover
         return False
     return isinstance(exc, se.SlycotArithmeticError)
@@ -43,12 +45,8 @@ def _child(conn, fn, args, kwargs):
     try:
         conn.send(("ok", fn(*args, **kwargs)))
     except BaseException as exc:  # sent back whole; the parent decides
-        import traceback
-
         info = getattr(exc, "info", None)
         try:
-            import pickle
-
             pickle.loads(pickle.dumps(exc))  # some (slycot's own) pickle but do not unpickle
             obj = exc
         except Exception:  # an exception that does not pickle travels as its name and message

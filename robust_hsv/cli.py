@@ -14,6 +14,19 @@ import argparse
 import re
 import sys
 from pathlib import Path
+from robust_hsv._io import RunFolder, atomic_write_text, atomic_savefig
+from robust_hsv.errors import InputError, WorkbenchError
+from robust_hsv.model.modes import classify_poles
+from robust_hsv.model.plant import family
+from robust_hsv.parallel import free_cores, process_pool, stop_pool
+from robust_hsv.reporting.runs import run_designs, write_figures
+from robust_hsv.reporting.tables import check_readme, comparison_rows, format_table, run_manifest, timings_csv, update_readme, write_tables
+from robust_hsv.synthesis import save_design
+from robust_hsv.synthesis.specs import default_designs_dir, load_spec, reference_specs, SpecFileError, spec_stations, synthesize
+import dataclasses
+import datetime
+import json
+import time
 
 __all__ = ["main"]
 
@@ -71,15 +84,11 @@ def _build_parser() -> argparse.ArgumentParser:
 
 
 def _load_specs(args):
-    from .synthesis.specs import default_designs_dir, load_spec, reference_specs
-
     if getattr(args, "specs", None):
         specs = [load_spec(p) for p in args.specs]
         names = [s.name for s in specs]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
-            from .synthesis.specs import SpecFileError
-
             raise SpecFileError(f"design name(s) used by more than one spec file: {dup} (each names its output "
                                 "file <name>.json; rename one)")
         return specs
@@ -87,10 +96,6 @@ def _load_specs(args):
 
 
 def _cmd_design(args) -> int:
-    from .plant import family
-    from .synthesis import save_design
-    from .synthesis.specs import default_designs_dir, spec_stations, synthesize
-
     specs = _load_specs(args)
     stations = sorted({x for s in specs for x in spec_stations(s)}) or None
     fam = family(sensor_stations=stations, data=args.data)
@@ -108,8 +113,6 @@ def _progress(msg: str):
 
 def _designs_wanted(text: str) -> list:
     """The names of ``--designs A,B``: at least one, none twice."""
-    from .errors import InputError
-
     want = [n for n in (x.strip() for x in text.split(",")) if n]
     if not want:
         raise InputError(f"--designs {text!r} names no design; give comma-separated names, e.g. --designs lqr_m6,lmi_all")
@@ -120,17 +123,6 @@ def _designs_wanted(text: str) -> list:
 
 
 def _cmd_compare(args, argv=()) -> int:
-    import dataclasses
-    import datetime
-    import json
-    import time
-
-    from .plant import family
-    from ._io import RunFolder, atomic_write_text
-    from .report import (check_readme, comparison_rows, format_table, run_manifest, timings_csv, update_readme,
-                         write_tables)
-    from .synthesis.specs import SpecFileError, default_designs_dir, reference_specs, spec_stations
-
     t0 = time.perf_counter()
     started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     # every output is checked before any work, not after it
@@ -138,8 +130,6 @@ def _cmd_compare(args, argv=()) -> int:
         check_readme(args.update_readme)
     want = _designs_wanted(args.designs) if args.designs is not None else None
     if args.jobs is not None and args.jobs < 1:
-        from .errors import InputError
-
         raise InputError(f"--jobs must be at least 1, got {args.jobs}")
     specs = reference_specs(args.designs_dir or default_designs_dir())
     if want is not None:
@@ -161,9 +151,6 @@ def _cmd_compare(args, argv=()) -> int:
         print(f"robust-hsv compare: {len(specs)} designs on {len(fam)} members "
               f"(Mach {', '.join(f'{m:g}' for m in fam.machs)}; alpha0 {', '.join(f'{a:g}' for a in fam.alpha0s)} "
               "deg)", file=sys.stderr)
-        from .parallel import free_cores, process_pool, stop_pool
-        from .runs import run_designs
-
         jobs = min(args.jobs if args.jobs is not None else free_cores(), len(specs))
         stage = run.stage
         figdir = None if args.no_figures else stage
@@ -201,12 +188,12 @@ def _cmd_compare(args, argv=()) -> int:
             print(f"{name}: NOT SYNTHESIZED: {why}")
         paths = write_tables(rows, stage) + [stage / n for n in fig_names]
         if not args.no_figures:
-            from .plots import pole_map, rms_deflection_plot, robust_margin_bars
-            from .runs import write_figures
-
             _progress("writing the family's figures")
             ts = time.perf_counter()
-            # one figure open at a time: drawn, written, closed (each design's own came from its job)
+            # one figure open at a time: drawn, written, closed (each design's own came from its job);
+            # matplotlib is loaded only when figures are drawn (start-up time, --no-figures)
+            from robust_hsv.reporting.plots import pole_map, rms_deflection_plot, robust_margin_bars
+
             figs = [("pole_map_open_loop.png", lambda: pole_map(fam))]
             if reports:
                 figs.append(("turbulence_deflection.png", lambda: rms_deflection_plot(reports)))
@@ -235,15 +222,8 @@ def _cmd_compare(args, argv=()) -> int:
 
 
 def _cmd_plants(args) -> int:
-    from .modes import classify_poles
-    from .plant import family
-    from ._io import atomic_savefig
-    from .plots import pole_map
-
     out_dir = Path(args.out)
     if out_dir.exists() and not out_dir.is_dir():   # said before the tables, not after them
-        from .errors import InputError
-
         raise InputError(f"--out {args.out}: is a file; a folder for the pole map is expected")
     fam = family(args.machs, args.alpha0s, data=args.data)
     print(f"robust-hsv plants: {len(fam)} members from {fam.data.folder} (data identity {fam.data.identity[:12]})")
@@ -253,6 +233,8 @@ def _cmd_plants(args) -> int:
         print(t.format(f"{m.name} deg: pitch root {t.pitch.s.real:+.4f} rad/s, "
                        f"min elastic damping {100 * t.min_elastic_damping:.2f} %"))
     out = out_dir / "pole_map.png"
+    from robust_hsv.reporting.plots import pole_map  # matplotlib only when a figure is drawn (start-up time)
+
     fig = pole_map(fam)
     atomic_savefig(fig, out, dpi=130)
     print(f"\nwrote {out}")
@@ -261,15 +243,13 @@ def _cmd_plants(args) -> int:
 
 def main(argv=None) -> int:
     """Entry point of the ``robust-hsv`` console script (the objects compare makes come from
-    :func:`robust_hsv.runs.run_designs`, for callers that want them rather than the files)."""
-    import matplotlib
+    :func:`robust_hsv.reporting.runs.run_designs`, for callers that want them rather than the files)."""
+    import matplotlib  # only the commands that draw load matplotlib (start-up time)
 
     matplotlib.use("Agg")  # files only: no window, on any machine
     parser = _build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
-    from .errors import WorkbenchError
-
     try:
         if args.command == "plants":
             return _cmd_plants(args)

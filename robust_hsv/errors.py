@@ -42,7 +42,7 @@ class MissingDependencyError(WorkbenchError, ImportError):
 def require_slycot(what: str):
     """Import slycot for ``what``, or raise MissingDependencyError saying what needs it and how to get it."""
     try:
-        import slycot
+        import slycot  # the check itself: slycot is imported where it is needed
     except ImportError as exc:
         raise MissingDependencyError(f"{what} needs slycot, which is not importable here ({exc}); install it with "
                                      f"'pip install slycot' (LQR, LMI, tuned designs and the other checks work without it)"

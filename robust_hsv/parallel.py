@@ -18,7 +18,13 @@ from __future__ import annotations
 import concurrent.futures as cf
 import os
 
-from .errors import InputError
+from robust_hsv.errors import InputError
+import control as ct
+import copyreg
+import multiprocessing
+import pickle
+import threading
+import time
 
 __all__ = ["InProcessExecutor", "run_map", "chunks", "free_cores", "process_pool", "check_executor", "stop_pool"]
 
@@ -81,8 +87,6 @@ def process_pool(max_workers: int | None = None):
     The workers are started with 'spawn' (no copy of this process's threads and locks; matplotlib and BLAS
     are safe in them), which costs about a second of start-up: worth it for work of several seconds.
     """
-    import multiprocessing
-
     n = free_cores() if max_workers is None else int(max_workers)
     if n < 2:
         return None
@@ -95,9 +99,6 @@ def _watch_parent(parent_pid: int, period_s: float = 0.5):
 
     A daemon thread polls the parent's pid; an orphan is re-parented, so its parent pid changes.
     """
-    import threading
-    import time
-
     def watch():
         while True:
             time.sleep(period_s)
@@ -128,8 +129,6 @@ def stop_pool(pool) -> None:
 # ----------------------------------------------------------------------------- pickling control.StateSpace
 
 def _rebuild_statespace(A, B, C, D, dt, states, inputs, outputs, name):
-    import control as ct
-
     return ct.ss(A, B, C, D, dt, states=states, inputs=inputs, outputs=outputs, name=name)
 
 
@@ -144,11 +143,6 @@ def register_statespace_pickling() -> bool:
     python-control 0.10.1-0.10.2 keeps two lambdas on every StateSpace, so pickle refuses it
     (python-control issue #1162). Registered only where pickling fails; returns whether it was needed.
     """
-    import copyreg
-    import pickle
-
-    import control as ct
-
     try:
         pickle.dumps(ct.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]]))
         return False

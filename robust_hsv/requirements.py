@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass, fields
 from enum import Enum
 
-from .errors import InputError
+from robust_hsv.errors import InputError
 
 __all__ = ["Requirements", "Limits", "Finding", "FAIL", "WARN", "Level", "Verdict"]
 

@@ -15,7 +15,7 @@ import control as ct
 import numpy as np
 import scipy.linalg
 
-from .errors import InputError
+from robust_hsv.errors import InputError
 
 __all__ = ["StateScaling", "balancing_scaling", "identity_scaling"]
 

@@ -47,10 +47,10 @@ def data_copy(tmp_path):
 @pytest.fixture(scope="session")
 def reference_run():
     """Every reference design in designs/, synthesized and judged on the whole family once per test session, in
-    process through the API (robust_hsv.runs.run_designs, a process pool: the work compare does, without the
+    process through the API (robust_hsv.reporting.runs.run_designs, a process pool: the work compare does, without the
     command line or figures). ``{"family", "specs", "designs", "reports"}``; the CLI's own tests run the CLI."""
     from robust_hsv.parallel import process_pool
-    from robust_hsv.runs import run_designs
+    from robust_hsv.reporting.runs import run_designs
     from robust_hsv.synthesis.specs import reference_specs, spec_stations
 
     specs = reference_specs()

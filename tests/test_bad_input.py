@@ -357,7 +357,7 @@ def test_close_stations_get_names_of_their_own():
     assert len(set(sys.output_labels)) == sys.noutputs
     assert {"theta_x735", "theta_x735p0004", "az_x735p0004"} <= set(sys.output_labels)
     # the acceleration row is the one of the exact station (its name is parsed back)
-    from robust_hsv.sensors import acceleration_weights
+    from robust_hsv.model.sensors import acceleration_weights
 
     i = sys.output_labels.index("az_x735p0004")
     j = sys.output_labels.index("az_x735")
@@ -472,7 +472,7 @@ def test_compare_twice_gives_the_same_tables_byte_for_byte(capsys, tmp_path):
 def test_a_report_folder_describes_one_run(monkeypatch, capsys, tmp_path):
     """Ctrl-C while figures are written leaves the older report whole (one line, exit 130); a narrower rerun
     leaves none of the older designs' figures behind; no staging folder is left beside it."""
-    import robust_hsv.plots as plots
+    import robust_hsv.reporting.plots as plots
 
     out = tmp_path / "rep"
     few = ["--machs", "10", "--alpha0s", "2", "--no-robust"]   # what is tested is the folder, not the verdicts

@@ -101,7 +101,7 @@ def test_compare_end_to_end(cli_run):
 def test_every_reference_row_carries_both_robust_margins(reference_run):
     """The comparison rows of the reference designs: both robust margin intervals per the worst Mach, ordered,
     the structural one inside the alpha0 one, and what limits the structural one."""
-    from robust_hsv.report import comparison_rows
+    from robust_hsv.reporting.tables import comparison_rows
 
     rows = comparison_rows([reference_run["reports"][s.name] for s in reference_run["specs"]])
     assert [r["design"] for r in rows] == [s.name for s in reference_run["specs"]]
@@ -114,7 +114,7 @@ def test_every_reference_row_carries_both_robust_margins(reference_run):
 
 def test_update_readme_writes_the_runs_table_into_the_block(cli_run):
     """--update-readme rewrites the block between the markers with the run's table and verdicts, nothing else."""
-    from robust_hsv.report import README_BEGIN, README_END
+    from robust_hsv.reporting.tables import README_BEGIN, README_END
 
     before, after = (REPO / "README.md").read_text(), cli_run["readme"].read_text()
     i, j = after.index(README_BEGIN), after.index(README_END)
@@ -211,7 +211,7 @@ def test_the_readme_results_table_is_what_compare_produces(reference_run):
     report.readme_table of its rows); it must not drift from what the reference designs give today. Compared word
     for word, and number by number within the printed precision (issue 21: no test depends on the floating-point
     path beyond a stated tolerance)."""
-    from robust_hsv.report import README_BEGIN, README_END, comparison_rows, readme_table
+    from robust_hsv.reporting.tables import README_BEGIN, README_END, comparison_rows, readme_table
 
     def block(text):
         return text[text.index(README_BEGIN):text.index(README_END)]

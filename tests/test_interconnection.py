@@ -4,7 +4,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from robust_hsv.interconnection import IllPosedLoopError, lower_lft
+from robust_hsv.analysis.interconnection import IllPosedLoopError, lower_lft
 
 
 def _rand(rng, n, m, p, stable=True):
@@ -68,8 +68,8 @@ def test_every_caller_closes_the_same_loop():
     """loops.closed_loop, closed_loop_A_stack, BrokenLoop.closed_loop_A, GeneralizedPlant.close (against
     P.lft) and the LFT closed loop at delta = 0: one plant, one dynamic sensor controller, the same poles."""
     import robust_hsv as rh
-    from robust_hsv.loops import broken_loop, closed_loop, closed_loop_A_stack, measurement_matrices
-    from robust_hsv.robustness import lft_closed_loop
+    from robust_hsv.analysis.loops import broken_loop, closed_loop, closed_loop_A_stack, measurement_matrices
+    from robust_hsv.analysis.closed_lft import lft_closed_loop
     from robust_hsv.synthesis.generalized import GeneralizedPlant
     from robust_hsv.uncertainty import affine_from_family
 

@@ -16,14 +16,15 @@ PKG = REPO / "robust_hsv"
 LAYERS = [
     ("base", ["robust_hsv.errors", "robust_hsv._io", "robust_hsv._subprocess", "robust_hsv.parallel",
               "robust_hsv.scaling"]),
-    ("plant data", ["robust_hsv.data", "robust_hsv.layout"]),
-    ("model", ["robust_hsv.sensors", "robust_hsv.modes", "robust_hsv.plant", "robust_hsv.interconnection"]),
+    ("plant data", ["robust_hsv.model.data", "robust_hsv.model.layout"]),
+    ("model", ["robust_hsv.model", "robust_hsv.model.sensors", "robust_hsv.model.modes", "robust_hsv.model.plant",
+               "robust_hsv.model.gust"]),
     ("uncertainty", ["robust_hsv.uncertainty*"]),
-    ("analysis", ["robust_hsv.analysis*", "robust_hsv.loops", "robust_hsv.robustness", "robust_hsv.turbulence"]),
+    ("analysis", ["robust_hsv.analysis*"]),
     ("requirements", ["robust_hsv.requirements"]),
     ("synthesis", ["robust_hsv.synthesis*"]),
     ("validation", ["robust_hsv.validation*"]),
-    ("reporting", ["robust_hsv.report", "robust_hsv.runs", "robust_hsv.plots"]),
+    ("reporting", ["robust_hsv.reporting*"]),
     ("command line and package", ["robust_hsv.cli", "robust_hsv"]),
 ]
 

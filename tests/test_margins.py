@@ -124,7 +124,7 @@ def test_the_broken_loop_closes_to_the_closed_loop_and_to_python_control():
     """broken_loop(G, K) closed with gain 1 has the closed loop's eigenvalues (loops.closed_loop) and python-control's
     feedback of the same loop (an independent interconnection)."""
     import robust_hsv as rh
-    from robust_hsv.loops import broken_loop, closed_loop, loop_transfer
+    from robust_hsv.analysis.loops import broken_loop, closed_loop, loop_transfer
 
     fam = rh.family(machs=[6], alpha0s=[2], sensor_stations=(735,))
     m = fam.at(6, 2)
@@ -145,7 +145,7 @@ def test_the_broken_loop_closes_to_the_closed_loop_and_to_python_control():
 def test_the_modal_frequency_response_against_the_direct_solve_and_python_control(ref_designs, ref_family):
     """L(jw) from the modal form agrees with (jw I - A)^-1 B solved at each frequency and with python-control
     on every reference loop (1e-6 relative where |L| > 1e-6); a defective A (a Jordan block) is solved directly."""
-    from robust_hsv.loops import broken_loop
+    from robust_hsv.analysis.loops import broken_loop
 
     w = np.concatenate([[0.0], np.geomspace(1e-4, 1e4, 600)])
     for name, d in ref_designs.items():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import robust_hsv as rh
-from robust_hsv.modes import PoleKind
+from robust_hsv.model.modes import PoleKind
 
 
 def test_open_loop_counts():
@@ -83,7 +83,7 @@ def test_bad_A_shape():
 def _decoupled_crossing():
     """Modes 3 and 4 of the Mach 6 plant cut loose from everything, with equal damping entries; along the path
     their stiffnesses go to 1.2 k4 and 0.9 k3, so their eigenvalues meet exactly (at tau ~ 0.109) and cross."""
-    from robust_hsv.layout import state_index as si
+    from robust_hsv.model.layout import state_index as si
 
     A = rh.plant(6).A.copy()
     rows = [si("eta3dot"), si("eta4dot")]

@@ -44,7 +44,7 @@ def test_kalman_gain_agrees_with_python_control(lqg):
     A, B, C = dm.sys.A, dm.sys.B, dm.sys.C
     n = A.shape[0]
     e = np.zeros(n)
-    e[dm.states.index("thetadot")] = abs(fam[0].A[rh.layout.state_index("thetadot"), rh.layout.state_index("theta")]) \
+    e[dm.states.index("thetadot")] = abs(fam[0].A[rh.state_index("thetadot"), rh.state_index("theta")]) \
         * np.radians(spec.moment_noise)
     G = np.column_stack([B[:, 0] * spec.input_noise, e])
     L_ref, _, _ = ct.lqe(A, G, C, np.eye(2), np.diag([1e-4, 1e-4]))

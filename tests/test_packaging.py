@@ -54,7 +54,7 @@ def venv(tmp_path_factory):
 def test_the_wheel_finds_its_data_and_designs_outside_the_repository(venv):
     tmp, py = venv
     env = {k: v for k, v in os.environ.items() if k not in ("ROBUST_HSV_DATA", "PYTHONPATH")}
-    where = _run([str(py), "-c", "import robust_hsv, robust_hsv.data as d, robust_hsv.synthesis.specs as s; "
+    where = _run([str(py), "-c", "import robust_hsv, robust_hsv.model.data as d, robust_hsv.synthesis.specs as s; "
                                  "print(robust_hsv.__file__); print(d.default_data_dir()); print(s.default_designs_dir())"],
                  cwd=tmp, env=env).stdout.split()
     site = Path(where[0]).parent

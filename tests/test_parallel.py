@@ -8,7 +8,8 @@ import pytest
 
 import robust_hsv as rh
 from robust_hsv.parallel import InProcessExecutor, check_executor, chunks, run_map
-from robust_hsv.robustness import lft_closed_loop, monte_carlo
+from robust_hsv.analysis.closed_lft import lft_closed_loop
+from robust_hsv.analysis.montecarlo import monte_carlo
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +122,7 @@ def test_tuner_multistarts_and_station_sweep_on_an_executor():
 
 
 def test_run_designs_in_order_on_any_executor():
-    from robust_hsv.runs import run_designs
+    from robust_hsv.reporting.runs import run_designs
 
     fam = rh.family(machs=[6], alpha0s=[1, 2])
     specs = [rh.LQRSpec(name=f"lqr_q{q}", design_point=(6, 2), Q={"theta": q, "thetadot": 1}) for q in (30, 100, 300)]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import robust_hsv as rh
-from robust_hsv.report import comparison_rows, format_table, to_csv, to_markdown
+from robust_hsv.reporting.tables import comparison_rows, format_table, to_csv, to_markdown
 from robust_hsv.synthesis import LQRSpec, design_lqr
 from robust_hsv.validation import validate
 

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 import robust_hsv as rh
-from robust_hsv.robustness import lft_closed_loop, robust_margin
+from robust_hsv.analysis.closed_lft import lft_closed_loop
+from robust_hsv.analysis.robust_margin import robust_margin
 from robust_hsv.uncertainty import AffineModel, RealParam
 from robust_hsv.uncertainty._systems import Signals
 
@@ -40,7 +41,7 @@ def test_two_parameter_example_exact_margin():
 
 def test_closed_lft_reproduces_closed_loops_of_the_family():
     """A(delta) of the closed LFT equals the closed loop of the member built directly."""
-    from robust_hsv.loops import closed_loop
+    from robust_hsv.analysis.loops import closed_loop
     from robust_hsv.synthesis import LQRSpec, design_lqr
 
     fam = rh.family(machs=[10])
@@ -62,14 +63,14 @@ def test_reference_lqr_covers_the_alpha0_spread():
         assert 1.0 < r.lower <= r.upper
         # the destabilizing delta really destabilizes
         am = rh.affine_from_family(fam, mach=mach)
-        from robust_hsv.loops import closed_loop
+        from robust_hsv.analysis.loops import closed_loop
         G = am.at(r.delta * 1.001, extrapolate=True)
         assert np.linalg.eigvals(closed_loop(G, d.controller).A).real.max() >= 0
 
 
 def test_monte_carlo_on_stacked_arrays_matches_one_at_a_time():
-    from robust_hsv.loops import closed_loop
-    from robust_hsv.robustness import sampled_abscissa
+    from robust_hsv.analysis.loops import closed_loop
+    from robust_hsv.analysis.montecarlo import sampled_abscissa
     from robust_hsv.synthesis import LQRSpec, design_lqr
 
     fam = rh.family(machs=[10])
@@ -101,7 +102,7 @@ def _rank_one_mu(a, b, real):
 
 def test_dg_bound_is_exact_on_rank_one_matrices():
     """On rank-one matrices the D-G bound equals mixed mu (Young 1994); mu itself from a convex program here."""
-    from robust_hsv.robustness import dg_bound
+    from robust_hsv.analysis.mu import dg_bound
 
     rng = np.random.default_rng(3)
     for _ in range(6):
@@ -117,7 +118,7 @@ def test_dg_bound_is_exact_on_rank_one_matrices():
 def test_dg_bound_certificate_and_ab13md_on_the_structural_loop():
     """On the structural LFT of a reference design: every certificate checks in the unscaled form
     Z^H D^2 Z + j (G Z - Z^H G) <= beta^2 D^2, and the bound is as tight as slycot's ab13md (within 1.5 %)."""
-    from robust_hsv.robustness import _ab13md, _companion, _grid, _scaled_norm_bound, _structure, dg_bound
+    from robust_hsv.analysis.mu import ab13md_bound, complex_companion, mu_grid, scaled_norm_bound, mu_structure, dg_bound
     from robust_hsv.synthesis.specs import default_designs_dir, load_spec, synthesize
     from robust_hsv.uncertainty import uncertain_plant
 
@@ -125,12 +126,12 @@ def test_dg_bound_certificate_and_ab13md_on_the_structural_loop():
     fam = rh.family(machs=[10])
     su = uncertain_plant(fam, 10, elastic_frequency_pct=10, elastic_damping_pct=50).lft()
     cl = lft_closed_loop(su, d.controller_for(10))
-    grid = _grid(cl)
+    grid = mu_grid(cl)
     N = np.stack([cl.N_at(w) for w in grid])
-    Z = _companion(N, 0.05)
-    nblock, itype = _structure(N.shape[1], 0.05)
+    Z = complex_companion(N, 0.05)
+    nblock, itype = mu_structure(N.shape[1], 0.05)
     real = itype == 1
-    cheap, d_osb = _scaled_norm_bound(Z)
+    cheap, d_osb = scaled_norm_bound(Z)
     for i in np.argsort(-cheap)[[0, 5]]:   # the highest cheap bound, and one a little way down
         beta, dd, gh = dg_bound(Z[i], real, d_osb[i])
         D2, G = np.diag(dd ** 2), np.diag(gh * dd ** 2)
@@ -138,4 +139,4 @@ def test_dg_bound_certificate_and_ab13md_on_the_structural_loop():
         L = Zh @ D2 @ Z[i] + 1j * (G @ Z[i] - Zh @ G) - (beta * (1 + 1e-9)) ** 2 * D2
         assert np.linalg.eigvalsh(0.5 * (L + L.conj().T)).max() <= 1e-9 * np.abs(D2).max()
         assert beta <= cheap[i] + 1e-12
-        assert beta <= _ab13md(Z[i], nblock, itype)[0] * 1.015   # measured: within 1.1 %, often below
+        assert beta <= ab13md_bound(Z[i], nblock, itype)[0] * 1.015   # measured: within 1.1 %, often below

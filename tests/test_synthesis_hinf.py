@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import robust_hsv as rh
-from robust_hsv.loops import closed_loop
+from robust_hsv.analysis.loops import closed_loop
 from robust_hsv.synthesis import (
     HinfAssumptionError, HinfSpec, Status, check_hinf_assumptions, design_hinf, design_model, hinf_norm,
     mixed_sensitivity, performance_weight, rolloff_weight,
@@ -117,7 +117,7 @@ def test_input_sensitivity_channel_bounds_si():
     d = design_hinf(FAM, spec)
     assert d.ok
     dm = design_model(FAM.at(10, 2), elastic_modes=range(1, 8), outputs=["theta_x735", "q_x735"])
-    from robust_hsv.loops import loop_transfer
+    from robust_hsv.analysis.loops import loop_transfer
     L = loop_transfer(dm.sys, d.controller)
     w = np.geomspace(1e-2, 1e3, 3000)
     Lw = np.squeeze(L(1j * w))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import robust_hsv as rh
-from robust_hsv.loops import closed_loop
+from robust_hsv.analysis.loops import closed_loop
 from robust_hsv.synthesis import HinfStateSpec, LQRSpec, Status, SynthesisInputError, design_hinf_state, design_lqr
 from robust_hsv.synthesis.hinf_state import _solve, disturbance_inputs
 from robust_hsv.synthesis.specs import SpecFileError, default_designs_dir, load_spec

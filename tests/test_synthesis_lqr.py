@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import robust_hsv as rh
-from robust_hsv.loops import closed_loop
+from robust_hsv.analysis.loops import closed_loop
 from robust_hsv.synthesis import LQRSpec, Status, SynthesisInputError, design_lqr
 
 FAM = rh.family()

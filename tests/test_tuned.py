@@ -8,8 +8,8 @@ import pytest
 
 import robust_hsv as rh
 from robust_hsv.analysis.margins import exact_margins
-from robust_hsv.loops import broken_loop
-from robust_hsv.modes import modal_basis
+from robust_hsv.analysis.loops import broken_loop
+from robust_hsv.model.modes import modal_basis
 from robust_hsv.synthesis import Status, SynthesisInputError, methods
 from robust_hsv.synthesis.specs import spec_from_dict
 from robust_hsv.synthesis.tuned import TunedSpec, TuningProblem, controller_from_values, design_tuned
@@ -288,7 +288,7 @@ def test_station_sweep_retunes_at_each_station_and_reports_the_best(m10):
     import matplotlib
 
     matplotlib.use("Agg")
-    from robust_hsv.plots import station_sweep_plot
+    from robust_hsv.reporting.plots import station_sweep_plot
     from robust_hsv.synthesis.tuned import station_sweep
 
     spec = TunedSpec(stations=(735.0,), gains={"k_theta": [6.0, 2.0, 12.0], "k_q": [2.0, 0.5, 4.0]},

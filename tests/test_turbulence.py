@@ -10,9 +10,9 @@ import scipy.integrate
 import scipy.linalg
 
 import robust_hsv as rh
-from robust_hsv.layout import RATES, state_index
-from robust_hsv.turbulence import (Dryden, dryden, gust_closed_loop, gust_column, gust_plant, load_turbulence_data,
-                                   lyapunov_covariance, rms_response, stable_part)
+from robust_hsv.model.layout import RATES, state_index
+from robust_hsv.analysis.turbulence import gust_closed_loop, lyapunov_covariance, rms_response, stable_part
+from robust_hsv.model.gust import Dryden, dryden, gust_column, gust_plant, load_turbulence_data
 
 FAM = rh.family(alpha0s=[2])
 
@@ -57,7 +57,7 @@ def test_the_gust_against_the_alpha_derivative_of_the_theta_column():
 
 def test_gust_plant_outputs():
     """The accelerometer sees the gust directly: az = w . (A x + B u + b_g w_g)."""
-    from robust_hsv.sensors import acceleration_weights
+    from robust_hsv.model.sensors import acceleration_weights
 
     G = rh.plant(10)
     Gg = gust_plant(G)
@@ -205,7 +205,7 @@ def test_rms_response_open_and_closed(lqr):
 # ---------------------------------------------------------------- the metric and its figure
 
 def test_the_metric_in_validation_and_the_figure(lqr):
-    from robust_hsv.plots import rms_deflection_plot
+    from robust_hsv.reporting.plots import rms_deflection_plot
 
     fam = rh.family(alpha0s=[1, 2])
     rep = rh.validate(lqr, fam.select(machs=[6]), robust=False)
@@ -229,7 +229,7 @@ def test_gust_open_loop_is_what_the_open_loop_rms_is_taken_of():
     """gust_open_loop (public, for notebook 06's spectrum): its stable part's Lyapunov covariance gives
     rms_response's open-loop RMS."""
     import robust_hsv as rh
-    from robust_hsv.turbulence import dryden, gust_open_loop, lyapunov_covariance, rms_response, stable_part
+    from robust_hsv.analysis.turbulence import dryden, gust_open_loop, lyapunov_covariance, rms_response, stable_part
 
     m = rh.family(machs=[6], alpha0s=[2]).at(6, 2)
     d6 = dryden(6)

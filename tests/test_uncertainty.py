@@ -81,10 +81,10 @@ def test_added_uncertainties_do_what_they_say():
     assert bw.A[18, 18] == pytest.approx(0.9 * G.A[18, 18], rel=1e-12)
     assert bw.B[18, 0] == pytest.approx(0.9 * 30.619, rel=1e-12)
     pg = FULL.at_values(propulsive_gain=0.75)
-    from robust_hsv.plant import propulsive_contribution
+    from robust_hsv.model.plant import propulsive_contribution
     np.testing.assert_allclose(pg.A - G.A, -0.25 * propulsive_contribution(10), rtol=0, atol=1e-9)
     # the acceleration outputs follow A: az = w @ A for the perturbed model too
-    from robust_hsv.plant import output_acceleration_map
+    from robust_hsv.model.plant import output_acceleration_map
     J = output_acceleration_map(d)
     i = d.output_index["az_x735"]
     np.testing.assert_allclose(d.C[i], J[i] @ d.A, rtol=1e-12, atol=1e-9)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import robust_hsv as rh
-from robust_hsv.loops import closed_loop, loop_transfer
+from robust_hsv.analysis.loops import closed_loop, loop_transfer
 from robust_hsv.synthesis import LQRSpec, design_lqr
 from robust_hsv.analysis import BrokenLoop
 from robust_hsv.validation import Limits, judge_loop, stability_sweep, validate
@@ -131,7 +131,7 @@ def test_attitude_disturbance_is_harsher_for_static_gains():
 
 def test_stacked_sweep_matches_one_at_a_time():
     d = design_lqr(FAM, LQRSpec(design_point=(6, -1)))
-    from robust_hsv.loops import measurement_matrices
+    from robust_hsv.analysis.loops import measurement_matrices
     Cy, Dy = zip(*(measurement_matrices(m.sys, list(d.controller.input_labels)) for m in FAM))
     ab = stability_sweep(d.controller, FAM.stack("A"), FAM.stack("B"), np.stack(Cy), np.stack(Dy))
     one = [np.linalg.eigvals(closed_loop(m.sys, d.controller).A).real.max() for m in FAM]
@@ -219,7 +219,7 @@ def test_a_new_metric_is_one_class_and_no_other_edit():
     tables without an edit anywhere in the package (its numbers from the closed-loop eigenvalues: the largest
     closed-loop frequency, held to a deliberately tight limit so that it finds something)."""
     import robust_hsv as rh
-    from robust_hsv.report import comparison_rows, to_csv, to_markdown
+    from robust_hsv.reporting.tables import comparison_rows, to_csv, to_markdown
     from robust_hsv.synthesis.specs import default_designs_dir, load_spec
     from robust_hsv.validation import WARN, Column, Finding, Metric, default_metrics, validate
 

@@ -47,6 +47,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
+from robust_hsv.analysis.interconnection import lower_lft
+from robust_hsv.errors import InputError
+import scipy.linalg
 
 __all__ = ["BrokenLoop", "Crossing", "DiskMargin", "ExactMargin", "ExactMargins", "crossings", "frequency_grid",
            "peak_gain", "disk_margin", "delay_margin", "exact_margins"]
@@ -86,12 +89,8 @@ class BrokenLoop:
         """
         A, B, C, D = (np.asarray(x, dtype=float) for x in (A, B, C, D))
         if B.ndim != 2 or C.ndim != 2 or B.shape[1] != 1 or C.shape[0] != 1:
-            from ..errors import InputError
-
             raise InputError(f"a broken loop is SISO; got B of shape {B.shape} and C of shape {C.shape}")
         if balance and A.shape[0]:
-            import scipy.linalg
-
             A, (s, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
             B, C = B / s[:, None], C * s[None, :]
         return cls(A, B, C, float(D.reshape(-1)[0]) if D.size else 0.0)
@@ -170,8 +169,6 @@ class BrokenLoop:
 
     def zeros(self) -> np.ndarray:
         """The finite zeros of L (generalized eigenvalues of the Rosenbrock pencil)."""
-        import scipy.linalg
-
         n = self.nstates
         if n == 0:
             return np.zeros(0, complex)
@@ -183,13 +180,11 @@ class BrokenLoop:
 
     def closed_loop_A(self, c=1.0) -> np.ndarray:
         """The closed-loop matrix ``A - c B (1 + c D)^-1 C`` for a loop gain c (real or complex): the loop
-        closed with ``u = -c y`` (:func:`robust_hsv.interconnection.lower_lft`)."""
+        closed with ``u = -c y`` (:func:`robust_hsv.analysis.interconnection.lower_lft`)."""
         return self.closed_loop_A_many(np.atleast_1d(c))[0]
 
     def closed_loop_A_many(self, cs) -> np.ndarray:
         """``closed_loop_A`` for every loop gain in ``cs``, stacked: shape (len(cs), n, n)."""
-        from ..interconnection import lower_lft
-
         cs = np.asarray(cs).reshape(-1)
         return lower_lft(self.A, None, self.B, None, self.C, None, None, None, np.array([[self.D]]),
                          np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), -cs[:, None, None], a_only=True)
@@ -525,8 +520,6 @@ def exact_margins(loop: BrokenLoop, *, max_gain_db: float = 40.0, gain_step_db: 
         If the loop is not stable at c = 1 (the margins of an unstable loop are not defined).
     """
     if np.max(_abscissa(loop, np.array([1.0]))) >= 0:
-        from ..errors import InputError
-
         raise InputError("exact margins need a loop that is stable at its nominal gain; this closed loop is unstable")
     n_g = int(math.ceil(max_gain_db / gain_step_db)) + 1
     n_p = int(math.ceil(180.0 / phase_step_deg)) + 1

@@ -5,8 +5,9 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from .._subprocess import run_with_timeout
-from ..scaling import balancing_scaling
+from robust_hsv._subprocess import run_with_timeout
+from robust_hsv.scaling import balancing_scaling
+from robust_hsv.errors import require_slycot, InputError
 
 __all__ = ["hinf_norm", "response_difference"]
 
@@ -18,8 +19,6 @@ def _hinfnorm(A, B, C, D):
 
 def hinf_norm(sys: ct.StateSpace, *, timeout: float = 30.0) -> float:
     """The H-infinity norm of a stable system (slycot ab13dd under a time limit); inf when unstable."""
-    from ..errors import require_slycot
-
     require_slycot("the H-infinity norm (slycot ab13dd)")
     if np.max(np.linalg.eigvals(sys.A).real, initial=-np.inf) >= 0:
         return float("inf")
@@ -40,8 +39,6 @@ def response_difference(K1: ct.StateSpace, K2: ct.StateSpace, omega) -> float:
     InputError
         The two systems have other input or output signals.
     """
-    from ..errors import InputError
-
     if (list(K1.input_labels), list(K1.output_labels)) != (list(K2.input_labels), list(K2.output_labels)):
         raise InputError(f"the systems differ in their signals: {K1.input_labels} -> {K1.output_labels} against "
                          f"{K2.input_labels} -> {K2.output_labels}")

@@ -9,20 +9,20 @@ scaling, uncertainty) and the solver backends (``_slycot``, ``_cvxpy``);
 never validation, report or cli.
 """
 
-from .common import SynthesisInputError
-from .design import Design, DesignFileError, DesignModelInfo, Status, load_design, save_design
-from ..analysis.norms import hinf_norm
-from .generalized import AssumptionReport, GeneralizedPlant, HinfAssumptionError, check_hinf_assumptions, mixed_sensitivity
-from .hinf import HinfSpec, design_hinf
-from .weights import complementary_weight, performance_weight, rolloff_weight
-from .hinf_state import HinfStateSpec, design_hinf_state
-from .lmi import LMISpec, design_lmi
-from .lqr import LQRSpec, design_lqr
-from .observer import LQGSpec, design_lqg
-from .tuned import TunedSpec, design_tuned
-from .regions import PoleRegion
-from .models import DesignModel, design_model, kept_states
-from .registry import Method, get_method, method_of, methods, register_method
+from robust_hsv.synthesis.common import SynthesisInputError
+from robust_hsv.synthesis.design import Design, DesignFileError, DesignModelInfo, Status, load_design, save_design
+from robust_hsv.analysis.norms import hinf_norm
+from robust_hsv.synthesis.generalized import AssumptionReport, GeneralizedPlant, HinfAssumptionError, check_hinf_assumptions, mixed_sensitivity
+from robust_hsv.synthesis.hinf import HinfSpec, design_hinf
+from robust_hsv.synthesis.weights import complementary_weight, performance_weight, rolloff_weight
+from robust_hsv.synthesis.hinf_state import HinfStateSpec, design_hinf_state
+from robust_hsv.synthesis.lmi import LMISpec, design_lmi
+from robust_hsv.synthesis.lqr import LQRSpec, design_lqr
+from robust_hsv.synthesis.observer import LQGSpec, design_lqg
+from robust_hsv.synthesis.tuned import TunedSpec, design_tuned
+from robust_hsv.synthesis.regions import PoleRegion
+from robust_hsv.synthesis.models import DesignModel, design_model, kept_states
+from robust_hsv.synthesis.registry import Method, get_method, method_of, methods, register_method
 
 __all__ = [
     "SynthesisInputError", "Design", "DesignFileError", "DesignModelInfo", "Status", "load_design", "save_design",

@@ -9,8 +9,9 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from ..errors import InputError
-from .design import Status
+from robust_hsv.errors import InputError
+from robust_hsv.synthesis.design import Status
+import warnings
 
 __all__ = ["SolveResult", "solve", "STATUS_MAP", "SOLVER_NAMES"]
 
@@ -47,8 +48,6 @@ def _words(exc) -> str:
 
 
 def _solve(problem, name, opts):
-    import warnings
-
     with warnings.catch_warnings():
         # "Solution may be inaccurate": the status says it, and the caller verifies the result
         warnings.simplefilter("ignore", UserWarning)
@@ -62,7 +61,7 @@ def solve(problem, *, solver: str = "CLARABEL", time_limit_s: float = 60.0, advi
         What the caller suggests trying when the solver fails (it knows which settings are already
         in use, so nothing already set is suggested); default: another solver.
     """
-    import cvxpy as cp
+    import cvxpy as cp  # cvxpy takes ~1 s to import: only the LMI methods that solve with it load it
 
     name = solver.upper()
     other = "SCS" if name == "CLARABEL" else "CLARABEL"

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from .._subprocess import SlycotCrash, SlycotFailure, SlycotTimeout, run_with_timeout
+from robust_hsv._subprocess import SlycotCrash, SlycotFailure, SlycotTimeout, run_with_timeout
 
 __all__ = ["SlycotTimeout", "SlycotFailure", "SlycotCrash", "run_with_timeout", "hinf_sb10ad", "SB10AD_INFO"]
 
@@ -41,7 +41,7 @@ SB10AD_INFO = {
 
 def _sb10ad_bracketed(A, B, C, D, ncon, nmeas, gamma0, gamma_max, gtol):
     """sb10ad job=1 from a finite gamma, raising the start by decades while it is 'too small' (info 6)."""
-    import slycot
+    import slycot  # through require_slycot's message when missing
 
     n, m = B.shape
     np_ = C.shape[0]

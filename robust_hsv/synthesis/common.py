@@ -8,7 +8,12 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from ..errors import InputError
+from robust_hsv.errors import InputError
+from robust_hsv.scaling import balancing_scaling
+from robust_hsv.synthesis._cvxpy import SOLVER_NAMES
+from robust_hsv.synthesis.design import DesignModelInfo, Design
+import control as ct
+import re
 
 __all__ = ["SynthesisInputError", "check_common_fields", "design_result", "model_info", "static_gain", "pick_member", "pick_members", "pbh_uncontrollable", "pbh_unobservable", "pbh_sigmas", "timer",
            "state_weights", "check_state_feedback_pairs", "riccati_residual", "geometric_bisection"]
@@ -58,8 +63,6 @@ def pbh_sigmas(A, B) -> list:
     mode cannot be reached from B. Not divided by |A|: the pitch mode, reached
     through the three actuator states, has sigma ~ 6e-4 and is controllable.
     """
-    from ..scaling import balancing_scaling
-
     n = A.shape[0]
     S = balancing_scaling(A)
     Ab, Bb = S.state_matrices(A, B)
@@ -182,8 +185,6 @@ def check_common_fields(spec) -> None:
     ``R``, ``timeout_s``, ``time_limit_s``, ``gtol``, ``gamma0``, ``gamma_max`` (positive numbers). Raises
     SynthesisInputError naming the spec and the field, before any solver runs.
     """
-    import re
-
     name = getattr(spec, "name", None)
     where = f"spec {name!r}"
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}", name):
@@ -226,8 +227,6 @@ def check_common_fields(spec) -> None:
             what = "state weights {state name = weight, ...}" if k == "Q" else "weight parameters {name = number, ...}"
             raise SynthesisInputError(f"{where}: {k} must be a table of {what}, got {getattr(spec, k)!r}")
     if "solver" in fields:
-        from ._cvxpy import SOLVER_NAMES
-
         own = getattr(type(spec), "OWN_SOLVERS", ())   # solvers of the workbench's own, not cvxpy's
         if not isinstance(spec.solver, str) or (spec.solver.upper() not in SOLVER_NAMES and spec.solver not in own):
             raise SynthesisInputError(f"{where}: solver must name a cvxpy solver for SDPs, e.g. 'CLARABEL' or 'SCS'"
@@ -242,8 +241,6 @@ def check_common_fields(spec) -> None:
 def model_info(members, dm=None, *, states=None, scaling="balance", sensor_stations=()):
     """The DesignModelInfo of a design made on ``members`` (Members) and design model ``dm`` (or ``states``
     with the modes and treatment of the first design model)."""
-    from .design import DesignModelInfo
-
     ms = [members] if hasattr(members, "sys") else list(members)
     return DesignModelInfo(members=tuple((m.mach, m.alpha0) for m in ms),
                            states=tuple(dm.states if states is None else states), h=dm.h,
@@ -253,8 +250,6 @@ def model_info(members, dm=None, *, states=None, scaling="balance", sensor_stati
 
 def design_result(spec, method: str, info, diag: dict, data_identity: str):
     """The ``result(status, controller=None, message='')`` every designer returns through."""
-    from .design import Design
-
     def result(status, ctrl=None, msg=""):
         return Design(spec.name, method, ctrl, info, spec.to_dict(), status, diag, msg, data_identity)
 
@@ -283,7 +278,5 @@ def geometric_bisection(admissible, lo: float, hi: float, rtol: float) -> tuple:
 
 def static_gain(F, states, name: str):
     """The static state feedback ``delta_cmd = F x`` as a named system (no hidden minus sign)."""
-    import control as ct
-
     return ct.ss([], [], [], np.atleast_2d(F), inputs=list(states), outputs=["delta_cmd"], name=name.replace(".", "_"))
 

@@ -19,8 +19,15 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from .._io import atomic_write_text
-from ..errors import InputError, WorkbenchError
+from robust_hsv._io import atomic_write_text
+from robust_hsv.errors import InputError, WorkbenchError
+from robust_hsv._io import read_text
+from robust_hsv.analysis.loops import closed_loop_A_stack, measurement_matrices
+from robust_hsv.model.data import load_plant_data
+from robust_hsv.model.plant import STATE_NAMES, SURFACE_OUTPUTS, family
+from robust_hsv.synthesis.models import design_model
+from robust_hsv.synthesis.registry import methods
+import hashlib
 
 __all__ = ["Status", "Design", "DesignModelInfo", "DesignFileError", "save_design", "load_design", "SCHEMA_VERSION"]
 
@@ -165,8 +172,6 @@ class Design:
 
     @property
     def is_state_feedback(self) -> bool:
-        from ..plant import STATE_NAMES
-
         return self.controller is not None and self.controller.nstates == 0 and set(self.measures) <= set(STATE_NAMES)
 
     @property
@@ -175,8 +180,6 @@ class Design:
         ``q_x1420``, ``az_x735``, ``wing_pos``), no plant state: a controller a vehicle could fly. A design
         that feeds back states (modal coordinates eta_j, actuator states, theta at the reference point) is
         idealized: useful as a bound on what feedback can do, not flyable as it stands."""
-        from ..plant import STATE_NAMES
-
         return self.controller is not None and not set(self.measures) & set(STATE_NAMES)
 
     @property
@@ -188,8 +191,6 @@ class Design:
 
     def full_state_gain(self) -> np.ndarray:
         """For a static state feedback: ``F`` (1 x 21) with ``delta_cmd = F x`` on the full model (zeros on unmeasured states)."""
-        from ..plant import STATE_NAMES
-
         if not self.is_state_feedback:
             raise InputError(f"design {self.name!r} is not a static state feedback")
         F = np.zeros((1, len(STATE_NAMES)))
@@ -244,8 +245,6 @@ def _digests(obj: dict) -> dict:
 
     What the file's status and diagnostics vouch for; a field edited afterwards no longer matches.
     """
-    import hashlib
-
     def h(v):
         return hashlib.sha256(json.dumps(v, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
@@ -338,11 +337,7 @@ def load_design(path, *, data=None, check_identity: bool = True) -> Design:
         does not make, a controller whose output is not ``delta_cmd`` or whose inputs repeat or are neither
         plant states nor sensor outputs, or a controller that does not stabilize what it was made on.
     """
-    from ..data import load_plant_data
-
     path = Path(path)
-    from .._io import read_text
-
     text = read_text(path, lambda problem: DesignFileError(f"{path}: {problem} (a design file is expected)"))
     try:
         obj = json.loads(text)
@@ -417,8 +412,6 @@ _SENSOR = re.compile(r"(theta|q|az)_x[0-9]+(p[0-9]+)?")
 
 def _check_metadata(method, model: DesignModelInfo, path):
     """What the file says it was made on must be something this version can make."""
-    from .registry import methods
-
     if method not in methods():
         raise DesignFileError(f"{path}: method {method!r} is not a synthesis method ({sorted(methods())})")
     if not model.members or any(len(p) != 2 for p in model.members):
@@ -435,8 +428,6 @@ def _check_metadata(method, model: DesignModelInfo, path):
 
 def _check_signals(K, path, where):
     """One output, delta_cmd; distinct inputs, each a plant state or a sensor output."""
-    from ..plant import SURFACE_OUTPUTS, STATE_NAMES
-
     if list(K.output_labels) != ["delta_cmd"]:
         raise DesignFileError(f"{path}: {where} must have the one output 'delta_cmd', got {list(K.output_labels)}")
     ins = list(K.input_labels)
@@ -453,10 +444,6 @@ def _recheck(design: Design, path, data):
     """Re-run the check a status with a controller claims: the loop closed on what the design was made on
     (its design model, rebuilt from the recorded model info, at its first member; or every member's full model
     when it has no design model, as the tuner's) is stable."""
-    from ..loops import closed_loop_A_stack, measurement_matrices
-    from ..plant import family
-    from .models import design_model
-
     info = design.model
     stations = sorted({float(x) for x in info.sensor_stations}) or None
     points = info.members if not info.states else info.members[:1]

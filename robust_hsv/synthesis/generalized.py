@@ -33,10 +33,11 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from ..errors import InputError
-from ..sensors import sensor_names
-from .common import MEASURABLE, SynthesisInputError, pbh_sigmas, pbh_uncontrollable, pbh_unobservable
-from .weights import positive_parameter
+from robust_hsv.errors import InputError
+from robust_hsv.model.sensors import sensor_names
+from robust_hsv.synthesis.common import MEASURABLE, SynthesisInputError, pbh_sigmas, pbh_uncontrollable, pbh_unobservable
+from robust_hsv.synthesis.weights import positive_parameter
+from robust_hsv.analysis.interconnection import lower_lft
 
 __all__ = ["GeneralizedPlant", "HinfAssumptionError", "AssumptionReport", "MEASURABLE", "mixed_sensitivity",
            "check_hinf_assumptions"]
@@ -90,8 +91,6 @@ class GeneralizedPlant:
         p = self.parts()
         if K.ninputs != len(self.y) or K.noutputs != len(self.u):
             raise InputError(f"K must map {len(self.y)} measurements to {len(self.u)} controls, got {K.ninputs}->{K.noutputs}")
-        from ..interconnection import lower_lft
-
         Acl, Bcl, Ccl, Dcl = lower_lft(*(p[k] for k in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21", "D22")),
                                        K.A, K.B, K.C, K.D)
         return ct.ss(Acl, Bcl, Ccl, Dcl, inputs=list(self.w), outputs=list(self.z))

@@ -22,18 +22,18 @@ from dataclasses import asdict, dataclass, field
 import control as ct
 import numpy as np
 
-from ..errors import require_slycot
-from ..analysis.norms import hinf_norm
-from ..scaling import balancing_scaling
-from ._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, hinf_sb10ad
-from .common import SynthesisInputError, check_common_fields, design_result, model_info, pick_member, timer
+from robust_hsv.errors import require_slycot
+from robust_hsv.analysis.norms import hinf_norm
+from robust_hsv.scaling import balancing_scaling
+from robust_hsv.synthesis._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, hinf_sb10ad
+from robust_hsv.synthesis.common import SynthesisInputError, check_common_fields, design_result, model_info, pick_member, timer
 # the generalized plant, its checks and the weights live in their own modules; re-exported here for callers
-from .generalized import (AssumptionReport, GeneralizedPlant, HinfAssumptionError,  # noqa: F401
+from robust_hsv.synthesis.generalized import (AssumptionReport, GeneralizedPlant, HinfAssumptionError,  # noqa: F401
                           _measured_names, check_hinf_assumptions, mixed_sensitivity)
-from .registry import register_method
-from .weights import complementary_weight, performance_weight, rolloff_weight  # noqa: F401
-from .design import Design, Status
-from .models import design_model
+from robust_hsv.synthesis.registry import register_method
+from robust_hsv.synthesis.weights import complementary_weight, performance_weight, rolloff_weight  # noqa: F401
+from robust_hsv.synthesis.design import Design, Status
+from robust_hsv.synthesis.models import design_model
 
 __all__ = [
     "GeneralizedPlant", "HinfSpec", "HinfAssumptionError", "AssumptionReport",

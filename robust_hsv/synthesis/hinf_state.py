@@ -40,17 +40,17 @@ from dataclasses import asdict, dataclass, field
 import control as ct
 import numpy as np
 
-from ..errors import require_slycot
-from .registry import register_method
-from ..scaling import balancing_scaling
-from ._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, run_with_timeout
-from .common import (
+from robust_hsv.errors import require_slycot
+from robust_hsv.synthesis.registry import register_method
+from robust_hsv.scaling import balancing_scaling
+from robust_hsv.synthesis._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, run_with_timeout
+from robust_hsv.synthesis.common import (
     SynthesisInputError, check_common_fields, check_state_feedback_pairs, design_result, geometric_bisection,
     model_info, pick_member, riccati_residual, state_weights, static_gain, timer,
 )
-from .design import Design, Status
-from ..analysis.norms import hinf_norm
-from .models import design_model
+from robust_hsv.synthesis.design import Design, Status
+from robust_hsv.analysis.norms import hinf_norm
+from robust_hsv.synthesis.models import design_model
 
 __all__ = ["HinfStateSpec", "design_hinf_state", "disturbance_inputs"]
 
@@ -158,7 +158,7 @@ def disturbance_columns(dm, *, moment_deg: float, input_rad: float) -> tuple:
 
 def _solve(A, G2, G1, Q, gamma):
     """sb02md on A'X + XA - X (G2 - G1/gamma^2) X + Q = 0: the admissible X, or None when there is none."""
-    import slycot
+    import slycot  # through require_slycot's message when missing
 
     n = A.shape[0]
     G = G2 - G1 / gamma ** 2

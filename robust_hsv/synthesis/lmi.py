@@ -37,18 +37,18 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from .registry import register_method
-from ..scaling import balancing_scaling, identity_scaling
-from ..uncertainty.polytope import Polytope
-from ._barrier import BarrierError, NoInterior, affine_lmis, central_point, strictly_feasible_point
-from ._cvxpy import solve
-from .common import (
+from robust_hsv.synthesis.registry import register_method
+from robust_hsv.scaling import balancing_scaling, identity_scaling
+from robust_hsv.uncertainty.polytope import Polytope
+from robust_hsv.synthesis._barrier import BarrierError, NoInterior, affine_lmis, central_point, strictly_feasible_point
+from robust_hsv.synthesis._cvxpy import solve
+from robust_hsv.synthesis.common import (
     SynthesisInputError, check_common_fields, design_result, is_positive_number, model_info, pick_members,
     state_weights, static_gain,
 )
-from .design import Design, Status
-from .models import design_model
-from .regions import PoleRegion
+from robust_hsv.synthesis.design import Design, Status
+from robust_hsv.synthesis.models import design_model
+from robust_hsv.synthesis.regions import PoleRegion
 
 __all__ = ["LMISpec", "design_lmi"]
 
@@ -329,7 +329,7 @@ def design_lmi(members, spec: LMISpec) -> Design:
 
 def _cvxpy_lmi(members, spec, Asc, Bsc, channel, diag, result):
     """The objectives solved by cvxpy (Clarabel by default): min_gain, feasibility, min_gamma."""
-    import cvxpy as cp
+    import cvxpy as cp  # cvxpy takes ~1 s to import: only the cvxpy path loads it
 
     n = Asc[0].shape[0]
     X = cp.Variable((n, n), symmetric=True)

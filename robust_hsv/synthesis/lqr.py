@@ -15,14 +15,14 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import scipy.linalg
 
-from .registry import register_method
-from ..scaling import balancing_scaling, identity_scaling
-from .common import (
+from robust_hsv.synthesis.registry import register_method
+from robust_hsv.scaling import balancing_scaling, identity_scaling
+from robust_hsv.synthesis.common import (
     check_common_fields, check_state_feedback_pairs, design_result, model_info, pick_member, riccati_residual,
     state_weights, static_gain, timer,
 )
-from .design import Design, Status
-from .models import design_model
+from robust_hsv.synthesis.design import Design, Status
+from robust_hsv.synthesis.models import design_model
 
 __all__ = ["LQRSpec", "design_lqr"]
 

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from ..data import N_MODES
-from ..errors import InputError
-from ..plant import STATE_NAMES
+from robust_hsv.model.data import N_MODES
+from robust_hsv.errors import InputError
+from robust_hsv.model.plant import STATE_NAMES
 
 __all__ = ["DesignModel", "design_model", "kept_states"]
 

@@ -38,13 +38,13 @@ import control as ct
 import numpy as np
 import scipy.linalg
 
-from ..scaling import balancing_scaling
-from ..sensors import sensor_names
-from .common import SynthesisInputError, check_common_fields, geometric_bisection, pick_member, riccati_residual, timer
-from .design import Design, DesignModelInfo, Status
-from .hinf_state import disturbance_columns
-from .models import design_model
-from .registry import register_method, spec_from_dict, synthesize
+from robust_hsv.scaling import balancing_scaling
+from robust_hsv.model.sensors import sensor_names
+from robust_hsv.synthesis.common import SynthesisInputError, check_common_fields, geometric_bisection, pick_member, riccati_residual, timer
+from robust_hsv.synthesis.design import Design, DesignModelInfo, Status
+from robust_hsv.synthesis.hinf_state import disturbance_columns
+from robust_hsv.synthesis.models import design_model
+from robust_hsv.synthesis.registry import register_method, spec_from_dict, synthesize
 
 __all__ = ["LQGSpec", "design_lqg"]
 

@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .common import SynthesisInputError
+from robust_hsv.synthesis.common import SynthesisInputError
 
 __all__ = ["PoleRegion"]
 

@@ -19,7 +19,7 @@ import re
 from dataclasses import dataclass
 from types import MappingProxyType
 
-from ..errors import InputError
+from robust_hsv.errors import InputError
 
 __all__ = ["SpecFileError", "spec_from_dict", "synthesize", "Method", "register_method", "get_method", "method_of", "methods", "spec_classes", "sensor_stations"]
 

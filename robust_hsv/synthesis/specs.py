@@ -18,8 +18,10 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from . import hinf, hinf_state, lmi, lqr, observer, tuned  # noqa: F401  (each registers its method)
-from .registry import SpecFileError, sensor_stations, spec_classes, spec_from_dict, synthesize
+from robust_hsv.synthesis import hinf, hinf_state, lmi, lqr, observer, tuned  # noqa: F401  (each registers its method)
+from robust_hsv.synthesis.registry import SpecFileError, sensor_stations, spec_classes, spec_from_dict, synthesize
+from robust_hsv._io import read_text
+from robust_hsv.model.data import shipped_folder
 
 __all__ = ["SpecFileError", "load_spec", "spec_from_dict", "reference_specs", "synthesize", "default_designs_dir",
            "SPEC_CLASSES", "spec_stations"]
@@ -30,15 +32,11 @@ SPEC_CLASSES = spec_classes()
 
 def default_designs_dir() -> Path:
     """The reference specs: the checkout's ``designs/`` folder, else the copy shipped in the wheel."""
-    from ..data import shipped_folder
-
     return shipped_folder("designs")
 
 
 def load_spec(path):
     """Read a design spec file (TOML)."""
-    from .._io import read_text
-
     path = Path(path)
     text = read_text(path, lambda problem: SpecFileError(f"{path}: {problem} (a spec file is expected)"))
     try:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from .common import SynthesisInputError
+from robust_hsv.synthesis.common import SynthesisInputError
 
 __all__ = ["performance_weight", "rolloff_weight", "complementary_weight"]
 

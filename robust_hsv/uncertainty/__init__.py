@@ -11,7 +11,7 @@ synthesis, validation, analysis, report or cli, and no solver (slycot, cvxpy):
 it builds and checks sets, and the layers above consume them.
 """
 
-from .affine import (
+from robust_hsv.uncertainty.affine import (
     AffineModel,
     add_actuator_bandwidth,
     add_elastic_damping,
@@ -21,9 +21,9 @@ from .affine import (
     fit_affine,
     uncertain_plant,
 )
-from .lft import UncertainLFT, lft
-from .params import RealParam
-from .polytope import HullCheck, MultiPolytope, Polytope, polytope
+from robust_hsv.uncertainty.lft import UncertainLFT, lft
+from robust_hsv.uncertainty.params import RealParam
+from robust_hsv.uncertainty.polytope import HullCheck, MultiPolytope, Polytope, polytope
 
 __all__ = [
     "RealParam", "AffineModel", "fit_affine", "affine_from_family", "uncertain_plant",

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from ..errors import InputError
+from robust_hsv.errors import InputError
 
 __all__ = ["Signals", "signals_of", "pack", "unpack", "as_systems", "to_ss"]
 

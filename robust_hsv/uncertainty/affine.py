@@ -14,10 +14,10 @@ engineer always asks for are added from the plant data directly:
   scaled by 1 +- z; the 43 Hz second-order stage is left as it is, so the
   scaling stays affine;
 - ``add_propulsive_gain``: Table 2's whole propulsive contribution to A (see
-  :func:`robust_hsv.plant.propulsive_contribution`) scaled by 1 +- g.
+  :func:`robust_hsv.model.plant.propulsive_contribution`) scaled by 1 +- g.
 
 The normal-acceleration outputs depend on A and B; every added parameter
-perturbs them consistently through :func:`robust_hsv.plant.output_acceleration_map`.
+perturbs them consistently through :func:`robust_hsv.model.plant.output_acceleration_map`.
 """
 
 from __future__ import annotations
@@ -27,11 +27,13 @@ from itertools import product
 
 import numpy as np
 
-from ..data import N_MODES
-from ..errors import InputError
-from ..layout import N_STATES, state_index
-from .params import RealParam, check_k, check_delta, check_unique, sample_deltas  # noqa: F401 (re-exported)
-from ._systems import Signals, as_systems, pack, signals_of, to_ss
+from robust_hsv.model.data import N_MODES
+from robust_hsv.errors import InputError
+from robust_hsv.model.layout import N_STATES, state_index
+from robust_hsv.uncertainty.params import RealParam, check_k, check_delta, check_unique, sample_deltas  # noqa: F401 (re-exported)
+from robust_hsv.uncertainty._systems import Signals, as_systems, pack, signals_of, to_ss
+from robust_hsv.model.plant import output_acceleration_map, propulsive_contribution
+from robust_hsv.uncertainty.lft import lft
 
 __all__ = [
     "AffineModel",
@@ -148,8 +150,6 @@ class AffineModel:
 
     def lft(self):
         """The same set as an upper LFT with a real diagonal Delta (see :func:`robust_hsv.uncertainty.lft`)."""
-        from .lft import lft
-
         return lft(self)
 
 
@@ -216,8 +216,6 @@ def affine_from_family(fam, mach=None) -> AffineModel:
 
 def _direction(model: AffineModel, dA: np.ndarray, dB: np.ndarray):
     """Packed direction [[dA, dB], [J dA, J dB]] with the acceleration outputs following A and B."""
-    from ..plant import output_acceleration_map
-
     sig = model.signals
     sysnom = to_ss(model.M0, sig)
     J = output_acceleration_map(sysnom, data=model.data)
@@ -293,8 +291,6 @@ def add_actuator_bandwidth(model: AffineModel, pct: float) -> AffineModel:
 
 def add_propulsive_gain(model: AffineModel, pct: float) -> AffineModel:
     """Add a gain 1 +- pct % on Table 2's whole propulsive contribution to A (hddot and thetaddot rows)."""
-    from ..plant import propulsive_contribution
-
     _need_plant(model)
     g = _pct(pct, "pct")
     if model.mach is None:

@@ -34,8 +34,8 @@ from dataclasses import dataclass, replace
 import control as ct
 import numpy as np
 
-from .params import check_k, check_delta, check_unique, sample_deltas
-from ._systems import Signals
+from robust_hsv.uncertainty.params import check_k, check_delta, check_unique, sample_deltas
+from robust_hsv.uncertainty._systems import Signals
 
 __all__ = ["UncertainLFT", "lft"]
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from robust_hsv.errors import InputError
 
 __all__ = ["RealParam", "check_unique"]
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import nnls
 
-from ..errors import InputError
-from ._systems import Signals, as_systems, pack, signals_of, to_ss
+from robust_hsv.errors import InputError
+from robust_hsv.uncertainty._systems import Signals, as_systems, pack, signals_of, to_ss
 
 __all__ = ["Polytope", "MultiPolytope", "polytope", "HullCheck"]
 

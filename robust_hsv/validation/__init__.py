@@ -9,7 +9,7 @@ actuator response (:mod:`.actuator`), the RMS responses to Dryden turbulence
 with its verdict (:mod:`.report`).
 
 May import: numpy, scipy, and the layers below it (layout, data, plant,
-modes, loops, analysis, uncertainty, robustness, turbulence); never synthesis internals
+model, uncertainty, analysis); never synthesis internals
 (a Design is used through its controller) nor report/plots/cli.
 
 Whatever model a design was made on, it is judged here on the full plant,
@@ -22,17 +22,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
-from ..loops import broken_loop, closed_loop_A_stack, measurement_matrices
-from ..modes import RootLabel, track_branches, classify_poles, modal_basis
-from .actuator import ActuatorMetric, ActuatorResult, disturbance_response
-from .margins import LoopMargins, MarginsMetric, ModeStabilization, judge_loop, loop_grid
-from .metric import Column, MemberContext, Metric
-from .judgement import ElasticModeResult, MemberResult, ValidationReport
-from ..requirements import FAIL, WARN, Finding, Level, Limits, Requirements, Verdict
-from .robust import RobustMetric, RobustResult
-from .stability import ElasticMode, ModesResult, StabilityMetric
-from .turbulence import TurbulenceMetric, TurbulenceResult
+from robust_hsv.errors import InputError
+from robust_hsv.analysis.loops import broken_loop, closed_loop_A_stack, measurement_matrices
+from robust_hsv.model.modes import RootLabel, track_branches, classify_poles, modal_basis
+from robust_hsv.validation.actuator import ActuatorMetric, ActuatorResult, disturbance_response
+from robust_hsv.validation.margins import LoopMargins, MarginsMetric, ModeStabilization, judge_loop, loop_grid
+from robust_hsv.validation.metric import Column, MemberContext, Metric
+from robust_hsv.validation.judgement import ElasticModeResult, MemberResult, ValidationReport
+from robust_hsv.requirements import FAIL, WARN, Finding, Level, Limits, Requirements, Verdict
+from robust_hsv.validation.robust import RobustMetric, RobustResult
+from robust_hsv.validation.stability import ElasticMode, ModesResult, StabilityMetric
+from robust_hsv.validation.turbulence import TurbulenceMetric, TurbulenceResult
 
 __all__ = ["Limits", "Requirements", "Finding", "FAIL", "WARN", "Level", "Verdict", "Metric", "Column", "MemberContext",
            "StabilityMetric", "MarginsMetric", "ActuatorMetric", "TurbulenceMetric", "TurbulenceResult", "RobustMetric",

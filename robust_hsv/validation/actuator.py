@@ -8,9 +8,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from ..layout import state_index
-from .metric import Column, Metric
-from ..requirements import WARN, Finding, Limits
+from robust_hsv.model.layout import state_index
+from robust_hsv.validation.metric import Column, Metric
+from robust_hsv.requirements import WARN, Finding, Limits
 
 __all__ = ["ActuatorResult", "ActuatorMetric", "disturbance_response"]
 

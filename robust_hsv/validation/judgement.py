@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..requirements import FAIL, Limits, Requirements, Verdict
+from robust_hsv.requirements import FAIL, Limits, Requirements, Verdict
 
 __all__ = ["ElasticModeResult", "MemberResult", "ValidationReport", "BASE_COLUMNS"]
 

@@ -29,11 +29,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..analysis.margins import (BrokenLoop, crossings, delay_margin, disk_margin, exact_margins, frequency_grid,
+from robust_hsv.analysis.margins import (BrokenLoop, crossings, delay_margin, disk_margin, exact_margins, frequency_grid,
                                 peak_gain)
-from .metric import Column, Metric
-from ..modes import RootLabel
-from ..requirements import WARN, Finding, Requirements
+from robust_hsv.validation.metric import Column, Metric
+from robust_hsv.model.modes import RootLabel
+from robust_hsv.requirements import WARN, Finding, Requirements
 
 __all__ = ["ModeStabilization", "LoopMargins", "judge_loop", "MarginsMetric", "loop_grid"]
 

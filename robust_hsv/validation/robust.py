@@ -1,6 +1,6 @@
 """The robust stability margin per Mach number: over the alpha0 spread, and with structural-mode uncertainty.
 
-Two intervals [lower, upper] for k_max (:mod:`robust_hsv.robustness`), each
+Two intervals [lower, upper] for k_max (:mod:`robust_hsv.analysis.robust_margin`), each
 per Mach number:
 
 - ``alpha0``: the affine alpha0 model of the Mach's members, k = 1 its
@@ -25,10 +25,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
-from .metric import Column, Metric
-from ..modes import RootLabel
-from ..requirements import WARN, Finding
+from robust_hsv.errors import InputError
+from robust_hsv.validation.metric import Column, Metric
+from robust_hsv.model.modes import RootLabel
+from robust_hsv.requirements import WARN, Finding
+from robust_hsv.analysis.closed_lft import lft_closed_loop
+from robust_hsv.analysis.robust_margin import robust_margin
+from robust_hsv.errors import MissingDependencyError
+from robust_hsv.model.data import load_plant_data
+from robust_hsv.model.modes import classify_poles
+from robust_hsv.uncertainty import affine_from_family, uncertain_plant
 
 __all__ = ["RobustResult", "RobustMetric"]
 
@@ -49,8 +55,6 @@ class _FamilyView(list):
     def __init__(self, members, data=None):
         super().__init__(members)
         if data is None:
-            from ..data import load_plant_data
-
             data = load_plant_data()
             if data.identity != self[0].data_identity:
                 raise InputError("the members come from other plant data than the default: pass the Family itself, "
@@ -61,13 +65,10 @@ class _FamilyView(list):
 def _limiting_mode(rm, unc, K, elastic_w) -> RootLabel:
     """Which mode limits the structural margin: the root that crosses at the destabilizing delta, else the mu peak.
 
-    The root is labelled by continuation (:func:`robust_hsv.modes.classify_poles`) from the open-loop plant of
+    The root is labelled by continuation (:func:`robust_hsv.model.modes.classify_poles`) from the open-loop plant of
     the uncertain model's centre to its closed loop at that delta.
     """
     if rm.delta is not None:
-        from ..modes import classify_poles
-        from ..robustness import lft_closed_loop
-
         cl = lft_closed_loop(unc, K)
         A = cl.A_at(rm.delta[None])[0]
         n = unc.M.nstates
@@ -108,17 +109,12 @@ class RobustMetric(Metric):
         self.structural_mu_calls = structural_mu_calls
 
     def design(self, report, members, progress=None) -> RobustResult:
-        from ..errors import MissingDependencyError
-
         try:
             return self._design(report, members, progress)
         except MissingDependencyError as exc:  # the rest of the judgement stands; say what is missing
             return RobustResult({}, {}, {}, missing=str(exc))
 
     def _design(self, report, members, progress=None) -> RobustResult:
-        from ..robustness import robust_margin
-        from ..uncertainty import affine_from_family, uncertain_plant
-
         note = progress or (lambda s: None)
         req = report.requirements
         a0, st, lim = {}, {}, {}

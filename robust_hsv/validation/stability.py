@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .metric import Column, Metric
-from ..requirements import FAIL, Finding
+from robust_hsv.validation.metric import Column, Metric
+from robust_hsv.requirements import FAIL, Finding
 
 __all__ = ["ElasticMode", "ModesResult", "StabilityMetric"]
 
@@ -27,7 +27,7 @@ class ModesResult:
     """Stability of one member's closed loop and its labelled modes.
 
     ``ambiguous``: where branches of different labels met in the continuation
-    and nothing told them apart (see :class:`robust_hsv.modes.ModeTable`);
+    and nothing told them apart (see :class:`robust_hsv.model.modes.ModeTable`);
     ``elastic_decided`` is False when an elastic label is among them.
     """
 

@@ -10,8 +10,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .metric import Column, Metric
-from ..requirements import WARN, Finding
+from robust_hsv.validation.metric import Column, Metric
+from robust_hsv.requirements import WARN, Finding
+from robust_hsv.analysis.turbulence import dryden, rms_response
 
 __all__ = ["TurbulenceMetric", "TurbulenceResult"]
 
@@ -20,7 +21,7 @@ _RESIDUAL_LIMIT = 1e-8
 
 @dataclass(frozen=True)
 class TurbulenceResult:
-    """Per member (in the report's order): the :class:`~robust_hsv.turbulence.RMSResult`."""
+    """Per member (in the report's order): the :class:`~robust_hsv.analysis.turbulence.RMSResult`."""
 
     members: tuple
 
@@ -37,7 +38,7 @@ class TurbulenceMetric(Metric):
     Parameters
     ----------
     sigma_ft_s, scale_length_ft, probability : optional
-        Passed to :func:`robust_hsv.turbulence.dryden` (default: ``plants/turbulence.toml``).
+        Passed to :func:`robust_hsv.analysis.turbulence.dryden` (default: ``plants/turbulence.toml``).
     """
 
     name = "turbulence"
@@ -52,8 +53,6 @@ class TurbulenceMetric(Metric):
         self.kw = dict(sigma_ft_s=sigma_ft_s, scale_length_ft=scale_length_ft, probability=probability)
 
     def design(self, report, members, progress=None):
-        from ..turbulence import dryden, rms_response
-
         data = getattr(members, "data", None)
         ms = list(members)
         by_name = {m.name: m for m in ms}

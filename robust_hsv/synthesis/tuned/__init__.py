@@ -78,12 +78,12 @@ ab13dd's norm on the tests' cases).
 
 from __future__ import annotations
 
-from ..registry import register_method
-from .spec import Parameter, SENSOR_KINDS, STAGE_KINDS, TunedSpec
-from .structure import controller_from_values, controller_matrices, controller_response
-from .objective import TuningProblem
-from .designer import design_tuned
-from .sweep import StationSweep, station_sweep
+from robust_hsv.synthesis.registry import register_method
+from robust_hsv.synthesis.tuned.spec import Parameter, SENSOR_KINDS, STAGE_KINDS, TunedSpec
+from robust_hsv.synthesis.tuned.structure import controller_from_values, controller_matrices, controller_response
+from robust_hsv.synthesis.tuned.objective import TuningProblem
+from robust_hsv.synthesis.tuned.designer import design_tuned
+from robust_hsv.synthesis.tuned.sweep import StationSweep, station_sweep
 
 __all__ = ["TunedSpec", "TuningProblem", "Parameter", "design_tuned", "STAGE_KINDS", "SENSOR_KINDS", "controller_from_values",
            "controller_matrices", "controller_response", "StationSweep", "station_sweep"]

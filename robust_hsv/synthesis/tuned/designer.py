@@ -12,11 +12,15 @@ import control as ct
 import numpy as np
 import scipy.optimize
 
-from ..common import pick_members
-from ..design import Design, DesignModelInfo, Status
-from .spec import FLAGS, TunedSpec
-from .structure import controller_from_values
-from .objective import TuningProblem
+from robust_hsv.synthesis.common import pick_members
+from robust_hsv.synthesis.design import Design, DesignModelInfo, Status
+from robust_hsv.synthesis.tuned.spec import FLAGS, TunedSpec
+from robust_hsv.synthesis.tuned.structure import controller_from_values
+from robust_hsv.synthesis.tuned.objective import TuningProblem
+from robust_hsv.analysis.loops import closed_loop
+from robust_hsv.analysis.norms import hinf_norm
+from robust_hsv.errors import MissingDependencyError
+from robust_hsv.parallel import run_map
 
 
 # ----------------------------------------------------------------------------- the designer
@@ -89,8 +93,6 @@ def _search(prob: TuningProblem, spec: TunedSpec, diag: dict, executor=None):
     The starts are independent: ``executor`` (any ``concurrent.futures.Executor``) runs them at once; the
     starts are drawn before any runs, so the result is the same on every executor.
     """
-    from ...parallel import run_map
-
     n = len(prob.free)
     if n == 0:
         x = prob.x_of(prob.values())
@@ -217,10 +219,6 @@ def _tune(ms, spec: TunedSpec, executor=None):
 
 def _hinf_check(ms, spec: TunedSpec, prob: TuningProblem, vals: dict) -> list:
     """Each hinf goal after tuning: the grid peak on the worst member, and (no band) the exact norm there."""
-    from ...errors import MissingDependencyError
-    from ...loops import closed_loop
-    from ...analysis.norms import hinf_norm
-
     K = controller_from_values(spec, vals)
     by_name = {m.name: m for m in ms}
     out = []

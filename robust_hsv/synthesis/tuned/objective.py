@@ -11,10 +11,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...errors import InputError
-from ..common import SynthesisInputError
-from .spec import TARGETS, TunedSpec
-from .structure import controller_matrices, controller_response
+from robust_hsv.errors import InputError
+from robust_hsv.synthesis.common import SynthesisInputError
+from robust_hsv.synthesis.tuned.spec import TARGETS, TunedSpec
+from robust_hsv.synthesis.tuned.structure import controller_matrices, controller_response
+from robust_hsv.analysis.loops import measurement_matrices, closed_loop_A_stack
+from robust_hsv.analysis.margins import BrokenLoop, frequency_grid
+from robust_hsv.model.modes import modal_basis
+from robust_hsv.requirements import Requirements
 
 
 # ----------------------------------------------------------------------------- the problem
@@ -68,11 +72,6 @@ class TuningProblem:
     """
 
     def __init__(self, members, spec: TunedSpec, requirements=None, *, starts=None):
-        from ...loops import measurement_matrices
-        from ...modes import modal_basis
-        from ...analysis.margins import BrokenLoop, frequency_grid
-        from ...requirements import Requirements
-
         self.spec = spec
         self.params = tuple(dataclasses.replace(p, start=float(starts[p.name])) if starts and p.name in starts else p
                             for p in spec.parameters())
@@ -238,8 +237,6 @@ class TuningProblem:
         """The closed-loop matrices of every member with the loop gain scaled by ``c`` (real or complex).
 
         ``K``: the controller's ``(A, B, C, D)`` if already built from ``values``."""
-        from ...loops import closed_loop_A_stack
-
         A, B, C, D = K if K is not None else controller_matrices(self.spec, values)[:4]
         st = self._stacks
         return closed_loop_A_stack(st[0], st[1], st[2], st[3], _Matrices(A, B, c * C, c * D))

@@ -10,8 +10,8 @@ import math
 from dataclasses import dataclass, field
 
 
-from ...sensors import sensor_names
-from ..common import SynthesisInputError, check_common_fields, is_positive_number
+from robust_hsv.model.sensors import sensor_names
+from robust_hsv.synthesis.common import SynthesisInputError, check_common_fields, is_positive_number
 
 
 

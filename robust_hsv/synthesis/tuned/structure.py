@@ -10,7 +10,8 @@ import math
 import control as ct
 import numpy as np
 
-from .spec import SENSOR_KINDS, STAGE_KINDS, TunedSpec
+from robust_hsv.synthesis.tuned.spec import SENSOR_KINDS, STAGE_KINDS, TunedSpec
+import scipy.linalg
 
 
 # ----------------------------------------------------------------------------- the controller
@@ -152,8 +153,6 @@ def controller_matrices(spec: TunedSpec, values: dict):
             bb, dd = b @ row[None], d @ row[None]
         blocks_A.append(a), blocks_B.append(bb), blocks_C.append(c), blocks_D.append(dd)
         names += nm
-    import scipy.linalg
-
     As = scipy.linalg.block_diag(*blocks_A) if blocks_A else np.zeros((0, 0))
     Bs = np.vstack(blocks_B) if blocks_B else np.zeros((0, m))
     Cs = np.hstack(blocks_C) if blocks_C else np.zeros((1, 0))

@@ -10,9 +10,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..common import SynthesisInputError
-from .spec import TunedSpec
-from .designer import design_tuned
+from robust_hsv.synthesis.common import SynthesisInputError
+from robust_hsv.synthesis.tuned.spec import TunedSpec
+from robust_hsv.synthesis.tuned.designer import design_tuned
+from robust_hsv.model.plant import family
+from robust_hsv.parallel import run_map
+import dataclasses as dc
 
 
 @dataclass(frozen=True)
@@ -76,10 +79,6 @@ def station_sweep(spec: TunedSpec, stations, *, members=None, data=None, progres
         Each point is a full ``design_tuned`` run (the spec's starts and budget): a sweep of n stations
         costs n designs.
     """
-    import dataclasses as dc
-
-    from ...plant import family
-
     if not isinstance(spec, TunedSpec):
         raise TypeError(f"station_sweep takes a TunedSpec, got {type(spec).__name__}")
     xs = [float(x) for x in stations]
@@ -87,8 +86,6 @@ def station_sweep(spec: TunedSpec, stations, *, members=None, data=None, progres
         raise SynthesisInputError("station_sweep needs at least one station")
     fixed = spec.stations[0] if len(spec.stations) == 2 else None
     build = members or (lambda st: family(sensor_stations=list(st), data=data))
-    from ...parallel import run_map
-
     jobs = []
     for x in xs:
         st = (x,) if fixed is None else (fixed, x)

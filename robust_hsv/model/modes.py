@@ -32,7 +32,8 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 
-from .layout import ACTUATOR, ETA, N_STATES
+from robust_hsv.model.layout import ACTUATOR, ETA, N_STATES
+from robust_hsv.errors import InputError
 
 __all__ = ["BranchMeeting", "RootLabel", "PoleKind", "Pole", "ModeTable", "ModalBasis", "modal_basis", "classify_poles"]
 
@@ -233,8 +234,6 @@ class ModalBasis:
 
 
 def _as_A(sys_or_A) -> np.ndarray:
-    from .errors import InputError
-
     A = getattr(sys_or_A, "A", sys_or_A)
     try:
         A = np.asarray(A, dtype=float)

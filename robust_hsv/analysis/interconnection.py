@@ -10,8 +10,8 @@ here stores its controller). With direct feedthrough on both sides the loop is w
 gives the closed loop with states ``[x; xk]``. Every array may carry leading batch dimensions (many plants
 or many loop gains at once: numpy broadcasting), and complex entries (a loop rotated in phase).
 
-Everything that closes a loop goes through :func:`lower_lft`: :func:`robust_hsv.loops.closed_loop` and
-``closed_loop_A_stack``, ``GeneralizedPlant.close``, :func:`robust_hsv.robustness.lft_closed_loop` and
+Everything that closes a loop goes through :func:`lower_lft`: :func:`robust_hsv.analysis.loops.closed_loop` and
+``closed_loop_A_stack``, ``GeneralizedPlant.close``, :func:`robust_hsv.analysis.closed_lft.lft_closed_loop` and
 :meth:`robust_hsv.analysis.BrokenLoop.closed_loop_A` (tested against python-control's ``feedback`` and
 ``StateSpace.lft`` in ``tests/test_interconnection.py``). Imports numpy only.
 """

@@ -40,7 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import PlantDataError
+from robust_hsv.errors import PlantDataError
+from robust_hsv._io import read_text
+from robust_hsv.errors import ScheduleError
+import dataclasses
 
 __all__ = [
     "PlantData",
@@ -186,8 +189,6 @@ class PlantData:
 
     def condition(self, mach) -> FlightCondition:
         """The flight condition at ``mach``; a :class:`ScheduleError` names the Mach numbers held."""
-        from .errors import ScheduleError
-
         try:
             if isinstance(mach, (bool, np.bool_)):
                 raise TypeError
@@ -221,19 +222,17 @@ def default_data_dir() -> Path:
 
 def shipped_folder(name: str) -> Path:
     """A top-level data folder of the project (``plants`` or ``designs``): the checkout's, else the wheel's copy."""
-    here = Path(__file__).resolve().parent
-    checkout = here.parent / name
-    if checkout.is_dir() and (here.parent / "pyproject.toml").is_file():
+    package = Path(__file__).resolve().parents[1]   # robust_hsv/ (this file is robust_hsv/model/data.py)
+    checkout = package.parent / name
+    if checkout.is_dir() and (package.parent / "pyproject.toml").is_file():
         return checkout
-    return here / f"_{name}"
+    return package / f"_{name}"
 
 
 # ----------------------------------------------------------------------------- reading
 
 def _read_text(path: Path, block: str) -> str:
     """A data file's text: UTF-8 (a leading byte-order mark is accepted), any failure naming the file."""
-    from ._io import read_text
-
     return read_text(path, lambda problem: PlantDataError(path, block, problem))
 
 
@@ -495,8 +494,6 @@ def _freeze(obj, _seen=None):
     Without it ``load_plant_data().a33.values[0, 0] = -1`` would change every later ``plant(6)`` while the data
     identity hash still matched.
     """
-    import dataclasses
-
     seen = set() if _seen is None else _seen
     if id(obj) in seen:
         return obj

@@ -8,7 +8,7 @@ on every state it does not name) or plant outputs (sensors). Its output is
     (I - Dk Dy) u = Ck xk + Dk Cy x + d
 
 The closed loop has the plant's 21 states first, then the controller's, so
-:func:`robust_hsv.modes.classify_poles` can label it against the open loop.
+:func:`robust_hsv.model.modes.classify_poles` can label it against the open loop.
 """
 
 from __future__ import annotations
@@ -16,9 +16,10 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from .errors import InputError
-from .interconnection import lower_lft
-from .plant import INPUT_NAME
+from robust_hsv.errors import InputError
+from robust_hsv.analysis.interconnection import lower_lft
+from robust_hsv.model.plant import INPUT_NAME
+from robust_hsv.analysis.margins import BrokenLoop
 
 __all__ = ["measurement_matrices", "closed_loop", "loop_transfer", "broken_loop", "closed_loop_A_stack"]
 
@@ -89,8 +90,6 @@ def broken_loop(G: ct.StateSpace, K: ct.StateSpace):
     ``A_L = [[A, 0], [Bk Cy, Ak]]``, ``B_L = [B; Bk Dy]``, ``C_L = -[Dk Cy, Ck]``,
     ``D_L = -Dk Dy``; closing it with loop gain 1 gives :func:`closed_loop`'s A.
     """
-    from .analysis.margins import BrokenLoop
-
     _check_K(G, K)
     Cy, Dy = measurement_matrices(G, list(K.input_labels))
     n, nk = G.nstates, K.nstates

@@ -10,8 +10,8 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .errors import InputError
-from .modes import PoleKind, classify_poles
+from robust_hsv.errors import InputError
+from robust_hsv.model.modes import PoleKind, classify_poles
 
 __all__ = ["pole_map", "closed_loop_pole_map", "loop_bode_nichols", "disturbance_responses", "robust_margin_bars",
            "station_sweep_plot", "rms_deflection_plot"]

@@ -9,7 +9,8 @@ Everything that needs a state's index asks here (``state_index('a2')``,
 
 from __future__ import annotations
 
-from .data import N_MODES
+from robust_hsv.model.data import N_MODES
+from robust_hsv.errors import InputError
 
 __all__ = ["STATE_NAMES", "N_STATES", "INPUT_NAME", "state_index", "POSITIONS", "RATES", "ETA", "ETA_DOT",
            "ACTUATOR", "I_HDDOT", "I_THETADDOT"]
@@ -35,6 +36,4 @@ def state_index(name: str) -> int:
     try:
         return STATE_NAMES.index(name)
     except ValueError:
-        from .errors import InputError
-
         raise InputError(f"unknown state {name!r}; the states are {', '.join(STATE_NAMES)}") from None

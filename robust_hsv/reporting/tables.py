@@ -6,7 +6,13 @@ import csv
 import io
 import math
 
-from ._io import atomic_write_text
+from robust_hsv._io import atomic_write_text
+from pathlib import Path
+from robust_hsv._io import read_text
+from robust_hsv.errors import InputError
+from robust_hsv.validation import ValidationReport, default_metrics
+import datetime
+import platform
 
 __all__ = ["columns", "comparison_rows", "format_table", "to_csv", "to_markdown", "write_tables", "timings_csv",
            "run_manifest"]
@@ -27,8 +33,6 @@ def columns(reports=()) -> tuple:
     """
     if reports:
         return reports[0].columns() + (_TIME_COLUMN,)
-    from .validation import ValidationReport, default_metrics
-
     return ValidationReport(None, (), None, None, default_metrics()).columns() + (_TIME_COLUMN,)
 
 
@@ -130,8 +134,6 @@ LEGEND = ("feeds back: 'sensors' -- the controller measures only gyros, accelero
 
 def write_tables(rows, out_dir) -> list:
     """Write comparison.csv and comparison.md atomically; returns the paths."""
-    from pathlib import Path
-
     out = Path(out_dir)
     return [atomic_write_text(out / "comparison.csv", to_csv(rows)),
             atomic_write_text(out / "comparison.md", to_markdown(rows))]
@@ -148,8 +150,7 @@ def timings_csv(timings) -> str:
 
 
 def _versions() -> dict:
-    import platform
-    from importlib import metadata
+    from importlib import metadata  # only for the run manifest
 
     out = {"python": platform.python_version()}
     for pkg in ("robust_hsv", "control", "slycot", "cvxpy", "clarabel", "numpy", "scipy", "matplotlib"):
@@ -165,8 +166,6 @@ def run_manifest(*, argv, family, rows, failed=(), skipped=(), timings=(), files
 
     Written as ``manifest.json`` beside the tables, so that a report folder says which run made it.
     """
-    import datetime
-
     now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     return {
         "schema": 1,
@@ -197,12 +196,6 @@ def readme_table(rows) -> str:
 
 def check_readme(path) -> str:
     """The text of a Markdown file that holds the results markers; InputError naming the file otherwise."""
-    from pathlib import Path
-
-    from .errors import InputError
-
-    from ._io import read_text
-
     text = read_text(Path(path), lambda problem: InputError(f"--update-readme {path}: {problem}"))
     i, j = text.find(README_BEGIN), text.find(README_END)
     if i < 0 or j < i:

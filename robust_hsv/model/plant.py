@@ -42,11 +42,11 @@ from typing import Iterator, Sequence
 import control as ct
 import numpy as np
 
-from .data import N_MODES, PlantData, load_plant_data
-from .errors import InputError, ScheduleError
-from .layout import (ACTUATOR, I_HDDOT, I_THETADDOT, INPUT_NAME, N_STATES, POSITIONS, RATES, STATE_NAMES,
+from robust_hsv.model.data import N_MODES, PlantData, load_plant_data
+from robust_hsv.errors import InputError, ScheduleError
+from robust_hsv.model.layout import (ACTUATOR, I_HDDOT, I_THETADDOT, INPUT_NAME, N_STATES, POSITIONS, RATES, STATE_NAMES,
                      state_index)
-from .sensors import acceleration_weights, check_station, sensor_names, sensor_rows
+from robust_hsv.model.sensors import acceleration_weights, check_station, sensor_names, sensor_rows
 
 __all__ = [
     "STATE_NAMES",
@@ -220,7 +220,7 @@ def plant(mach, alpha0=2.0, *, sensor_stations=None, data=None) -> ct.StateSpace
         - ``surface``: ``wing_pos`` = a2 (rad) and ``wing_rate`` = a3 (rad/s);
         - ``sensors``: for each station x, ``theta_x<x>`` (rad), ``q_x<x>``
           (rad/s) and ``az_x<x>`` (in/s^2, up positive); see
-          :mod:`robust_hsv.sensors` for the conventions.
+          :mod:`robust_hsv.model.sensors` for the conventions.
 
     Raises
     ------
@@ -264,7 +264,7 @@ def output_acceleration_map(sys, *, data=None) -> np.ndarray:
     """The matrix ``J`` (ny x 21) with ``C = C_const + J A`` and ``D = D_const + J B`` for a plant's outputs.
 
     Only the normal-acceleration outputs ``az_x<x>`` depend on A and B; their
-    rows of J are :func:`robust_hsv.sensors.acceleration_weights`. Anything that
+    rows of J are :func:`robust_hsv.model.sensors.acceleration_weights`. Anything that
     perturbs A or B (the uncertainty layer) perturbs C and D through J.
     """
     pd = load_plant_data(data)

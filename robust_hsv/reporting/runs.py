@@ -12,6 +12,13 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from robust_hsv._io import atomic_savefig
+from robust_hsv.errors import MissingDependencyError, InputError
+from robust_hsv.parallel import check_executor
+from robust_hsv.synthesis.registry import synthesize
+from robust_hsv.validation import validate
+import concurrent.futures as cf
+import os
 
 __all__ = ["JobResult", "design_job", "run_designs", "write_figures", "single_threaded_blas"]
 
@@ -32,10 +39,6 @@ def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None) -> Job
     """Synthesize ``spec`` on ``full`` (the whole family), validate on ``fam``, write its figures into
     ``figures_dir`` (None: no figures). A solver's failure is a status in the design; a missing optional
     dependency is ``skipped``; anything else propagates (it is a bug)."""
-    from .errors import MissingDependencyError
-    from .synthesis.registry import synthesize
-    from .validation import validate
-
     out = JobResult(spec.name)
     t = time.perf_counter()
     try:
@@ -73,16 +76,10 @@ def run_designs(specs, full, fam=None, *, robust: bool = True, figures_dir=None,
     progress : callable(str), optional
         Called once per design as it finishes (in the order they finish).
     """
-    import concurrent.futures as cf
-
-    from .parallel import check_executor
-
     ex = check_executor(executor)
     fam = full if fam is None else fam
     names = [s.name for s in specs]
     if len(set(names)) != len(names):
-        from .errors import InputError
-
         raise InputError(f"run_designs: design names must be unique, got {names}")
     with single_threaded_blas():   # a process pool starts its workers at the first submit: one BLAS thread each
         futs = {ex.submit(design_job, s, full, fam, robust=robust, figures_dir=figures_dir): s.name for s in specs}
@@ -106,7 +103,8 @@ def run_designs(specs, full, fam=None, *, robust: bool = True, figures_dir=None,
 def design_figures(report, folder: Path) -> list:
     """A design's three figures (closed-loop poles, the broken loop, the disturbance responses), written one at
     a time (drawn, saved atomically, closed); returns the file names."""
-    from .plots import closed_loop_pole_map, disturbance_responses, loop_bode_nichols
+    # matplotlib only when figures are drawn (start-up time of the workers; --no-figures never loads it)
+    from robust_hsv.reporting.plots import closed_loop_pole_map, disturbance_responses, loop_bode_nichols
 
     name = report.design.name
     figs = [(f"poles_{name}.png", lambda: closed_loop_pole_map(report)),
@@ -118,12 +116,10 @@ def design_figures(report, folder: Path) -> list:
 def write_figures(figs, folder: Path, *, dpi: int = 110) -> list:
     """Each ``(file name, draw)`` pair: drawn, saved atomically into ``folder``, closed -- one figure open at a
     time. Returns the paths."""
-    import matplotlib
+    import matplotlib  # matplotlib only when figures are drawn (start-up time of the workers)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ._io import atomic_savefig
+    import matplotlib.pyplot as plt  # after the backend is chosen
 
     paths = []
     for fname, draw in figs:
@@ -146,16 +142,12 @@ class single_threaded_blas:
     _VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
     def __enter__(self):
-        import os
-
         self._old = {k: os.environ.get(k) for k in self._VARS}
         for k in self._VARS:
             os.environ[k] = "1"
         return self
 
     def __exit__(self, *exc):
-        import os
-
         for k, v in self._old.items():
             if v is None:
                 os.environ.pop(k, None)

@@ -24,9 +24,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from .layout import ETA, ETA_DOT, N_STATES, state_index
-from .data import PlantData
-from .errors import InputError
+from robust_hsv.model.layout import ETA, ETA_DOT, N_STATES, state_index
+from robust_hsv.model.data import PlantData
+from robust_hsv.errors import InputError
 
 __all__ = ["mode_shape_at", "mode_slope_at", "sensor_rows", "sensor_names", "check_station", "acceleration_weights"]
 

@@ -1,0 +1,232 @@
+"""Upper bounds on the mixed real/complex structured singular value, and the stability margin they prove.
+
+``1 / max_w mu_ub(N(jw))``, N the closed loop seen by Delta, is a lower bound on the robust stability margin
+k_max. mu_ub is the D-G scaled upper bound (Fan, Tits and Doyle), minimized here (:func:`dg_bound`; slycot's
+ab13md with ``solver='ab13md'``), on a frequency grid dense around the elastic modes and the closed-loop
+poles, with w = 0 included. Two details keep it a valid lower bound on k_max: a repeated delta_i I_r is bounded
+as r independent real scalars (a larger set); and real-only mu is discontinuous in frequency, so a gridded real
+bound can miss its peak -- each real channel gets a small complex companion (``complex_eps``), which makes mu
+continuous and the set larger. The bound is then for a slightly larger set, hence conservative. Why not ab13md
+by default: on this workbench's 30 x 30 structural matrices it takes 0.4-1 s a call; the bound minimized here
+takes about 0.2 s and is as tight within about 1 %, tighter at some frequencies (exact on rank-one matrices,
+where ab13md was seen 0.3 % loose; see tests/test_robustness.py).
+
+A gridded bound is a numerical estimate: between grid points mu can still peak. The grid is dense where that
+happens (elastic and closed-loop pole frequencies).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize
+
+from robust_hsv.analysis.closed_lft import ClosedLFT
+from robust_hsv.errors import InputError, require_slycot
+
+__all__ = ["dg_bound", "mu_lower_margin", "certificate_bound", "scaled_norm_bound", "ab13md_bound", "complex_companion",
+           "mu_structure", "mu_grid"]
+
+
+def mu_grid(cl: ClosedLFT, extra=()) -> np.ndarray:
+    eig = np.linalg.eigvals(cl.A)
+    base = np.concatenate([[0.0], np.geomspace(1e-3, 2e3, 400)])
+    dense = []
+    for w0 in list(np.abs(eig.imag[eig.imag > 1e-6])) + list(extra):
+        dense.append(w0 * np.linspace(0.9, 1.1, 41))
+    return np.unique(np.concatenate([base] + dense)) if dense else base
+
+
+def complex_companion(N: np.ndarray, complex_eps: float) -> np.ndarray:
+    """Each real channel with a small complex companion: Z = [[N, N], [eps N, eps N]] (stacked over the first axis)."""
+    if complex_eps <= 0:
+        return N
+    return np.concatenate([np.concatenate([N, N], axis=-1),
+                           np.concatenate([complex_eps * N, complex_eps * N], axis=-1)], axis=-2)
+
+
+def mu_structure(nw: int, complex_eps: float):
+    if complex_eps > 0:
+        return np.ones(2 * nw, dtype=int), np.array([1] * nw + [2] * nw, dtype=int)
+    return np.ones(nw, dtype=int), np.ones(nw, dtype=int)
+
+
+def ab13md_bound(Z, nblock, itype):
+    """slycot's ab13md on one matrix: (mu, d, ghat), its certificate in the scaled form of
+    :func:`certificate_bound`."""
+    slycot = require_slycot("the ab13md cross-check of the mu bound")
+    mu, d, g, _ = slycot.ab13md(np.asarray(Z, dtype=complex), nblock, itype)
+    d = np.asarray(d, dtype=float)
+    g = np.asarray(g, dtype=float)
+    return float(mu), d, (g / d ** 2 if np.all(d > 0) else np.zeros_like(g))
+
+
+def scaled_norm_bound(Z: np.ndarray, iters: int = 30):
+    """A cheap upper bound on mu for a stack of matrices: sigma_max(D Z D^-1), D from Osborne's balancing of |Z|.
+
+    Any positive diagonal D gives a valid upper bound on complex mu, which is
+    itself above mixed real/complex mu; Osborne's iteration makes it a good one.
+    Returns (bounds, d) with d the balancing per matrix (a start for :func:`dg_bound`).
+    """
+    A = np.abs(Z)
+    n = A.shape[-1]
+    A = A * (1.0 - np.eye(n))[None]
+    d = np.ones(A.shape[:-1])
+    for _ in range(iters):
+        S = A * (d[..., :, None] / d[..., None, :])
+        r, c = S.sum(-1), S.sum(-2)
+        ok = (r > 0) & (c > 0)
+        f = np.where(ok, np.sqrt(np.where(ok, c, 1.0) / np.where(ok, r, 1.0)), 1.0)
+        d = d * f
+        d = d / np.exp(np.mean(np.log(d), axis=-1, keepdims=True))
+    Zs = d[..., :, None] * Z / d[..., None, :]
+    return np.linalg.norm(Zs, ord=2, axis=(-2, -1)), d
+
+
+def certificate_bound(Z: np.ndarray, d: np.ndarray, ghat: np.ndarray) -> np.ndarray:
+    """The mu upper bound that one (D, G) scaling certifies for each matrix of a stack (Fan, Tits and Doyle 1991).
+
+    mu(Z) <= beta whenever Z^H D^2 Z + j (G Z - Z^H G) - beta^2 D^2 <= 0 for a
+    positive diagonal D = diag(d) and a real diagonal G, zero on the complex
+    blocks. In the scaled form Y = D Z D^-1, Ghat = D^-1 G D^-1 this is
+    beta^2 = lambda_max(Y^H Y + j (Ghat Y - Y^H Ghat)), which is how it is
+    computed (no D^2 that could span 30 orders of magnitude).
+    """
+    Y = d[:, None] * Z / d[None, :]
+    Yh = np.conj(np.swapaxes(Y, -1, -2))
+    M = Yh @ Y + 1j * (ghat[:, None] * Y - Yh * ghat[None, :])
+    M = 0.5 * (M + np.conj(np.swapaxes(M, -1, -2)))
+    return np.sqrt(np.maximum(np.linalg.eigvalsh(M)[..., -1], 0.0))
+
+
+def _dg_value_grad(p: np.ndarray, Z: np.ndarray, real: np.ndarray, smooth: float = 0.0):
+    """beta^2 of :func:`certificate_bound` at p = (log d, ghat on the real blocks), and its gradient.
+
+    With ``smooth`` > 0, the log-sum-exp ``smooth * log sum exp(lambda_i / smooth)`` of all eigenvalues
+    instead of the largest (a smooth function above it, within ``smooth * log m``). The gradient of each
+    eigenvalue at its eigenvector v: with Y = D Z D^-1, a = Y v, q = a - j Ghat v,
+    d/d(log d_i) = 2 Re(conj(q_i) a_i - conj((Y^H q)_i) v_i) and d/d(ghat_i) = -2 Im(conj(v_i) a_i).
+    """
+    m = Z.shape[0]
+    d = np.exp(p[:m])
+    gh = np.zeros(m)
+    gh[real] = p[m:]
+    Y = d[:, None] * Z / d[None, :]
+    Yh = Y.conj().T
+    M = Yh @ Y + 1j * (gh[:, None] * Y - Yh * gh[None, :])
+    lam, V = np.linalg.eigh(0.5 * (M + M.conj().T))
+    if smooth > 0:
+        e = np.exp((lam - lam[-1]) / smooth)
+        w = e / e.sum()
+        f = lam[-1] + smooth * np.log(e.sum())
+    else:
+        V, w, f = V[:, -1:], np.ones(1), lam[-1]
+    a = Y @ V
+    q = a - 1j * gh[:, None] * V
+    gx = 2.0 * np.real((np.conj(q) * a - np.conj(Yh @ q) * V) @ w)
+    gg = -2.0 * np.imag((np.conj(V) * a) @ w)
+    return float(f), np.concatenate([gx, gg[real]])
+
+
+def dg_bound(Z: np.ndarray, real, d0=None, ghat0=None, *, maxiter: int = 100):
+    """The mixed real/complex mu upper bound of one matrix over scalar blocks: (beta, d, ghat).
+
+    Minimizes the Fan-Tits-Doyle certificate (:func:`certificate_bound`) over
+    D > 0 and G from (d0, ghat0) (default: no scaling): BFGS with exact
+    gradients on a log-sum-exp smoothing of the eigenvalues at three levels
+    (1e-2, 1e-3, 1e-4 of the value; the largest eigenvalue is not smooth where
+    it is multiple, and BFGS on it alone stalls there), then on the largest
+    eigenvalue itself, ``maxiter`` iterations each. Every (d, ghat) is a
+    certificate, so beta is a proven bound wherever the minimization stops;
+    it is only as tight as the minimization got. Here about 0.2 s a matrix
+    against 0.4-1 s for slycot's ab13md on the workbench's 30 x 30 structural
+    matrices, and as tight within about 1 % (tighter at some frequencies);
+    exact on rank-one matrices (tests/test_robustness.py).
+
+    Parameters
+    ----------
+    Z : (m, m) complex array
+    real : (m,) bool array
+        Which scalar blocks are real (the others are complex).
+    d0, ghat0 : (m,) arrays, optional
+        A start (a certificate of a nearby frequency, or an Osborne balancing).
+    """
+    Z = np.asarray(Z, dtype=complex)
+    real = np.asarray(real, dtype=bool)
+    m = Z.shape[0]
+    d0 = np.ones(m) if d0 is None else np.asarray(d0, dtype=float)
+    ghat0 = np.zeros(m) if ghat0 is None else np.asarray(ghat0, dtype=float)
+    p = np.concatenate([np.log(d0), ghat0[real]])
+    best_f, best_p = _dg_value_grad(p, Z, real)[0], p
+    opts = {"maxiter": maxiter, "gtol": 1e-10}
+    for level in (1e-2, 1e-3, 1e-4, 0.0):
+        r = minimize(_dg_value_grad, best_p, args=(Z, real, level * best_f), jac=True, method="BFGS", options=opts)
+        f = _dg_value_grad(r.x, Z, real)[0] if level else r.fun
+        if np.isfinite(f) and f < best_f:
+            best_f, best_p = f, r.x
+    d = np.exp(best_p[:m] - np.mean(best_p[:m]))   # a common factor in d changes nothing (nor ghat)
+    gh = np.zeros(m)
+    gh[real] = best_p[m:]
+    return float(certificate_bound(Z[None], d, gh)[0]), d, gh
+
+
+def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.05, extra_freqs=(), floor: float = 0.0,
+                    max_calls: int | None = None, solver: str = "dg"):
+    """(1 / max mu_ub, the frequency of the peak, the grid, bound refinements): a lower bound on k_max.
+
+    Every grid point gets a certified upper bound on mu; the maximum over the
+    grid is the peak. Every point starts with the cheap D-scaled complex
+    bound (:func:`scaled_norm_bound`); the point whose bound is highest is
+    then refined to the D-G scaled mixed bound (:func:`dg_bound`, from its
+    Osborne balancing, or slycot's ab13md with ``solver='ab13md'``), and that point's (D, G) certificate bounds every
+    other point too (:func:`certificate_bound`). The search stops when no
+    point's bound is above both the largest refined value and ``floor``: a
+    point whose bound is at most the peak cannot raise it, and with
+    ``floor = 1/upper`` (the destabilizing delta found) a point below the
+    floor could only matter where the caller clamps the bound to ``upper``.
+    With ``max_calls``, the search stops after that many refinements and
+    every point not refined keeps its certified bound: still a valid lower
+    bound on k_max, only less tight.
+    """
+    if solver not in ("dg", "ab13md"):
+        raise InputError(f"solver={solver!r}: expected 'dg' (the D-G bound minimized here) or 'ab13md' (slycot)")
+    if np.max(np.linalg.eigvals(cl.A).real) >= 0:
+        return 0.0, float("nan"), np.zeros(0), 0
+    grid = mu_grid(cl, extra_freqs)
+    n = cl.A.shape[0]
+    I = np.eye(n)
+    N = cl.Cz[None] @ np.linalg.solve(1j * grid[:, None, None] * I[None] - cl.A[None],
+                                      np.broadcast_to(cl.Bw, (grid.size,) + cl.Bw.shape)) + cl.Dzw[None]
+    Z = complex_companion(N, complex_eps)
+    nblock, itype = mu_structure(N.shape[1], complex_eps)
+    real = itype == 1
+    bound, d_osb = scaled_norm_bound(Z)
+    done = np.zeros(grid.size, dtype=bool)
+    peak, w_peak, calls = 0.0, float("nan"), 0
+    while True:
+        cand = np.where(done, -np.inf, bound)
+        i = int(np.argmax(cand))
+        if not np.isfinite(cand[i]) or cand[i] <= max(peak, floor) or (max_calls is not None and calls >= max_calls):
+            break
+        if solver == "ab13md":
+            mu, d, gh = ab13md_bound(Z[i], nblock, itype)
+            if np.all(d > 0):
+                mu = max(mu, float(certificate_bound(Z[i:i + 1], d, gh)[0]))  # never below what it proves
+        else:
+            # from this point's own Osborne balancing: measured tighter at the peak than a start from the
+            # certificate of another frequency (which can sit where the largest eigenvalue is multiple)
+            mu, d, gh = dg_bound(Z[i], real, d_osb[i])
+        calls += 1
+        mu = min(mu, bound[i])   # both are proven bounds
+        done[i] = True
+        bound[i] = mu
+        if mu > peak:
+            peak, w_peak = mu, float(grid[i])
+        if np.all(d > 0):
+            # the certificate bounds every other point; only those still above the peak can matter again
+            live = np.flatnonzero(~done & (bound > peak))
+            if live.size:
+                bound[live] = np.minimum(bound[live], certificate_bound(Z[live], d, gh))
+    top = float(np.max(bound)) if bound.size else 0.0
+    if top > peak:  # a point below the floor: its bound stands for it
+        peak, w_peak = top, float(grid[int(np.argmax(bound))])
+    return (1.0 / peak if peak > 0 else float("inf")), w_peak, grid, calls
