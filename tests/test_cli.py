@@ -108,8 +108,9 @@ def test_every_reference_row_carries_both_robust_margins(reference_run):
     for r in rows:
         assert r["stable_all"]
         assert r["structural_margin_lower"] <= r["structural_margin_upper"]
-        assert r["structural_margin_lower"] <= r["robust_margin_lower"] + 1e-9
-        assert "elastic" in r["structural_limited_by"] or "pitch" in r["structural_limited_by"]
+        assert r["structural_margin_lower"] <= r["robust_margin_upper"]   # structural set holds the alpha0 one
+        # the root that crosses at the destabilizing delta, labelled by continuation from the open loop
+        assert any(w in r["structural_limited_by"] for w in ("elastic", "pitch", "plunge", "controller")), r
 
 
 def test_update_readme_writes_the_runs_table_into_the_block(cli_run):

@@ -28,7 +28,8 @@ def test_scalar_example_exact_margin():
     r = robust_margin(_toy([0.5]).lft(), K)
     assert r.upper == pytest.approx(2.0, rel=2e-4) and r.upper >= 2.0
     assert r.delta[0] == pytest.approx(2.0, rel=2e-4)
-    assert 1.85 <= r.lower <= 2.0  # 1/mu with the 5 % complex companion: conservative by at most ~5 %
+    # one parameter: the exact margin (one_parameter_margin), by hand 1 / 0.5
+    assert r.lower == pytest.approx(2.0, rel=1e-8) and r.lower < 2.0 and r.notes["method"].startswith("one parameter")
 
 
 def test_two_parameter_example_exact_margin():
@@ -36,7 +37,7 @@ def test_two_parameter_example_exact_margin():
     r = robust_margin(_toy([0.3, 0.2]).lft(), K)
     assert r.upper == pytest.approx(2.0, rel=2e-4)
     np.testing.assert_allclose(r.delta, [2.0, 2.0], rtol=2e-4)
-    assert 1.7 <= r.lower <= 2.0
+    assert r.certified and 2.0 / (1 + r.notes["slack"]) * (1 - 1e-6) <= r.lower <= 2.0
 
 
 def test_closed_lft_reproduces_closed_loops_of_the_family():
@@ -140,3 +141,111 @@ def test_dg_bound_certificate_and_ab13md_on_the_structural_loop():
         assert np.linalg.eigvalsh(0.5 * (L + L.conj().T)).max() <= 1e-9 * np.abs(D2).max()
         assert beta <= cheap[i] + 1e-12
         assert beta <= ab13md_bound(Z[i], nblock, itype)[0] * 1.015   # measured: within 1.1 %, often below
+
+
+# ----------------------------------------------------------------------------- decisive margins (issue 22)
+
+def _oscillators(w, zeta=0.02, wn=(3.0, 7.0), coupling=0.4):
+    """Two coupled, lightly damped oscillators (4 states) under real parameters: delta_i scales mode i's
+    stiffness by 1 + 0.2 delta_i and its damping by 1 + 0.5 delta_{i+2}, and a fifth moves the coupling; the
+    output feedback u = -K y closes the loop. Frequency-dependent, with crossings near both modes: small enough
+    to grid the parameter box finely, which a test then does from the definition."""
+    w1, w2 = wn
+    A0 = np.array([[0, 1, 0, 0], [-w1 ** 2, -2 * zeta * w1, coupling, 0], [0, 0, 0, 1],
+                   [-coupling, 0, -w2 ** 2, -2 * zeta * w2]], dtype=float)
+    B = np.array([[0.0], [1.0], [0.0], [0.5]])
+    C = np.array([[0.0, 1.0, 0.0, 0.8]])
+    dirs = []
+    for i, wi in enumerate((w1, w2)):
+        M = np.zeros((5, 5)); M[2 * i + 1, 2 * i] = -0.2 * wi ** 2 * w[0]; dirs.append(M)
+    for i, wi in enumerate((w1, w2)):
+        M = np.zeros((5, 5)); M[2 * i + 1, 2 * i + 1] = -0.5 * 2 * zeta * wi * w[1]; dirs.append(M)
+    M = np.zeros((5, 5)); M[1, 2] = 0.5 * coupling * w[2]; dirs.append(M)
+    M0 = np.block([[A0, B], [C, np.zeros((1, 1))]])
+    params = tuple(RealParam(n, 0.0, -1.0, 1.0) for n in ("w1", "w2", "z1", "z2", "c"))
+    return AffineModel(params, M0, tuple(dirs), Signals(("x1", "v1", "x2", "v2"), ("u",), ("y",)))
+
+
+def _box_grid(p, n_per_axis=5):
+    """Every combination of ``n_per_axis`` values in [-1, 1] per parameter (the vertices among them)."""
+    return np.array(np.meshgrid(*[np.linspace(-1, 1, n_per_axis)] * p)).reshape(p, -1).T
+
+
+@pytest.mark.parametrize("gain", [0.6, 1.5, 3.0])
+def test_small_problem_interval_is_decided_and_brackets_k_max_from_the_definition(gain):
+    """A 5-parameter, 4-state loop small enough to grid. From the definition: every point of the box of size
+    0.999 lower is stable (3125 grid points and 20 000 random ones: the proven bound stays proven); the
+    smallest size whose grid holds an unstable point is at least the search's upper end, within the scan's
+    1 % steps (the search does as well as the grid); the upper end's delta is unstable; upper / lower <= 1.05."""
+    unc = _oscillators((1.0, 1.0, 1.0)).lft()
+    Kg = ct.ss([], [], [], [[-gain]], inputs=["y"], outputs=["u"])
+    r = robust_margin(unc, Kg, k_search=20.0)
+    cl = lft_closed_loop(unc, Kg)
+    assert r.certified and r.ratio <= 1.05, (r.lower, r.upper)
+    pts = np.concatenate([_box_grid(5), np.random.default_rng(7).uniform(-1, 1, (20000, 5))])
+    assert np.max(np.linalg.eigvals(cl.A_at(0.999 * r.lower * pts)).real) < 0
+    grid = _box_grid(5)
+    k_grid = next((k for k in r.lower * 1.01 ** np.arange(1, 40)
+                   if np.max(np.linalg.eigvals(cl.A_at(k * grid)).real) >= 0), np.inf)
+    assert r.upper <= k_grid * 1.01
+    assert np.max(np.linalg.eigvals(cl.A_at(r.delta[None])[0]).real) >= 0
+
+
+def test_each_certificate_holds_over_its_whole_interval():
+    """The coverage of the mu bound, checked densely: at 4000 frequencies inside each certified interval, the
+    interval's (D, G) certificate gives a bound below beta (certificate_bound, the scaled form), and the
+    intervals chain from 0 to infinity."""
+    from robust_hsv.analysis.mu import certificate_bound, mu_lower_margin
+
+    unc = _oscillators((1.0, 1.0, 1.0)).lft()
+    cl = lft_closed_loop(unc, ct.ss([], [], [], [[-1.5]], inputs=["y"], outputs=["u"]))
+    mb = mu_lower_margin(cl)
+    assert mb.certified and mb.intervals[0].low == 0.0 and mb.intervals[-1].high == np.inf
+    for a, b in zip(mb.intervals, mb.intervals[1:]):
+        assert b.at_rad_s == a.high and b.low < a.high   # each starts where the last ended, holding it inside
+    for c in mb.intervals:
+        hi = min(c.high, 1e3)
+        ws = np.linspace(c.low, hi, 4000)[1:-1]
+        Z = np.stack([cl.N_at(w) for w in ws])
+        assert np.max(certificate_bound(Z, c.d, c.ghat)) < mb.peak
+
+
+def test_worst_vertex_found_where_rays_miss_it():
+    """Ten parameters, each moving one real pole by +-w_i: the worst case is the vertex k sign(w), at
+    k_max = 1 / sum |w_i|, which no axis and no random ray reaches; the vertex search finds it."""
+    from robust_hsv.analysis.robust_margin import destabilizing_delta
+
+    w = np.array([0.3, -0.2, 0.25, -0.1, 0.15, 0.05, -0.3, 0.2, -0.15, 0.1])
+    p = len(w)
+    params = tuple(RealParam(f"p{i}", 0.0, -1.0, 1.0) for i in range(p))
+    M0 = np.array([[1.0, 1.0], [1.0, 0.0]])
+    Mi = tuple(np.array([[wi, 0.0], [0.0, 0.0]]) for wi in w)
+    unc = AffineModel(params, M0, Mi, Signals(("x",), ("delta_cmd",), ("y",))).lft()
+    cl = lft_closed_loop(unc, K)
+    t, d, how = destabilizing_delta(cl, n_random=16)
+    assert how == "worst vertex"
+    assert t == pytest.approx(1.0 / np.abs(w).sum(), rel=2e-4) and t >= 1.0 / np.abs(w).sum()
+    np.testing.assert_array_equal(np.sign(d), np.sign(w))
+
+
+def test_one_parameter_margin_is_exact_against_a_dense_scan(fam):
+    """One parameter (the alpha0 spread, a real scalar, repeated at Mach 10): the margin from the Kronecker-sum
+    pencil agrees with a scan of 20 001 values of delta on both sides (the first unstable one, from the
+    definition) within the scan's step, and the loop is stable at every scanned |delta| below it."""
+    from robust_hsv.analysis.robust_margin import one_parameter_margin
+    from robust_hsv.synthesis.specs import default_designs_dir, load_spec, synthesize
+
+    d = synthesize(load_spec(default_designs_dir() / "lqr_m6.toml"), fam)
+    for mach in (6.0, 10.0):
+        unc = rh.affine_from_family(fam, mach=mach).lft()
+        cl = lft_closed_loop(unc, d.controller_for(mach))
+        assert len(cl.reps) == 1   # rank 1 at Mach 6, 2 at Mach 10
+        k, _ = one_parameter_margin(cl)
+        ds = np.linspace(-2 * k, 2 * k, 20001)
+        ab = cl.abscissa(ds[:, None])
+        first = np.min(np.abs(ds[ab >= 0]))
+        step = ds[1] - ds[0]
+        assert k * (1 - 1e-12) <= first <= k + step   # the scan can land on the crossing itself
+        r = robust_margin(unc, d.controller_for(mach))
+        assert r.lower == pytest.approx(k, rel=1e-8) and r.lower < first
+        assert r.lower <= r.upper <= k * (1 + 1e-3) and r.notes["method"].startswith("one")

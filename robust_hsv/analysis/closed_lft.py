@@ -37,6 +37,29 @@ class ClosedLFT:
         E = np.linalg.solve(np.eye(nw)[None] - D @ self.Dzw[None], D)  # (N, nw, nw)
         return self.A[None] + self.Bw[None] @ E @ self.Cz[None]
 
+    def eig_gradients(self, deltas: np.ndarray):
+        """Eigenvalues of A(delta) at each row of ``deltas`` (N, p), and their derivatives in every delta_i.
+
+        With X = (I - Delta Dzw)^-1, dA = Bw X dDelta (I - Dzw Delta)^-1 Cz; an eigenvalue's derivative is
+        w^H dA v / w^H v with v, w^H its right and left eigenvectors (rows of V^-1, so w^H v = 1). Returns
+        ``lam`` (N, n) and ``grad`` (N, n, p), complex. Valid where the eigenvalues are simple.
+        """
+        deltas = np.atleast_2d(deltas)
+        nw = self.Dzw.shape[0]
+        idx = np.arange(nw)
+        D = np.zeros((deltas.shape[0], nw, nw))
+        D[:, idx, idx] = np.repeat(deltas, self.reps, axis=1)
+        I = np.eye(nw)[None]
+        L = self.Bw[None] @ np.linalg.inv(I - D @ self.Dzw[None])              # (N, n, nw)
+        R = np.linalg.solve(I - self.Dzw[None] @ D, np.broadcast_to(self.Cz, (len(D),) + self.Cz.shape))
+        A = self.A[None] + L @ D @ self.Cz[None]
+        lam, V = np.linalg.eig(A)
+        per_channel = (np.linalg.inv(V) @ L) * np.swapaxes(R @ V, -1, -2)      # (N, n, nw): w_j^H L_c * R_c v_j
+        owner = np.repeat(np.arange(len(self.reps)), self.reps)
+        grad = np.zeros(per_channel.shape[:2] + (len(self.reps),), dtype=complex)
+        np.add.at(grad, (slice(None), slice(None), owner), per_channel)
+        return lam, grad
+
     def abscissa(self, deltas: np.ndarray) -> np.ndarray:
         return np.max(np.linalg.eigvals(self.A_at(deltas)).real, axis=1)
 

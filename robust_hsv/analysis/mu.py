@@ -1,29 +1,32 @@
 """Upper bounds on the mixed real/complex structured singular value, and the stability margin they prove.
 
-``1 / max_w mu_ub(N(jw))``, N the closed loop seen by Delta, is a lower bound on the robust stability margin
+``1 / sup_w mu_ub(N(jw))``, N the closed loop seen by Delta, is a lower bound on the robust stability margin
 k_max. mu_ub is the D-G scaled upper bound (Fan, Tits and Doyle), minimized here (:func:`dg_bound`; slycot's
-ab13md with ``solver='ab13md'``), on a frequency grid dense around the elastic modes and the closed-loop
-poles, with w = 0 included. Two details keep it a valid lower bound on k_max: a repeated delta_i I_r is bounded
-as r independent real scalars (a larger set); and real-only mu is discontinuous in frequency, so a gridded real
-bound can miss its peak -- each real channel gets a small complex companion (``complex_eps``), which makes mu
-continuous and the set larger. The bound is then for a slightly larger set, hence conservative. Why not ab13md
-by default: on this workbench's 30 x 30 structural matrices it takes 0.4-1 s a call; the bound minimized here
-takes about 0.2 s and is as tight within about 1 %, tighter at some frequencies (exact on rank-one matrices,
-where ab13md was seen 0.3 % loose; see tests/test_robustness.py).
+ab13md with ``solver='ab13md'``). A repeated delta_i I_r is bounded as r independent real scalars (a larger
+set, so still a valid bound).
 
-A gridded bound is a numerical estimate: between grid points mu can still peak. The grid is dense where that
-happens (elastic and closed-loop pole frequencies).
+The supremum is over every frequency, not a grid: :func:`mu_lower_margin` chains D-G certificates from w = 0
+to infinity, each proving a whole frequency interval through the Hamiltonian of its frequency-domain
+inequality (:func:`certificate_crossings`). That is what lets the bound work on the real set as it is: real
+mu is discontinuous in frequency, and a gridded real bound can miss its peak, which is why a small complex
+companion per real channel (``complex_eps``, still available) used to be needed -- at the price of a set 5 %
+larger and a margin about 20 % low on the reference designs' structural loops (NOTES.md). Why not ab13md by default: on the
+structural matrices it takes 0.4-1 s a call; the bound minimized here is faster and as tight within about 1 %
+(exact on rank-one matrices, where ab13md was seen 0.3 % loose; see tests/test_robustness.py).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
+import scipy.linalg
 from scipy.optimize import minimize
 
 from robust_hsv.analysis.closed_lft import ClosedLFT
 from robust_hsv.errors import InputError, require_slycot
 
-__all__ = ["dg_bound", "mu_lower_margin", "certificate_bound", "scaled_norm_bound", "ab13md_bound", "complex_companion",
+__all__ = ["MuBound", "Coverage", "certificate_crossings", "dg_bound", "mu_lower_margin", "certificate_bound", "scaled_norm_bound", "ab13md_bound", "complex_companion",
            "mu_structure", "mu_grid"]
 
 
@@ -169,28 +172,173 @@ def dg_bound(Z: np.ndarray, real, d0=None, ghat0=None, *, maxiter: int = 100):
     return float(certificate_bound(Z[None], d, gh)[0]), d, gh
 
 
-def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.05, extra_freqs=(), floor: float = 0.0,
-                    max_calls: int | None = None, solver: str = "dg"):
-    """(1 / max mu_ub, the frequency of the peak, the grid, bound refinements): a lower bound on k_max.
+@dataclass(frozen=True)
+class Coverage:
+    """One D-G certificate and the frequency interval it proves: mu(N(jw)) < beta for every w in (low, high).
 
-    Every grid point gets a certified upper bound on mu; the maximum over the
-    grid is the peak. Every point starts with the cheap D-scaled complex
-    bound (:func:`scaled_norm_bound`); the point whose bound is highest is
-    then refined to the D-G scaled mixed bound (:func:`dg_bound`, from its
-    Osborne balancing, or slycot's ab13md with ``solver='ab13md'``), and that point's (D, G) certificate bounds every
-    other point too (:func:`certificate_bound`). The search stops when no
-    point's bound is above both the largest refined value and ``floor``: a
-    point whose bound is at most the peak cannot raise it, and with
-    ``floor = 1/upper`` (the destabilizing delta found) a point below the
-    floor could only matter where the caller clamps the bound to ``upper``.
-    With ``max_calls``, the search stops after that many refinements and
-    every point not refined keeps its certified bound: still a valid lower
-    bound on k_max, only less tight.
+    ``d, ghat`` are the scalings in the scaled form of :func:`certificate_bound`; ``at_rad_s`` is where they
+    were minimized (the interval holds it).
+    """
+
+    low: float
+    high: float
+    at_rad_s: float
+    d: np.ndarray = field(repr=False)
+    ghat: np.ndarray = field(repr=False)
+
+
+@dataclass(frozen=True)
+class MuBound:
+    """A mu upper bound over frequency and the stability margin it proves.
+
+    Attributes
+    ----------
+    peak : float
+        beta: mu(N(jw)) < beta at every frequency the certificates cover (all w >= 0 when ``certified``).
+    peak_freq_rad_s : float
+        Where the largest minimized bound was met.
+    certified : bool
+        The certificates' intervals cover [0, inf): nothing between grid points is assumed.
+    intervals : tuple of Coverage
+    grid_points, refinements : int
+        The frequency grid of the first pass, and the D-G minimizations in all (grid pass and coverage).
+    """
+
+    peak: float
+    peak_freq_rad_s: float
+    certified: bool
+    intervals: tuple = ()
+    grid_points: int = 0
+    refinements: int = 0
+
+    @property
+    def margin(self) -> float:
+        """1 / peak where the whole frequency axis is certified (a proven lower bound on k_max), else 0."""
+        if not self.certified:
+            return 0.0
+        return 1.0 / self.peak if self.peak > 0 else float("inf")
+
+
+def _state_space_of_Z(cl: ClosedLFT, complex_eps: float):
+    """(A, B, C, D) of Z(s) = complex_companion(N(s)), A balanced (a diagonal similarity: Z is unchanged)."""
+    A, Bw, Cz, Dzw = cl.A, cl.Bw, cl.Cz, cl.Dzw
+    if complex_eps > 0:
+        Bw = np.hstack([Bw, Bw])
+        Cz = np.vstack([Cz, complex_eps * Cz])
+        Dzw = np.block([[Dzw, Dzw], [complex_eps * Dzw, complex_eps * Dzw]])
+    _, (s, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    return A * (1.0 / s)[:, None] * s[None, :], Bw / s[:, None], Cz * s[None, :], Dzw
+
+
+def certificate_crossings(sys_z, d, ghat, beta, *, rtol: float = 1e-5) -> np.ndarray:
+    """The frequencies w where the D-G certificate (d, ghat) at level beta stops or starts to hold.
+
+    The certificate holds at w where Phi(w) = Y^H Y + j (Ghat Y - Y^H Ghat) - beta^2 I < 0, Y = D Z(jw) D^-1
+    (:func:`certificate_bound`). With Z(s) = C (sI - A)^-1 B + D from ``sys_z``, Phi is a Popov function, and
+    Phi(w) is singular exactly where jw is an eigenvalue of the Hamiltonian built from it (the KYP lemma's
+    frequency test, as in the H-infinity norm's bisection): between two consecutive such w, Phi keeps its
+    inertia. Eigenvalues within ``rtol`` (relative) of the imaginary axis count as crossings, so that one lost
+    to rounding shortens an interval instead of lengthening it. Returns the sorted w (both signs), or None
+    where the scalings overflow.
+    """
+    A, B, C, D = sys_z
+    m = len(d)
+    Cy = d[:, None] * C
+    By = B / d[None, :]
+    Dy = d[:, None] * D / d[None, :]
+    G = np.diag(np.asarray(ghat, dtype=float)).astype(complex)
+    P = Cy.conj().T @ Cy
+    S = Cy.conj().T @ (Dy - 1j * G)
+    R = Dy.conj().T @ Dy - 1j * Dy.conj().T @ G + 1j * G @ Dy - beta ** 2 * np.eye(m)
+    Ri = np.linalg.inv(R)
+    F = A - By @ Ri @ S.conj().T
+    H = np.block([[F, -By @ Ri @ By.conj().T], [-(P - S @ Ri @ S.conj().T), -F.conj().T]])
+    if not np.all(np.isfinite(H)):
+        return None   # scalings out of floating-point range: no answer (the caller takes another certificate)
+    lam = np.linalg.eigvals(H)
+    on = np.abs(lam.real) <= rtol * np.maximum(1.0, np.abs(lam))
+    return np.sort(lam.imag[on])
+
+
+def _N_at(cl: ClosedLFT, w: float) -> np.ndarray:
+    n = cl.A.shape[0]
+    return cl.Cz @ np.linalg.solve(1j * w * np.eye(n) - cl.A, cl.Bw) + cl.Dzw
+
+
+def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, max_steps: int):
+    """Certificates from w = 0 upwards, each from the end of the last one's interval, until one holds to infinity.
+
+    Each step minimizes the D-G bound at the current frequency w_i (mu_i); beta rises to mu_i (1 + slack) where
+    mu_i (1 + slack) is above it (the grid missed a higher point), so that the certificate holds at w_i strictly;
+    its interval (low, high) around w_i comes from :func:`certificate_crossings`, and the next step starts at
+    high, which the next certificate holds on both sides. A certificate that holds at beta holds at every larger
+    beta, so raising beta keeps the earlier intervals. Returns (beta, intervals, complete, steps, w of the
+    largest mu_i).
+    """
+    sys_z = _state_space_of_Z(cl, complex_eps)
+    w, out, steps, top, w_top = 0.0, [], 0, 0.0, float("nan")
+    while steps < max_steps:
+        Z = complex_companion(_N_at(cl, w), complex_eps)
+        mu, d, gh = dg_bound(Z, real, scaled_norm_bound(Z[None])[1][0])
+        steps += 1
+        x = None
+        if np.all(np.isfinite(d)) and np.all(d > 0) and np.all(np.isfinite(gh)):
+            beta = max(beta, mu * (1.0 + slack))
+            x = certificate_crossings(sys_z, d, gh, beta)
+        if x is None:
+            # a real channel that mu does not see drove G (or D) out of range: a plain D scaling (Osborne's)
+            # still certifies, less tightly
+            d, gh = scaled_norm_bound(Z[None])[1][0], np.zeros(len(real))
+            mu = float(certificate_bound(Z[None], d, gh)[0])
+            beta = max(beta, mu * (1.0 + slack))
+            x = certificate_crossings(sys_z, d, gh, beta)
+            if x is None:
+                return beta, tuple(out), False, steps, top, w_top
+        if mu > top:
+            top, w_top = mu, w
+        eps_w = 1e-9 * (1.0 + w)    # Phi(w) < 0 here, with room (slack): no crossing can sit at w itself
+        above, below = x[x > w + eps_w], x[(x < w - eps_w) & (x >= 0)]
+        high = float(above.min()) if above.size else float("inf")
+        low = float(below.max()) if below.size else 0.0
+        out.append(Coverage(low, high, w, d, gh))
+        if not np.isfinite(high):
+            return beta, tuple(out), True, steps, top, w_top
+        w = high
+    return beta, tuple(out), False, steps, top, w_top
+
+
+def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.0, extra_freqs=(), floor: float = 0.0,
+                    max_calls: int | None = None, solver: str = "dg", slack: float = 0.005,
+                    max_steps: int = 200, beta_min: float = 1e-3) -> MuBound:
+    """A certified mu upper bound over every frequency w >= 0: its peak, and the margin 1 / peak it proves.
+
+    Two passes.
+
+    1. **Grid**: every grid point gets a certified upper bound on mu; the maximum over the grid is a first
+       peak. Every point starts with the cheap D-scaled complex bound (:func:`scaled_norm_bound`); the point
+       whose bound is highest is then refined to the D-G scaled mixed bound (:func:`dg_bound`, from its
+       Osborne balancing, or slycot's ab13md with ``solver='ab13md'``), and that point's (D, G) certificate
+       bounds every other point too (:func:`certificate_bound`), until no point's bound is above both the
+       largest refined value and ``floor`` (with ``floor = 1/upper``, the destabilizing delta found, mu peaks
+       at least there anyway), or after ``max_calls`` refinements.
+    2. **Coverage**: at beta = (that peak) (1 + ``slack``), certificates are chained from w = 0 to infinity,
+       each proving its whole frequency interval (:func:`certificate_crossings`), raising beta wherever the
+       grid missed a higher point. Nothing between grid points is assumed: ``certified`` says the chain
+       reached infinity within ``max_steps`` D-G minimizations, and only then is ``margin`` = 1/beta a proven
+       lower bound on k_max (else 0).
+
+    Real-only mu is discontinuous in frequency, which is why a gridded real bound can miss its peak; the
+    coverage is what makes ``complex_eps = 0`` (no complex companion: the set as it is) safe. The price of the
+    proof is ``slack``: the margin is at most (1 + slack) below the bound at the peak. ``beta_min`` caps the
+    margin that is worth proving (1 / beta_min; a loop that mu barely sees would otherwise ask for a
+    certificate at beta near 0).
     """
     if solver not in ("dg", "ab13md"):
         raise InputError(f"solver={solver!r}: expected 'dg' (the D-G bound minimized here) or 'ab13md' (slycot)")
+    if not (0 < slack < 1):
+        raise InputError(f"slack={slack!r}: expected a number in (0, 1), the relative room a certificate needs")
     if np.max(np.linalg.eigvals(cl.A).real) >= 0:
-        return 0.0, float("nan"), np.zeros(0), 0
+        return MuBound(float("inf"), float("nan"), True)   # unstable at the centre: k_max = 0
     grid = mu_grid(cl, extra_freqs)
     n = cl.A.shape[0]
     I = np.eye(n)
@@ -226,7 +374,8 @@ def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.05, extra_freqs=(),
             live = np.flatnonzero(~done & (bound > peak))
             if live.size:
                 bound[live] = np.minimum(bound[live], certificate_bound(Z[live], d, gh))
-    top = float(np.max(bound)) if bound.size else 0.0
-    if top > peak:  # a point below the floor: its bound stands for it
-        peak, w_peak = top, float(grid[int(np.argmax(bound))])
-    return (1.0 / peak if peak > 0 else float("inf")), w_peak, grid, calls
+    beta, intervals, complete, steps, top, w_top = _cover(cl, max(peak, floor, beta_min) * (1.0 + slack), real,
+                                                          complex_eps, slack, max_steps)
+    if top > peak:
+        w_peak = w_top
+    return MuBound(float(beta), w_peak, complete, intervals, int(grid.size), calls + steps)

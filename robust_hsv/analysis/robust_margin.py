@@ -18,11 +18,12 @@ from itertools import product
 
 import control as ct
 import numpy as np
+import scipy.linalg
 
 from robust_hsv.analysis.closed_lft import ClosedLFT, lft_closed_loop
 from robust_hsv.analysis.mu import mu_lower_margin
 
-__all__ = ["RobustMargin", "robust_margin", "destabilizing_delta"]
+__all__ = ["RobustMargin", "robust_margin", "destabilizing_delta", "one_parameter_margin", "DECIDED_RATIO"]
 
 
 def _directions(p: int, n_random: int, rng) -> np.ndarray:
@@ -36,15 +37,10 @@ def _directions(p: int, n_random: int, rng) -> np.ndarray:
     return np.unique(np.round(np.array(dirs), 12), axis=0)
 
 
-def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 64, rng=0, tol: float = 1e-4):
-    """The smallest destabilizing delta found (inf-norm), or (inf, None) if none up to ``k_max``.
-
-    Along each direction v (||v||_inf = 1) the spectral abscissa of A(t v) is
-    scanned on a geometric grid of t in (0, k_max] and the first crossing
-    refined by bisection to ``tol`` relative.
-    """
-    p = len(cl.reps)
-    dirs = _directions(p, n_random, rng)
+def _ray_search(cl: ClosedLFT, dirs: np.ndarray, k_max: float, tol: float):
+    """Along each direction v (||v||_inf = 1): the spectral abscissa of A(t v) scanned on a geometric grid of
+    t in (0, k_max], the first crossing refined by bisection to ``tol`` relative. (best t, its delta)."""
+    p = dirs.shape[1]
     ts = np.concatenate([[0.0], np.geomspace(1e-3, k_max, 48)])
     best_t, best_d = np.inf, None
     for v in dirs:
@@ -54,8 +50,7 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 6
         idx = np.nonzero(ab >= 0)[0]
         if idx.size == 0:
             continue
-        hi = ts[idx[0]]
-        lo = ts[idx[0] - 1]
+        hi, lo = ts[idx[0]], ts[idx[0] - 1]
         if lo >= best_t:
             continue
         while hi - lo > tol * hi:
@@ -69,6 +64,128 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 6
     return best_t, best_d
 
 
+def _track(lam: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """Per row, the index of the eigenvalue nearest ``near`` (the mode followed)."""
+    return np.argmin(np.abs(lam - near[:, None]), axis=1)
+
+
+def _worst_vertices(cl: ClosedLFT, t: float, modes: np.ndarray, start: np.ndarray, iters: int = 6):
+    """For each mode followed (its eigenvalue ``start`` at delta = 0): the vertex of the box |delta_i| <= t where
+    the first-order gain of Re(lambda) is largest, by sign iteration (delta = t sign(dRe lambda / d delta) at
+    the current vertex, until the signs stop changing). Returns (deltas (m, p), Re lambda of the mode there)."""
+    lam, grad = cl.eig_gradients(np.zeros((1, len(cl.reps))))
+    g = grad[0][modes].real
+    deltas = t * np.where(g >= 0, 1.0, -1.0)
+    near = start.copy()
+    for _ in range(iters):
+        lam, grad = cl.eig_gradients(deltas)
+        j = _track(lam, near)
+        rows = np.arange(len(modes))
+        near = lam[rows, j]
+        new = t * np.where(grad[rows, j].real >= 0, 1.0, -1.0)
+        if np.array_equal(new, deltas):
+            break
+        deltas = new
+    lam = np.linalg.eigvals(cl.A_at(deltas))
+    return deltas, lam[np.arange(len(modes)), _track(lam, near)].real, np.max(lam.real, axis=1)
+
+
+def _coordinate_ascent(cl: ClosedLFT, delta: np.ndarray, t: float, near: complex, sweeps: int = 2,
+                       points: int = 9):
+    """Inside the box |delta_i| <= t: raise the followed mode's Re(lambda) one coordinate at a time, each over
+    ``points`` values in [-t, t] (one stacked eigenvalue call per coordinate). Reaches maxima inside the box,
+    which a vertex search cannot (a mode frequency moving through a notch). Returns (delta, abscissa)."""
+    delta = np.clip(delta, -t, t)
+    grid = np.linspace(-t, t, points)
+    best = -np.inf
+    for _ in range(sweeps):
+        for i in range(len(delta)):
+            trial = np.repeat(delta[None], points + 1, axis=0)
+            trial[:points, i] = grid
+            lam = np.linalg.eigvals(cl.A_at(trial))
+            re = lam[np.arange(len(trial)), _track(lam, np.full(len(trial), near))].real
+            k = int(np.argmax(re))
+            delta, best = trial[k], re[k]
+            near = lam[k, _track(lam[k:k + 1], np.array([near]))[0]]
+    return delta, float(np.max(np.linalg.eigvals(cl.A_at(delta[None]))[0].real)), best
+
+
+def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 64, rng=0, tol: float = 1e-4,
+                        levels: int = 40):
+    """The smallest destabilizing delta found (inf-norm) and how it was found, or (inf, None, '') if none up to
+    ``k_max``.
+
+    Worst cases of real parameters lie at vertices of the box, or inside it where a mode moves through a
+    resonance; a search along a few rays misses both. Three searches, the smallest result kept:
+
+    1. **rays**: the coordinate axes, every vertex when there are at most 8 parameters, and ``n_random``
+       seeded random directions, each scanned and bisected (``tol`` relative);
+    2. **worst vertices**: for every closed-loop mode, the vertex of the box of size t that raises its
+       Re(lambda) most to first order (sign iteration on the eigenvalue gradients,
+       :meth:`ClosedLFT.eig_gradients`), on ``levels`` sizes t up to ``k_max``; the first size where one is
+       unstable is bisected;
+    3. **inside the box**: from that vertex, coordinate-wise ascent of the mode's Re(lambda) at sizes below it
+       (bisected again), for points inside the box that destabilize at a smaller size.
+
+    Every point returned is verified unstable (spectral abscissa >= 0), so ``upper`` >= k_max always holds.
+    """
+    p = len(cl.reps)
+    best_t, best_d = _ray_search(cl, _directions(p, n_random, rng), k_max, tol)
+    how = "ray" if best_d is not None else ""
+    if best_t == 0.0:
+        return 0.0, best_d, "centre"
+    lam0 = np.linalg.eigvals(cl.A)
+    modes = np.flatnonzero(lam0.imag >= 0)
+    start = lam0[modes]
+    # 2. worst vertices on a geometric scan of sizes
+    ts = np.geomspace(0.02, min(k_max, best_t), levels)
+    hit = None
+    for i, t in enumerate(ts):
+        deltas, re, ab = _worst_vertices(cl, t, modes, start)
+        if np.any(ab >= 0):
+            hit = i
+            break
+    if hit is not None:
+        lo, hi = (ts[hit - 1] if hit else 0.0), ts[hit]
+        deltas, re, ab = _worst_vertices(cl, hi, modes, start)
+        m = int(np.argmax(ab))
+        d_hi = deltas[m]
+        while hi - lo > tol * hi:
+            mid = 0.5 * (lo + hi)
+            dm, _, abm = _worst_vertices(cl, mid, modes[m:m + 1], start[m:m + 1])
+            if abm[0] >= 0:
+                hi, d_hi = mid, dm[0]
+            else:
+                lo = mid
+        if hi < best_t:
+            best_t, best_d, how = hi, d_hi, "worst vertex"
+        # 3. inside the box, below the vertex's size
+        lam = np.linalg.eigvals(cl.A_at(d_hi[None]))[0]
+        near = lam[np.argmax(lam.real)]
+        lo2, hi2, d2 = 0.5 * hi, hi, d_hi
+        dm, abm, _ = _coordinate_ascent(cl, d_hi * lo2 / hi, lo2, near)
+        if abm >= 0:
+            hi2, d2 = lo2, dm
+            lo2 = 0.0
+        for _ in range(8):
+            mid = 0.5 * (lo2 + hi2)
+            dm, abm, _ = _coordinate_ascent(cl, d2 * mid / hi2, mid, near)
+            if abm >= 0:
+                hi2, d2 = mid, dm
+            else:
+                lo2 = mid
+        size = float(np.max(np.abs(d2)))
+        if size < best_t and cl.abscissa(d2[None])[0] >= 0:
+            best_t, best_d, how = size, d2, "inside the box"
+    if best_d is not None and cl.abscissa(best_d[None])[0] < 0:   # the bisection keeps the unstable end
+        raise RuntimeError("destabilizing_delta: the point found is stable (a bug)")
+    return best_t, best_d, how
+
+
+#: an interval [lower, upper] with upper / lower at most this is decided (issue 22's criterion)
+DECIDED_RATIO = 1.05
+
+
 @dataclass(frozen=True)
 class RobustMargin:
     """k_max lies in [lower, upper].
@@ -76,15 +193,21 @@ class RobustMargin:
     Attributes
     ----------
     lower : float
-        1/mu upper bound (structured singular value, D-G scaled bound): stable for every
-        delta in scaled(k) with k < lower (up to the frequency grid).
+        1 / (a mu upper bound certified over every frequency): stable for every delta in scaled(k) with
+        k < lower. 0 where the certificates did not cover the frequency axis within their budget.
     upper : float
-        Size of the smallest destabilizing delta found (inf if none up to k_search).
+        Size of the smallest destabilizing delta found (inf if none up to k_search); the loop is unstable there.
+        With one parameter, ``lower`` is exact instead (:func:`one_parameter_margin`; it may lie past
+        k_search, where the search does not look).
     delta : ndarray or None
         That delta (normalized, in units of the k = 1 ranges).
     params : tuple of str
     peak_freq_rad_s : float
-        Where mu peaks.
+        Where the mu bound peaks.
+    found_by : str
+        Which search found ``delta`` (``'ray'``, ``'worst vertex'``, ``'inside the box'``, ``'centre'``).
+    certified : bool
+        The mu bound's certificates cover [0, inf) (see :class:`robust_hsv.analysis.mu.MuBound`).
     """
 
     lower: float
@@ -93,15 +216,27 @@ class RobustMargin:
     params: tuple
     peak_freq_rad_s: float = float("nan")
     notes: dict = field(default_factory=dict)
+    found_by: str = ""
+    certified: bool = True
+
+    @property
+    def ratio(self) -> float:
+        """upper / lower (inf where nothing is proven or nothing destabilizing was found)."""
+        return self.upper / self.lower if self.lower > 0 else float("inf")
+
+    def decided(self, requirement: float = 1.0) -> bool:
+        """The interval decides ``k_max >= requirement``: proven above it, or destabilized below it, or tight
+        (upper / lower <= :data:`DECIDED_RATIO`)."""
+        return self.lower >= requirement or self.upper < requirement or self.ratio <= DECIDED_RATIO
 
     def format(self) -> str:
         d = "none found" if self.delta is None else ", ".join(f"{n}={v:+.3g}" for n, v in zip(self.params, self.delta))
         return f"k in [{self.lower:.3g}, {self.upper:.3g}] (lower: 1/mu bound; upper: destabilizing delta {d})"
 
 
-def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps: float = 0.05, n_random: int = 64,
-                  rng=0, extra_freqs=(), max_mu_calls: int | None = None, decided_below: float | None = None,
-                  decided_mu_calls: int = 2, mu_solver: str = "dg") -> RobustMargin:
+def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps: float = 0.0, n_random: int = 32,
+                  rng=0, extra_freqs=(), max_mu_calls: int | None = None, mu_solver: str = "dg",
+                  slack: float = 0.005, max_cover_steps: int = 200) -> RobustMargin:
     """The robust stability margin interval of controller K over the uncertain system ``unc`` (an UncertainLFT).
 
     Parameters
@@ -114,30 +249,88 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
     k_search : float
         How far the destabilizing search looks.
     complex_eps : float
-        Relative size of the complex companion of each real channel in the mu bound.
-    n_random, rng : the random directions of the search (seeded: reproducible).
+        Relative size of a complex companion of each real channel in the mu bound (0: the real set as it is;
+        the certified frequency coverage makes a companion unnecessary).
+    n_random, rng : the random directions of the ray search (seeded: reproducible).
     mu_solver : {'dg', 'ab13md'}
-        Who minimizes the D-G bound at each refined frequency: :func:`dg_bound` or slycot's ab13md.
+        Who minimizes the D-G bound in the grid pass: :func:`dg_bound` or slycot's ab13md.
     max_mu_calls : int, optional
-        A budget of bound refinements for the mu bound (see :func:`mu_lower_margin`): the bound stays valid,
-        only less tight; ``notes['mu_budget_reached']`` says when it was spent.
-    decided_below, decided_mu_calls : float, int
-        When the destabilizing delta found is smaller than ``decided_below`` (a requirement on k, already
-        missed whatever the mu bound says), the mu bound gets only ``decided_mu_calls`` refinements.
+        A budget of refinements for the grid pass of the mu bound (:func:`~robust_hsv.analysis.mu.mu_lower_margin`).
+    slack, max_cover_steps : float, int
+        The certified coverage's room and budget (:func:`~robust_hsv.analysis.mu.mu_lower_margin`).
     """
     cl = lft_closed_loop(unc, K)
-    upper, delta = destabilizing_delta(cl, k_max=k_search, n_random=n_random, rng=rng)
+    upper, delta, how = destabilizing_delta(cl, k_max=k_search, n_random=n_random, rng=rng)
+    if len(cl.reps) == 1 and not np.any(cl.Dzw) and upper > 0:
+        exact, _ = one_parameter_margin(cl)
+        if exact <= upper:   # else a crossing was missed (never seen): the mu bound below answers instead
+            # the candidate is the crossing itself, to rounding: stable strictly below it
+            return RobustMargin(float(exact) * (1 - 1e-9), float(upper), delta, tuple(p.name for p in unc.params), float("nan"),
+                                {"method": "one parameter, exact", "k_search": k_search}, how, True)
     floor = 1.0 / upper if np.isfinite(upper) and upper > 0 else 0.0
-    budget = max_mu_calls
-    if decided_below is not None and upper < decided_below:
-        budget = decided_mu_calls if budget is None else min(budget, decided_mu_calls)
-    lower, wpk, grid, calls = mu_lower_margin(cl, complex_eps=complex_eps, extra_freqs=extra_freqs, floor=floor,
-                                              max_calls=budget, solver=mu_solver)
-    notes = {"grid_points": int(grid.size), "mu_refinements": int(calls), "mu_solver": mu_solver,
-             "complex_eps": complex_eps,
-             "k_search": k_search, "mu_budget_reached": bool(budget is not None and calls >= budget)}
-    if lower > upper:
-        # mu's peak fell between grid points: the found delta proves instability, so the bound must give way
-        notes["grid_missed_mu_peak"] = float(lower)
-        lower = upper
-    return RobustMargin(float(lower), float(upper), delta, tuple(p.name for p in unc.params), wpk, notes)
+    mb = mu_lower_margin(cl, complex_eps=complex_eps, extra_freqs=extra_freqs, floor=floor, max_calls=max_mu_calls,
+                         solver=mu_solver, slack=slack, max_steps=max_cover_steps, beta_min=1.0 / k_search)
+    lower = mb.margin
+    notes = {"method": "mu bound, certified over frequency", "grid_points": mb.grid_points, "mu_refinements": mb.refinements, "mu_solver": mu_solver,
+             "complex_eps": complex_eps, "k_search": k_search, "certified_intervals": len(mb.intervals),
+             "slack": slack}
+    if lower > upper:   # cannot happen with a certified bound and a verified unstable point: say so loudly
+        raise RuntimeError(f"robust_margin: proven lower bound {lower:.6g} above a destabilizing delta of size "
+                           f"{upper:.6g} (a bug in the certificate or the search)")
+    return RobustMargin(float(lower), float(upper), delta, tuple(p.name for p in unc.params), mb.peak_freq_rad_s,
+                        notes, how, mb.certified)
+
+
+def _is_crossing(cl: ClosedLFT, delta: float, h: float = 1e-2) -> bool:
+    """Does an eigenvalue of A(delta) sit on the imaginary axis, or does one cross it within delta (1 +- h)?"""
+    lam = np.linalg.eigvals(cl.A_at(np.array([[delta]]))[0])
+    if np.any(np.abs(lam.real) <= 1e-3 * np.maximum(np.abs(lam), 1e-300)):
+        return True
+    lo, hi = (np.linalg.eigvals(cl.A_at(np.array([[delta * (1 - h)]]))[0]),
+              np.linalg.eigvals(cl.A_at(np.array([[delta * (1 + h)]]))[0]))
+    match = hi[np.argmin(np.abs(hi[None, :] - lo[:, None]), axis=1)]
+    return bool(np.any(np.sign(lo.real) != np.sign(match.real)))
+
+
+def one_parameter_margin(cl: ClosedLFT, *, real_rtol: float = 1e-2):
+    """The exact stability margin of a loop with one real parameter (repeated or not) entering affinely.
+
+    With Dzw = 0, A(delta) = A + delta E, E = Bw Cz. A stable A(delta) has no two eigenvalues that sum to
+    zero, so stability can first be lost only where
+
+    - a real eigenvalue reaches 0: A + delta E singular, delta a real eigenvalue of the pencil (A, -E); or
+    - a pair reaches +-jw: the Kronecker sum A(delta) (+) A(delta) = K0 + delta K1 singular, with
+      K1 = E (+) E = U V^T of rank at most 2 r n; those delta are -1/mu for the real eigenvalues mu of
+      V^T K0^-1 U (2 r n square), K0^-1 U from Sylvester equations A X + X A^T = U_k (no n^2 x n^2 matrix).
+
+    A crossing pair makes mu a double eigenvalue, which rounding splits into a near-real pair: eigenvalues with
+    |Im mu| <= ``real_rtol`` |mu| count as real (their mean as delta). The Kronecker sum also holds 2 lambda_i,
+    which is nearly singular wherever A has an eigenvalue near 0 (the slow real root of this plant, about
+    -1e-5, which leaves A itself nearly singular too), so every candidate of both tests is checked
+    (:func:`_is_crossing`: an eigenvalue on the axis, or one that crosses within 1 %). The loop is stable for every
+    |delta| below the smallest candidate kept, on either side: returns that size (inf if none) and the
+    candidates.
+    """
+    if len(cl.reps) != 1 or np.any(cl.Dzw != 0):
+        raise ValueError("one_parameter_margin: needs one parameter entering A affinely (Dzw = 0)")
+    A, B, C = cl.A, cl.Bw, cl.Cz
+    n = A.shape[0]
+    I = np.eye(n)
+    E = B @ C
+    zero = scipy.linalg.eigvals(A, -E)
+    zero = zero[np.isfinite(zero)]
+    zero = zero[np.abs(zero.imag) <= 1e-9 * np.maximum(np.abs(zero), 1e-300)].real
+    # A is itself nearly singular here (the slow real root): the pencil's roots are checked like the others
+    cands = [float(d) for d in zero if _is_crossing(cl, float(d))]
+    # E (+) E = E x I + I x E = [B x I, I x B] [C x I; I x C] (row-major vec: vec(A X B^T) = (A x B) vec(X))
+    U = np.hstack([np.kron(B, I), np.kron(I, B)])
+    Vt = np.vstack([np.kron(C, I), np.kron(I, C)])
+    W = np.column_stack([scipy.linalg.solve_sylvester(A, A.T, U[:, k].reshape(n, n)).reshape(-1)
+                         for k in range(U.shape[1])])
+    mu = np.linalg.eigvals(Vt @ W)
+    mu = mu[(np.abs(mu.imag) <= real_rtol * np.abs(mu)) & (np.abs(mu) > 0)]
+    for d in np.unique(np.round(-1.0 / mu.real, 12)):
+        if _is_crossing(cl, float(d)):
+            cands.append(float(d))
+    cands = np.array(sorted(cands, key=abs))
+    return (float(np.abs(cands[0])) if cands.size else float("inf")), cands

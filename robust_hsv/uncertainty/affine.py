@@ -148,6 +148,19 @@ class AffineModel:
         M0 = self.M0 if offset is None else self.M0 + offset
         return replace(self, params=check_unique(self.params + (param,)), M0=M0, Mi=self.Mi + (direction,))
 
+    def with_outputs(self, names) -> "AffineModel":
+        """The same model keeping only the outputs ``names`` (in the model's order; a name that is a state or
+        unknown is ignored, so a controller's input list can be passed as it is).
+
+        A loop's robust margin is the loop's alone: outputs a controller does not read add channels to the LFT
+        (their rows depend on the parameters) and loosen its mu bound without changing the loop.
+        """
+        keep = [i for i, o in enumerate(self.signals.outputs) if o in set(names)]
+        n = self.signals.nx
+        rows = list(range(n)) + [n + i for i in keep]
+        sig = Signals(self.signals.states, self.signals.inputs, tuple(self.signals.outputs[i] for i in keep))
+        return replace(self, M0=self.M0[rows], Mi=tuple(M[rows] for M in self.Mi), signals=sig)
+
     def lft(self):
         """The same set as an upper LFT with a real diagonal Delta (see :func:`robust_hsv.uncertainty.lft`)."""
         return lft(self)

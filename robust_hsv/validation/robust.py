@@ -9,14 +9,13 @@ per Mach number:
   instead);
 - ``structural``: the same alpha0 spread together with every elastic mode's
   frequency +-10 % and damping +-50 % (Requirements), all at once; the
-  report says which mode limits it (the one whose root crosses at the
-  smallest destabilizing delta found, else the mode nearest the mu peak).
-  Its 15 real parameters make each refinement of the mu bound cost about
-  0.2 s (30 x 30 matrices with the complex companions), so its mu bound has
-  a budget of 8 refinements by default, and 2 once the destabilizing search
-  has found a point inside the set (the requirement is missed whatever the
-  bound says): still a proven bound, only less tight where the budget ran
-  out (``notes['mu_budget_reached']``).
+  report says which mode limits it (the root that crosses at the smallest
+  destabilizing delta found, else the mode nearest the mu peak).
+
+Both are computed on the loop alone: the uncertain model keeps only the outputs the controller reads. The
+lower end is proven (a mu bound certified over every frequency), the upper end is a verified destabilizing
+point; an interval is **decided** when it lies on one side of the requirement or is tight
+(upper / lower <= 1.05), and **undecided** otherwise, with its gap in the finding.
 """
 
 from __future__ import annotations
@@ -30,7 +29,7 @@ from robust_hsv.validation.metric import Column, Metric
 from robust_hsv.model.modes import RootLabel
 from robust_hsv.requirements import WARN, Finding
 from robust_hsv.analysis.closed_lft import lft_closed_loop
-from robust_hsv.analysis.robust_margin import robust_margin
+from robust_hsv.analysis.robust_margin import DECIDED_RATIO, robust_margin
 from robust_hsv.errors import MissingDependencyError
 from robust_hsv.model.data import load_plant_data
 from robust_hsv.model.modes import classify_poles
@@ -83,6 +82,20 @@ def _limiting_mode(rm, unc, K, elastic_w) -> RootLabel:
     return RootLabel("none found")
 
 
+def _interval_text(rm, mach, k, limiting=None) -> str:
+    """One Mach's interval as a finding states it: decided (destabilized inside the set, or tight) or undecided."""
+    if rm.upper < k:
+        what = f"destabilized inside the set at k = {rm.upper:.3g}"
+    elif not rm.certified:
+        what = "undecided: the mu bound's certificates did not cover the frequency axis within their budget"
+    elif rm.ratio <= DECIDED_RATIO:
+        what = f"tight (upper/lower {rm.ratio:.3f}) but not proven to reach {k:g}"
+    else:
+        what = f"undecided: gap {100 * (rm.ratio - 1):.0f} %"
+    lim = f"; limited by {limiting}" if limiting is not None else ""
+    return f"Mach {mach:g} k in [{rm.lower:.3g}, {rm.upper:.3g}] ({what}{lim})"
+
+
 def _nearest_mode(w, elastic_w) -> RootLabel:
     if not elastic_w:
         return RootLabel(f"{w:.3g} rad/s")
@@ -127,20 +140,19 @@ class RobustMetric(Metric):
             elif isinstance(self.uncertainty, dict):
                 unc = self.uncertainty.get(mach)
             elif len({m.alpha0 for m in sub}) >= 2:
-                unc = affine_from_family(_FamilyView(sub, data), mach).lft()
+                unc = affine_from_family(_FamilyView(sub, data), mach).with_outputs(K.input_labels).lft()
             else:
                 unc = None
             if unc is not None:
                 note(f"{report.design.name}: robust margin at Mach {mach:g} (alpha0)")
-                a0[mach] = robust_margin(unc, K)
+                a0[mach] = robust_margin(unc, K)   # one parameter: exact (one_parameter_margin)
             want = (req.structural_frequency_pct, req.structural_damping_pct)
             if self.structural and any(v is not None for v in want) and len({m.alpha0 for m in sub}) >= 2:
                 note(f"{report.design.name}: robust margin at Mach {mach:g} (structural modes)")
                 model = uncertain_plant(_FamilyView(sub, data), mach, elastic_frequency_pct=want[0],
                                         elastic_damping_pct=want[1])
-                su = model.lft()
-                rm = robust_margin(su, K, n_random=32, max_mu_calls=self.structural_mu_calls,
-                                   decided_below=req.robust_margin)
+                su = model.with_outputs(K.input_labels).lft()
+                rm = robust_margin(su, K, max_mu_calls=self.structural_mu_calls)
                 st[mach] = rm
                 elastic_w = {p.mode: p.freq_rad_s for p in report.members_at(mach)[0].open_loop.elastic}
                 lim[mach] = _limiting_mode(rm, su, K, elastic_w)
@@ -154,22 +166,18 @@ class RobustMetric(Metric):
         if r.missing:
             return [Finding(self.name, WARN, f"robust margin not computed: {r.missing}")]
         out = []
-        low = [(rm.lower, m) for m, rm in r.alpha0.items() if rm.lower < req.robust_margin]
+        k = req.robust_margin
+        low = [(rm, m) for m, rm in sorted(r.alpha0.items()) if rm.lower < k]
         if low:
-            v, m = min(low)
-            out.append(Finding(self.name, WARN, f"robust margin lower bound {v:.3g} < {req.robust_margin:g} at Mach {m:g} "
-                                                f"(the alpha0 spread is not covered with proof)"))
-        short = [(m, rm) for m, rm in sorted(r.structural.items()) if rm.lower < req.robust_margin]
+            out.append(Finding(self.name, WARN, f"robust margin over the alpha0 spread < {k:g}: "
+                                                + "; ".join(_interval_text(rm, m, k) for rm, m in low)))
+        short = [(rm, m) for m, rm in sorted(r.structural.items()) if rm.lower < k]
         if short:
-            parts = []
-            for m, rm in short:
-                what = ("destabilized inside the set" if rm.upper < req.robust_margin else "not covered with proof")
-                parts.append(f"Mach {m:g} k in [{rm.lower:.3g}, {rm.upper:.3g}] ({what}; limited by "
-                             f"{r.limiting.get(m, '?')})")
-            out.append(Finding(self.name, WARN, f"structural robust margin < {req.robust_margin:g} with elastic "
+            out.append(Finding(self.name, WARN, f"structural robust margin < {k:g} with elastic "
                                                 f"frequency +-{req.structural_frequency_pct:g} % and damping "
                                                 f"+-{req.structural_damping_pct:g} % and the alpha0 spread: "
-                                                + "; ".join(parts)))
+                                                + "; ".join(_interval_text(rm, m, k, r.limiting.get(m))
+                                                            for rm, m in short)))
         return out
 
     def summary(self, report) -> dict:
