@@ -202,7 +202,7 @@ def test_the_sensor_only_reference_meets_issue_11s_target(ref_designs, ref_repor
     stable on all, elastic damping at least the open-loop minimum as the issue states it (1.50 %), rigid
     6 dB / 45 deg, exact gain change 6 dB both ways and phase rotation 30 deg on every member, every mode
     stabilized by the validation's rule, actuator within limits, robust margin over the alpha0 spread proven
-    at least 1 (issue 11 asked 3: not proven, see below). Measured and kept in view: the unrounded open-loop minimum (1.50135 %, mode 3 at
+    at least 3 (issue 11). Measured and kept in view: the unrounded open-loop minimum (1.50135 %, mode 3 at
     Mach 10) is missed by 0.0002 percentage points (1.50118 %); the last assertion holds that gap small."""
     d, r = ref_designs["tuned_notch"], ref_reports["tuned_notch"]
     assert d.implementable and set(d.measures) == {"theta_x690", "q_x690", "theta_x1420", "q_x1420", "az_x1420",
@@ -218,15 +218,14 @@ def test_the_sensor_only_reference_meets_issue_11s_target(ref_designs, ref_repor
         assert ex.gain_up.value >= 6.0 and -ex.gain_down.value >= 6.0 and abs(ex.phase.value) >= 30.0, m.name
     assert s["modes_not_stabilized"] == "-"
     assert s["peak_deflection_deg"] <= lim.max_deflection_deg and s["peak_rate_deg_s"] <= lim.max_rate_deg_s
-    # issue 11 asked 3 over the alpha0 spread (the validation requires 1). The certified bound proves 1 but not 3:
-    # the alpha0 interval is about [2.24, 3.80]. The 3.55 once reported came from a frequency grid that missed
-    # the mu bound's peak near 0.8 rad/s, which the certificate chain finds (NOTES.md, issue 22); no
-    # destabilizing point was found below 3 either, so 3 is neither proven nor refuted.
-    assert s["robust_margin_lower"] >= req.robust_margin and s["robust_margin_upper"] >= 3.0
+    # issue 11 asked 3 over the alpha0 spread (the validation requires 1): one parameter, so the margin is exact
+    # (one_parameter_margin, the Kronecker-sum pencil; tests/test_robustness.py checks it against a scan)
+    assert s["robust_margin_lower"] >= 3.0 and r.results["robust"].alpha0[10.0].notes["method"].startswith("one")
     # what it does not have: a structural margin of 1. Decided (issue 22): a verified destabilizing point inside
-    # the set at Mach 10 (through an elastic mode), below a proven lower end within 5 %
+    # the set at Mach 10 (through an elastic mode), above a proven lower end
     st = r.results["robust"].structural
-    assert st[10.0].upper < 1.0 and st[10.0].ratio <= 1.05 and st[10.0].certified
+    assert st[10.0].upper < 1.0 and st[10.0].decided(req.robust_margin) and st[10.0].certified
+    assert 0 < st[10.0].lower <= st[10.0].upper
     assert "elastic" in r.results["robust"].limiting[10.0].label
     assert s["ol_min_elastic_damping"] - s["min_elastic_damping"] < 1e-3   # percentage points
 

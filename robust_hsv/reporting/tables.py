@@ -125,8 +125,9 @@ LEGEND = ("feeds back: 'sensors' -- the controller measures only gyros, accelero
           "closed-loop eigenvalues. modes short: elastic modes neither gain-stabilized (|L| <= -8 dB) nor "
           "phase-stabilized (60 deg) on some member. k: robust stability margin interval over the alpha0 spread, "
           "scaled about the middle of the range (k = 1 is the paper's -1..3 deg; k > 1 reaches outside the data); "
-          "k struct: the same with every elastic frequency +-10 % and damping +-50 % at once; lower = 1/mu bound, "
-          "upper = smallest destabilizing delta found. rms a3, rms defl (at x), defl / OL: exact (Lyapunov) RMS wing "
+          "k struct: the same with every elastic frequency +-10 % and damping +-50 % at once; lower: proven (k exact, "
+          "one parameter; k struct 1/mu bound certified at every frequency), upper: smallest destabilizing delta "
+          "found. rms a3, rms defl (at x), defl / OL: exact (Lyapunov) RMS wing "
           "rate and largest RMS fuselage deflection (and its station) in Dryden vertical turbulence (MIL-F-8785C, "
           "sigma_w and L_w from plants/turbulence.toml), worst over the members, and that deflection over the open "
           "loop's stable part (the open loop itself is unstable).")
