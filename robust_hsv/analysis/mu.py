@@ -265,45 +265,70 @@ def _N_at(cl: ClosedLFT, w: float) -> np.ndarray:
     return cl.Cz @ np.linalg.solve(1j * w * np.eye(n) - cl.A, cl.Bw) + cl.Dzw
 
 
-def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, max_steps: int):
-    """Certificates from w = 0 upwards, each from the end of the last one's interval, until one holds to infinity.
+def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm):
+    """A certificate at frequency w: (mu it proves at w, d, ghat, beta, crossings), or None where none could be
+    built. From the last certificate (``warm``, a few iterations) when that already proves w with room, else
+    minimized from w's own Osborne balancing."""
+    Z = complex_companion(_N_at(cl, w), complex_eps)
+    tries = []
+    if warm is not None:
+        tries.append(lambda: dg_bound(Z, real, warm[0], warm[1], maxiter=15))
+    tries.append(lambda: dg_bound(Z, real, scaled_norm_bound(Z[None])[1][0]))
+    tries.append(lambda: (float(certificate_bound(Z[None], *scaled_norm_bound(Z[None])[1][0:1],
+                                                   np.zeros(len(real)))[0]), scaled_norm_bound(Z[None])[1][0],
+                          np.zeros(len(real))))   # a plain D scaling (Osborne's): a channel mu does not see
+    for k, attempt in enumerate(tries):
+        try:
+            mu, d, gh = attempt()
+            if not (np.all(np.isfinite(d)) and np.all(d > 0) and np.all(np.isfinite(gh))):
+                continue
+            if warm is not None and k == 0 and mu * (1.0 + slack) > beta:
+                continue   # the warm start does not prove w with room: minimize properly
+            b = max(beta, mu * (1.0 + slack))
+            x = certificate_crossings(sys_z, d, gh, b)
+        except np.linalg.LinAlgError:   # scalings too far out for LAPACK: the next attempt
+            continue
+        if x is not None:
+            return mu, d, gh, b, x
+    return None
 
-    Each step minimizes the D-G bound at the current frequency w_i (mu_i); beta rises to mu_i (1 + slack) where
-    mu_i (1 + slack) is above it (the grid missed a higher point), so that the certificate holds at w_i strictly;
-    its interval (low, high) around w_i comes from :func:`certificate_crossings`, and the next step starts at
-    high, which the next certificate holds on both sides. A certificate that holds at beta holds at every larger
-    beta, so raising beta keeps the earlier intervals. Returns (beta, intervals, complete, steps, w of the
-    largest mu_i).
+
+def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, max_steps: int):
+    """Certificates from w = 0 upwards until one holds to infinity, each interval overlapping the last.
+
+    A certificate at w_i proves mu < beta on the interval (low, high) around w_i between the frequencies
+    where it stops holding (:func:`certificate_crossings`). The next one is tried a step beyond ``high`` (half
+    the last interval's width, relative), so that it covers new ground on both sides; where its interval does
+    not reach back to ``high``, the next is taken at ``high`` itself, which it then holds inside. beta rises to
+    mu_i (1 + slack) wherever mu_i (1 + slack) is above it (the grid missed a higher point), so that every
+    certificate holds at its own w_i strictly; a certificate that holds at beta holds at every larger beta, so
+    raising beta keeps the earlier intervals. Returns (beta, intervals, complete, steps, the largest mu_i and
+    its w).
     """
     sys_z = _state_space_of_Z(cl, complex_eps)
-    w, out, steps, top, w_top = 0.0, [], 0, 0.0, float("nan")
+    reach, out, steps, top, w_top, warm, jump = 0.0, [], 0, 0.0, float("nan"), None, 0.0
     while steps < max_steps:
-        Z = complex_companion(_N_at(cl, w), complex_eps)
-        mu, d, gh = dg_bound(Z, real, scaled_norm_bound(Z[None])[1][0])
+        w = reach * (1.0 + jump) if reach > 0 else 0.0
+        got = _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm)
         steps += 1
-        x = None
-        if np.all(np.isfinite(d)) and np.all(d > 0) and np.all(np.isfinite(gh)):
-            beta = max(beta, mu * (1.0 + slack))
-            x = certificate_crossings(sys_z, d, gh, beta)
-        if x is None:
-            # a real channel that mu does not see drove G (or D) out of range: a plain D scaling (Osborne's)
-            # still certifies, less tightly
-            d, gh = scaled_norm_bound(Z[None])[1][0], np.zeros(len(real))
-            mu = float(certificate_bound(Z[None], d, gh)[0])
-            beta = max(beta, mu * (1.0 + slack))
-            x = certificate_crossings(sys_z, d, gh, beta)
-            if x is None:
-                return beta, tuple(out), False, steps, top, w_top
-        if mu > top:
-            top, w_top = mu, w
+        if got is None:
+            return beta, tuple(out), False, steps, top, w_top
+        mu, d, gh, beta, x = got
         eps_w = 1e-9 * (1.0 + w)    # Phi(w) < 0 here, with room (slack): no crossing can sit at w itself
         above, below = x[x > w + eps_w], x[(x < w - eps_w) & (x >= 0)]
         high = float(above.min()) if above.size else float("inf")
         low = float(below.max()) if below.size else 0.0
+        if w > reach and low > reach:
+            jump = 0.0            # a gap between reach and this interval: certify at reach itself next
+            continue
+        if mu > top:
+            top, w_top = mu, w
         out.append(Coverage(low, high, w, d, gh))
+        warm = (d, gh)
         if not np.isfinite(high):
             return beta, tuple(out), True, steps, top, w_top
-        w = high
+        jump = 0.5 * (high - max(low, reach)) / max(high, 1e-12)
+        reach = high
     return beta, tuple(out), False, steps, top, w_top
 
 

@@ -110,8 +110,8 @@ def _coordinate_ascent(cl: ClosedLFT, delta: np.ndarray, t: float, near: complex
     return delta, float(np.max(np.linalg.eigvals(cl.A_at(delta[None]))[0].real)), best
 
 
-def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 64, rng=0, tol: float = 1e-4,
-                        levels: int = 40):
+def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8, rng=0, tol: float = 1e-4,
+                        levels: int = 24):
     """The smallest destabilizing delta found (inf-norm) and how it was found, or (inf, None, '') if none up to
     ``k_max``.
 
@@ -137,8 +137,13 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 6
     lam0 = np.linalg.eigvals(cl.A)
     modes = np.flatnonzero(lam0.imag >= 0)
     start = lam0[modes]
-    # 2. worst vertices on a geometric scan of sizes
-    ts = np.geomspace(0.02, min(k_max, best_t), levels)
+    # 2. worst vertices on a geometric scan of sizes, for the modes whose worst vertex at the largest size
+    # is unstable (the others are not followed further: a heuristic, the point found is verified anyway)
+    top = min(k_max, best_t)
+    _, _, ab_top = _worst_vertices(cl, top, modes, start)
+    keep = ab_top >= 0
+    modes, start = modes[keep], start[keep]
+    ts = np.geomspace(0.02, top, levels) if modes.size else np.zeros(0)
     hit = None
     for i, t in enumerate(ts):
         deltas, re, ab = _worst_vertices(cl, t, modes, start)
@@ -234,7 +239,7 @@ class RobustMargin:
         return f"k in [{self.lower:.3g}, {self.upper:.3g}] (lower: 1/mu bound; upper: destabilizing delta {d})"
 
 
-def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps: float = 0.0, n_random: int = 32,
+def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps: float = 0.0, n_random: int = 8,
                   rng=0, extra_freqs=(), max_mu_calls: int | None = None, mu_solver: str = "dg",
                   slack: float = 0.005, max_cover_steps: int = 200) -> RobustMargin:
     """The robust stability margin interval of controller K over the uncertain system ``unc`` (an UncertainLFT).
