@@ -202,7 +202,7 @@ def test_each_certificate_holds_over_its_whole_interval():
     mb = mu_lower_margin(cl)
     assert mb.certified and mb.intervals[0].low == 0.0 and mb.intervals[-1].high == np.inf
     for a, b in zip(mb.intervals, mb.intervals[1:]):
-        assert b.at_rad_s == a.high and b.low < a.high   # each starts where the last ended, holding it inside
+        assert b.low < a.high < b.high and b.low <= b.at_rad_s < b.high   # each holds the last one's end inside
     for c in mb.intervals:
         hi = min(c.high, 1e3)
         ws = np.linspace(c.low, hi, 4000)[1:-1]

@@ -318,7 +318,7 @@ def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, m
         above, below = x[x > w + eps_w], x[(x < w - eps_w) & (x >= 0)]
         high = float(above.min()) if above.size else float("inf")
         low = float(below.max()) if below.size else 0.0
-        if w > reach and low > reach:
+        if w > reach and low >= reach:
             jump = 0.0            # a gap between reach and this interval: certify at reach itself next
             continue
         if mu > top:
