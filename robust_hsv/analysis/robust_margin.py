@@ -137,10 +137,10 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8
     lam0 = np.linalg.eigvals(cl.A)
     modes = np.flatnonzero(lam0.imag >= 0)
     start = lam0[modes]
-    # 2. worst vertices on a geometric scan of sizes, for the modes whose worst vertex at the largest size
+    # 2. worst vertices on a geometric scan of sizes, for the modes whose worst vertex at twice the largest size
     # is unstable (the others are not followed further: a heuristic, the point found is verified anyway)
     top = min(k_max, best_t)
-    _, _, ab_top = _worst_vertices(cl, top, modes, start)
+    _, _, ab_top = _worst_vertices(cl, min(k_max, 2.0 * top), modes, start)   # a larger box: keeps the likely
     keep = ab_top >= 0
     modes, start = modes[keep], start[keep]
     ts = np.geomspace(0.02, top, levels) if modes.size else np.zeros(0)

@@ -74,8 +74,10 @@ def _limiting_mode(rm, unc, K, elastic_w) -> RootLabel:
         table = classify_poles(A, reference=unc.M.A[:n, :n])
         p = max(table.poles, key=lambda q: q.s.real)
         big = max(zip(np.abs(rm.delta), rm.params))[1]
-        return RootLabel(p.label, (f"root {p.s.real:+.2g}{p.s.imag:+.3g}j rad/s at the destabilizing delta; "
-                                   f"largest: {big}",))
+        # its real part there is the bisection's tolerance, not a number to read: the frequency is
+        w = abs(p.s.imag)
+        return RootLabel(p.label, (f"crossing at {w:.3g} rad/s ({w / (2 * np.pi):.3g} Hz) at the destabilizing "
+                                   f"delta; largest: {big}",))
     if np.isfinite(rm.peak_freq_rad_s):
         near = _nearest_mode(rm.peak_freq_rad_s, elastic_w)
         return RootLabel(near.label, near.details + (f"mu peak at {rm.peak_freq_rad_s:.3g} rad/s",))
