@@ -111,7 +111,7 @@ def _coordinate_ascent(cl: ClosedLFT, delta: np.ndarray, t: float, near: complex
 
 
 def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8, rng=0, tol: float = 1e-4,
-                        levels: int = 24):
+                        levels: int = 12):
     """The smallest destabilizing delta found (inf-norm) and how it was found, or (inf, None, '') if none up to
     ``k_max``.
 
@@ -137,13 +137,9 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8
     lam0 = np.linalg.eigvals(cl.A)
     modes = np.flatnonzero(lam0.imag >= 0)
     start = lam0[modes]
-    # 2. worst vertices on a geometric scan of sizes, for the modes whose worst vertex at twice the largest size
-    # is unstable (the others are not followed further: a heuristic, the point found is verified anyway)
+    # 2. worst vertices of every mode on a coarse geometric scan of sizes, the first unstable one bisected
     top = min(k_max, best_t)
-    _, _, ab_top = _worst_vertices(cl, min(k_max, 2.0 * top), modes, start)   # a larger box: keeps the likely
-    keep = ab_top >= 0
-    modes, start = modes[keep], start[keep]
-    ts = np.geomspace(0.02, top, levels) if modes.size else np.zeros(0)
+    ts = np.geomspace(0.02, top, levels)
     hit = None
     for i, t in enumerate(ts):
         deltas, re, ab = _worst_vertices(cl, t, modes, start)
