@@ -13,13 +13,9 @@ law (time ~ N^p) over the sizes run. The JSON holds every number printed and the
 from __future__ import annotations
 
 import argparse
-import concurrent.futures as cf
 import csv
 import json
-import math
-import os
 import platform
-import resource
 import subprocess
 import sys
 import tempfile
@@ -256,6 +252,38 @@ def memory(n: int):
     OUT["memory"] = {"n": n, "seconds": float(t), "peak_rss_mib": mb}
 
 
+def structural_margin_stages(names):
+    """Where a structural margin's time goes (issues 22 and 25), per design and Mach: the destabilizing search,
+    the mu bound (grid pass and certificate chain), against a baseline measured on the same loop in the same
+    run (1000 closed-loop eigenvalue problems, stacked)."""
+    from robust_hsv.analysis.mu import mu_lower_margin
+    from robust_hsv.analysis.robust_margin import destabilizing_delta
+    from robust_hsv.synthesis.specs import reference_specs, spec_stations
+    from robust_hsv.uncertainty import uncertain_plant
+
+    print("\n== structural margin: time per stage (search, mu bound) against 1000 stacked eigenvalue problems ==")
+    _row("design, Mach", "search s", "mu bound s", "certs", "interval, ratio to baseline (search, mu)",
+         widths=(26, 10, 12, 7, 50))
+    specs = {s.name: s for s in reference_specs()}
+    fam = rh.family(sensor_stations=sorted({x for s in specs.values() for x in spec_stations(s)}))
+    rows = []
+    for name in names:
+        d = synthesize(specs[name], fam)
+        for mach in (6.0, 10.0):
+            K = d.controller_for(mach)
+            model = uncertain_plant(fam, mach, elastic_frequency_pct=10, elastic_damping_pct=50)
+            cl = lft_closed_loop(model.with_outputs(K.input_labels).lft(), K)
+            rng = np.random.default_rng(0).uniform(-1, 1, (1000, len(cl.reps)))
+            t_base, _ = _t(cl.abscissa, rng)
+            t_s, (up, _, how) = _t(destabilizing_delta, cl)
+            t_m, mb = _t(mu_lower_margin, cl, floor=1 / up if np.isfinite(up) else 0.0, max_calls=8, beta_min=0.1)
+            rows.append({"design": name, "mach": mach, "search_s": t_s, "mu_s": t_m, "certificates": len(mb.intervals),
+                         "lower": mb.margin, "upper": up, "baseline_s": t_base})
+            _row(f"{name} M{mach:g}", f"{t_s:.2f}", f"{t_m:.2f}", len(mb.intervals),
+                 f"[{mb.margin:.3f}, {up:.3f}], {t_s / t_base:.0f}x, {t_m / t_base:.0f}x", widths=(26, 10, 12, 7, 50))
+    OUT["structural_margin_stages"] = rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller sizes, no second compare run")
@@ -270,6 +298,8 @@ def main(argv=None):
     tuner_cost()
     dask_speedup(20000 if args.quick else 100000)
     memory(100000 if args.quick else 1000000)
+    structural_margin_stages(["lqr_m6", "tuned_notch"] if args.quick else
+                             ["lqr_m6", "lmi_full", "hinf_m10_x735", "tuned_notch", "tuned_scheduled"])
     compare_stages(also_serial=not args.quick)
     Path(args.json).write_text(json.dumps(OUT, indent=2, default=float) + "\n")
     print(f"\nwrote {args.json}")
