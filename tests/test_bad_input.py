@@ -114,7 +114,7 @@ def test_a_user_folder_is_used(data_copy):
     _edit(data_copy / "mach6" / "A21.csv", "3.2156E+00", "3.5000E+00")
     G = rh.plant(6, data=data_copy)
     assert G.A[10, 1] == 3.5
-    assert rh.plant(6).A[10, 1] == 3.2156
+    assert rh.plant(6).A[10, 1] == 3.2156  # Table 3 (A21, Mach 6), row 2 column 2 = 3.2156E+00
     assert np.any(rh.family(machs=[6], alpha0s=[2], data=data_copy)[0].A != rh.plant(6).A)
 
 

@@ -67,18 +67,23 @@ def test_stations_of_eq4(data):
 
 def test_scalars(data):
     v = data.vehicle
+    # paper, section "Configuration": 315,722 lb, 3.978e10 lbm-in^2, length 150 ft; B19 = 30.619 after Eq. (5)
     assert v.weight_lb == 315722.0 and v.iyy_lbm_in2 == 3.978e10 and v.length_ft == 150.0
     assert data.b19 == 30.619
-    # MODEL-NOTES: m = 9,813.0 slug, Iyy = 8.5861e6 slug ft^2
+    # MODEL-NOTES, by hand: m = 315722 / 32.174 = 9,813.0 slug, Iyy = 3.978e10 / 32.174 / 144 = 8.5861e6 slug ft^2
     assert v.mass_slug == pytest.approx(9813.0, abs=0.1)
     assert v.iyy_slug_ft2 == pytest.approx(8.5861e6, rel=1e-4)
     fc6, fc10 = data.conditions[6.0], data.conditions[10.0]
+    # paper, section "Configuration": Mach 6 at 75,000 ft, 1840 psf, 5845 ft/s;
+    # Mach 10 at 95,000 ft, 2010 psf, 9860 ft/s
     assert (fc6.altitude_ft, fc6.dynamic_pressure_psf, fc6.velocity_ft_s) == (75000.0, 1840.0, 5845.0)
     assert (fc10.altitude_ft, fc10.dynamic_pressure_psf, fc10.velocity_ft_s) == (95000.0, 2010.0, 9860.0)
 
 
 def test_table2(data):
     s6, s10 = data.conditions[6.0].sensitivities, data.conditions[10.0].sensitivities
+    # Table 2, SRGULL columns (Mach 6, Mach 10): rows Z_alpha, M_alpha, X_eta1, M_eta6, Z_eta7 / X_eta7;
+    # 24 = Table 2's rows: Z, M, X for alpha and for each of eta1..eta7 (3 x 8)
     assert s6["Z_alpha"] == 8.1008e04 and s10["Z_alpha"] == 6.8059e04
     assert s6["M_alpha"] == 1.0748e06 and s10["M_alpha"] == 1.1756e06
     assert s6["X_eta1"] == -1.4462e00 and s10["X_eta1"] == -6.1318e01
@@ -90,7 +95,8 @@ def test_table2(data):
 def test_paper_invariants(data):
     # A23 column 1 (inertial reaction of the wing, on a1) is the same at both Mach numbers
     assert np.array_equal(data.conditions[6.0].a23.values[:, 0], data.conditions[10.0].a23.values[:, 0])
-    # A22 elastic blocks symmetric to the last printed digit (Mach 6 eta2/eta6 differs by 1e-6)
+    # A22 elastic blocks symmetric to the last printed digit (Mach 6 eta2/eta6 differs by 1e-6:
+    # Table 4 row 4 column 8 = 6.0570E-02 vs row 8 column 4 = 6.0569E-02; Table 8 is exactly symmetric)
     for m in (6.0, 10.0):
         e = data.conditions[m].a22.values[2:, 2:]
         assert np.max(np.abs(e - e.T)) <= 1.0001e-6
@@ -129,7 +135,7 @@ def test_every_entry_against_the_paper_text(data):
 
 
 def test_identity_is_stable_and_content_based(data, data_copy):
-    assert len(data.identity) == 64
+    assert len(data.identity) == 64  # a SHA-256 hex digest (robust_hsv/model/data.py: hashlib.sha256().hexdigest())
     assert rh.load_plant_data(data_copy).identity == data.identity
     p = data_copy / "mach6" / "A21.csv"
     p.write_text(p.read_text().replace("9.9152E+03", "9.9153E+03"))

@@ -105,7 +105,8 @@ def test_disk_margin_against_python_control():
     alpha, dgm, dpm = ct.disk_margins(ct.ss(tf), w)
     assert dm.alpha <= alpha + 1e-12 and dm.alpha == pytest.approx(alpha, rel=1e-4)
     assert dm.gain_margin_db == pytest.approx(dgm, rel=1e-3) and dm.phase_margin_deg == pytest.approx(dpm, rel=1e-3)
-    # the disk margin is the more conservative one
+    # the disk margin is the more conservative one: 20 log10 3 = 9.54 dB is the classical gain margin (hand
+    # calculation in the first test's docstring); the 53.5 deg bound has no stated source (the classical PM is 32.6 deg)
     assert dm.gain_margin_db <= 20 * math.log10(3) and dm.phase_margin_deg <= 53.5
 
 
@@ -158,4 +159,5 @@ def test_the_modal_frequency_response_against_the_direct_solve_and_python_contro
             np.testing.assert_allclose(fast[1::50], pc, rtol=1e-6, err_msg=f"{name} {m.name} python-control")
     jordan = BrokenLoop(np.array([[-1.0, 1.0], [0.0, -1.0]]), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]))
     assert jordan._modal() is None
+    # by hand: (sI - A)^-1 = [[1/(s+1), 1/(s+1)^2], [0, 1/(s+1)]], so C (sI - A)^-1 B = 1/(s+1)^2
     np.testing.assert_allclose(jordan(np.array([0.0, 2.0])), 1 / (1j * np.array([0.0, 2.0]) + 1) ** 2, rtol=1e-12)

@@ -10,6 +10,8 @@ from robust_hsv.model.modes import PoleKind
 def test_open_loop_counts():
     t = rh.classify_poles(rh.plant(6))
     kinds = [p.kind for p in t.poles]
+    # MODEL-NOTES "Open-loop facts": an unstable pitch root and its stable partner, two slow roots from h,
+    # seven elastic modes (Fig. 2), the actuator's -30.6 and -69.3 +- 264.0j (Table 6); 2 + 2 + 2*7 + 3 = 21 states
     assert kinds.count(PoleKind.PITCH) == 2 and kinds.count(PoleKind.PLUNGE) == 2
     assert kinds.count(PoleKind.ELASTIC) == 7 and kinds.count(PoleKind.ACTUATOR) == 2  # a real root + a pair
     assert sorted(p.mode for p in t.elastic) == list(range(1, 8))
@@ -44,6 +46,7 @@ def test_closed_loop_with_controller_states():
     A[21:, 21:] = np.array([[-5.0, 1.0], [-1.0, -5.0]])  # a decoupled controller pair
     t = rh.classify_poles(A, reference=G)
     ctrl = t.of_kind("controller")
+    # by hand: [[-5, 1], [-1, -5]] has eigenvalues -5 +- 1j
     assert len(ctrl) == 1 and ctrl[0].s == pytest.approx(complex(-5, 1))
     assert len(t.elastic) == 7
 

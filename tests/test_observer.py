@@ -47,7 +47,7 @@ def test_kalman_gain_agrees_with_python_control(lqg):
     e[dm.states.index("thetadot")] = abs(fam[0].A[rh.state_index("thetadot"), rh.state_index("theta")]) \
         * np.radians(spec.moment_noise)
     G = np.column_stack([B[:, 0] * spec.input_noise, e])
-    L_ref, _, _ = ct.lqe(A, G, C, np.eye(2), np.diag([1e-4, 1e-4]))
+    L_ref, _, _ = ct.lqe(A, G, C, np.eye(2), np.diag([1e-4, 1e-4]))  # python-control; 1e-4 = (1e-2)^2, the sensor_noise
     assert np.allclose(d.controller.B, L_ref, rtol=1e-5, atol=1e-8 * np.abs(L_ref).max())
 
 

@@ -55,6 +55,8 @@ def test_streaming_monte_carlo_is_the_per_sample_reference(case):
     assert r.worst_abscissa == pytest.approx(ab[i], abs=1e-12) and np.array_equal(r.worst_abscissa_delta, deltas[i])
     assert r.mean_abscissa == pytest.approx(ab.mean(), rel=1e-9)
     lam = np.linalg.eigvals(cl.A_at(r.min_damping_delta[None])[0])
+    # the band (1 -+ 0.15) omega_j: monte_carlo's default band = 0.15 (analysis/montecarlo.py),
+    # the same as Requirements.elastic_band
     inband = [s for s in lam if s.imag > 0 and any(0.85 * x <= abs(s) <= 1.15 * x for x in w)]
     assert r.min_elastic_damping == pytest.approx(min(-s.real / abs(s) for s in inband), rel=1e-9)
     assert 0 < r.min_elastic_damping < 0.05 and r.params[0] == "alpha0"

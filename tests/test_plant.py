@@ -12,7 +12,7 @@ def test_state_order_eq3():
     assert rh.STATE_NAMES[2:9] == tuple(f"eta{j}" for j in range(1, 8))
     assert rh.STATE_NAMES[9:11] == ("hdot", "thetadot")
     assert rh.STATE_NAMES[18:] == ("a1", "a2", "a3")
-    assert len(rh.STATE_NAMES) == 21
+    assert len(rh.STATE_NAMES) == 21  # Eq. (3): 2 rigid + 7 elastic coordinates, their 9 rates, 3 actuator states
 
 
 @pytest.mark.parametrize("mach", [6, 10])
@@ -65,13 +65,16 @@ def test_open_loop_eigenvalues(mach, pitch, partner):
     lam = np.linalg.eigvals(G.A)
     real = np.sort(lam[(np.abs(lam.imag) < 1e-9) & (np.abs(lam.real) > 1.0) & (np.abs(lam.real) < 3.0)].real)
     assert np.allclose(sorted(x.s.real for x in p), real, rtol=1e-9)
+    # MODEL-NOTES "slow roots near the origin from h": +0.025 rad/s at Mach 6, +0.0003..0.0004 rad/s at Mach 10
     assert all(abs(x.s) < 0.05 for x in t.of_kind("plunge"))
     el = t.elastic
     assert [x.mode for x in el] == list(range(1, 8))
-    assert el[0].freq_hz == pytest.approx(2.9, abs=0.05)
+    assert el[0].freq_hz == pytest.approx(2.9, abs=0.05)  # MODEL-NOTES: elastic modes "from about 2.9 Hz"
     assert 10.9 <= el[-1].freq_hz <= 11.0  # "about 10.9 Hz" (section Propulsion Model)
-    assert all(0.015 <= x.damping <= 0.04 for x in el)
+    assert all(0.015 <= x.damping <= 0.04 for x in el)  # MODEL-NOTES: elastic damping 1.5-4 %
     act = sorted((x.s for x in t.of_kind("actuator")), key=lambda s: s.real)
+    # by hand from Table 6 (A33): row 3 gives s^2 + 138.50 s + 74474 -> -138.50/2 = -69.25,
+    # sqrt(74474 - 69.25^2) = 263.97; row 1 gives the real root A33(1,1) = -30.619
     assert act[0].real == pytest.approx(-69.25, abs=0.01) and abs(act[0].imag) == pytest.approx(264.0, abs=0.1)
     assert act[1].real == pytest.approx(-30.619, abs=1e-9)
 
@@ -80,7 +83,8 @@ def test_open_loop_eigenvalues(mach, pitch, partner):
 def test_units_of_the_propulsive_share(data, mach, z_pct, m_pct):
     """Table 2's propulsive Z_alpha, M_alpha as a share of the whole-vehicle A21 theta column.
 
-    MODEL-NOTES: about 1 % (Z) and 4 % (M) at Mach 6; the Mach 10 shares (hand-computed from
+    MODEL-NOTES: about 1 % (Z) and 4 % (M) at Mach 6 (by hand from Tables 2 and 3: 12*81008/9813/9915.2
+    = 0.999 % and 1.0748e6/8.5861e6/3.2156 = 3.893 %); the Mach 10 shares (hand-computed from
     Tables 2 and 7: 12*68059/9813/3182.1 and 1.1756e6/8.5861e6/4.7025) are 2.6 % and 2.9 %.
     A units slip (ft vs in, lbm vs slug) would be off by 12, 144 or 32.174."""
     v, fc = data.vehicle, data.conditions[mach]
@@ -105,18 +109,19 @@ def test_increment_units_by_hand(data):
     """Mach 10, alpha0 = 3: dM_alpha = 0.4 * M_alpha, entering theta and hdot columns through alpha = theta - hdot/V."""
     dA = rh.propulsive_increment(10, 3.0)
     dMa = 0.4 * 1.1756e06  # Table 2, kappa_M = 0.4/deg
-    dZa = 0.4 * 6.8059e04
-    iyy = 3.978e10 / 32.174 / 144
-    m = 315722 / 32.174
+    dZa = 0.4 * 6.8059e04  # Table 2 Mach 10 Z_alpha; kappa_Z = 0.4/deg (plants/alpha0_schedule.toml, an assumption)
+    iyy = 3.978e10 / 32.174 / 144  # section "Configuration": 3.978e10 lbm-in^2, g0 = 32.174 ft/s^2 (MODEL-NOTES)
+    m = 315722 / 32.174  # section "Configuration": 315,722 lb; V = 9860 ft/s at Mach 10 (same section)
     assert dA[10, 1] == pytest.approx(dMa / iyy, rel=1e-12)
     assert dA[10, 9] == pytest.approx(-dMa / iyy / (12 * 9860.0), rel=1e-12)
     assert dA[9, 1] == pytest.approx(12 * dZa / m, rel=1e-12)
     assert dA[9, 9] == pytest.approx(-dZa / m / 9860.0, rel=1e-12)
-    assert dA[10, 2] == pytest.approx(0.4 * 2.1637e04 / iyy, rel=1e-12)  # M_eta1
-    assert dA[9, 7] == pytest.approx(12 * 0.4 * 6.3761e02 / m, rel=1e-12)  # Z_eta6
+    assert dA[10, 2] == pytest.approx(0.4 * 2.1637e04 / iyy, rel=1e-12)  # M_eta1, Table 2 Mach 10
+    assert dA[9, 7] == pytest.approx(12 * 0.4 * 6.3761e02 / m, rel=1e-12)  # Z_eta6, Table 2 Mach 10
 
 
 def test_family_members_and_order(fam):
+    # 2 Mach numbers x 5 alpha0: Fig. 8 legend, alpha0 = -1..3 deg in 1-deg steps (plants/alpha0_schedule.toml)
     assert len(fam) == 10
     assert fam.machs == (6.0, 10.0) and fam.alpha0s == (-1.0, 0.0, 1.0, 2.0, 3.0)
     assert [(m.mach, m.alpha0) for m in fam][:2] == [(6.0, -1.0), (6.0, 0.0)]

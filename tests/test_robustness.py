@@ -78,6 +78,7 @@ def test_monte_carlo_on_stacked_arrays_matches_one_at_a_time():
     d = design_lqr(fam, LQRSpec(design_point=(10, 2)))
     am = rh.uncertain_plant(fam, elastic_frequency_pct={2: 5}, propulsive_gain_pct=20)
     deltas, ab = sampled_abscissa(am.lft(), d.controller, 25, rng=3)
+    # 25 samples asked for; 3 parameters (alpha0, stiffness_eta2, propulsive_gain); |delta| <= 1 is the set
     assert deltas.shape == (25, 3) and np.all(np.abs(deltas) <= 1)
     for dl, a in zip(deltas[:5], ab[:5]):
         ref = np.linalg.eigvals(closed_loop(am.at(dl), d.controller).A).real.max()
@@ -181,6 +182,7 @@ def test_small_problem_interval_is_decided_and_brackets_k_max_from_the_definitio
     Kg = ct.ss([], [], [], [[-gain]], inputs=["y"], outputs=["u"])
     r = robust_margin(unc, Kg, k_search=20.0)
     cl = lft_closed_loop(unc, Kg)
+    # 1.05: issue 22's "decided" criterion (robust_hsv/analysis/robust_margin.py, DECIDED_RATIO)
     assert r.certified and r.ratio <= 1.05, (r.lower, r.upper)
     pts = np.concatenate([_box_grid(5), np.random.default_rng(7).uniform(-1, 1, (20000, 5))])
     assert np.max(np.linalg.eigvals(cl.A_at(0.999 * r.lower * pts)).real) < 0

@@ -24,6 +24,7 @@ def test_attitude_sensor_sign(data):
     G = rh.plant(6, sensor_stations=735)
     Ct = G.C[G.output_index["theta_x735"]]
     Cq = G.C[G.output_index["q_x735"]]
+    # MODEL-NOTES "Sensors": theta - sum_j phi_j'(x) eta_j, pitch rate likewise (unit weight on theta, q)
     assert Ct[1] == 1.0 and Cq[10] == 1.0
     np.testing.assert_array_equal(Ct[2:9], -rh.mode_slope_at(data, 735.0))
     np.testing.assert_array_equal(Cq[11:18], -rh.mode_slope_at(data, 735.0))

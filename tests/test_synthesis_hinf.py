@@ -68,6 +68,7 @@ def test_reference_design_stabilizes_all_members():
     for m in FAM:
         A = closed_loop(m.sys, d.controller).A
         assert np.linalg.eigvals(A).real.max() < 0, m.name
+        # open loop 1.50 % (MODEL-NOTES: elastic damping 1.5-4 %); the 0.1-point slack below it has no stated source
         assert rh.classify_poles(A, reference=m.sys).min_elastic_damping > 0.014  # open loop 1.50 %
 
 
@@ -86,7 +87,7 @@ def test_reduced_order_controller_is_checked():
     d = design_hinf(FAM, HinfSpec(design_point=(6, 2), W1={"M": 2, "wb": 3, "A": 1e-3},
                                   W2={"k_lo": 0.05, "w_a": 2, "k_hf": 5}, noise={"theta": 1e-2, "q": 1e-2},
                                   reduce_order=5))
-    assert d.ok and d.controller.nstates == 5
+    assert d.ok and d.controller.nstates == 5  # the spec's reduce_order=5 above
     assert d.diagnostics["closed_loop_abscissa_reduced"] < 0
     assert d.diagnostics["gamma_reduced"] >= d.diagnostics["gamma"] * 0.99
 

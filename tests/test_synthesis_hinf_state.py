@@ -50,6 +50,8 @@ def test_reference_on_the_whole_family(ref, ref_reports):
         assert np.linalg.eigvals(A).real.max() < 0, m.name
     rep = ref_reports["hinf_state_m6"]
     np.testing.assert_allclose(rep.design.controller.D, ref.controller.D, rtol=1e-9)
+    # Requirements.rigid_gain_margin_db / rigid_phase_margin_deg (6 dB / 45 deg), robust_margin (1),
+    # exact_gain_margin_db / exact_phase_margin_deg (6 dB / 45 deg)
     assert rep.gain_margin_db >= 6 and rep.phase_margin_deg >= 45 and rep.robust_lower > 1
     assert rep.exact_gain_margin_db >= 6 and rep.exact_phase_margin_deg >= 45
     assert rep.verdict.startswith("WARN") and "neither gain- nor phase-stabilized" in rep.verdict
@@ -58,7 +60,7 @@ def test_reference_on_the_whole_family(ref, ref_reports):
 def test_achieved_norm_is_below_gamma(ref):
     dg = ref.diagnostics
     assert dg["gamma_min"] < dg["gamma_verified"] < dg["gamma"]
-    assert dg["gamma"] == pytest.approx(1.5 * dg["gamma_min"])
+    assert dg["gamma"] == pytest.approx(1.5 * dg["gamma_min"])  # designs/hinf_state_m6.toml: gamma_factor = 1.5
     assert dg["riccati_residual"] < 1e-8
     # an independent frequency sweep of the closed loop agrees with ab13dd's norm
     A, B, C = _Tzw(ref, load_spec(REF))

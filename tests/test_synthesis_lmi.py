@@ -28,7 +28,7 @@ def test_extreme_vertices_give_the_same_guarantee_as_all():
     """Convexity: the gain from the 4 extreme vertices meets the region on all 10 (checked above);
     the all-vertex solve agrees on feasibility."""
     d = design_lmi(FAM, LMISpec(name="t", region=PoleRegion(decay_rate=0.2), vertices="all"))
-    assert d.ok and len(d.diagnostics["vertices_used"]) == 10
+    assert d.ok and len(d.diagnostics["vertices_used"]) == 10  # every member: 2 Mach x 5 alpha0 (Fig. 8 legend)
 
 
 def test_damping_cone_and_disk():
@@ -125,6 +125,8 @@ def test_reference_lmi_meets_the_rigid_margins(ref_reports):
     # the rigid-body crossings proper (below the first elastic band) meet 6 dB / 45 deg on every member; what the
     # verdict holds against this gain lies higher up (the actuator resonance near 330 rad/s, wing modes 3-4)
     for m in r.members:
+        # 0.85 = 1 - Requirements.elastic_band;
+        # 45 deg / 6 dB: Requirements.rigid_phase_margin_deg / rigid_gain_margin_db
         w_el = 0.85 * min(p.freq_rad_s for p in m.open_loop.elastic)
         assert all(abs(pm) >= 45.0 for wc, pm in m.margins.gain_crossings if wc < w_el)
         assert all(abs(g) >= 6.0 for wc, g in m.margins.phase_crossings if wc < w_el)
@@ -184,6 +186,7 @@ def test_whole_model_reference_passes_validation_on_every_member(ref_designs, re
     # the one thing it misses: the structural-mode robust margin (README, "What the reference designs show")
     assert [f.text for f in r.findings() if f.metric == "robust"][0].startswith("structural robust margin < 1")
     assert r.verdict.startswith("WARN: stable on all members, but structural robust margin")
+    # Requirements.rigid_gain_margin_db / rigid_phase_margin_deg and exact_gain_margin_db / exact_phase_margin_deg
     assert r.worst_abscissa < 0 and r.gain_margin_db >= 6.0 and r.phase_margin_deg >= 45.0
     assert r.exact_gain_margin_db >= 6.0 and r.exact_phase_margin_deg >= 45.0
     assert all(e.stabilization in ("gain", "phase", "bandwidth") for m in r.members for e in m.elastic)

@@ -67,13 +67,15 @@ def test_accelerometer_and_wing_position_inputs(m10):
     K = controller_from_values(spec, vals)
     w = np.geomspace(0.01, 1000, 30)
     assert np.allclose(controller_response(spec, vals, 1j * w), K(1j * w)[0], rtol=1e-8, atol=1e-12)
-    # each extra input's DC gain is its own gain (through the unit-DC roll-off)
+    # each extra input's DC gain is its own gain (through the unit-DC roll-off): the spec's k_az = 0.0005,
+    # k_wing = -0.5 and k_theta = 6.0 above
     assert np.allclose(K(0)[0, 2:], [0.0005, -0.5]) and K(0)[0, 0] == pytest.approx(6.0)
     fam = m10
     prob = TuningProblem(list(fam), spec)
     assert prob.abscissae(vals)[fam[0].name] < 0
     s = prob.evaluate(vals)
     ex = exact_margins(broken_loop(fam[0].sys, K))
+    # 6.0: Requirements.exact_gain_margin_db (default target; shortfall (6 - GM)/6, tuned/objective.py)
     assert 6.0 * (1 - s[(fam[0].name, "exact_gm")]) == pytest.approx(min(ex.gain_up.value, -ex.gain_down.value),
                                                                      abs=0.05)
     assert K.input_labels[-2:] == ["az_x735", "wing_pos"]
@@ -86,6 +88,7 @@ def test_tuned_margins_are_the_judged_margins(m10):
     vals = prob.values()
     s = prob.evaluate(vals)
     ex = exact_margins(broken_loop(m10[0].sys, controller_from_values(spec, vals)))
+    # 6.0 / 45.0: Requirements.exact_gain_margin_db / exact_phase_margin_deg, the tuner's default targets
     gm_tuner = 6.0 * (1 - s[(m10[0].name, "exact_gm")])   # shortfall (6 - GM)/6 -> GM
     assert gm_tuner == pytest.approx(min(ex.gain_up.value, -ex.gain_down.value), abs=0.05)
     pm_tuner = 45.0 * (1 - s[(m10[0].name, "exact_pm")])
@@ -215,6 +218,8 @@ def test_the_sensor_only_reference_meets_issue_11s_target(ref_designs, ref_repor
     assert s["gain_margin_db"] >= req.rigid_gain_margin_db and s["phase_margin_deg"] >= req.rigid_phase_margin_deg
     for m in r.members:
         ex = m.results["margins"].exact
+        # 6 dB: Requirements.exact_gain_margin_db; 30 deg: issue 11's exact-rotation target (NOTES.md "Round 2,
+        # session 2"; designs/tuned_notch.toml [targets] exact_phase_margin_deg = 30.0)
         assert ex.gain_up.value >= 6.0 and -ex.gain_down.value >= 6.0 and abs(ex.phase.value) >= 30.0, m.name
     assert s["modes_not_stabilized"] == "-"
     assert s["peak_deflection_deg"] <= lim.max_deflection_deg and s["peak_rate_deg_s"] <= lim.max_rate_deg_s
@@ -250,7 +255,7 @@ def test_mach_schedule_is_one_design_validated_with_each_machs_controller(two_ma
     import dataclasses
 
     started = design_tuned(two_machs, dataclasses.replace(spec, max_evaluations=10, mach_starts={"10": {"k_q": 3.5}}))
-    assert started.diagnostics["mach_10"]["parameters"]["k_q"] == pytest.approx(3.5, abs=0.3)
+    assert started.diagnostics["mach_10"]["parameters"]["k_q"] == pytest.approx(3.5, abs=0.3)  # mach_starts' k_q above
     K6, K10 = d.controller_for(6), d.controller_for(10)
     assert d.diagnostics["mach_6"]["parameters"] != d.diagnostics["mach_10"]["parameters"]   # tuned apart
     assert not np.allclose(K6.A, K10.A)
@@ -287,6 +292,7 @@ def test_delay_margin_target_is_the_crossings_delay_margin(m10):
     s = prob.evaluate(prob.values())
     loop = broken_loop(m10[0].sys, controller_from_values(spec, prob.values()))
     dm, _ = delay_margin([c for c in crossings(loop) if c.kind == "gain"])
+    # 0.05: the delay_margin_s target set above; shortfall (td - dm)/td (tuned/objective.py) -> dm
     assert 0.05 * (1 - s[(m10[0].name, "delay")]) == pytest.approx(dm, rel=0.02)
 
 

@@ -76,6 +76,9 @@ def test_gust_plant_outputs():
 # ---------------------------------------------------------------- Dryden
 
 def test_dryden_filter_variance_and_spectrum():
+    # sigma_w 6.2 ft/s: MIL-F-8785C Fig. 7, 1e-5 curve at 75,000 ft (plants/turbulence.toml, JSBSim's POE_Table);
+    # L_w 1750 ft: MIL-F-8785C above 2000 ft; V 5845 ft/s: the paper's Mach 6 condition (section "Configuration").
+    # The expected variance sigma^2 = 6.2^2 is the filter's defining property (robust_hsv/model/gust.py docstring)
     d = Dryden(6.2, 1750.0, 5845.0)
     F = d.filter()
     P, res = lyapunov_covariance(F.A, F.B)
@@ -90,6 +93,9 @@ def test_dryden_filter_variance_and_spectrum():
 
 def test_dryden_defaults_from_the_data():
     d6, d10 = dryden(6), dryden(10)
+    # MIL-F-8785C Fig. 7 as tabulated in JSBSim's POE_Table (plants/turbulence.toml): 1e-5 curve 6.2 ft/s at
+    # 75,000 ft and 5.1 ft/s at its last altitude 80,000 ft; 1e-4 curve 3.2 ft/s at 75,000 ft. L_w = 1750 ft:
+    # MIL-F-8785C above 2000 ft. V = 5845 ft/s: paper, section "Configuration"
     assert (d6.sigma_ft_s, d6.scale_length_ft, d6.velocity_ft_s) == (6.2, 1750.0, 5845.0)   # 1e-5 at 75,000 ft
     assert d10.sigma_ft_s == 5.1 and "held at its last altitude" in d10.description      # 95,000 ft > 80,000 ft
     assert dryden(6, probability=1e-4).sigma_ft_s == 3.2
@@ -190,10 +196,11 @@ def test_rms_response_open_and_closed(lqr):
     ol = rms_response(m.sys, mach=6)
     cl = rms_response(m.sys, lqr.controller, mach=6)
     assert cl.stable and cl.residual < 1e-10
+    # 13 deflection outputs: the stations of Eq. (4) / the rows of Table 1
     assert len(cl.deflections) == 13 and cl.worst_deflection[1] in set(cl.stations_in)
     assert ol.rms["wing_rate"] < 1e-12 < cl.rms["wing_rate"]          # no command, no wing motion open loop
     assert cl.open_loop == ol.rms
-    # linear in sigma
+    # linear in sigma: by hand, 6.2 / 3.1 = 2 (dryden(6) has sigma_w 6.2 ft/s, see above)
     half = rms_response(m.sys, lqr.controller, turbulence=Dryden(3.1, 1750.0, 5845.0))
     assert np.allclose(2 * half.deflections, cl.deflections, rtol=1e-10)
     # an unstable closed loop has no RMS
@@ -234,6 +241,7 @@ def test_gust_open_loop_is_what_the_open_loop_rms_is_taken_of():
     m = rh.family(machs=[6], alpha0s=[2]).at(6, 2)
     d6 = dryden(6)
     G = gust_open_loop(m.sys, d6, outputs=["delta_47"])
+    # 23 = 21 plant states (Eq. (3)) + 2 of the Dryden filter, whose denominator is (1 + T s)^2 (model/gust.py)
     assert list(G.input_labels) == ["n_w"] and list(G.output_labels) == ["delta_47"] and G.nstates == 23
     As, Bs, Cs = stable_part(G.A, G.B, G.C)
     P, _ = lyapunov_covariance(As, Bs)

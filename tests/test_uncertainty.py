@@ -26,6 +26,7 @@ def same_model(S, T, tol=1e-9):
 
 def test_polytope_vertices_are_the_family_members_exactly():
     P = rh.polytope(FAM)
+    # 2 Mach numbers x 5 alpha0 (Fig. 8 legend: -1..3 deg in 1-deg steps); 5 vertices per Mach below
     assert isinstance(P, rh.MultiPolytope) and P.machs == (6.0, 10.0) and len(P) == 10
     for v, m in zip(P.vertices(), FAM):
         for X in "ABCD":
@@ -74,14 +75,16 @@ def test_added_uncertainties_do_what_they_say():
     G = rh.plant(10)
     ol2 = rh.classify_poles(G).elastic_mode(2)
     hi = rh.classify_poles(FULL.at_values(stiffness_eta2=1.05 ** 2)).elastic_mode(2)
+    # by hand: stiffness x 1.05^2 -> frequency x sqrt(1.05^2) = 1.05 (to first order; the mode is coupled)
     assert hi.freq_rad_s / ol2.freq_rad_s == pytest.approx(1.05, abs=0.005)
     d = FULL.at_values(damping_eta2=1.2)
     assert d.A[12, 12] == pytest.approx(1.2 * G.A[12, 12], rel=1e-12)
     bw = FULL.at_values(actuator_bw=0.9)
     assert bw.A[18, 18] == pytest.approx(0.9 * G.A[18, 18], rel=1e-12)
-    assert bw.B[18, 0] == pytest.approx(0.9 * 30.619, rel=1e-12)
+    assert bw.B[18, 0] == pytest.approx(0.9 * 30.619, rel=1e-12)  # B19 = 30.619, the text after Eq. (5)
     pg = FULL.at_values(propulsive_gain=0.75)
     from robust_hsv.model.plant import propulsive_contribution
+    # by hand: gain 0.75 on the propulsive part -> change (0.75 - 1) = -0.25 times it
     np.testing.assert_allclose(pg.A - G.A, -0.25 * propulsive_contribution(10), rtol=0, atol=1e-9)
     # the acceleration outputs follow A: az = w @ A for the perturbed model too
     from robust_hsv.model.plant import output_acceleration_map
@@ -104,6 +107,7 @@ def test_sample_is_reproducible():
 def test_scaled_widens_about_the_middle():
     am = MODELS[10.0]
     a3 = am.scaled(3.0)
+    # by hand: -1..3 deg has middle 1, half-width 2; x3 -> 1 -+ 6 = -5..7 deg
     assert (a3.params[0].low, a3.params[0].high) == (-5.0, 7.0)
     # delta = 1 of the 3x set is alpha0 = 7 deg (by the linear reconstruction)
     same_model(a3.at([1.0]), am.at_values(alpha0=7.0, extrapolate=True), 1e-12)

@@ -61,6 +61,8 @@ def test_a_gain_margin_inside_an_elastic_band_is_judged():
     m = judge_loop(_loop(tf), ol_elastic=[Mode(2, wr)])
     gm, _, _, wpc, _, _ = ct.stability_margins(tf)
     st = m.modes[0]
+    # -8 dB: Requirements.elastic_gain_stabilization_db; 0 dB: a phase-stabilized mode needs a gain crossing
+    # (Requirements.elastic_phase_margin_deg docstring); the band (1 -+ 0.15) wr: Requirements.elastic_band
     assert -8 < st.peak_db < 0 and st.how == "insufficient" and "no 0 dB crossing" in st.why
     inband = [c for c in m.crossings if c.kind == "phase" and 0.85 * wr <= c.w <= 1.15 * wr]
     assert inband and m.exact.gain_up.value == pytest.approx(min(c.gain_margin_db for c in inband), abs=1e-4)
