@@ -27,13 +27,19 @@ class ClosedLFT:
     Dzw: np.ndarray
     reps: tuple
 
-    def A_at(self, deltas: np.ndarray) -> np.ndarray:
-        """Closed-loop A at each row of ``deltas`` (N, p): shape (N, n, n)."""
+    def _Delta(self, deltas: np.ndarray) -> np.ndarray:
+        """diag(delta_i repeated reps_i times) for each row of ``deltas`` (N, p): shape (N, nw, nw)."""
         deltas = np.atleast_2d(deltas)
         nw = self.Dzw.shape[0]
         D = np.zeros((deltas.shape[0], nw, nw))
         idx = np.arange(nw)
-        D[:, idx, idx] = np.repeat(deltas, self.reps, axis=1)   # diag(delta_i repeated reps_i times), (N, nw, nw)
+        D[:, idx, idx] = np.repeat(deltas, self.reps, axis=1)
+        return D
+
+    def A_at(self, deltas: np.ndarray) -> np.ndarray:
+        """Closed-loop A at each row of ``deltas`` (N, p): shape (N, n, n)."""
+        D = self._Delta(deltas)
+        nw = self.Dzw.shape[0]
         E = np.linalg.solve(np.eye(nw)[None] - D @ self.Dzw[None], D)  # (N, nw, nw)
         return self.A[None] + self.Bw[None] @ E @ self.Cz[None]
 
@@ -44,12 +50,8 @@ class ClosedLFT:
         w^H dA v / w^H v with v, w^H its right and left eigenvectors (rows of V^-1, so w^H v = 1). Returns
         ``lam`` (N, n) and ``grad`` (N, n, p), complex. Valid where the eigenvalues are simple.
         """
-        deltas = np.atleast_2d(deltas)
-        nw = self.Dzw.shape[0]
-        idx = np.arange(nw)
-        D = np.zeros((deltas.shape[0], nw, nw))
-        D[:, idx, idx] = np.repeat(deltas, self.reps, axis=1)
-        I = np.eye(nw)[None]
+        D = self._Delta(deltas)
+        I = np.eye(self.Dzw.shape[0])[None]
         L = self.Bw[None] @ np.linalg.inv(I - D @ self.Dzw[None])              # (N, n, nw)
         R = np.linalg.solve(I - self.Dzw[None] @ D, np.broadcast_to(self.Cz, (len(D),) + self.Cz.shape))
         A = self.A[None] + L @ D @ self.Cz[None]

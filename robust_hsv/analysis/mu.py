@@ -270,13 +270,13 @@ def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm):
     built. From the last certificate (``warm``, a few iterations) when that already proves w with room, else
     minimized from w's own Osborne balancing."""
     Z = complex_companion(_N_at(cl, w), complex_eps)
+    d_osb, no_g = scaled_norm_bound(Z[None])[1][0], np.zeros(len(real))
     tries = []
     if warm is not None:
         tries.append(lambda: dg_bound(Z, real, warm[0], warm[1], maxiter=15))
-    tries.append(lambda: dg_bound(Z, real, scaled_norm_bound(Z[None])[1][0]))
-    tries.append(lambda: (float(certificate_bound(Z[None], *scaled_norm_bound(Z[None])[1][0:1],
-                                                   np.zeros(len(real)))[0]), scaled_norm_bound(Z[None])[1][0],
-                          np.zeros(len(real))))   # a plain D scaling (Osborne's): a channel mu does not see
+    tries.append(lambda: dg_bound(Z, real, d_osb))
+    # a plain D scaling (Osborne's) still certifies where a channel mu does not see drives G out of range
+    tries.append(lambda: (float(certificate_bound(Z[None], d_osb, no_g)[0]), d_osb, no_g))
     for k, attempt in enumerate(tries):
         try:
             mu, d, gh = attempt()

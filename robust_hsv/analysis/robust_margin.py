@@ -72,7 +72,7 @@ def _track(lam: np.ndarray, near: np.ndarray) -> np.ndarray:
 def _worst_vertices(cl: ClosedLFT, t: float, modes: np.ndarray, start: np.ndarray, iters: int = 6):
     """For each mode followed (its eigenvalue ``start`` at delta = 0): the vertex of the box |delta_i| <= t where
     the first-order gain of Re(lambda) is largest, by sign iteration (delta = t sign(dRe lambda / d delta) at
-    the current vertex, until the signs stop changing). Returns (deltas (m, p), Re lambda of the mode there)."""
+    the current vertex, until the signs stop changing). Returns (deltas (m, p), the spectral abscissa there)."""
     lam, grad = cl.eig_gradients(np.zeros((1, len(cl.reps))))
     g = grad[0][modes].real
     deltas = t * np.where(g >= 0, 1.0, -1.0)
@@ -86,8 +86,7 @@ def _worst_vertices(cl: ClosedLFT, t: float, modes: np.ndarray, start: np.ndarra
         if np.array_equal(new, deltas):
             break
         deltas = new
-    lam = np.linalg.eigvals(cl.A_at(deltas))
-    return deltas, lam[np.arange(len(modes)), _track(lam, near)].real, np.max(lam.real, axis=1)
+    return deltas, np.max(np.linalg.eigvals(cl.A_at(deltas)).real, axis=1)
 
 
 def _coordinate_ascent(cl: ClosedLFT, delta: np.ndarray, t: float, near: complex, sweeps: int = 2,
@@ -97,7 +96,6 @@ def _coordinate_ascent(cl: ClosedLFT, delta: np.ndarray, t: float, near: complex
     which a vertex search cannot (a mode frequency moving through a notch). Returns (delta, abscissa)."""
     delta = np.clip(delta, -t, t)
     grid = np.linspace(-t, t, points)
-    best = -np.inf
     for _ in range(sweeps):
         for i in range(len(delta)):
             trial = np.repeat(delta[None], points + 1, axis=0)
@@ -105,9 +103,9 @@ def _coordinate_ascent(cl: ClosedLFT, delta: np.ndarray, t: float, near: complex
             lam = np.linalg.eigvals(cl.A_at(trial))
             re = lam[np.arange(len(trial)), _track(lam, np.full(len(trial), near))].real
             k = int(np.argmax(re))
-            delta, best = trial[k], re[k]
+            delta = trial[k]
             near = lam[k, _track(lam[k:k + 1], np.array([near]))[0]]
-    return delta, float(np.max(np.linalg.eigvals(cl.A_at(delta[None]))[0].real)), best
+    return delta, float(np.max(np.linalg.eigvals(cl.A_at(delta[None]))[0].real))
 
 
 def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8, rng=0, tol: float = 1e-4,
@@ -142,18 +140,18 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8
     ts = np.geomspace(0.02, top, levels)
     hit = None
     for i, t in enumerate(ts):
-        deltas, re, ab = _worst_vertices(cl, t, modes, start)
+        deltas, ab = _worst_vertices(cl, t, modes, start)
         if np.any(ab >= 0):
             hit = i
             break
     if hit is not None:
         lo, hi = (ts[hit - 1] if hit else 0.0), ts[hit]
-        deltas, re, ab = _worst_vertices(cl, hi, modes, start)
+        deltas, ab = _worst_vertices(cl, hi, modes, start)
         m = int(np.argmax(ab))
         d_hi = deltas[m]
         while hi - lo > tol * hi:
             mid = 0.5 * (lo + hi)
-            dm, _, abm = _worst_vertices(cl, mid, modes[m:m + 1], start[m:m + 1])
+            dm, abm = _worst_vertices(cl, mid, modes[m:m + 1], start[m:m + 1])
             if abm[0] >= 0:
                 hi, d_hi = mid, dm[0]
             else:
@@ -164,13 +162,13 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8
         lam = np.linalg.eigvals(cl.A_at(d_hi[None]))[0]
         near = lam[np.argmax(lam.real)]
         lo2, hi2, d2 = 0.5 * hi, hi, d_hi
-        dm, abm, _ = _coordinate_ascent(cl, d_hi * lo2 / hi, lo2, near)
+        dm, abm = _coordinate_ascent(cl, d_hi * lo2 / hi, lo2, near)
         if abm >= 0:
             hi2, d2 = lo2, dm
             lo2 = 0.0
         for _ in range(8):
             mid = 0.5 * (lo2 + hi2)
-            dm, abm, _ = _coordinate_ascent(cl, d2 * mid / hi2, mid, near)
+            dm, abm = _coordinate_ascent(cl, d2 * mid / hi2, mid, near)
             if abm >= 0:
                 hi2, d2 = mid, dm
             else:
