@@ -12,24 +12,88 @@ structural mode.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, fields
 from enum import Enum
 
 from robust_hsv.errors import InputError
 
-__all__ = ["Requirements", "Limits", "Finding", "FAIL", "WARN", "Level", "Verdict"]
+__all__ = ["Requirements", "Limits", "Finding", "SENSES", "FAIL", "WARN", "Level", "Verdict"]
 
 FAIL = "fail"   # the design does not stabilize every member
 WARN = "warn"   # stable, but a requirement is not met
 
 
+#: How a finding's value is held to its limit: '>=' a margin (at least the limit), '<=' a peak (at most).
+SENSES = (">=", "<=")
+
+
 @dataclass(frozen=True)
 class Finding:
-    """One thing a metric found wrong with a design: ``severity`` is FAIL or WARN, ``text`` one clause of a verdict."""
+    """One requirement a design misses, as a record: what, where, the number and its limit; ``text`` a verdict clause.
+
+    Attributes
+    ----------
+    metric : str
+        The metric that found it (``Metric.name``).
+    severity : {FAIL, WARN}
+    text : str
+        The clause of the verdict, made from the fields below (printed as is; nothing parses it).
+    requirement : str
+        A short stable id of the requirement missed ('gain_margin', 'elastic_stabilization',
+        'robust_structural', ...); default: the metric's name.
+    design : str or None
+        The design's name (the report fills it in when the metric leaves it out).
+    member : str or None
+        The member the number comes from (e.g. 'M6 a0=-1'), the worst one when several miss;
+        None for a design-level number.
+    mode : str or None
+        The mode or root branch concerned, named as pole labels are ('elastic 2', 'pitch', 'controller');
+        None when it does not apply.
+    value, limit : float
+        The number found (unrounded, as the metric computed it) and the requirement's threshold, in
+        ``units``; nan when the finding has no number.
+    units : str
+        'dB', 'deg', 'deg/s', '1/s', ... ('' for a dimensionless number).
+    sense : {'>=', '<='}
+        The requirement is ``value >= limit`` (a margin) or ``value <= limit`` (a peak).
+    """
 
     metric: str
     severity: str
     text: str
+    requirement: str = ""
+    design: str | None = None
+    member: str | None = None
+    mode: str | None = None
+    value: float = math.nan
+    limit: float = math.nan
+    units: str = ""
+    sense: str = ">="
+
+    def __post_init__(self):
+        if self.severity not in (FAIL, WARN):
+            raise InputError(f"Finding.severity must be {FAIL!r} or {WARN!r}, got {self.severity!r}")
+        if self.sense not in SENSES:
+            raise InputError(f"Finding.sense must be one of {SENSES}, got {self.sense!r}")
+        for k in ("value", "limit"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, numbers.Real):
+                raise InputError(f"Finding.{k} must be a number (nan for none), got {v!r}")
+            object.__setattr__(self, k, float(v))
+        if not self.requirement:
+            object.__setattr__(self, "requirement", self.metric)
+
+    @property
+    def shortfall(self) -> float:
+        """How far past its limit the value is, relative to the limit: (limit - value) / |limit| for a '>='
+        requirement, (value - limit) / |limit| for a '<=' one; inf past a zero limit, nan without a number."""
+        past = self.limit - self.value if self.sense == ">=" else self.value - self.limit
+        if math.isnan(past):
+            return math.nan
+        if self.limit == 0:
+            return math.inf if past > 0 else 0.0
+        return past / abs(self.limit)
 
 
 class Level(str, Enum):

@@ -3,7 +3,7 @@ its findings and its verdict."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from robust_hsv.requirements import FAIL, Limits, Requirements, Verdict
 
@@ -197,8 +197,9 @@ class ValidationReport:
 
     # ---------------------------------------------------------------- judgement
     def findings(self) -> list:
-        """Every metric's findings, FAIL first."""
-        out = [f for mt in self.metrics for f in mt.findings(self)]
+        """Every metric's findings (:class:`~robust_hsv.requirements.Finding`), FAIL first, each naming this design."""
+        name = getattr(self.design, "name", None)
+        out = [f if f.design is not None else replace(f, design=name) for mt in self.metrics for f in mt.findings(self)]
         return sorted(out, key=lambda f: f.severity != FAIL)
 
     def failures(self) -> list:

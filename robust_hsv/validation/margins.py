@@ -153,6 +153,16 @@ class LoopMargins:
     def exact_phase_margin_deg(self) -> float:
         return self.exact.phase_margin_deg if self.exact is not None else float("nan")
 
+    @property
+    def exact_gain_rise_db(self) -> float:
+        """The loop gain rise (dB, positive) that first drives the loop unstable (nan when unstable, inf: none)."""
+        return abs(self.exact.gain_up.value) if self.exact is not None else float("nan")
+
+    @property
+    def exact_gain_reduction_db(self) -> float:
+        """The loop gain reduction (dB, positive) that first drives the loop unstable (nan when unstable, inf: none)."""
+        return abs(self.exact.gain_down.value) if self.exact is not None else float("nan")
+
 
 def loop_grid(loop: BrokenLoop, ol_elastic=(), band: float = 0.15) -> np.ndarray:
     """The loop's frequency grid with every structural band sampled densely (161 points each)."""
