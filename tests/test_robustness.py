@@ -251,3 +251,56 @@ def test_one_parameter_margin_is_exact_against_a_dense_scan(fam):
         r = robust_margin(unc, d.controller_for(mach))
         assert r.lower == pytest.approx(k, rel=1e-8) and r.lower < first
         assert r.lower <= r.upper <= k * (1 + 1e-3) and r.notes["method"].startswith("one")
+
+
+def _shared_stiffness(wn=(1.0, 1.6), zeta=0.05, coupling=0.3):
+    """Two coupled oscillators whose stiffnesses move together: delta_1 scales both by 1 + 0.2 delta_1 (one
+    real scalar entering twice: a rank-two direction, a repeated block delta_1 I_2 of the LFT), delta_2 the
+    coupling by 1 + 0.5 delta_2. Two parameters: the box can be gridded finely from the definition."""
+    w1, w2 = wn
+    A0 = np.array([[0, 1, 0, 0], [-w1 ** 2, -2 * zeta * w1, coupling, 0], [0, 0, 0, 1],
+                   [-coupling, 0, -w2 ** 2, -2 * zeta * w2]], dtype=float)
+    M0 = np.block([[A0, np.array([[0.0], [1.0], [0.0], [0.5]])], [np.array([[0.0, 1.0, 0.0, 0.8]]), np.zeros((1, 1))]])
+    M1 = np.zeros((5, 5)); M1[1, 0] = -0.2 * w1 ** 2; M1[3, 2] = -0.2 * w2 ** 2
+    M2 = np.zeros((5, 5)); M2[1, 2] = 0.5 * coupling; M2[3, 0] = -0.5 * coupling
+    params = (RealParam("stiffness", 0.0, -1.0, 1.0), RealParam("coupling", 0.0, -1.0, 1.0))
+    return AffineModel(params, M0, (M1, M2), Signals(("x1", "v1", "x2", "v2"), ("u",), ("y",)))
+
+
+def test_repeated_scalar_margin_brackets_the_gridded_k_max():
+    """A repeated real scalar (rank two) with full-block D-G scalings: the interval brackets k_max found from
+    the definition on a 161 x 161 grid of the box scanned at 0.5 % steps, is decided (upper / lower <= 1.05),
+    and every grid point of the box at 0.999 lower is stable. (Bounding each repeated block as two
+    independent scalars gives [1.64, 2.13] here: undecided.)"""
+    unc = _shared_stiffness().lft()
+    assert unc.reps == (2, 2)   # each direction has rank two: both are repeated scalars
+    Kg = ct.ss([], [], [], [[-0.8]], inputs=["y"], outputs=["u"])
+    r = robust_margin(unc, Kg, k_search=20.0)
+    cl = lft_closed_loop(unc, Kg)
+    g = np.linspace(-1, 1, 161)
+    pts = np.array(np.meshgrid(g, g)).reshape(2, -1).T
+    assert np.max(np.linalg.eigvals(cl.A_at(0.999 * r.lower * pts)).real) < 0
+    k_grid = next(k for k in r.lower * 1.005 ** np.arange(1, 200)
+                  if np.max(np.linalg.eigvals(cl.A_at(k * pts)).real) >= 0)
+    assert r.lower <= k_grid and r.upper <= k_grid * 1.005
+    # 1.05: issue 22's "decided" criterion (robust_hsv/analysis/robust_margin.py, DECIDED_RATIO)
+    assert r.certified and r.ratio <= 1.05, (r.lower, r.upper)
+
+
+def test_full_block_scalings_do_not_depend_on_the_basis_of_a_repeated_block():
+    """delta I_2 commutes with any rotation Q of its two channels, so Z and Q Z Q^T have the same mu: the
+    full-block bound is the same for both (to the minimizer's tolerance) and at most the bound that treats
+    the two channels as independent scalars, which does depend on the basis."""
+    from robust_hsv.analysis.mu import dg_bound
+
+    rng = np.random.default_rng(3)
+    Z = rng.normal(size=(5, 5)) + 1j * rng.normal(size=(5, 5))
+    real = np.array([True, True, True, False, True])
+    reps = (2, 1, 1, 1)
+    Q = np.eye(5)
+    Q[:2, :2] = [[np.cos(0.7), -np.sin(0.7)], [np.sin(0.7), np.cos(0.7)]]
+    Zq = Q @ Z @ Q.T
+    full, full_q = dg_bound(Z, real, reps=reps)[0], dg_bound(Zq, real, reps=reps)[0]
+    assert full == pytest.approx(full_q, rel=1e-4)
+    assert full <= dg_bound(Z, real)[0] * (1 + 1e-6)
+    assert full <= dg_bound(Zq, real)[0] * (1 + 1e-6)

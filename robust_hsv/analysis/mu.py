@@ -2,8 +2,9 @@
 
 ``1 / sup_w mu_ub(N(jw))``, N the closed loop seen by Delta, is a lower bound on the robust stability margin
 k_max. mu_ub is the D-G scaled upper bound (Fan, Tits and Doyle), minimized here (:func:`dg_bound`; slycot's
-ab13md with ``solver='ab13md'``). A repeated delta_i I_r is bounded as r independent real scalars (a larger
-set, so still a valid bound).
+ab13md with ``solver='ab13md'``). A repeated real scalar delta_i I_r gets full r x r D and G scaling blocks
+(the commutant of delta_i I_r), not the diagonal ones of r independent scalars: the bound of r independent
+scalars is valid too, but looser, and depends on the basis its r channels are written in.
 
 The supremum is over every frequency, not a grid: :func:`mu_lower_margin` chains D-G certificates from w = 0
 to infinity, each proving a whole frequency interval through the Hamiltonian of its frequency-domain
@@ -85,37 +86,133 @@ def scaled_norm_bound(Z: np.ndarray, iters: int = 30):
     return np.linalg.norm(Zs, ord=2, axis=(-2, -1)), d
 
 
+def _scaling_matrices(d, ghat):
+    """(T, Ghat) as matrices: a vector d is diag(d) and a vector ghat diag(ghat) (scalar blocks)."""
+    d, ghat = np.asarray(d), np.asarray(ghat)
+    T = np.diag(d).astype(complex) if d.ndim == 1 else d.astype(complex)
+    G = np.diag(ghat).astype(complex) if ghat.ndim == 1 else ghat.astype(complex)
+    return T, G
+
+
 def certificate_bound(Z: np.ndarray, d: np.ndarray, ghat: np.ndarray) -> np.ndarray:
     """The mu upper bound that one (D, G) scaling certifies for each matrix of a stack (Fan, Tits and Doyle 1991).
 
-    mu(Z) <= beta whenever Z^H D^2 Z + j (G Z - Z^H G) - beta^2 D^2 <= 0 for a
-    positive diagonal D = diag(d) and a real diagonal G, zero on the complex
-    blocks. In the scaled form Y = D Z D^-1, Ghat = D^-1 G D^-1 this is
-    beta^2 = lambda_max(Y^H Y + j (Ghat Y - Y^H Ghat)), which is how it is
-    computed (no D^2 that could span 30 orders of magnitude).
+    mu(Z) <= beta whenever Z^H D Z + j (G Z - Z^H G) - beta^2 D <= 0 for a
+    positive definite D and a Hermitian G that commute with Delta (G zero on
+    the complex blocks). In the scaled form Y = T Z T^-1 with D = T^H T and
+    Ghat = T^-H G T^-1 this is beta^2 = lambda_max(Y^H Y + j (Ghat Y - Y^H Ghat)),
+    which is how it is computed (no D that could span 30 orders of magnitude).
+
+    ``d`` and ``ghat`` are vectors where every block is a scalar (T = diag(d), Ghat = diag(ghat)), or m x m
+    matrices, block diagonal over Delta's blocks (a repeated scalar delta_i I_r has a full r x r block of
+    each: :func:`dg_bound` with ``reps``).
     """
-    Y = d[:, None] * Z / d[None, :]
-    Yh = np.conj(np.swapaxes(Y, -1, -2))
-    M = Yh @ Y + 1j * (ghat[:, None] * Y - Yh * ghat[None, :])
+    if np.ndim(d) == 1 and np.ndim(ghat) == 1:
+        Y = d[:, None] * Z / d[None, :]
+        Yh = np.conj(np.swapaxes(Y, -1, -2))
+        M = Yh @ Y + 1j * (ghat[:, None] * Y - Yh * ghat[None, :])
+    else:
+        T, G = _scaling_matrices(d, ghat)
+        Y = T @ Z @ np.linalg.inv(T)
+        Yh = np.conj(np.swapaxes(Y, -1, -2))
+        M = Yh @ Y + 1j * (G @ Y - Yh @ G)
     M = 0.5 * (M + np.conj(np.swapaxes(M, -1, -2)))
     return np.sqrt(np.maximum(np.linalg.eigvalsh(M)[..., -1], 0.0))
 
 
-def _dg_value_grad(p: np.ndarray, Z: np.ndarray, real: np.ndarray, smooth: float = 0.0):
-    """beta^2 of :func:`certificate_bound` at p = (log d, ghat on the real blocks), and its gradient.
+@dataclass(frozen=True)
+class _Blocks:
+    """Where the free entries of (T, Ghat) sit for Delta's block structure, and the parameter vector's layout.
+
+    p = (log of T's diagonal (m), Re and Im of T's strictly lower entries inside each block, Ghat's diagonal on
+    the real channels, Re and Im of Ghat's strictly upper entries inside each real block). T is lower
+    triangular inside each block with a positive diagonal (D = T^H T is any positive definite matrix of the
+    block's commutant); Ghat is Hermitian. With every block a scalar, p = (log d, ghat on the real channels).
+    """
+
+    m: int
+    real: np.ndarray
+    lo: tuple        # (rows, cols) of T's free strictly lower entries
+    up: tuple        # (rows, cols) of Ghat's free strictly upper entries (real blocks)
+
+    @classmethod
+    def of(cls, real, reps=None) -> "_Blocks":
+        real = np.asarray(real, dtype=bool)
+        m = real.size
+        reps = (1,) * m if reps is None else tuple(int(r) for r in reps)
+        if sum(reps) != m:
+            raise InputError(f"reps={reps!r}: the block sizes must add up to the {m} channels of Z")
+        lo_r, lo_c, up_r, up_c = [], [], [], []
+        start = 0
+        for r in reps:
+            for i in range(start, start + r):
+                for j in range(start, i):
+                    lo_r.append(i)
+                    lo_c.append(j)
+                    if real[i] and real[j]:
+                        up_r.append(j)
+                        up_c.append(i)
+            start += r
+        return cls(m, real, (np.array(lo_r, int), np.array(lo_c, int)), (np.array(up_r, int), np.array(up_c, int)))
+
+    @property
+    def scalar(self) -> bool:
+        return self.lo[0].size == 0
+
+    def unpack(self, p):
+        m, nl, nr, nu = self.m, self.lo[0].size, int(self.real.sum()), self.up[0].size
+        logd = p[:m]
+        T = np.diag(np.exp(logd)).astype(complex)
+        T[self.lo] = p[m:m + nl] + 1j * p[m + nl:m + 2 * nl]
+        G = np.zeros((m, m), dtype=complex)
+        o = m + 2 * nl
+        G[np.flatnonzero(self.real), np.flatnonzero(self.real)] = p[o:o + nr]
+        g = p[o + nr:o + nr + nu] + 1j * p[o + nr + nu:o + nr + 2 * nu]
+        G[self.up] = g
+        G[self.up[1], self.up[0]] = np.conj(g)
+        return T, G
+
+    def pack(self, d, ghat):
+        T, G = _scaling_matrices(d, ghat)
+        dd = np.real(np.diag(T))
+        return np.concatenate([np.log(dd), T[self.lo].real, T[self.lo].imag, np.real(np.diag(G))[self.real],
+                               G[self.up].real, G[self.up].imag])
+
+    def grad(self, T, Y, G, V, w):
+        """The gradient in p of sum_i w_i lambda_i (eigenvectors V of M, weights w): see :func:`_dg_value_grad`."""
+        a = Y @ V
+        q = a - 1j * (G @ V)
+        s = Y.conj().T @ q
+        W = (a * w) @ q.conj().T - (V * w) @ s.conj().T
+        P = np.linalg.solve(T, W)                     # d f = 2 Re tr(dT P)
+        Hm = (np.conj(V) * w) @ a.T                   # Hm_kl = sum_i w_i conj(v_ki) a_li
+        gd = 2.0 * np.real(np.diag(T) * np.diag(P))
+        pl = P[self.lo[1], self.lo[0]]
+        gl_re, gl_im = 2.0 * pl.real, -2.0 * pl.imag
+        gg = -2.0 * np.imag(np.diag(Hm))[self.real]
+        hu, hl = Hm[self.up], Hm[self.up[1], self.up[0]]
+        return np.concatenate([gd, gl_re, gl_im, gg, -2.0 * np.imag(hu + hl), -2.0 * np.real(hu - hl)])
+
+
+def _dg_value_grad(p: np.ndarray, Z: np.ndarray, blocks: "_Blocks", smooth: float = 0.0):
+    """beta^2 of :func:`certificate_bound` at p (the layout of :class:`_Blocks`), and its gradient.
 
     With ``smooth`` > 0, the log-sum-exp ``smooth * log sum exp(lambda_i / smooth)`` of all eigenvalues
-    instead of the largest (a smooth function above it, within ``smooth * log m``). The gradient of each
-    eigenvalue at its eigenvector v: with Y = D Z D^-1, a = Y v, q = a - j Ghat v,
-    d/d(log d_i) = 2 Re(conj(q_i) a_i - conj((Y^H q)_i) v_i) and d/d(ghat_i) = -2 Im(conj(v_i) a_i).
+    instead of the largest (a smooth function above it, within ``smooth * log m``). The gradient of an
+    eigenvalue at its eigenvector v: with Y = T Z T^-1, a = Y v, q = a - j Ghat v, s = Y^H q, a change dT
+    moves it by 2 Re tr(dT T^-1 (a q^H - v s^H)), and a change dGhat by -2 Im(v^H dGhat a) (for diagonal T
+    = diag(d): d/d(log d_i) = 2 Re(conj(q_i) a_i - conj(s_i) v_i), d/d(ghat_i) = -2 Im(conj(v_i) a_i)).
     """
-    m = Z.shape[0]
-    d = np.exp(p[:m])
-    gh = np.zeros(m)
-    gh[real] = p[m:]
-    Y = d[:, None] * Z / d[None, :]
-    Yh = Y.conj().T
-    M = Yh @ Y + 1j * (gh[:, None] * Y - Yh * gh[None, :])
+    T, G = blocks.unpack(p)
+    if blocks.scalar:   # diagonal T and Ghat: elementwise
+        d, gh = np.real(np.diag(T)), np.real(np.diag(G))
+        Y = d[:, None] * Z / d[None, :]
+        Yh = Y.conj().T
+        M = Yh @ Y + 1j * (gh[:, None] * Y - Yh * gh[None, :])
+    else:
+        Y = T @ Z @ np.linalg.inv(T)
+        Yh = Y.conj().T
+        M = Yh @ Y + 1j * (G @ Y - Yh @ G)
     lam, V = np.linalg.eigh(0.5 * (M + M.conj().T))
     if smooth > 0:
         e = np.exp((lam - lam[-1]) / smooth)
@@ -123,15 +220,11 @@ def _dg_value_grad(p: np.ndarray, Z: np.ndarray, real: np.ndarray, smooth: float
         f = lam[-1] + smooth * np.log(e.sum())
     else:
         V, w, f = V[:, -1:], np.ones(1), lam[-1]
-    a = Y @ V
-    q = a - 1j * gh[:, None] * V
-    gx = 2.0 * np.real((np.conj(q) * a - np.conj(Yh @ q) * V) @ w)
-    gg = -2.0 * np.imag((np.conj(V) * a) @ w)
-    return float(f), np.concatenate([gx, gg[real]])
+    return float(f), blocks.grad(T, Y, G, V, w)
 
 
-def dg_bound(Z: np.ndarray, real, d0=None, ghat0=None, *, maxiter: int = 100):
-    """The mixed real/complex mu upper bound of one matrix over scalar blocks: (beta, d, ghat).
+def dg_bound(Z: np.ndarray, real, d0=None, ghat0=None, *, maxiter: int = 100, reps=None):
+    """The mixed real/complex mu upper bound of one matrix: (beta, d, ghat).
 
     Minimizes the Fan-Tits-Doyle certificate (:func:`certificate_bound`) over
     D > 0 and G from (d0, ghat0) (default: no scaling): BFGS with exact
@@ -149,35 +242,54 @@ def dg_bound(Z: np.ndarray, real, d0=None, ghat0=None, *, maxiter: int = 100):
     ----------
     Z : (m, m) complex array
     real : (m,) bool array
-        Which scalar blocks are real (the others are complex).
-    d0, ghat0 : (m,) arrays, optional
-        A start (a certificate of a nearby frequency, or an Osborne balancing).
+        Which channels are real (the others are complex).
+    d0, ghat0 : arrays, optional
+        A start (a certificate of a nearby frequency, or an Osborne balancing): vectors (diagonal scalings) or
+        m x m matrices as :func:`certificate_bound` takes them.
+    reps : sequence of int, optional
+        Delta's block sizes over the channels: a real block of size r is one real scalar repeated r times
+        (delta_i I_r), whose D and G scalings are full r x r blocks -- tighter than bounding it as r
+        independent scalars, and independent of the basis the r channels are written in. Default: every
+        channel its own scalar.
+
+    Returns
+    -------
+    beta : float
+        The bound the returned scaling certifies.
+    d, ghat : arrays
+        Vectors where every block is a scalar; else T and Ghat, m x m block diagonal (the scaled form of
+        :func:`certificate_bound`).
     """
     Z = np.asarray(Z, dtype=complex)
-    real = np.asarray(real, dtype=bool)
+    blocks = _Blocks.of(real, reps)
     m = Z.shape[0]
-    d0 = np.ones(m) if d0 is None else np.asarray(d0, dtype=float)
-    ghat0 = np.zeros(m) if ghat0 is None else np.asarray(ghat0, dtype=float)
-    p = np.concatenate([np.log(d0), ghat0[real]])
-    best_f, best_p = _dg_value_grad(p, Z, real)[0], p
+    d0 = np.ones(m) if d0 is None else np.asarray(d0)
+    ghat0 = np.zeros(m) if ghat0 is None else np.asarray(ghat0)
+    p = blocks.pack(d0, ghat0)
+    best_f, best_p = _dg_value_grad(p, Z, blocks)[0], p
     opts = {"maxiter": maxiter, "gtol": 1e-10}
-    for level in (1e-2, 1e-3, 1e-4, 0.0):
-        r = minimize(_dg_value_grad, best_p, args=(Z, real, level * best_f), jac=True, method="BFGS", options=opts)
-        f = _dg_value_grad(r.x, Z, real)[0] if level else r.fun
-        if np.isfinite(f) and f < best_f:
-            best_f, best_p = f, r.x
-    d = np.exp(best_p[:m] - np.mean(best_p[:m]))   # a common factor in d changes nothing (nor ghat)
-    gh = np.zeros(m)
-    gh[real] = best_p[m:]
-    return float(certificate_bound(Z[None], d, gh)[0]), d, gh
+    with np.errstate(over="ignore", invalid="ignore"):   # a line search's trial step may overflow: not kept
+        for level in (1e-2, 1e-3, 1e-4, 0.0):
+            r = minimize(_dg_value_grad, best_p, args=(Z, blocks, level * best_f), jac=True, method="BFGS",
+                         options=opts)
+            f = _dg_value_grad(r.x, Z, blocks)[0] if level else r.fun
+            if np.isfinite(f) and f < best_f:
+                best_f, best_p = f, r.x
+    T, G = blocks.unpack(best_p)
+    T = T / np.exp(np.mean(best_p[:m]))   # a common factor in T changes nothing (nor Ghat)
+    if blocks.scalar:
+        d, gh = np.real(np.diag(T)), np.real(np.diag(G))
+        return float(certificate_bound(Z[None], d, gh)[0]), d, gh
+    return float(certificate_bound(Z[None], T, G)[0]), T, G
 
 
 @dataclass(frozen=True)
 class Coverage:
     """One D-G certificate and the frequency interval it proves: mu(N(jw)) < beta for every w in (low, high).
 
-    ``d, ghat`` are the scalings in the scaled form of :func:`certificate_bound`; ``at_rad_s`` is where they
-    were minimized (the interval holds it).
+    ``d, ghat`` are the scalings in the scaled form of :func:`certificate_bound` (vectors for scalar blocks,
+    block-diagonal matrices T and Ghat where a real scalar is repeated); ``at_rad_s`` is where they were
+    minimized (the interval holds it).
     """
 
     low: float
@@ -243,10 +355,11 @@ def certificate_crossings(sys_z, d, ghat, beta, *, rtol: float = 1e-5) -> np.nda
     """
     A, B, C, D = sys_z
     m = len(d)
-    Cy = d[:, None] * C
-    By = B / d[None, :]
-    Dy = d[:, None] * D / d[None, :]
-    G = np.diag(np.asarray(ghat, dtype=float)).astype(complex)
+    T, G = _scaling_matrices(d, ghat)
+    Ti = np.linalg.inv(T)
+    Cy = T @ C
+    By = B @ Ti
+    Dy = T @ D @ Ti
     P = Cy.conj().T @ Cy
     S = Cy.conj().T @ (Dy - 1j * G)
     R = Dy.conj().T @ Dy - 1j * Dy.conj().T @ G + 1j * G @ Dy - beta ** 2 * np.eye(m)
@@ -265,7 +378,13 @@ def _N_at(cl: ClosedLFT, w: float) -> np.ndarray:
     return cl.Cz @ np.linalg.solve(1j * w * np.eye(n) - cl.A, cl.Bw) + cl.Dzw
 
 
-def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm):
+def _valid_scaling(d, gh) -> bool:
+    """Finite, with a positive diagonal (T's, or d itself)."""
+    diag = np.diag(d) if np.ndim(d) == 2 else d
+    return bool(np.all(np.isfinite(d)) and np.all(np.isfinite(gh)) and np.all(np.real(diag) > 0))
+
+
+def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None):
     """A certificate at frequency w: (mu it proves at w, d, ghat, beta, crossings), or None where none could be
     built. From the last certificate (``warm``, a few iterations) when that already proves w with room, else
     minimized from w's own Osborne balancing."""
@@ -273,14 +392,14 @@ def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm):
     d_osb, no_g = scaled_norm_bound(Z[None])[1][0], np.zeros(len(real))
     tries = []
     if warm is not None:
-        tries.append(lambda: dg_bound(Z, real, warm[0], warm[1], maxiter=15))
-    tries.append(lambda: dg_bound(Z, real, d_osb))
+        tries.append(lambda: dg_bound(Z, real, warm[0], warm[1], maxiter=15, reps=reps))
+    tries.append(lambda: dg_bound(Z, real, d_osb, reps=reps))
     # a plain D scaling (Osborne's) still certifies where a channel mu does not see drives G out of range
     tries.append(lambda: (float(certificate_bound(Z[None], d_osb, no_g)[0]), d_osb, no_g))
     for k, attempt in enumerate(tries):
         try:
             mu, d, gh = attempt()
-            if not (np.all(np.isfinite(d)) and np.all(d > 0) and np.all(np.isfinite(gh))):
+            if not _valid_scaling(d, gh):
                 continue
             if warm is not None and k == 0 and mu * (1.0 + slack) > beta:
                 continue   # the warm start does not prove w with room: minimize properly
@@ -293,7 +412,7 @@ def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm):
     return None
 
 
-def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, max_steps: int):
+def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, max_steps: int, reps=None):
     """Certificates from w = 0 upwards until one holds to infinity, each interval overlapping the last.
 
     A certificate at w_i proves mu < beta on the interval (low, high) around w_i between the frequencies
@@ -309,7 +428,7 @@ def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, m
     reach, out, steps, top, w_top, warm, jump = 0.0, [], 0, 0.0, float("nan"), None, 0.0
     while steps < max_steps:
         w = reach * (1.0 + jump) if reach > 0 else 0.0
-        got = _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm)
+        got = _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps)
         steps += 1
         if got is None:
             return beta, tuple(out), False, steps, top, w_top
@@ -372,6 +491,8 @@ def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.0, extra_freqs=(), 
     Z = complex_companion(N, complex_eps)
     nblock, itype = mu_structure(N.shape[1], complex_eps)
     real = itype == 1
+    # a repeated real scalar gets full-block D and G scalings (the complex companions stay scalars)
+    reps = tuple(cl.reps) if complex_eps <= 0 else None
     bound, d_osb = scaled_norm_bound(Z)
     done = np.zeros(grid.size, dtype=bool)
     peak, w_peak, calls = 0.0, float("nan"), 0
@@ -382,25 +503,25 @@ def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.0, extra_freqs=(), 
             break
         if solver == "ab13md":
             mu, d, gh = ab13md_bound(Z[i], nblock, itype)
-            if np.all(d > 0):
+            if _valid_scaling(d, gh):
                 mu = max(mu, float(certificate_bound(Z[i:i + 1], d, gh)[0]))  # never below what it proves
         else:
             # from this point's own Osborne balancing: measured tighter at the peak than a start from the
             # certificate of another frequency (which can sit where the largest eigenvalue is multiple)
-            mu, d, gh = dg_bound(Z[i], real, d_osb[i])
+            mu, d, gh = dg_bound(Z[i], real, d_osb[i], reps=reps)
         calls += 1
         mu = min(mu, bound[i])   # both are proven bounds
         done[i] = True
         bound[i] = mu
         if mu > peak:
             peak, w_peak = mu, float(grid[i])
-        if np.all(d > 0):
+        if _valid_scaling(d, gh):
             # the certificate bounds every other point; only those still above the peak can matter again
             live = np.flatnonzero(~done & (bound > peak))
             if live.size:
                 bound[live] = np.minimum(bound[live], certificate_bound(Z[live], d, gh))
     beta, intervals, complete, steps, top, w_top = _cover(cl, max(peak, floor, beta_min) * (1.0 + slack), real,
-                                                          complex_eps, slack, max_steps)
+                                                          complex_eps, slack, max_steps, reps)
     if top > peak:
         w_peak = w_top
     return MuBound(float(beta), w_peak, complete, intervals, int(grid.size), calls + steps)
