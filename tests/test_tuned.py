@@ -169,6 +169,11 @@ def test_impossible_targets_are_reported_not_raised(m10):
     ({"schedule": "mach", "mach_starts": {"6": {"kp": 7.0}}}, "not a parameter"),
     ({"schedule": "mach", "gains": {"k_theta": [6, 2, 12]}, "mach_starts": {"6": {"k_theta": 20.0}}}, "within"),
     ({"schedule": "mach", "mach_starts": {"six": {}}}, "not a Mach number"),
+    ({"robust": {"iterations": 2}}, "robust.k"),
+    ({"robust": {"k": 1.2, "tries": 2}}, "robust takes"),
+    ({"robust": {"k": 1.2, "min_damping": 1.5}}, "robust.min_damping"),
+    ({"robust": {"k": 1.2, "iterations": 0}}, "robust.iterations"),
+    ({"robust": {"k": 1.2, "points": [{"mach": 10}]}}, "robust.points[1]"),
 ])
 def test_bad_specs_are_refused_when_built(bad, words):
     with pytest.raises(SynthesisInputError, match="tuned spec") as e:
@@ -404,3 +409,60 @@ def dataclasses_replace(obj, **kw):
     import dataclasses
 
     return dataclasses.replace(obj, **kw)
+
+
+def test_robust_point_is_held_to_stability_like_a_member(m10):
+    """A plant added by robust tuning is judged on its closed-loop poles alone, by the members' rule: the
+    member itself added as a point with the members' damping target gives the member's pole shortfall; a
+    point of the structural set scaled far out, where the loop is unstable, a positive one."""
+    from robust_hsv.analysis.closed_lft import lft_closed_loop
+    from robust_hsv.analysis.robust_margin import destabilizing_delta
+    from robust_hsv.uncertainty import structural_set
+
+    fam = rh.family(machs=[10], sensor_stations=[735.0])
+    spec = TunedSpec(**BASE)
+    prob = TuningProblem(fam, spec)
+    vals = prob.values()
+    m = fam[2]
+    prob.add_point("copy", m.sys, prob.targets["min_damping"])
+    out = prob.evaluate(vals, exact=False)
+    assert out[("copy", "robust_poles")] == pytest.approx(out[(m.name, "poles")], rel=1e-12)
+    # the smallest destabilizing point of the structural set, at 1.5 times its size: unstable there
+    model = structural_set(fam, 10.0, frequency_pct=10, damping_pct=50)
+    K = controller_from_values(spec, vals)
+    t, delta, _ = destabilizing_delta(lft_closed_loop(model.with_outputs(K.input_labels).lft(), K), k_max=10.0)
+    assert delta is not None
+    prob.add_point("far", model.at(1.5 * delta, extrapolate=True), 0.002)
+    assert prob.evaluate(vals, exact=False)[("far", "robust_poles")] > 0
+    with pytest.raises(SynthesisInputError, match="robust point bad"):
+        prob.add_point("bad", model.with_outputs(["wing_pos"]).nominal(), 0.002)   # no gyro at 735 in
+
+
+def test_robust_tuning_adds_worst_points_until_the_search_finds_none(m10):
+    """Rounds on two members: the analysis of round 0 finds the structural set's worst plant in the k box,
+    the tuner adds it; the design's shortfall for each added point is that of the point's own closed loop
+    with the final controller, computed here from its eigenvalues (positive exactly where a pole has less
+    than min_damping); the loop ends when a round finds nothing, or after its rounds."""
+    from robust_hsv.analysis.loops import closed_loop
+    from robust_hsv.uncertainty import structural_set
+
+    fam = rh.family(machs=[10], sensor_stations=[735.0])
+    spec = TunedSpec(**{**BASE, "gains": {"k_theta": [6.0, 1.0, 20.0], "k_q": [2.0, 0.3, 8.0]}},
+                     members=((10.0, 2.0), (10.0, -1.0)), max_evaluations=60,
+                     robust={"k": 2.0, "iterations": 2, "max_evaluations": 60})
+    d = design_tuned(fam, spec)
+    r = d.diagnostics["robust"]
+    assert r["k"] == 2.0 and [it["round"] for it in r["iterations"]] == list(range(len(r["iterations"])))
+    assert r["iterations"][0]["found"] and r["points"]
+    model = structural_set(fam, 10.0, frequency_pct=10, damping_pct=50)
+    names = [p.name for p in model.params]
+    zmin = spec.robust["min_damping"]
+    worst = -np.inf
+    for pt in r["points"]:
+        delta = np.array([pt["delta"].get(n, 0.0) for n in names])
+        assert np.max(np.abs(delta)) == pytest.approx(2.0)   # pushed out to the k box
+        lam = np.linalg.eigvals(closed_loop(model.at(delta, extrapolate=True), d.controller).A)
+        worst = max(worst, np.max((-lam.real - zmin * np.abs(lam)) * -1 / (zmin * np.abs(lam))))
+    assert d.diagnostics["shortfalls"]["robust_poles"] == pytest.approx(max(worst, -1.0), rel=1e-6)
+    assert r["converged"] == (not r["iterations"][-1]["found"])
+    assert r["converged"] or len(r["iterations"]) == 3

@@ -18,7 +18,9 @@ from robust_hsv.uncertainty.affine import (
     add_elastic_frequency,
     add_propulsive_gain,
     affine_from_family,
+    alpha0_set,
     fit_affine,
+    structural_set,
     uncertain_plant,
 )
 from robust_hsv.uncertainty.lft import UncertainLFT, lft
@@ -26,7 +28,7 @@ from robust_hsv.uncertainty.params import RealParam
 from robust_hsv.uncertainty.polytope import HullCheck, MultiPolytope, Polytope, polytope
 
 __all__ = [
-    "RealParam", "AffineModel", "fit_affine", "affine_from_family", "uncertain_plant",
+    "RealParam", "AffineModel", "fit_affine", "affine_from_family", "uncertain_plant", "alpha0_set", "structural_set",
     "add_elastic_frequency", "add_elastic_damping", "add_actuator_bandwidth", "add_propulsive_gain",
     "UncertainLFT", "lft", "Polytope", "MultiPolytope", "HullCheck", "polytope",
 ]

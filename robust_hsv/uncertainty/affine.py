@@ -27,7 +27,7 @@ from itertools import product
 
 import numpy as np
 
-from robust_hsv.model.data import N_MODES
+from robust_hsv.model.data import N_MODES, load_plant_data
 from robust_hsv.errors import InputError
 from robust_hsv.model.layout import N_STATES, state_index
 from robust_hsv.uncertainty.params import RealParam, check_k, check_delta, check_unique, sample_deltas  # noqa: F401 (re-exported)
@@ -45,6 +45,8 @@ __all__ = [
     "add_propulsive_gain",
     "uncertain_plant",
     "check_delta",
+    "alpha0_set",
+    "structural_set",
 ]
 
 
@@ -352,3 +354,54 @@ def uncertain_plant(fam, mach=None, *, elastic_frequency_pct=None, elastic_dampi
     if propulsive_gain_pct is not None:
         model = add_propulsive_gain(model, propulsive_gain_pct)
     return model
+
+
+class _MachMembers(list):
+    """Members of one Mach number that answer like a Family (affine_from_family needs the plant data)."""
+
+    def __init__(self, members, data=None):
+        super().__init__(members)
+        if data is None:
+            data = load_plant_data()
+            if data.identity != self[0].data_identity:
+                raise InputError("the members come from other plant data than the default: pass the Family itself "
+                                 "(or its data=)")
+        self.data = data
+
+
+def _mach_members(members, mach, data):
+    sub = [m for m in members if m.mach == float(mach)]
+    if not sub:
+        raise InputError(f"no member at Mach {mach:g}; the members are at Mach {sorted({m.mach for m in members})}")
+    return _MachMembers(sub, data if data is not None else getattr(members, "data", None))
+
+
+def alpha0_set(members, mach: float, *, data=None) -> AffineModel:
+    """The affine model of one Mach number's alpha0 spread (:func:`affine_from_family` on its members).
+
+    ``members`` may be a Family or any sequence of Members; ``data`` their plant data (default the family's
+    own, else the repository's).
+    """
+    return affine_from_family(_mach_members(members, mach, data), float(mach))
+
+
+def structural_set(members, mach: float, *, frequency_pct, damping_pct, data=None) -> AffineModel:
+    """The structural-mode uncertainty of one Mach number: its members' alpha0 spread together with every
+    elastic mode's frequency +-``frequency_pct`` and damping +-``damping_pct``, all at once.
+
+    What the validation's structural robust margin is computed over (:class:`~robust_hsv.requirements.Requirements`
+    ``structural_frequency_pct`` / ``structural_damping_pct``), and what robust tuning searches for worst
+    cases. The damping parameter scales the 2 zeta omega entry of each mode, independently of its frequency
+    parameter (so zeta itself spans (1 -+ damping_pct) / (1 +- frequency_pct) of its nominal).
+
+    Parameters
+    ----------
+    members : Family or sequence of Members
+        Those at ``mach`` are used (two alpha0 values at least).
+    mach : float
+    frequency_pct, damping_pct : float or None
+    data : PlantData, optional
+        The members' plant data; default the family's own (``members.data``), else the repository's.
+    """
+    return uncertain_plant(_mach_members(members, mach, data), float(mach), elastic_frequency_pct=frequency_pct,
+                           elastic_damping_pct=damping_pct)

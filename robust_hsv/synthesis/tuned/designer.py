@@ -17,6 +17,7 @@ from robust_hsv.synthesis.design import Design, DesignModelInfo, Status
 from robust_hsv.synthesis.tuned.spec import FLAGS, TunedSpec
 from robust_hsv.synthesis.tuned.structure import controller_from_values
 from robust_hsv.synthesis.tuned.objective import TuningProblem
+from robust_hsv.synthesis.tuned.robust import robust_tune
 from robust_hsv.analysis.loops import closed_loop
 from robust_hsv.analysis.norms import hinf_norm
 from robust_hsv.errors import MissingDependencyError
@@ -87,6 +88,11 @@ def _local_search(args):
     return float(prob.shortfalls(x).max()), x, label, prob.evaluations - start
 
 
+def _one_search(prob: TuningProblem, x0, budget: int):
+    """One SLSQP search from ``x0`` with ``budget`` evaluations: (x, worst shortfall)."""
+    return _slsqp(prob, x0, budget)
+
+
 def _search(prob: TuningProblem, spec: TunedSpec, diag: dict, executor=None):
     """Local searches from the start values and seeded random starts; the best by worst shortfall.
 
@@ -149,7 +155,7 @@ def design_tuned(members, spec: TunedSpec, *, executor=None) -> Design:
     ident = ms[0].data_identity
     groups = ([[m for m in ms if m.mach == mach] for mach in sorted({m.mach for m in ms})]
               if spec.schedule == "mach" else [ms])
-    runs = [_tune(g, spec, executor) for g in groups]
+    runs = [_tune(g, spec, executor, members) for g in groups]
     if spec.schedule == "mach":
         diag = {f"mach_{g[0].mach:g}": d for g, (_, d) in zip(groups, runs)}
         for k in ("build_time_s", "solve_time_s"):
@@ -179,8 +185,10 @@ def design_tuned(members, spec: TunedSpec, *, executor=None) -> Design:
                   schedule=schedule)
 
 
-def _tune(ms, spec: TunedSpec, executor=None):
-    """Tune the spec's structure over the members ``ms``: (parameter values, diagnostics)."""
+def _tune(ms, spec: TunedSpec, executor=None, family=None):
+    """Tune the spec's structure over the members ``ms``: (parameter values, diagnostics). ``family``: every
+    member given (robust tuning's structural set is the alpha0 spread of all of them at ``ms``' Mach numbers,
+    as the validation's is, not only of those tuned over)."""
     diag = {}
     t0 = time.perf_counter()
     starts = {}
@@ -191,6 +199,10 @@ def _tune(ms, spec: TunedSpec, executor=None):
     diag["targets"] = dict(prob.targets)
     t1 = time.perf_counter()
     x, f, _ = _search(prob, spec, diag, executor)
+    if spec.robust:
+        machs = {m.mach for m in ms}
+        x, diag["robust"] = robust_tune(prob, spec, [m for m in family if m.mach in machs], x, _one_search,
+                                        data=getattr(family, "data", None))
     diag["solve_time_s"] = time.perf_counter() - t1
     vals = prob.values(x)
     short = prob.evaluate(vals)

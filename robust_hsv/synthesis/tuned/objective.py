@@ -64,11 +64,32 @@ def _crossings(w, L):
     return (i, gw, pm, lag), (j, pw, gm)
 
 
+@dataclass
+class _Point:
+    """A plant of the uncertainty set added by robust tuning: held to closed-loop stability with damping."""
+
+    name: str
+    A: np.ndarray
+    B: np.ndarray
+    Cy: np.ndarray
+    Dy: np.ndarray
+    min_damping: float
+
+
+def _pole_shortfall(s: np.ndarray, zmin: float) -> float:
+    """> 0: a pole short of the damping ``zmin`` (> 1/zmin for an unstable real pole, however slow)."""
+    mag = np.abs(s)
+    dist = -s.real - zmin * mag
+    return float(max(np.max(-dist / (zmin * mag + 1e-12)), -1.0))
+
+
 class TuningProblem:
     """The tuning objective of a :class:`TunedSpec` over a set of members.
 
     ``evaluate(values)`` returns every normalized shortfall by member and requirement;
     ``objective(x)`` is the scalar the optimizer sees (x: the free parameters, scaled to [0, 1]).
+    Robust tuning adds plants of the uncertainty set (:meth:`add_point`), each held to closed-loop stability
+    with a damping of at least its own ``min_damping`` (key ``(name, 'robust_poles')``).
     """
 
     def __init__(self, members, spec: TunedSpec, requirements=None, *, starts=None):
@@ -120,7 +141,23 @@ class TuningProblem:
             raise SynthesisInputError(f"tuned spec {spec.name!r}: the design set is empty")
         self.targets.setdefault("min_damping", ol_min)  # default: the open-loop minimum elastic damping
         self._stacks = tuple(np.stack([getattr(m, k) for m in self.members]) for k in ("A", "B", "Cy", "Dy"))
+        self.points = []
+        self._point_stacks = None
         self.evaluations = 0
+        self._cache = None
+
+    def add_point(self, name: str, sys, min_damping: float):
+        """Hold the plant ``sys`` (a ``control.StateSpace`` with the spec's signals among its outputs, e.g. a
+        point of the structural set) to closed-loop stability with damping ``min_damping`` from now on."""
+        try:
+            Cy, Dy = measurement_matrices(sys, list(self.spec.signals()))
+        except InputError as exc:
+            raise SynthesisInputError(f"tuned spec {self.spec.name!r}: robust point {name}: {exc}") from None
+        if sys.A.shape != self.members[0].A.shape:
+            raise SynthesisInputError(f"tuned spec {self.spec.name!r}: robust point {name} has {sys.A.shape[0]} "
+                                      f"states, the members {self.members[0].A.shape[0]}")
+        self.points.append(_Point(name, np.asarray(sys.A), np.asarray(sys.B), Cy, Dy, float(min_damping)))
+        self._point_stacks = tuple(np.stack([getattr(m, k) for m in self.points]) for k in ("A", "B", "Cy", "Dy"))
         self._cache = None
 
     # ------------------------------------------------------------------ parameters
@@ -156,11 +193,12 @@ class TuningProblem:
         K = controller_matrices(self.spec, values)[:4]
         lam = np.linalg.eigvals(self.closed_loops(values, K=K))
         for k, m in enumerate(self.members):
-            s = lam[k]
-            mag = np.abs(s)
-            dist = -s.real - zmin * mag
-            # > 0: a pole short of the damping (> 1/zmin for an unstable real pole, however slow)
-            out[(m.name, "poles")] = float(max(np.max(-dist / (zmin * mag + 1e-12)), -1.0))
+            out[(m.name, "poles")] = _pole_shortfall(lam[k], zmin)
+        if self.points:
+            st = self._point_stacks
+            lam_p = np.linalg.eigvals(closed_loop_A_stack(st[0], st[1], st[2], st[3], _Matrices(*K)))
+            for k, pt in enumerate(self.points):
+                out[(pt.name, "robust_poles")] = _pole_shortfall(lam_p[k], pt.min_damping)
         if exact:
             gu = 10 ** (t["exact_gain_margin_db"] / 20)
             rot = np.exp(1j * np.radians(t["exact_phase_margin_deg"]))

@@ -118,6 +118,15 @@ class TunedSpec:
         'slsqp' (default): the worst case as an epigraph (minimize t with every shortfall <= t), SQP steps
         with finite-difference gradients; 'nelder-mead': derivative-free on the worst shortfall; with
         'differential_evolution' a global search (seeded), then one SLSQP polish.
+    robust : dict
+        Robust tuning against the structural set (:func:`~robust_hsv.synthesis.tuned.robust.robust_tune`);
+        empty: none. ``k`` (required): the size of the set tuned against, in units of the validation's
+        structural set (every elastic mode's frequency and damping by the Requirements' percentages, and the
+        alpha0 spread); ``iterations`` (default 4): analysis and re-tuning rounds at most; ``min_damping``
+        (default 0.002): the damping every closed-loop pole of an added plant must keep; ``max_evaluations``
+        (default the spec's): per re-tuning; ``points``: plants to tune against from the start, each
+        ``{mach = M, delta = {parameter = value, ...}}`` (normalized; parameters not named at 0), e.g. the
+        worst cases an earlier run added.
     """
 
     name: str = "tuned"
@@ -134,6 +143,7 @@ class TunedSpec:
     schedule: str = "none"
     mach_starts: dict = field(default_factory=dict)
     hinf: tuple = ()
+    robust: dict = field(default_factory=dict)
 
     def __post_init__(self):
         check_common_fields(self)
@@ -197,6 +207,7 @@ class TunedSpec:
                                           f"(optional)}}, got {g!r}")
             goals.append(dict(g))
         object.__setattr__(self, "hinf", tuple(goals))
+        object.__setattr__(self, "robust", _check_robust(self.robust, self.max_evaluations, where))
         ps = {p.name: p for p in self.parameters()}  # every value checked now, before any solver runs
         if not isinstance(self.mach_starts, dict):
             raise SynthesisInputError(f"{where}: mach_starts must be a table {{mach: {{parameter: start}}}}")
@@ -256,6 +267,43 @@ class TunedSpec:
 
 
 SENSOR_KINDS = ("gyro", "accel", "wing")
+
+_ROBUST_KEYS = ("k", "iterations", "min_damping", "max_evaluations", "points")
+
+
+def _check_robust(robust, max_evaluations: int, where: str) -> dict:
+    """The ``[robust]`` table, checked, with its defaults filled in (empty: no robust tuning)."""
+    if not isinstance(robust, dict) or set(robust) - set(_ROBUST_KEYS):
+        raise SynthesisInputError(f"{where}: robust takes {list(_ROBUST_KEYS)}, got {robust!r}")
+    if not robust:
+        return {}
+    if not is_positive_number(robust.get("k")):
+        raise SynthesisInputError(f"{where}: robust.k (the size of the structural set tuned against) must be a "
+                                  f"positive number, got {robust.get('k')!r}")
+    out = {"k": float(robust["k"]), "iterations": robust.get("iterations", 4),
+           "min_damping": robust.get("min_damping", 0.002),
+           "max_evaluations": robust.get("max_evaluations", max_evaluations), "points": []}
+    for k, lo in (("iterations", 1), ("max_evaluations", 10)):
+        v = out[k]
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise SynthesisInputError(f"{where}: robust.{k} must be an integer >= {lo}, got {v!r}")
+    z = out["min_damping"]
+    if not is_positive_number(z) or not z < 1:
+        raise SynthesisInputError(f"{where}: robust.min_damping must be a number in (0, 1), got {z!r}")
+    out["min_damping"] = float(z)
+    pts = robust.get("points", [])
+    if not isinstance(pts, (list, tuple)):
+        raise SynthesisInputError(f"{where}: robust.points must be a list of {{mach, delta}} tables")
+    for i, pt in enumerate(pts, 1):
+        ok = (isinstance(pt, dict) and set(pt) == {"mach", "delta"} and is_positive_number(pt["mach"])
+              and isinstance(pt["delta"], dict)
+              and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                      for v in pt["delta"].values()))
+        if not ok:
+            raise SynthesisInputError(f"{where}: robust.points[{i}] must be {{mach = number, delta = {{parameter = "
+                                      f"number, ...}}}}, got {pt!r}")
+        out["points"].append({"mach": float(pt["mach"]), "delta": {k: float(v) for k, v in pt["delta"].items()}})
+    return out
 
 
 def _check_sensor(sensor, where):

@@ -1,0 +1,122 @@
+"""Robust tuning against the structural set: tune, search the set for the worst plant, add it, tune again.
+
+Part of :mod:`robust_hsv.synthesis.tuned` (the package docstring says what the method does). What MATLAB's
+``systune`` does for models with real uncertain parameters: the tuning sees a finite set of plants (the
+members, then the worst cases found so far); an analysis step searches the whole parameter box for the point
+that violates the goals most and adds it; this repeats until the analysis finds nothing. Here the analysis is
+the validation's own destabilizing search (:func:`~robust_hsv.analysis.robust_margin.destabilizing_delta`:
+worst vertices of every closed-loop mode and an ascent inside the box) on the loop closed with the
+uncertainty set (:func:`~robust_hsv.uncertainty.structural_set`) scaled by ``k``; the plants it adds are held
+to closed-loop stability with a little damping (``min_damping``). Nothing here proves the margin: the
+validation's certified mu bound does, afterwards.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from robust_hsv.analysis.closed_lft import lft_closed_loop
+from robust_hsv.analysis.robust_margin import destabilizing_delta
+from robust_hsv.requirements import Requirements
+from robust_hsv.synthesis.common import SynthesisInputError
+from robust_hsv.synthesis.tuned.objective import TuningProblem
+from robust_hsv.synthesis.tuned.spec import TunedSpec
+from robust_hsv.synthesis.tuned.structure import controller_from_values
+from robust_hsv.uncertainty import structural_set
+
+__all__ = ["robust_tune", "worst_points"]
+
+
+def worst_points(sets: dict, K, k: float) -> list:
+    """Per Mach number, the smallest destabilizing point of the set scaled by ``k``, pushed out to the k box.
+
+    ``sets`` maps Mach -> the structural AffineModel (all outputs); K the controller. Returns a list of dicts
+    ``{mach, size, found_by, delta}``: ``size`` the point's max |delta_i| where it destabilizes, ``delta``
+    the point scaled to size ``k`` and clipped to the box (the worse plant the tuner then holds stable).
+    Empty where no point of the k box destabilizes the loop (the search's answer, not a proof).
+    """
+    out = []
+    for mach, model in sorted(sets.items()):
+        cl = lft_closed_loop(model.with_outputs(K.input_labels).lft(), K)
+        t, delta, how = destabilizing_delta(cl, k_max=k)
+        if delta is None or not t <= k:
+            continue
+        pt = np.clip(delta * (k / t) if t > 0 else delta, -k, k)
+        out.append({"mach": float(mach), "size": float(t), "found_by": how, "delta": pt})
+    return out
+
+
+def _named(model, delta) -> dict:
+    return {p.name: float(v) for p, v in zip(model.params, delta) if v != 0.0}
+
+
+def robust_tune(prob: TuningProblem, spec: TunedSpec, members, x, search, *, data=None,
+                requirements: Requirements | None = None):
+    """The robust-tuning iterations from the members' tuned point ``x``: (x, diagnostics).
+
+    Parameters
+    ----------
+    prob : TuningProblem
+        Over the members; the worst cases found are added to it (:meth:`TuningProblem.add_point`).
+    spec : TunedSpec
+        With its ``robust`` table.
+    members : sequence of Members
+        The members tuned over (one Mach number or several).
+    x : ndarray
+        The start (free parameters scaled to [0, 1]).
+    search : callable
+        ``search(prob, x0, budget) -> (x, worst shortfall)``: one local search.
+    data : PlantData, optional
+        The members' plant data (default: the repository's).
+    requirements : Requirements, optional
+        Whose structural percentages define the set (default: the validation's defaults).
+
+    Returns
+    -------
+    x : ndarray
+    diag : dict
+        ``k``, ``iterations`` (per round: the worst shortfall tuned to, and the points its analysis found:
+        Mach, size, which search, the point's nonzero parameters), ``points`` (every plant added, in order).
+    """
+    rob = spec.robust
+    req = requirements or Requirements()
+    k = rob["k"]
+    sets = {mach: structural_set(members, mach, frequency_pct=req.structural_frequency_pct,
+                                 damping_pct=req.structural_damping_pct, data=data)
+            for mach in sorted({m.mach for m in members})}
+    added = []
+
+    def add(mach, delta, origin):
+        name = f"M{mach:g} point {len(added) + 1}"
+        prob.add_point(name, sets[mach].at(delta, extrapolate=True), rob["min_damping"])
+        added.append({"name": name, "mach": mach, "origin": origin, "delta": _named(sets[mach], delta)})
+
+    for pt in rob["points"]:
+        if pt["mach"] not in sets:
+            continue   # a point of a Mach number this group does not fly (a scheduled design)
+        add(pt["mach"], _delta_vector(sets[pt["mach"]], pt["delta"], spec), "spec")
+    rounds = []
+    if added:
+        x, _ = search(prob, x, rob["max_evaluations"])
+    for it in range(rob["iterations"] + 1):
+        K = controller_from_values(spec, prob.values(x))
+        found = worst_points(sets, K, k)
+        rounds.append({"round": it, "worst_shortfall": float(prob.shortfalls(x).max()),
+                       "found": [{"mach": f["mach"], "size": f["size"], "found_by": f["found_by"],
+                                  "delta": _named(sets[f["mach"]], f["delta"])} for f in found]})
+        if not found or it == rob["iterations"]:
+            break
+        for f in found:
+            add(f["mach"], f["delta"], f"round {it}")
+        x, _ = search(prob, x, rob["max_evaluations"])
+    return x, {"k": k, "iterations": rounds, "points": added,
+               "converged": not rounds[-1]["found"]}
+
+
+def _delta_vector(model, named: dict, spec: TunedSpec) -> np.ndarray:
+    names = [p.name for p in model.params]
+    unknown = sorted(set(named) - set(names))
+    if unknown:
+        raise SynthesisInputError(f"tuned spec {spec.name!r}: robust.points names {unknown}, not parameters of the "
+                                  f"structural set ({names})")
+    return np.array([named.get(n, 0.0) for n in names])
