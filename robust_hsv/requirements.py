@@ -18,7 +18,7 @@ from enum import Enum
 
 from robust_hsv.errors import InputError
 
-__all__ = ["Requirements", "Limits", "Finding", "SENSES", "FAIL", "WARN", "Level", "Verdict"]
+__all__ = ["Requirements", "Limits", "Finding", "SENSES", "FAIL", "WARN", "Level", "Verdict", "elastic_mode_rule"]
 
 FAIL = "fail"   # the design does not stabilize every member
 WARN = "warn"   # stable, but a requirement is not met
@@ -212,6 +212,58 @@ class Requirements:
             v = getattr(self, k)
             if v is not None and not 0 < v < 100:
                 raise InputError(f"Requirements.{k} must be a percentage in (0, 100) or None, got {v!r}")
+
+
+def elastic_mode_rule(peak_db: float, phase_margins_deg, gain_margins_db, *, gain_stabilization_db: float,
+                      phase_margin_deg: float, gain_margin_db: float) -> tuple:
+    """How a loop treats one elastic mode, by the crossings in its band: the rule the judge and the tuner share.
+
+    - ``'gain'``: |L| peaks at or below ``-gain_stabilization_db`` across the band;
+    - ``'phase'``: |L| crosses 0 dB in the band, every such crossing has ``|phase margin| >= phase_margin_deg``
+      and every crossing of the negative real axis there ``|gain margin| >= gain_margin_db``;
+    - ``'bandwidth'``: no 0 dB crossing and |L| above 0 dB (the mode is inside the loop's bandwidth), with
+      every gain margin in the band ``>= gain_margin_db``;
+    - ``'insufficient'``: none of these.
+
+    Parameters
+    ----------
+    peak_db : float
+        Peak |L| over the band (dB).
+    phase_margins_deg, gain_margins_db : sequences of float
+        |PM| of the gain crossings and |GM| of the negative-real-axis crossings inside the band.
+    gain_stabilization_db, phase_margin_deg, gain_margin_db : float
+        The thresholds (Requirements' ``elastic_gain_stabilization_db``, ``elastic_phase_margin_deg``,
+        ``rigid_gain_margin_db``, or a tuner's targets).
+
+    Returns
+    -------
+    how : str
+    shortfall : float
+        The better option's normalized shortfall, ``(required - achieved) / required`` (<= 0 exactly when the
+        mode is gain-, phase- or bandwidth-stabilized; a met gain margin counts as -1 at best).
+    short_of : str
+        Where ``how`` is 'insufficient', the test that failed: 'bandwidth_gm' (inside the bandwidth, a gain
+        margin short), 'gain_peak' (no 0 dB crossing and the peak above the gain-stabilization level),
+        'phase_pm' or 'phase_gm' (phase-stabilized, a phase or gain margin short); else ''.
+    """
+    pms, gms = list(phase_margins_deg), list(gain_margins_db)
+    s_gain = (peak_db + gain_stabilization_db) / gain_stabilization_db
+    s_gm = max([(gain_margin_db - g) / gain_margin_db for g in gms], default=-1.0)
+    s_pm = max([(phase_margin_deg - p) / phase_margin_deg for p in pms], default=-1.0)
+    if pms:
+        s_other = max(s_pm, s_gm)
+    elif peak_db > 0:
+        s_other = s_gm
+    else:
+        s_other = math.inf
+    shortfall = min(s_gain, s_other)
+    if s_gain <= 0:
+        return "gain", shortfall, ""
+    if s_other <= 0:
+        return ("phase" if pms else "bandwidth"), shortfall, ""
+    if not pms:
+        return "insufficient", shortfall, ("bandwidth_gm" if peak_db > 0 else "gain_peak")
+    return "insufficient", shortfall, ("phase_pm" if s_pm > 0 else "phase_gm")
 
 
 @dataclass(frozen=True)

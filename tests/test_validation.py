@@ -248,3 +248,22 @@ def test_a_new_metric_is_one_class_and_no_other_edit():
     row = comparison_rows([r])[0]
     assert row["fastest_pole_rad_s"] == pytest.approx(expected, rel=1e-9)
     assert "fastest pole (rad/s)" in to_markdown([row]) and "fastest_pole_rad_s" in to_csv([row]).splitlines()[0]
+
+
+@pytest.mark.parametrize("peak, pms, gms, how, short, short_of", [
+    # thresholds 8 dB / 60 deg / 6 dB (MIL-F-9490D's, Requirements' defaults); shortfalls by hand
+    (-9.0, [], [], "gain", (-9 + 8) / 8, ""),
+    (-6.0, [], [], "insufficient", (-6 + 8) / 8, "gain_peak"),
+    (3.0, [], [7.0], "bandwidth", min((3 + 8) / 8, (6 - 7) / 6), ""),
+    (3.0, [], [4.5], "insufficient", (6 - 4.5) / 6, "bandwidth_gm"),
+    (2.0, [70.0, 65.0], [9.0], "phase", max((60 - 65) / 60, (6 - 9) / 6), ""),
+    (2.0, [70.0, 50.0], [9.0], "insufficient", (60 - 50) / 60, "phase_pm"),
+    (2.0, [70.0], [5.0], "insufficient", (6 - 5) / 6, "phase_gm"),
+    (-8.5, [40.0], [], "gain", (-8.5 + 8) / 8, ""),   # gain-stabilized whatever its crossings
+])
+def test_elastic_mode_rule_by_hand(peak, pms, gms, how, short, short_of):
+    from robust_hsv.requirements import elastic_mode_rule
+
+    got = elastic_mode_rule(peak, pms, gms, gain_stabilization_db=8.0, phase_margin_deg=60.0, gain_margin_db=6.0)
+    assert got[0] == how and got[1] == pytest.approx(short, rel=1e-12) and got[2] == short_of
+    assert (got[1] <= 0) == (how != "insufficient")

@@ -13,12 +13,12 @@ import numpy as np
 
 from robust_hsv.errors import InputError
 from robust_hsv.synthesis.common import SynthesisInputError
-from robust_hsv.synthesis.tuned.spec import TARGETS, TunedSpec
+from robust_hsv.synthesis.tuned.spec import OPT_IN_TARGETS, TARGETS, TunedSpec
 from robust_hsv.synthesis.tuned.structure import controller_matrices, controller_response
 from robust_hsv.analysis.loops import measurement_matrices, closed_loop_A_stack
 from robust_hsv.analysis.margins import BrokenLoop, frequency_grid
 from robust_hsv.model.modes import modal_basis
-from robust_hsv.requirements import Requirements
+from robust_hsv.requirements import Requirements, elastic_mode_rule
 
 
 # ----------------------------------------------------------------------------- the problem
@@ -98,7 +98,8 @@ class TuningProblem:
                             for p in spec.parameters())
         self.free = [p for p in self.params if not p.fixed]
         req = requirements or Requirements()
-        t = {f.name: getattr(req, f.name) for f in dataclasses.fields(req) if f.name in TARGETS}
+        t = {f.name: getattr(req, f.name) for f in dataclasses.fields(req)
+             if f.name in TARGETS and f.name not in OPT_IN_TARGETS}
         t.update(spec.targets)
         self.targets = t
         self.members = []
@@ -226,6 +227,11 @@ class TuningProblem:
         out[(m.name, "rigid_pm")] = cap(np.max((rp - r_pm) / rp, initial=-1.0))
         out[(m.name, "exact_gm")] = cap(np.max((eg - gm) / eg, initial=-1.0))
         out[(m.name, "exact_pm")] = cap(np.max((ep - pm) / ep, initial=-1.0))
+        if "disk_gain_margin_db" in t:   # the balanced disk margin alpha, as the validation's disk_margin
+            g = 10 ** (t["disk_gain_margin_db"] / 20)
+            a_req = 2 * (g - 1) / (g + 1)
+            alpha = float(np.min(2 * np.abs(1 + L) / np.maximum(np.abs(1 - L), 1e-300)))
+            out[(m.name, "disk")] = cap((a_req - alpha) / a_req)
         if "delay_margin_s" in t:   # every gain crossing: the delay whose phase lag takes it to -1
             td = t["delay_margin_s"]
             dm = np.radians(lag[gw > 0]) / gw[gw > 0]
@@ -235,17 +241,9 @@ class TuningProblem:
         for b, (j, w0, lo, hi) in enumerate(m.bands):
             inb = (m.w >= lo) & (m.w <= hi)
             pk = float(mag_db[inb].max()) if inb.any() else -np.inf
-            s_gain = (pk + G8) / G8
-            pms = pm[gband == b]
-            gms = gm[pband == b]
-            s_gm = float(np.max((rg - gms) / rg, initial=-1.0))
-            if pms.size:
-                s_other = max(float(np.max((P60 - pms) / P60)), s_gm)
-            elif pk > 0:
-                s_other = s_gm
-            else:
-                s_other = np.inf
-            out[(m.name, f"mode{j}")] = cap(min(s_gain, s_other))
+            _, short, _ = elastic_mode_rule(pk, pm[gband == b], gm[pband == b], gain_stabilization_db=G8,
+                                            phase_margin_deg=P60, gain_margin_db=rg)
+            out[(m.name, f"mode{j}")] = cap(short)
         for i, (g, H) in enumerate(zip(self.spec.hinf, m.H), 1):
             out[(m.name, f"hinf{i}")] = cap((self.hinf_peak(g, m.w, H, L) - g["max"]) / g["max"])
 

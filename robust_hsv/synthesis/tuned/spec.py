@@ -26,7 +26,9 @@ _LOG_STAGE = {"zero", "pole", "freq", "damping", "width", "zero_freq", "zero_dam
 _GAINS = ("k", "k_theta", "k_q", "k_i", "b_theta", "b_q", "k_az", "k_wing")
 TARGETS = ("rigid_gain_margin_db", "rigid_phase_margin_deg", "elastic_gain_stabilization_db",
             "elastic_phase_margin_deg", "elastic_band", "exact_gain_margin_db", "exact_phase_margin_deg",
-            "min_damping", "delay_margin_s")
+            "min_damping", "delay_margin_s", "disk_gain_margin_db")
+#: targets tuned to only when a spec names them (not taken from Requirements by default)
+OPT_IN_TARGETS = ("delay_margin_s", "disk_gain_margin_db")
 FLAGS = ("exact_up", "exact_down", "exact_lead", "exact_lag")
 _OPTIMIZERS = ("slsqp", "nelder-mead", "differential_evolution")
 
@@ -93,8 +95,10 @@ class TunedSpec:
         The design set; default every member given.
     targets : dict
         Overrides of the requirement thresholds for tuning (keys: the ``Requirements`` margin fields,
-        ``min_damping``, a fraction, and ``delay_margin_s``: the smallest added loop delay that destabilizes,
-        from every gain crossing, not judged unless given); validation still judges with its own requirements.
+        ``min_damping``, a fraction, ``delay_margin_s``: the smallest added loop delay that destabilizes,
+        from every gain crossing, and ``disk_gain_margin_db``: the balanced disk margin as a gain margin,
+        min over the grid of 2 |1 + L| / |1 - L|; the last two are tuned to only when given); validation
+        still judges with its own requirements.
     starts, seed : int
         Local searches: the start values plus ``starts - 1`` random starts drawn with ``seed``.
     max_evaluations : int
