@@ -10,7 +10,7 @@ missing block, a wrong shape, a non-number, a NaN or a broken invariant of
 the paper (the elastic block of A22 is symmetric to printing precision) is a
 :class:`~robust_hsv.errors.PlantDataError` naming the file and the block.
 
-Plausibility is checked where it can be (issue 14):
+Plausibility is checked where it can be:
 
 * a block file's ``# source:`` header that names a Mach number must name the
   Mach of the flight condition that uses it (the Mach 10 table copied into

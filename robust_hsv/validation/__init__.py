@@ -6,7 +6,7 @@ protocol and the per-member context (:mod:`.metric`), one module per metric
 crossing with the exact margins as cross-check (:mod:`.margins`), the
 actuator response (:mod:`.actuator`), the RMS responses to Dryden turbulence
 (:mod:`.turbulence`), the robust margins (:mod:`.robust`) -- and the report
-with its verdict (:mod:`.report`).
+with its verdict (:mod:`.judgement`).
 
 May import: numpy, scipy, and the layers below it (layout, data, plant,
 model, uncertainty, analysis); never synthesis internals
