@@ -413,6 +413,37 @@ def test_an_empty_lmi_region_is_infeasible_not_failed(region):
 
 # ---------------------------------------------------------------- issue 14: compare's outputs
 
+def test_the_html_report_refuses_what_it_cannot_show(tmp_path):
+    """render_html takes ValidationReports, one row per report in their order, figures that exist and are the
+    image their suffix says, and a manifest of plain JSON data; each refusal names what was wrong."""
+    from robust_hsv.reporting.html import render_html, write_html_report
+
+    with pytest.raises(TypeError, match=r"reports\[0\] must be a ValidationReport, got object"):
+        render_html([object()])
+    with pytest.raises(TypeError, match="reports must be a sequence of ValidationReport, got str"):
+        render_html("lqr_m6")
+    with pytest.raises(ValueError, match=r"rows are for designs \['x'\], the reports for \[\]"):
+        render_html([], [{"design": "x"}])
+    with pytest.raises(TypeError, match=r"rows\[0\] must be a dict with a 'design' key"):
+        render_html([], [("x",)])
+    with pytest.raises(ValueError, match=r"design_figures names design\(s\) \['nope'\] that are not among the reports"):
+        render_html([], design_figures={"nope": []})
+    with pytest.raises(ValueError, match="figure .*missing.png: cannot be read"):
+        render_html([], family_figures=[tmp_path / "missing.png"])
+    (tmp_path / "fake.png").write_text("not a picture")
+    with pytest.raises(ValueError, match=r"figure .*fake.png: not a valid image/png file \(13 bytes"):
+        render_html([], family_figures=[tmp_path / "fake.png"])
+    with pytest.raises(ValueError, match=r"figure .*x.gif: the page embeds \['.jpeg', '.jpg', '.png', '.svg'\] files"):
+        render_html([], family_figures=[tmp_path / "x.gif"])
+    with pytest.raises(TypeError, match="family_figures must be a sequence of file paths, got PosixPath"):
+        render_html([], family_figures=tmp_path / "fake.png")
+    with pytest.raises(TypeError, match="manifest must hold plain JSON data"):
+        render_html([], manifest={"when": object()})
+    with pytest.raises(TypeError, match="manifest must be a dict"):
+        write_html_report(tmp_path / "index.html", [], manifest=["not", "a", "dict"])
+    assert not (tmp_path / "index.html").exists()   # refused before anything is written
+
+
 def _cli(argv, capsys):
     from robust_hsv.cli import main
 
