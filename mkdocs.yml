@@ -103,5 +103,5 @@ nav:
       - Validation: api/validation.md
       - Reporting: api/reporting.md
   - Lab notes:
-      - Measurements and history: history.md
+      - About the lab notes: history.md
       - NOTES.md: NOTES.md
