@@ -51,7 +51,7 @@ from robust_hsv.analysis.interconnection import lower_lft
 from robust_hsv.errors import InputError
 import scipy.linalg
 
-__all__ = ["BrokenLoop", "Crossing", "DiskMargin", "ExactMargin", "ExactMargins", "crossings", "frequency_grid",
+__all__ = ["BrokenLoop", "Crossing", "DiskMargin", "ExactMargin", "ExactMargins", "crossings", "crossing_brackets", "frequency_grid",
            "peak_gain", "disk_margin", "delay_margin", "exact_margins"]
 
 
@@ -263,6 +263,20 @@ def frequency_grid(loop: BrokenLoop, *, per_decade: int = 80, window_points: int
     return w[(w > 0) & np.isfinite(w)]
 
 
+def crossing_brackets(L: np.ndarray) -> tuple:
+    """The grid intervals (k, k + 1) of L(jw) on a frequency grid that hold a crossing: where log|L| changes
+    sign (a gain crossing), and where Im L changes sign with Re L < 0 at one end at least (a candidate crossing
+    of the negative real axis; the caller checks Re L < 0 at the crossing itself). Returns two index arrays.
+
+    The one crossing detector: :func:`crossings` refines each bracket by Brent's method, the tuner by
+    linear interpolation on its fixed grid."""
+    lm = np.log(np.maximum(np.abs(L), 1e-300))
+    gain = np.nonzero(np.signbit(lm[:-1]) != np.signbit(lm[1:]))[0]
+    im = L.imag
+    phase = np.nonzero((np.signbit(im[:-1]) != np.signbit(im[1:])) & ~((L.real[:-1] >= 0) & (L.real[1:] >= 0)))[0]
+    return gain, phase
+
+
 def crossings(loop: BrokenLoop, grid: np.ndarray | None = None, *, values: np.ndarray | None = None) -> tuple:
     """Every gain crossing and every crossing of the negative real axis of L(jw), sorted by frequency.
 
@@ -299,14 +313,11 @@ def crossings(loop: BrokenLoop, grid: np.ndarray | None = None, *, values: np.nd
         except ValueError:  # no sign change after all (a sample exactly on the root)
             return a if abs(f(a)) <= abs(f(b)) else b
 
-    lm = np.log(np.maximum(np.abs(L), 1e-300))
-    for k in np.nonzero(np.signbit(lm[:-1]) != np.signbit(lm[1:]))[0]:
+    gain, phase = crossing_brackets(L)
+    for k in gain:
         wc = refine(lambda x: math.log(max(abs(loop(x)), 1e-300)), k)
         out.append(Crossing("gain", float(wc), complex(loop(wc))))
-    im = L.imag
-    for k in np.nonzero(np.signbit(im[:-1]) != np.signbit(im[1:]))[0]:
-        if L[k].real >= 0 and L[k + 1].real >= 0:
-            continue
+    for k in phase:
         wc = refine(lambda x: loop(x).imag, k)
         Lc = complex(loop(wc))
         if Lc.real < 0:

@@ -16,7 +16,7 @@ from robust_hsv.synthesis.common import SynthesisInputError
 from robust_hsv.synthesis.tuned.spec import OPT_IN_TARGETS, TARGETS, TunedSpec
 from robust_hsv.synthesis.tuned.structure import controller_matrices, controller_response
 from robust_hsv.analysis.loops import measurement_matrices, closed_loop_A_stack
-from robust_hsv.analysis.margins import BrokenLoop, frequency_grid
+from robust_hsv.analysis.margins import BrokenLoop, crossing_brackets, frequency_grid
 from robust_hsv.model.modes import modal_basis
 from robust_hsv.requirements import Requirements, elastic_mode_rule
 
@@ -38,18 +38,17 @@ class _Member:
 
 
 def _crossings(w, L):
-    """Gain crossings (index, w, |PM| deg, lag to -1 deg) and negative-real-axis crossings (index, w, |GM| dB),
-    by interpolation on the grid."""
-    mag = np.abs(L)
-    lm = np.log(np.maximum(mag, 1e-300))
-    i = np.nonzero(np.sign(lm[:-1]) * np.sign(lm[1:]) < 0)[0]
+    """Gain crossings (index, w, |PM| deg, lag to -1 deg) and negative-real-axis crossings (index, w, |GM| dB):
+    the brackets of :func:`~robust_hsv.analysis.margins.crossing_brackets`, located by linear interpolation on
+    the grid."""
+    lm = np.log(np.maximum(np.abs(L), 1e-300))
+    i, j = crossing_brackets(L)
     t = lm[i] / (lm[i] - lm[i + 1])
     Lc = L[i] + t * (L[i + 1] - L[i])
     pm = 180.0 - np.degrees(np.abs(np.angle(Lc)))
     lag = np.mod(np.degrees(np.angle(Lc)) + 180.0, 360.0)  # the phase lag a delay must add to reach -1
     gw = w[i] + t * (w[i + 1] - w[i])
     im = L.imag
-    j = np.nonzero((np.sign(im[:-1]) * np.sign(im[1:]) < 0))[0]
     u = im[j] / (im[j] - im[j + 1])
     re = L.real[j] + u * (L.real[j + 1] - L.real[j])
     keep = re < 0
