@@ -14,10 +14,12 @@ import base64
 import dataclasses
 import json
 import math
+import re
 from collections.abc import Mapping
 from pathlib import Path
 
 import jinja2
+import markupsafe
 
 from robust_hsv._io import atomic_write_text
 from robust_hsv.errors import InputError
@@ -46,10 +48,20 @@ _K_AXIS = (0.1, 10.0)
 _K_TICKS = (0.1, 0.3, 1.0, 3.0, 10.0)
 
 
+def _markdown_inline(text: str) -> markupsafe.Markup:
+    """Text with Markdown's inline ``**bold**`` and ```code``` as HTML, the rest escaped (the legend of
+    :func:`robust_hsv.reporting.summary.legend` is Markdown; its lines stay lines)."""
+    out = markupsafe.escape(text)
+    out = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", str(out))
+    return markupsafe.Markup(re.sub(r"`(.+?)`", r"<code>\1</code>", out))
+
+
 def _environment() -> jinja2.Environment:
-    return jinja2.Environment(loader=jinja2.PackageLoader("robust_hsv.reporting", "templates"),
-                              autoescape=True, undefined=jinja2.StrictUndefined, trim_blocks=True,
-                              lstrip_blocks=True, keep_trailing_newline=True)
+    env = jinja2.Environment(loader=jinja2.PackageLoader("robust_hsv.reporting", "templates"),
+                             autoescape=True, undefined=jinja2.StrictUndefined, trim_blocks=True,
+                             lstrip_blocks=True, keep_trailing_newline=True)
+    env.filters["markdown_inline"] = _markdown_inline
+    return env
 
 
 # ---------------------------------------------------------------------------------------------- inputs

@@ -1,16 +1,21 @@
-// Sort the summary table by a click on a column header: by a cell's data-sort where it has one, else by its
-// text, numbers as numbers ('inf' too; a range 'a..b' or 'a/b' by its first number), '-' (none) last; and
-// widen a figure to the full width by a click on it. Nothing else: the page is complete without script.
+// Sort the summary table by a click on a column header (again: the other way), by a cell's data-sort where it
+// has one, else by its text; and widen a figure to the full width by a click on it. Nothing else: the page is
+// complete without script.
 (function () {
   "use strict";
+  // a cell's sort key: a number where its text starts with one ('[0.39, 0.40]' by 0.39, 'inf' as Infinity),
+  // else its text; null for none ('-' or empty), which sorts last either way
   function key(cell) {
     var s = cell.hasAttribute("data-sort") ? cell.getAttribute("data-sort") : cell.textContent.trim();
-    if (s === "-") { return ""; }
-    return s.replace(/^inf/, "Infinity").replace(/^-inf/, "-Infinity");
+    if (s === "" || s === "-") { return null; }
+    var m = /^[\[(]?\s*(-?inf|-?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?)/i.exec(s);
+    if (!m) { return s; }
+    return /inf/i.test(m[1]) ? (m[1].charAt(0) === "-" ? -Infinity : Infinity) : parseFloat(m[1]);
   }
   function compare(x, y) {
-    var nx = parseFloat(x), ny = parseFloat(y);
-    if (!isNaN(nx) && !isNaN(ny)) { return nx - ny; }
+    if (typeof x === "number" && typeof y === "number") { return x - y; }
+    if (typeof x === "number") { return -1; }
+    if (typeof y === "number") { return 1; }
     return x.localeCompare(y);
   }
   Array.prototype.forEach.call(document.querySelectorAll("table.sortable"), function (table) {
@@ -24,7 +29,7 @@
         var rows = Array.prototype.slice.call(body.rows);
         rows.sort(function (a, b) {
           var x = key(a.cells[col]), y = key(b.cells[col]);
-          if (x === "" || y === "") { return (x === "") - (y === ""); }
+          if (x === null || y === null) { return (x === null) - (y === null); }
           return asc ? compare(x, y) : compare(y, x);
         });
         rows.forEach(function (r) { body.appendChild(r); });
