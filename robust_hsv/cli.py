@@ -20,6 +20,7 @@ from robust_hsv.model.modes import classify_poles
 from robust_hsv.model.plant import family
 from robust_hsv.parallel import free_cores, process_pool, stop_pool
 from robust_hsv.reporting.runs import run_designs, write_figures
+from robust_hsv.reporting.html import write_html_report
 from robust_hsv.reporting.tables import check_readme, comparison_rows, format_table, run_manifest, timings_csv, update_readme, write_tables
 from robust_hsv.synthesis import save_design
 from robust_hsv.synthesis.specs import default_designs_dir, load_spec, reference_specs, SpecFileError, spec_stations, synthesize
@@ -187,6 +188,7 @@ def _cmd_compare(args, argv=()) -> int:
         for name, why in skipped:
             print(f"{name}: NOT SYNTHESIZED: {why}")
         paths = write_tables(rows, stage) + [stage / n for n in fig_names]
+        family_figs = []
         if not args.no_figures:
             _progress("writing the family's figures")
             ts = time.perf_counter()
@@ -199,13 +201,18 @@ def _cmd_compare(args, argv=()) -> int:
                 figs.append(("turbulence_deflection.png", lambda: rms_deflection_plot(reports)))
             if not args.no_robust and reports:
                 figs.append(("robust_margins.png", lambda: robust_margin_bars(reports)))
-            paths += write_figures(figs, stage)
+            family_figs = write_figures(figs, stage)
+            paths += family_figs
             timings.append({"design": "", "stage": "figures", "seconds": time.perf_counter() - ts})
         paths.append(atomic_write_text(stage / "timings.csv", timings_csv(timings)))
-        names = [p.name for p in paths] + ["manifest.json"]
+        names = [p.name for p in paths] + ["manifest.json", "index.html"]
         manifest = run_manifest(argv=argv, family=fam, rows=rows, failed=failed, skipped=skipped, timings=timings,
                                 files=names, started=started)
         atomic_write_text(stage / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+        # the page for a reviewer: everything above in one self-contained file (figures inline)
+        write_html_report(stage / "index.html", reports, manifest=manifest, not_validated=failed, not_synthesized=skipped,
+                          design_figures={r.name: [stage / n for n in r.figures] for r in results if r.report is not None},
+                          family_figures=family_figs)
         out = run.commit()
     n = len(names)
     if args.update_readme:

@@ -73,3 +73,4 @@ def test_the_wheel_finds_its_data_and_designs_outside_the_repository(venv):
     r = _run([str(exe), "compare", "--designs", "lqr_m6", "--machs", "10", "--alpha0s", "2", "--no-robust", "--out",
               str(tmp / "rep")], cwd=tmp, env=env)
     assert "lqr_m6" in r.stdout and (tmp / "rep" / "comparison.csv").is_file()
+    assert "lqr_m6" in (tmp / "rep" / "index.html").read_text()   # the page's templates ship in the wheel
