@@ -43,6 +43,7 @@ from robust_hsv.analysis.loops import closed_loop, loop_transfer
 from robust_hsv.validation import Limits, Requirements, ValidationReport, validate
 from robust_hsv.analysis.robust_margin import RobustMargin, robust_margin
 from robust_hsv.reporting.tables import comparison_rows, format_table
+from robust_hsv.reporting.summary import format_summary, summary_rows
 from robust_hsv import analysis  # noqa: F401  (robust_hsv.analysis.margins: crossings and exact margins)
 from robust_hsv import parallel  # noqa: F401  (executors; registers pickling of control.StateSpace for worker processes)
 
@@ -71,5 +72,5 @@ __all__ = [
     "design_hinf", "design_hinf_state", "design_lmi", "design_lqg", "design_lqr", "design_tuned",
     "design_model", "load_design", "save_design", "load_spec", "reference_specs", "synthesize",
     "closed_loop", "loop_transfer", "Limits", "Requirements", "ValidationReport", "validate",
-    "RobustMargin", "robust_margin", "comparison_rows", "format_table",
+    "RobustMargin", "robust_margin", "comparison_rows", "format_table", "summary_rows", "format_summary",
 ]

@@ -91,7 +91,8 @@ def atomic_savefig(fig, path, **kwargs):
 
 #: What a report folder of ``robust-hsv compare`` may hold: a folder holding anything else is not
 #: replaced (it may be the user's own). Older reports without a manifest match these too.
-REPORT_PATTERNS = ("manifest.json", "comparison.csv", "comparison.md", "timings.csv", "*.png", "index.html")
+REPORT_PATTERNS = ("manifest.json", "comparison.csv", "comparison.md", "timings.csv", "findings.csv", "*.png",
+                   "index.html")
 
 
 class RunFolder:

@@ -21,7 +21,9 @@ from robust_hsv.model.plant import family
 from robust_hsv.parallel import free_cores, process_pool, stop_pool
 from robust_hsv.reporting.runs import run_designs, write_figures
 from robust_hsv.reporting.html import write_html_report
-from robust_hsv.reporting.tables import check_readme, comparison_rows, format_table, run_manifest, timings_csv, update_readme, write_tables
+from robust_hsv.reporting.findings import findings_csv
+from robust_hsv.reporting.summary import format_summary, summary_rows
+from robust_hsv.reporting.tables import check_readme, comparison_rows, run_manifest, timings_csv, update_readme, write_tables
 from robust_hsv.synthesis import save_design
 from robust_hsv.synthesis.specs import default_designs_dir, load_spec, reference_specs, SpecFileError, spec_stations, synthesize
 import dataclasses
@@ -76,11 +78,14 @@ def _build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--no-figures", action="store_true", help="write the tables only")
     cp.add_argument("--jobs", type=int, metavar="N", help="designs made and judged at once, in worker processes "
                                                           "(default: the free cores; 1: in this process)")
+    cp.add_argument("--verbose", action="store_true", help="print every finding of every design in full "
+                                                            "(default: the three most binding, in short)")
     cp.add_argument("--check", action="store_true", help="exit 1 unless every design's verdict is PASS "
                                                           "(for use in CI)")
     cp.add_argument("--update-readme", metavar="FILE", help="rewrite the results table between the "
                                                              "'<!-- results:begin -->' and '<!-- results:end -->' "
-                                                             "markers of FILE (e.g. README.md) from this run")
+                                                             "markers of FILE (e.g. README.md) with this run's "
+                                                             "summary table")
     return p
 
 
@@ -181,13 +186,17 @@ def _cmd_compare(args, argv=()) -> int:
             else:
                 reports.append(r.report)
         rows = comparison_rows(reports)
+        summary = summary_rows(reports)
         print()
-        print(format_table(rows))
+        print(format_summary(summary, verbose=args.verbose))
+        if not args.verbose and any(len(r["findings"]) > 3 for r in summary):
+            print("(every finding: --verbose, or findings.csv in the report folder)")
         for d in failed:
             print(f"{d.name}: NOT VALIDATED: synthesis {d.status.value}: {d.message}")
         for name, why in skipped:
             print(f"{name}: NOT SYNTHESIZED: {why}")
-        paths = write_tables(rows, stage) + [stage / n for n in fig_names]
+        paths = write_tables(rows, stage) + [atomic_write_text(stage / "findings.csv", findings_csv(reports))]
+        paths += [stage / n for n in fig_names]
         family_figs = []
         if not args.no_figures:
             _progress("writing the family's figures")
@@ -216,7 +225,7 @@ def _cmd_compare(args, argv=()) -> int:
         out = run.commit()
     n = len(names)
     if args.update_readme:
-        update_readme(args.update_readme, rows)
+        update_readme(args.update_readme, summary)
         n += 1
     print(f"\nwrote {n} files to {out}/ in {time.perf_counter() - t0:.1f} s"
           + (f" (and {args.update_readme})" if args.update_readme else ""))

@@ -487,7 +487,7 @@ def test_compare_twice_gives_the_same_tables_byte_for_byte(capsys, tmp_path):
         rc, _, _ = _cli(["compare", "--designs", "lqr_m6", "--machs", "6", "--alpha0s", "-1,3", "--no-figures",
                          "--out", str(tmp_path / out)], capsys)
         assert rc == 0
-    for name in ("comparison.csv", "comparison.md"):
+    for name in ("comparison.csv", "comparison.md", "findings.csv"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
         assert b"synth" not in (tmp_path / "a" / name).read_bytes()
     m = json.loads((tmp_path / "a" / "manifest.json").read_text())
@@ -702,3 +702,29 @@ def test_plants_out_naming_a_file_is_refused_before_the_tables(tmp_path, capsys)
     f.write_text("x")
     rc, out, err = _cli(["plants", "--machs", "6", "--alpha0s", "2", "--out", str(f)], capsys)
     assert rc == 2 and out == "" and "is a file; a folder for the pole map is expected" in err
+
+
+def test_findings_and_summaries_refuse_what_they_cannot_read():
+    """A finding's severity, sense and numbers are checked when it is made; the summary and findings.csv take
+    reports (and each design once)."""
+    from types import SimpleNamespace
+
+    from robust_hsv.reporting.findings import binding_order, findings_csv
+    from robust_hsv.reporting.summary import format_summary, summary_rows
+    from robust_hsv.requirements import Finding
+
+    with pytest.raises(ValueError, match="Finding.severity must be 'fail' or 'warn', got 'bad'"):
+        Finding("margins", "bad", "text")
+    with pytest.raises(ValueError, match=r"Finding.sense must be one of \('>=', '<='\), got '<'"):
+        Finding("margins", "warn", "text", sense="<")
+    with pytest.raises(ValueError, match="Finding.value must be a number .*got '3'"):
+        Finding("margins", "warn", "text", value="3")
+    with pytest.raises(TypeError, match="summary_rows takes ValidationReports, got int"):
+        summary_rows([1])
+    with pytest.raises(TypeError, match="binding_order takes Finding records, got str"):
+        binding_order(["a finding"])
+    with pytest.raises(ValueError, match="findings_per_design must be a non-negative int, got -1"):
+        format_summary([], findings_per_design=-1)
+    twin = SimpleNamespace(design=SimpleNamespace(name="d"), findings=lambda: [])
+    with pytest.raises(ValueError, match=r"design name\(s\) \['d'\] given more than once"):
+        findings_csv([twin, twin])

@@ -53,7 +53,8 @@ def test_malformed_data_folder_from_the_console_script(data_copy, tmp_path):
 def cli_run(tmp_path_factory):
     """The command line's own run: two reference designs (a state feedback and a scheduled sensor design) on the
     alpha0 = 2 deg members of both Mach numbers, figures included, robust margins left out (what they print is
-    checked on the reference run below), --update-readme on a copy of the README."""
+    checked on the reference run below), every finding printed (--verbose), --update-readme on a copy of the
+    README."""
     import contextlib
     import io
     import shutil
@@ -63,14 +64,14 @@ def cli_run(tmp_path_factory):
     shutil.copy(REPO / "README.md", readme)
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(["compare", "--designs", "lqr_m6,tuned_scheduled", "--alpha0s", "2", "--no-robust",
+        rc = main(["compare", "--designs", "lqr_m6,tuned_scheduled", "--alpha0s", "2", "--no-robust", "--verbose",
                    "--out", str(tmp / "report"), "--update-readme", str(readme)])
     return {"rc": rc, "out": out.getvalue(), "err": err.getvalue(), "dir": tmp / "report", "readme": readme}
 
 
 def test_compare_end_to_end(cli_run):
-    """The main job's command line: progress per design, the table and the verdicts printed, the tables, the
-    figures and the manifest written, nothing staged left behind."""
+    """The main job's command line: progress per design, the summary and (--verbose) every finding printed, the
+    tables, findings.csv, the figures and the manifest written, nothing staged left behind."""
     import csv
     import json
 
@@ -88,8 +89,15 @@ def test_compare_end_to_end(cli_run):
     rows = list(csv.DictReader((out / "comparison.csv").open()))
     assert {r["design"] for r in rows} == names
     assert all(r["stable_all"] == "True" for r in rows)
-    for r in rows:
-        assert f"{r['design']}: {r['verdict']}" in cli_run["out"]
+    found = list(csv.DictReader((out / "findings.csv").open()))
+    assert {f["design"] for f in found} <= names
+    for name in sorted(names):
+        mine = [f for f in found if f["design"] == name]
+        level = "FAIL" if any(f["severity"] == "fail" for f in mine) else "WARN" if mine else "PASS"
+        assert re.search(rf"^{name}\s+\S.*?\s{{2,}}{level}\s", cli_run["out"], re.M), name   # its summary row
+        assert f"{name}: {level}, {len(mine)} finding" in cli_run["out"]
+        for f in mine:   # --verbose: every finding in full
+            assert f"[{f['requirement']}] {f['text']}" in cli_run["out"]
     assert (out / "comparison.md").read_text().startswith("# Design comparison")
     assert (out / "pole_map_open_loop.png").exists()
     assert (out / "turbulence_deflection.png").read_bytes()[:4] == b"\x89PNG"
@@ -114,18 +122,20 @@ def test_every_reference_row_carries_both_robust_margins(reference_run):
 
 
 def test_update_readme_writes_the_runs_table_into_the_block(cli_run):
-    """--update-readme rewrites the block between the markers with the run's table and verdicts, nothing else."""
+    """--update-readme rewrites the block between the markers with the summary this run printed (the same cells,
+    as Markdown), nothing else."""
     from robust_hsv.reporting.tables import README_BEGIN, README_END
 
     before, after = (REPO / "README.md").read_text(), cli_run["readme"].read_text()
     i, j = after.index(README_BEGIN), after.index(README_END)
     assert after[:i] == before[:before.index(README_BEGIN)] and after[j:] == before[before.index(README_END):]
-    block = after[i:j]
-    md = (cli_run["dir"] / "comparison.md").read_text()
-    for line in md.splitlines():
-        if line.startswith("| lqr_m6 ") or line.startswith("| tuned_scheduled ") or line.startswith("- **"):
-            # the table rows (without the timing column) and the verdicts
-            assert (line if line.startswith("- **") else line.rsplit(" |", 2)[0]) in block, line[:80]
+    md_rows = {ln.split(" | ")[0][2:]: [c.strip() for c in ln.strip().strip("|").split("|")]
+               for ln in after[i:j].splitlines() if ln.startswith("| ") and not ln.startswith("| design ")}
+    printed = {ln.split(" ", 1)[0]: re.split(r"\s{2,}", ln.strip()) for ln in cli_run["out"].splitlines()
+               if ln.split(" ", 1)[0] in ("lqr_m6", "tuned_scheduled") and re.search(r"\s{2}(WARN|PASS|FAIL)\s", ln)}
+    assert set(md_rows) == set(printed) == {"lqr_m6", "tuned_scheduled"}
+    for name, cells in printed.items():
+        assert md_rows[name] == cells
 
 
 _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
@@ -148,7 +158,7 @@ def _printed_agree(a: str, b: str, rel: float = 0.01) -> bool:
 #: search, so their path through floating point moves them: measured 2-5 % between OpenBLAS's SkylakeX and
 #: SandyBridge kernels on designs that agree to 1e-7 (lmi_all Mach 10 0.196 / 0.187, tuned_notch 0.668 / 0.647)
 BOUND_TOL = 0.10
-BOUND_COLUMNS = ("k lower", "k upper", "k struct lower", "k struct upper")
+BOUND_COLUMNS = ("k lower", "k upper", "k struct lower", "k struct upper", "k a0", "k struct")
 _INTERVAL = re.compile(r"k in \[[^\]]*\]")
 
 
@@ -209,16 +219,17 @@ def test_printed_numbers_agree_within_their_last_digit_and_no_further():
 
 def test_the_readme_results_table_is_what_compare_produces(reference_run):
     """README.md's results block is generated (robust-hsv compare --update-readme README.md, which writes
-    report.readme_table of its rows); it must not drift from what the reference designs give today. Compared word
-    for word, and number by number within the printed precision (issue 21: no test depends on the floating-point
-    path beyond a stated tolerance)."""
-    from robust_hsv.reporting.tables import README_BEGIN, README_END, comparison_rows, readme_table
+    tables.readme_table of its summary rows); it must not drift from what the reference designs give today.
+    Compared word for word, and number by number within the printed precision (issue 21: no test depends on the
+    floating-point path beyond a stated tolerance)."""
+    from robust_hsv.reporting.summary import summary_rows
+    from robust_hsv.reporting.tables import README_BEGIN, README_END, readme_table
 
     def block(text):
         return text[text.index(README_BEGIN):text.index(README_END)]
 
     reports = [reference_run["reports"][s.name] for s in reference_run["specs"]]
-    produced = block(readme_table(comparison_rows(reports)) + "\n")
+    produced = block(readme_table(summary_rows(reports)) + "\n")
     committed = block((REPO / "README.md").read_text())
     conventions = {r.design.name for r in reports for m in r.members if m.results.get("modes") is not None
                    and any("pitch" in a.groups for a in m.results["modes"].ambiguous)}
@@ -271,7 +282,15 @@ def test_compare_narrowed(tmp_path, capsys):
                "--no-figures", "--no-robust"])
     assert rc == 0
     out = capsys.readouterr().out
-    assert "lqr_m6" in out and "lmi_all" not in out and "lqr_m6: WARN: stable on all members" in out
+    assert "lqr_m6" in out and "lmi_all" not in out
+    lines = out.splitlines()
+    row = next(ln for ln in lines if ln.startswith("lqr_m6 ") and "WARN" in ln)
+    assert re.split(r"\s{2,}", row.strip())[:3] == ["lqr_m6", "states (ideal)", "WARN"]
+    # under the table: at most three short lines of findings (the full verdicts only with --verbose)
+    under = lines[lines.index("", lines.index(row)) + 1:]
+    mine = under[:next(i for i, ln in enumerate(under) if not ln.strip())]
+    assert mine[0].startswith("lqr_m6 ") and 1 <= len(mine) <= 3 and all(len(ln) <= 120 for ln in lines)
+    assert "stable on all members, but" not in out
     rows = list(csv.DictReader((tmp_path / "comparison.csv").open()))
     assert len(rows) == 1 and rows[0]["n_members"] == "2"
 

@@ -9,16 +9,22 @@ import math
 from robust_hsv.errors import InputError
 from robust_hsv.requirements import FAIL, Finding
 
-__all__ = ["FINDING_FIELDS", "binding_order", "findings_rows", "findings_csv"]
+__all__ = ["FINDING_FIELDS", "TIE", "binding_order", "findings_rows", "findings_csv"]
 
 #: The columns of ``findings.csv``, in order (the fields of :class:`~robust_hsv.requirements.Finding`).
 FINDING_FIELDS = ("design", "requirement", "severity", "member", "mode", "value", "limit", "units", "sense", "metric",
                   "text")
 
 
+#: Shortfalls that agree to this (a thousandth of the limit) are a tie, kept in the verdict's order: the crossing
+#: margin and the exact margin of one edge are the same number by Nyquist, computed two ways, and agree to about
+#: this; a tie is not decided by their last digits.
+TIE = 1e-3
+
+
 def binding_order(findings) -> list:
     """The findings, most binding first: FAIL before WARN, then the largest relative shortfall (``Finding.shortfall``)
-    first, findings without a number last; ties keep their order.
+    first, to :data:`TIE`; findings without a number last; ties keep their order (the verdict's).
 
     Parameters
     ----------
@@ -40,7 +46,8 @@ def binding_order(findings) -> list:
 
     def key(f):
         s = f.shortfall
-        return (f.severity != FAIL, math.isnan(s), -s if not math.isnan(s) else 0.0)
+        rank = 0.0 if math.isnan(s) else -s if math.isinf(s) else -round(s / TIE)
+        return (f.severity != FAIL, math.isnan(s), rank)
 
     return sorted(fs, key=key)
 

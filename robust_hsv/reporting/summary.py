@@ -105,10 +105,10 @@ _COLUMNS = (
     ("delay", "ms", lambda r: _num(r["delay_margin_ms"], "{:.0f}")),
     ("k a0", "", lambda r: _num(r["k_alpha0_lower"], "{:.2f}")),
     ("k struct", "", lambda r: "-" if all(math.isnan(x) for x in r["k_structural"])
-                               else "..".join(_num(x, "{:.2f}") for x in r["k_structural"])),
+                               else "[" + ", ".join(_num(x, "{:.2f}") for x in r["k_structural"]) + "]"),
     ("binding", "", lambda r: r["binding"] or "-"),
 )
-_LEFT = 3   # the first three columns are text, left-aligned; the numbers right-aligned
+_LEFT = (0, 1, 2, len(_COLUMNS) - 1)   # the text columns, left-aligned; the numbers right-aligned
 
 
 def _g(v) -> str:
@@ -139,7 +139,7 @@ def _table(rows) -> list:
               for i, (h, u) in enumerate(heads)]
 
     def line(items):
-        return "  ".join(x.ljust(w) if i < _LEFT else x.rjust(w) for i, (x, w) in enumerate(zip(items, widths))).rstrip()
+        return "  ".join(x.ljust(w) if i in _LEFT else x.rjust(w) for i, (x, w) in enumerate(zip(items, widths))).rstrip()
 
     out = [line([h for h, _ in heads]), line([u for _, u in heads])]
     out.append("-" * max(len(x) for x in out))
@@ -211,6 +211,8 @@ def summary_markdown(rows) -> str:
 def requirement_texts(req: Requirements = Requirements(), limits: Limits = Limits()) -> dict:
     """Requirement id -> what it holds, with its threshold from ``req`` and ``limits``."""
     band = f"+-{100 * req.elastic_band:g} %"
+    step = (f"a pitching-moment step of {limits.disturbance_deg:g} deg of angle of attack"
+            if limits.disturbance == "moment" else f"an initial attitude of {limits.disturbance_deg:g} deg")
     disk = ("not judged" if req.disk_gain_margin_db is None
             else f"the balanced disk margin >= {req.disk_gain_margin_db:g} dB")
     return {
@@ -228,8 +230,7 @@ def requirement_texts(req: Requirements = Requirements(), limits: Limits = Limit
         "exact_gain_down": f"nor a gain reduction under {req.exact_gain_margin_db:g} dB",
         "exact_phase": f"nor a loop phase rotation under {req.exact_phase_margin_deg:g} deg",
         "margin_agreement": "the crossings and the eigenvalues give the same margins",
-        "actuator_position": f"peak wing deflection <= {limits.max_deflection_deg:g} deg in the "
-                             f"{limits.disturbance_deg:g} deg {limits.disturbance} disturbance",
+        "actuator_position": f"peak wing deflection <= {limits.max_deflection_deg:g} deg in the response to {step}",
         "actuator_rate": f"peak wing rate <= {limits.max_rate_deg_s:g} deg/s in it",
         "robust_alpha0": f"k a0 >= {req.robust_margin:g}",
         "robust_structural": f"k struct lower >= {req.robust_margin:g}",
@@ -252,13 +253,13 @@ def legend(req: Requirements = Requirements(), limits: Limits = Limits()) -> str
         "- **verdict**: PASS every requirement met on every member; WARN stable on every member, a requirement "
         "missed; FAIL a member unstable.",
         f"- **GM+ / GM-**: the smallest loop gain rise / reduction that destabilizes a member (exact, from "
-        f"closed-loop eigenvalues); required >= {req.exact_gain_margin_db:g} dB. **PM**: the smallest loop phase "
-        f"rotation that does; required >= {req.exact_phase_margin_deg:g} deg.",
+        f"closed-loop eigenvalues; inf: none); required >= {req.exact_gain_margin_db:g} dB. **PM**: the smallest loop "
+        f"phase rotation that does; required >= {req.exact_phase_margin_deg:g} deg.",
         "- **zeta CL/OL**: the least closed-loop elastic damping against the open loop's least.",
         "- **delay**: the smallest loop delay that destabilizes a member.",
         f"- **k a0**: proven lower end of the robust stability margin over the alpha0 spread (k = 1 is the "
         f"data's spread, scaled about its middle); required >= {req.robust_margin:g}. **k struct**: the margin "
-        f"[proven lower .. destabilizing upper] with {struct} as well.",
+        f"[proven lower, destabilizing upper] with {struct} as well.",
         "- **binding**: the requirement missed by the largest relative shortfall (a FAIL first):",
     ]
     lines += [f"  - `{k}`: {v}" for k, v in requirement_texts(req, limits).items()]

@@ -10,6 +10,8 @@ from robust_hsv._io import atomic_write_text
 from pathlib import Path
 from robust_hsv._io import read_text
 from robust_hsv.errors import InputError
+from robust_hsv.reporting.summary import legend, summary_markdown
+from robust_hsv.requirements import Limits, Requirements
 from robust_hsv.validation import ValidationReport, default_metrics
 import datetime
 import platform
@@ -189,10 +191,10 @@ def run_manifest(*, argv, family, rows, failed=(), skipped=(), timings=(), files
 README_BEGIN, README_END = "<!-- results:begin -->", "<!-- results:end -->"
 
 
-def readme_table(rows) -> str:
-    """The README's results block: the comparison without wall-clock columns, and the verdicts."""
-    body = to_markdown(rows, timing=False, heading=False)
-    return f"{README_BEGIN}\n{body}{README_END}"
+def readme_table(rows, requirements: Requirements = Requirements(), limits: Limits = Limits()) -> str:
+    """The README's results block: the summary table of these :func:`~robust_hsv.reporting.summary.summary_rows`
+    and its legend (thresholds from ``requirements`` and ``limits``)."""
+    return f"{README_BEGIN}\n{summary_markdown(rows)}\n{legend(requirements, limits)}{README_END}"
 
 
 def check_readme(path) -> str:
@@ -204,8 +206,9 @@ def check_readme(path) -> str:
     return text
 
 
-def update_readme(path, rows):
-    """Rewrite the block between the results markers of a Markdown file from these rows; returns the path."""
+def update_readme(path, rows, requirements: Requirements = Requirements(), limits: Limits = Limits()):
+    """Rewrite the block between the results markers of a Markdown file from these summary rows
+    (:func:`readme_table`); returns the path."""
     text = check_readme(path)
     i, j = text.find(README_BEGIN), text.find(README_END)
-    return atomic_write_text(path, text[:i] + readme_table(rows) + text[j + len(README_END):])
+    return atomic_write_text(path, text[:i] + readme_table(rows, requirements, limits) + text[j + len(README_END):])

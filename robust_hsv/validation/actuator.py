@@ -77,13 +77,20 @@ class ActuatorMetric(Metric):
         return ActuatorResult(d, r, d <= lim.max_deflection_deg and r <= lim.max_rate_deg_s, resp)
 
     def findings(self, report) -> list:
-        over = [m for m in report.members if m.stable and not m.within_limits]
-        if not over:
-            return []
-        w = max(over, key=lambda m: m.peak_rate_deg_s / self.limits.max_rate_deg_s)
-        return [Finding(self.name, WARN, f"actuator limits exceeded on {len(over)}/{len(report.members)} "
-                        f"({w.name}: {w.peak_deflection_deg:.1f} deg, {w.peak_rate_deg_s:.0f} deg/s against "
-                        f"{self.limits.max_deflection_deg:g} deg, {self.limits.max_rate_deg_s:g} deg/s)")]
+        """One finding per limit exceeded on a stable member (deflection, rate), naming the worst member."""
+        lim, n = self.limits, len(report.members)
+        out = []
+        for attr, limit, what, unit, rid in (
+                ("peak_deflection_deg", lim.max_deflection_deg, "deflection", "deg", "actuator_position"),
+                ("peak_rate_deg_s", lim.max_rate_deg_s, "rate", "deg/s", "actuator_rate")):
+            over = [m for m in report.members if m.stable and getattr(m, attr) > limit]
+            if over:
+                w = max(over, key=lambda m: getattr(m, attr))
+                v = getattr(w, attr)
+                out.append(Finding(self.name, WARN, f"peak wing {what} above {limit:g} {unit} on {len(over)}/{n} "
+                                   f"(worst {v:.1f} {unit}, {w.name})", requirement=rid, member=w.name, value=v,
+                                   limit=limit, units=unit, sense="<="))
+        return out
 
     def summary(self, report) -> dict:
         return {"peak_deflection_deg": max(m.peak_deflection_deg for m in report.members),

@@ -35,7 +35,7 @@ from robust_hsv.validation.metric import Column, Metric
 from robust_hsv.model.modes import RootLabel
 from robust_hsv.requirements import WARN, Finding, Requirements
 
-__all__ = ["ModeStabilization", "LoopMargins", "judge_loop", "MarginsMetric", "loop_grid"]
+__all__ = ["ModeStabilization", "MarginDisagreement", "LoopMargins", "judge_loop", "MarginsMetric", "loop_grid"]
 
 _AGREE_DB, _AGREE_DEG = 0.05, 0.1  # how closely the crossings and the eigenvalues must agree
 
@@ -60,7 +60,12 @@ class ModeStabilization:
     min_gain_margin_db : float
         Smallest |gain margin| of the crossings of the negative real axis in the band (inf: none).
     why : str
-        For 'insufficient', the number that failed.
+        For 'insufficient', the number that failed, in words.
+    failed_value, failed_limit : float
+        For 'insufficient', that number and its threshold (nan otherwise), in ``failed_units``.
+    failed_units : str
+    failed_sense : {'>=', '<='}
+        The rule is ``failed_value >= failed_limit`` (a margin) or ``<=`` (the band's peak gain).
     """
 
     mode: int
@@ -71,6 +76,26 @@ class ModeStabilization:
     min_phase_margin_deg: float
     min_gain_margin_db: float
     why: str = ""
+    failed_value: float = math.nan
+    failed_limit: float = math.nan
+    failed_units: str = ""
+    failed_sense: str = ">="
+
+
+@dataclass(frozen=True)
+class MarginDisagreement:
+    """Where the crossings and the exact (eigenvalue) margins of one loop differ by more than ``tol``."""
+
+    what: str          # 'gain rise', 'gain reduction' or 'phase rotation'
+    exact: float
+    crossings: float
+    tol: float
+    units: str
+
+    @property
+    def text(self) -> str:
+        return (f"margin check disagrees: exact {self.what} {self.exact:.2f} {self.units}, crossings "
+                f"{self.crossings:.2f} {self.units} (a crossing the frequency search missed; please report)")
 
 
 @dataclass(frozen=True)
@@ -91,6 +116,8 @@ class LoopMargins:
     exact_roots : dict
         'gain_up', 'gain_down', 'phase' -> label of the root that crosses at that edge.
     failures : tuple of str
+    disagreements : tuple of MarginDisagreement
+        Where the crossings and the exact margins differ (each is also one of ``failures``).
     """
 
     crossings: tuple
@@ -105,6 +132,7 @@ class LoopMargins:
     exact: object
     exact_roots: dict = field(default_factory=dict)
     failures: tuple = ()
+    disagreements: tuple = ()
 
     @property
     def meets(self) -> bool:
@@ -229,7 +257,7 @@ def judge_loop(loop: BrokenLoop, *, ol_elastic=(), req: Requirements = Requireme
         gms = [(abs(c.gain_margin_db), c.w) for c in mine if c.kind == "phase"]
         min_pm = min(pms, default=math.inf)
         min_gm = min(gms, default=(math.inf, math.nan))
-        why = ""
+        why, failed = "", (math.nan, math.nan, "", ">=")
         if pk <= -req.elastic_gain_stabilization_db:
             how = "gain"
         elif not pms and pk > 0:
@@ -239,6 +267,7 @@ def judge_loop(loop: BrokenLoop, *, ol_elastic=(), req: Requirements = Requireme
                 how = "insufficient"
                 why = (f"inside the loop bandwidth (|L| > 0 dB across the band) but a {min_gm[0]:.1f} dB gain change "
                        f"reaches -1 at {_w(min_gm[1])} (< {req.rigid_gain_margin_db:g} dB)")
+                failed = (min_gm[0], req.rigid_gain_margin_db, "dB", ">=")
             else:
                 how = "bandwidth"
         elif not pms:
@@ -246,25 +275,28 @@ def judge_loop(loop: BrokenLoop, *, ol_elastic=(), req: Requirements = Requireme
             gm_txt = f", a {min_gm[0]:.1f} dB gain rise reaches -1 at {_w(min_gm[1])}" if gms else ""
             why = (f"|L| peaks at {pk:.1f} dB at {_w(pw)} (gain stabilization needs <= "
                    f"-{req.elastic_gain_stabilization_db:g} dB) with no 0 dB crossing to phase-stabilize it{gm_txt}")
+            failed = (pk, -req.elastic_gain_stabilization_db, "dB", "<=")
         elif min_pm < req.elastic_phase_margin_deg:
             how = "insufficient"
             why = (f"phase-stabilized with {min_pm:.0f} deg < {req.elastic_phase_margin_deg:g} deg "
                    f"(|L| peaks at {pk:.1f} dB)")
+            failed = (min_pm, req.elastic_phase_margin_deg, "deg", ">=")
         elif min_gm[0] < req.rigid_gain_margin_db:
             how = "insufficient"
             why = (f"phase-stabilized ({min_pm:.0f} deg) but a {min_gm[0]:.1f} dB gain change reaches -1 at "
                    f"{_w(min_gm[1])} (< {req.rigid_gain_margin_db:g} dB)")
+            failed = (min_gm[0], req.rigid_gain_margin_db, "dB", ">=")
         else:
             how = "phase"
         if why:
             failures.append(f"elastic mode {j}: {why}")
-        modes.append(ModeStabilization(j, (lo, hi), pk, pw, how, min_pm, min_gm[0], why))
+        modes.append(ModeStabilization(j, (lo, hi), pk, pw, how, min_pm, min_gm[0], why, *failed))
     dm = disk_margin(loop, w, L)
     if req.disk_gain_margin_db is not None and dm.gain_margin_db < req.disk_gain_margin_db:
         failures.append(f"disk margin {dm.gain_margin_db:.1f} dB / {dm.phase_margin_deg:.0f} deg (alpha {dm.alpha:.2f}) "
                         f"at {_w(dm.w)} < {req.disk_gain_margin_db:g} dB")
     delay, delay_w = delay_margin([c for c in cr if c.kind == "gain"])
-    ex, roots = None, {}
+    ex, roots, disagree = None, {}, ()
     if exact and stable:
         ex = exact_margins(loop)
         name = label_root or (lambda c, k, s: RootLabel(f"the root at {s.real:.3g}{s.imag:+.4g}j rad/s"))
@@ -281,13 +313,14 @@ def judge_loop(loop: BrokenLoop, *, ol_elastic=(), req: Requirements = Requireme
                 noun = "gain " + what if unit == "dB" else "loop " + what
                 failures.append(f"exact: a {noun} of {val:.1f} {unit} destabilizes {roots.get(key, '?')} "
                                 f"(< {req_v:g} {unit})")
-        failures += _disagreements(lm)
+        disagree = _disagreements(lm)
+        failures += [d.text for d in disagree]
     return LoopMargins(cr, rgm[0], rgm[1], rpm[0], rpm[1], tuple(modes), dm, delay, delay_w, ex, roots,
-                       tuple(failures))
+                       tuple(failures), disagree)
 
 
-def _disagreements(m: LoopMargins) -> list:
-    """The crossings and the eigenvalues must give the same margins (Nyquist); say so where they do not."""
+def _disagreements(m: LoopMargins) -> tuple:
+    """The crossings and the eigenvalues must give the same margins (Nyquist): where they do not."""
     out = []
     ex = m.exact
     for what, a, b, tol, unit in (("gain rise", ex.gain_up.value, m.crossing_gain_up_db, _AGREE_DB, "dB"),
@@ -295,9 +328,8 @@ def _disagreements(m: LoopMargins) -> list:
                                   ("phase rotation", ex.phase.value, m.crossing_phase_deg, _AGREE_DEG, "deg")):
         if (math.isinf(a) and math.isinf(b)) or abs(a - b) <= tol:
             continue
-        out.append(f"margin check disagrees: exact {what} {a:.2f} {unit}, crossings {b:.2f} {unit} "
-                   f"(a crossing the frequency search missed; please report)")
-    return out
+        out.append(MarginDisagreement(what, a, b, tol, unit))
+    return tuple(out)
 
 
 def _w(w) -> str:
@@ -337,14 +369,18 @@ class MarginsMetric(Metric):
         req, n = report.requirements, len(report.members)
         st = self._stable(report)
         out = []
-        for attr, lim, what, unit in (("rigid_gain_margin_db", req.rigid_gain_margin_db, "rigid-body GM", "dB"),
-                                      ("rigid_phase_margin_deg", req.rigid_phase_margin_deg, "rigid-body PM", "deg")):
+        for attr, at_attr, lim, what, unit, rid in (
+                ("rigid_gain_margin_db", "rigid_gain_margin_w", req.rigid_gain_margin_db, "rigid-body GM", "dB",
+                 "gain_margin"),
+                ("rigid_phase_margin_deg", "rigid_phase_margin_w", req.rigid_phase_margin_deg, "rigid-body PM", "deg",
+                 "phase_margin")):
             bad = [m for m in st if getattr(m.margins, attr) < lim]
             if bad:
                 wst = min(bad, key=lambda m: getattr(m.margins, attr))
-                at = getattr(wst.margins, attr.replace("_db", "_w").replace("_deg", "_w"))
+                v, at = getattr(wst.margins, attr), getattr(wst.margins, at_attr)
                 out.append(Finding(self.name, WARN, f"{what} < {lim:g} {unit} on {len(bad)}/{n} (worst "
-                                   f"{getattr(wst.margins, attr):.1f} {unit} at {_w(at)}, {wst.name})"))
+                                   f"{v:.1f} {unit} at {_w(at)}, {wst.name})", requirement=rid, member=wst.name,
+                                   value=v, limit=lim, units=unit))
         weak = {}
         for m in st:
             for s in m.margins.modes:
@@ -353,7 +389,9 @@ class MarginsMetric(Metric):
         for j, lst in sorted(weak.items()):
             m, s = lst[0]
             out.append(Finding(self.name, WARN, f"elastic mode {j} neither gain- nor phase-stabilized on "
-                               f"{len(lst)}/{n} (e.g. {m.name}: {s.why})"))
+                               f"{len(lst)}/{n} (e.g. {m.name}: {s.why})", requirement="elastic_stabilization",
+                               member=m.name, mode=f"elastic {j}", value=s.failed_value, limit=s.failed_limit,
+                               units=s.failed_units, sense=s.failed_sense))
         if req.disk_gain_margin_db is not None:
             bad = [m for m in st if m.margins.disk_gain_margin_db < req.disk_gain_margin_db]
             if bad:
@@ -361,7 +399,8 @@ class MarginsMetric(Metric):
                 d = wst.margins.disk
                 out.append(Finding(self.name, WARN, f"disk margin < {req.disk_gain_margin_db:g} dB on {len(bad)}/{n} "
                                    f"(worst {d.gain_margin_db:.1f} dB / {d.phase_margin_deg:.0f} deg at {_w(d.w)}, "
-                                   f"{wst.name})"))
+                                   f"{wst.name})", requirement="disk_margin", member=wst.name,
+                                   value=d.gain_margin_db, limit=req.disk_gain_margin_db, units="dB"))
         for key, what, lim, unit in (("gain_up", "gain rise", req.exact_gain_margin_db, "dB"),
                                      ("gain_down", "gain reduction", req.exact_gain_margin_db, "dB"),
                                      ("phase", "loop phase rotation", req.exact_phase_margin_deg, "deg")):
@@ -369,12 +408,17 @@ class MarginsMetric(Metric):
             bad = [(v, m) for v, m in vals if v < lim]
             if bad:
                 v, m = min(bad, key=lambda t: t[0])
+                root = m.margins.exact_roots.get(key)
                 out.append(Finding(self.name, WARN, f"exact: a {what} of {v:.1f} {unit} destabilizes "
-                                   f"{m.margins.exact_roots.get(key, '?')} on {m.name} (< {lim:g} {unit}; "
-                                   f"{len(bad)}/{n} short)"))
-        dis = [(m, f) for m in st for f in m.margins.failures if f.startswith("margin check disagrees")]
+                                   f"{root if root is not None else '?'} on {m.name} (< {lim:g} {unit}; "
+                                   f"{len(bad)}/{n} short)", requirement=f"exact_{key}", member=m.name,
+                                   mode=root.label if root is not None else None, value=v, limit=lim, units=unit))
+        dis = [(m, d) for m in st for d in m.margins.disagreements]
         if dis:
-            out.append(Finding(self.name, WARN, f"{dis[0][1]} on {dis[0][0].name}"))
+            m, d = dis[0]
+            out.append(Finding(self.name, WARN, f"{d.text} on {m.name}", requirement="margin_agreement",
+                               member=m.name, value=abs(d.exact - d.crossings), limit=d.tol, units=d.units,
+                               sense="<="))
         return out
 
     def summary(self, report) -> dict:

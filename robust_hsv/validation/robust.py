@@ -166,20 +166,25 @@ class RobustMetric(Metric):
             return []
         req = report.requirements
         if r.missing:
-            return [Finding(self.name, WARN, f"robust margin not computed: {r.missing}")]
+            return [Finding(self.name, WARN, f"robust margin not computed: {r.missing}", requirement="robust_margin")]
         out = []
         k = req.robust_margin
         low = [(rm, m) for m, rm in sorted(r.alpha0.items()) if rm.lower < k]
         if low:
             out.append(Finding(self.name, WARN, f"robust margin over the alpha0 spread < {k:g}: "
-                                                + "; ".join(_interval_text(rm, m, k) for rm, m in low)))
+                                                + "; ".join(_interval_text(rm, m, k) for rm, m in low),
+                               requirement="robust_alpha0", value=min(rm.lower for rm, _ in low), limit=k))
         short = [(rm, m) for m, rm in sorted(r.structural.items()) if rm.lower < k]
         if short:
+            worst, at = min(short, key=lambda t: t[0].lower)   # the Mach with the lowest proven bound names the mode
+            lab = r.limiting.get(at)
             out.append(Finding(self.name, WARN, f"structural robust margin < {k:g} with elastic "
                                                 f"frequency +-{req.structural_frequency_pct:g} % and damping "
                                                 f"+-{req.structural_damping_pct:g} % and the alpha0 spread: "
                                                 + "; ".join(_interval_text(rm, m, k, r.limiting.get(m))
-                                                            for rm, m in short)))
+                                                            for rm, m in short),
+                               requirement="robust_structural", mode=lab.label if lab is not None else None,
+                               value=worst.lower, limit=k))
         return out
 
     def summary(self, report) -> dict:

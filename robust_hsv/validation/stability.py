@@ -69,8 +69,10 @@ class StabilityMetric(Metric):
         unstable = [m.name for m in ms if not m.stable]
         out = []
         if unstable:
+            worst = max((m for m in ms if not m.stable), key=lambda m: m.spectral_abscissa)
             out.append(Finding(self.name, FAIL, f"unstable on {len(unstable)}/{len(ms)} ({', '.join(unstable[:3])}"
-                                                f"{', ...' if len(unstable) > 3 else ''})"))
+                                                f"{', ...' if len(unstable) > 3 else ''})", requirement="stability",
+                               member=worst.name, value=worst.spectral_abscissa, limit=0.0, units="1/s", sense="<="))
         return out
 
     def summary(self, report) -> dict:

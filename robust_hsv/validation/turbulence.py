@@ -92,4 +92,5 @@ class TurbulenceMetric(Metric):
             return []
         name, res = max(bad, key=lambda t: t[1])
         return [Finding(self.name, WARN, f"turbulence RMS inaccurate on {len(bad)}/{len(report.members)} "
-                        f"(Lyapunov residual {res:.1e} on {name})")]
+                        f"(Lyapunov residual {res:.1e} on {name})", requirement="lyapunov_residual", member=name,
+                        value=res, limit=_RESIDUAL_LIMIT, sense="<=")]
