@@ -17,7 +17,7 @@ from robust_hsv.synthesis.design import Design, DesignModelInfo, Status
 from robust_hsv.synthesis.tuned.spec import FLAGS, TunedSpec
 from robust_hsv.synthesis.tuned.structure import controller_from_values
 from robust_hsv.synthesis.tuned.objective import TuningProblem
-from robust_hsv.synthesis.tuned.robust import robust_tune
+from robust_hsv.synthesis.tuned.robust import add_spec_points, robust_tune, structural_sets
 from robust_hsv.analysis.loops import closed_loop
 from robust_hsv.analysis.norms import hinf_norm
 from robust_hsv.errors import MissingDependencyError
@@ -198,11 +198,13 @@ def _tune(ms, spec: TunedSpec, executor=None, family=None):
     diag["build_time_s"] = time.perf_counter() - t0
     diag["targets"] = dict(prob.targets)
     t1 = time.perf_counter()
+    if spec.robust:   # the spec's worst cases join the members before the first search
+        machs = {m.mach for m in ms}
+        sets = structural_sets([m for m in family if m.mach in machs], data=getattr(family, "data", None))
+        added = add_spec_points(prob, spec, sets)
     x, f, _ = _search(prob, spec, diag, executor)
     if spec.robust:
-        machs = {m.mach for m in ms}
-        x, diag["robust"] = robust_tune(prob, spec, [m for m in family if m.mach in machs], x, _one_search,
-                                        data=getattr(family, "data", None))
+        x, diag["robust"] = robust_tune(prob, spec, sets, x, _one_search, added=added)
     diag["solve_time_s"] = time.perf_counter() - t1
     vals = prob.values(x)
     short = prob.evaluate(vals)

@@ -24,7 +24,7 @@ from robust_hsv.synthesis.tuned.spec import TunedSpec
 from robust_hsv.synthesis.tuned.structure import controller_from_values
 from robust_hsv.uncertainty import structural_set
 
-__all__ = ["robust_tune", "worst_points"]
+__all__ = ["robust_tune", "worst_points", "structural_sets", "add_spec_points"]
 
 
 def worst_points(sets: dict, K, k: float) -> list:
@@ -50,54 +50,63 @@ def _named(model, delta) -> dict:
     return {p.name: float(v) for p, v in zip(model.params, delta) if v != 0.0}
 
 
-def robust_tune(prob: TuningProblem, spec: TunedSpec, members, x, search, *, data=None,
-                requirements: Requirements | None = None):
-    """The robust-tuning iterations from the members' tuned point ``x``: (x, diagnostics).
+def structural_sets(members, *, data=None, requirements: Requirements | None = None) -> dict:
+    """Mach -> the structural set (:func:`~robust_hsv.uncertainty.structural_set`, all outputs) of every Mach
+    number among ``members``, by the Requirements' percentages (default: the validation's)."""
+    req = requirements or Requirements()
+    return {mach: structural_set(members, mach, frequency_pct=req.structural_frequency_pct,
+                                 damping_pct=req.structural_damping_pct, data=data)
+            for mach in sorted({m.mach for m in members})}
+
+
+def _add(prob, sets, added, mach, delta, origin, min_damping):
+    name = f"M{mach:g} point {len(added) + 1}"
+    prob.add_point(name, sets[mach].at(delta, extrapolate=True), min_damping)
+    added.append({"name": name, "mach": mach, "origin": origin, "delta": _named(sets[mach], delta)})
+
+
+def add_spec_points(prob: TuningProblem, spec: TunedSpec, sets: dict) -> list:
+    """Add the spec's ``robust.points`` of the Mach numbers in ``sets`` to ``prob`` (before the first search);
+    returns their records (name, Mach, origin 'spec', delta by parameter)."""
+    added = []
+    for pt in spec.robust["points"]:
+        if pt["mach"] in sets:   # a point of a Mach number this group does not fly (a scheduled design) is skipped
+            _add(prob, sets, added, pt["mach"], _delta_vector(sets[pt["mach"]], pt["delta"], spec), "spec",
+                 spec.robust["min_damping"])
+    return added
+
+
+def robust_tune(prob: TuningProblem, spec: TunedSpec, sets: dict, x, search, *, added=()):
+    """The robust-tuning rounds from the tuned point ``x``: (x, diagnostics).
 
     Parameters
     ----------
     prob : TuningProblem
-        Over the members; the worst cases found are added to it (:meth:`TuningProblem.add_point`).
+        Over the members (and the points added so far); the worst cases found are added to it
+        (:meth:`TuningProblem.add_point`).
     spec : TunedSpec
         With its ``robust`` table.
-    members : sequence of Members
-        The members tuned over (one Mach number or several).
+    sets : dict
+        Mach -> structural set (:func:`structural_sets`).
     x : ndarray
-        The start (free parameters scaled to [0, 1]).
+        The start (free parameters scaled to [0, 1]), tuned already.
     search : callable
         ``search(prob, x0, budget) -> (x, worst shortfall)``: one local search.
-    data : PlantData, optional
-        The members' plant data (default: the repository's).
-    requirements : Requirements, optional
-        Whose structural percentages define the set (default: the validation's defaults).
+    added : sequence of dict
+        The points added before (:func:`add_spec_points`).
 
     Returns
     -------
     x : ndarray
     diag : dict
         ``k``, ``iterations`` (per round: the worst shortfall tuned to, and the points its analysis found:
-        Mach, size, which search, the point's nonzero parameters), ``points`` (every plant added, in order).
+        Mach, size, which search, the point's nonzero parameters), ``points`` (every plant added, in order),
+        ``converged`` (the last round's analysis found nothing).
     """
     rob = spec.robust
-    req = requirements or Requirements()
     k = rob["k"]
-    sets = {mach: structural_set(members, mach, frequency_pct=req.structural_frequency_pct,
-                                 damping_pct=req.structural_damping_pct, data=data)
-            for mach in sorted({m.mach for m in members})}
-    added = []
-
-    def add(mach, delta, origin):
-        name = f"M{mach:g} point {len(added) + 1}"
-        prob.add_point(name, sets[mach].at(delta, extrapolate=True), rob["min_damping"])
-        added.append({"name": name, "mach": mach, "origin": origin, "delta": _named(sets[mach], delta)})
-
-    for pt in rob["points"]:
-        if pt["mach"] not in sets:
-            continue   # a point of a Mach number this group does not fly (a scheduled design)
-        add(pt["mach"], _delta_vector(sets[pt["mach"]], pt["delta"], spec), "spec")
+    added = list(added)
     rounds = []
-    if added:
-        x, _ = search(prob, x, rob["max_evaluations"])
     for it in range(rob["iterations"] + 1):
         K = controller_from_values(spec, prob.values(x))
         found = worst_points(sets, K, k)
@@ -107,10 +116,9 @@ def robust_tune(prob: TuningProblem, spec: TunedSpec, members, x, search, *, dat
         if not found or it == rob["iterations"]:
             break
         for f in found:
-            add(f["mach"], f["delta"], f"round {it}")
+            _add(prob, sets, added, f["mach"], f["delta"], f"round {it}", rob["min_damping"])
         x, _ = search(prob, x, rob["max_evaluations"])
-    return x, {"k": k, "iterations": rounds, "points": added,
-               "converged": not rounds[-1]["found"]}
+    return x, {"k": k, "iterations": rounds, "points": added, "converged": not rounds[-1]["found"]}
 
 
 def _delta_vector(model, named: dict, spec: TunedSpec) -> np.ndarray:
