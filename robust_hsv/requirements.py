@@ -184,7 +184,16 @@ class Requirements:
         reading of "6 dB / 45 deg" as a disk of +-6 dB is 0.67 and no design
         here meets it. None: reported, not judged.
     robust_margin : float
-        The proven robust stability margin (1/mu lower bound) must be at least this.
+        The proven robust stability margin over the alpha0 spread (exact: one parameter) must be at least
+        this.
+    structural_margin : float
+        The proven structural robust margin (1 / a mu upper bound certified over every frequency) must be at
+        least this: the loop stays stable with every elastic mode's frequency and damping 20 % beyond the
+        structural set below, together with the alpha0 spread 20 % wider.
+    delay_margin_s : float or None
+        A pure delay of this many seconds added anywhere in the loop must not destabilize any member (the
+        smallest lag-to-frequency ratio over every gain crossing); 50 ms: a flight computer's frame and its
+        sensor filtering with room. None: reported, not judged.
     structural_frequency_pct, structural_damping_pct : float or None
         The structural-mode uncertainty of the robust margin: every elastic
         mode's frequency +-10 % and damping +-50 % (with the alpha0 spread
@@ -200,12 +209,15 @@ class Requirements:
     exact_phase_margin_deg: float = 45.0
     disk_gain_margin_db: float | None = 3.0
     robust_margin: float = 1.0
+    structural_margin: float = 1.2
+    delay_margin_s: float | None = 0.05
     structural_frequency_pct: float | None = 10.0
     structural_damping_pct: float | None = 50.0
 
     def __post_init__(self):
         _positive(self, [f.name for f in fields(self)],
-                  allow_none=("disk_gain_margin_db", "structural_frequency_pct", "structural_damping_pct"))
+                  allow_none=("disk_gain_margin_db", "delay_margin_s", "structural_frequency_pct",
+                              "structural_damping_pct"))
         if not 0 < self.elastic_band < 1:
             raise InputError(f"Requirements.elastic_band must be in (0, 1), got {self.elastic_band!r}")
         for k in ("structural_frequency_pct", "structural_damping_pct"):

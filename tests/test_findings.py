@@ -34,9 +34,9 @@ def test_every_reference_finding_is_a_miss_by_its_own_numbers(reports):
 def test_the_verdict_is_made_from_the_records(reports):
     for rep in reports:
         fs = rep.findings()
-        v = Verdict.of(fs)
+        v = Verdict.of(fs, rep.judgement.passed_checks)   # what a PASS passed is listed, not found
         assert rep.judgement == v and rep.verdict == str(v)
-        assert rep.verdict.endswith("; ".join(f.text for f in fs))
+        assert rep.verdict.endswith("; ".join(f.text for f in fs) if fs else ", ".join(v.passed_checks))
 
 
 def test_findings_csv_holds_every_finding_of_every_design_once(reports):

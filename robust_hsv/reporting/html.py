@@ -186,15 +186,17 @@ def _k_position(k: float) -> float:
 def _margin_bars(report) -> list:
     """One bar per Mach and uncertainty set: the proven part [0, lower] and the gap up to the smallest
     destabilizing delta found (``upper``), with the verdict's reading of it against the requirement."""
-    need = report.requirements.robust_margin
+    req = report.requirements
     out = []
-    for which, margins in (("alpha0", report.robust), ("structural", report.structural)):
+    for which, margins, need in (("alpha0", report.robust, req.robust_margin),
+                                 ("structural", report.structural, req.structural_margin)):
         for mach in sorted(margins):
             rm = margins[mach]
             state = "met" if rm.lower >= need else "missed" if rm.upper < need else "undecided"
             lo, up = _k_position(rm.lower), _k_position(rm.upper)
             out.append({"mach": f"{mach:g}", "which": which, "lower": _number(rm.lower, 3),
                         "upper": _number(rm.upper, 3), "state": state, "proven_pct": f"{lo:.2f}",
+                        "need": _number(need), "need_pct": f"{_k_position(need):.2f}",
                         "gap_left_pct": f"{lo:.2f}", "gap_pct": f"{max(0.0, up - lo):.2f}",
                         "open": not math.isfinite(rm.upper)})
     return out
@@ -227,7 +229,8 @@ def _design_section(report, row, figures) -> dict:
         "status": d.status.value, "n_members": len(report.members), "level": j.level.value,
         "findings": [_finding(f, d.name) for f in row.get("findings", j.findings)], "passed": list(j.passed_checks),
         "notes": list(report.notes), "spec": _spec_items(d), "bars": _margin_bars(report),
-        "k_required": _number(report.requirements.robust_margin), "structural_set": _structural_set(report.requirements),
+        "k_required": _number(report.requirements.robust_margin),
+        "k_struct_required": _number(report.requirements.structural_margin), "structural_set": _structural_set(report.requirements),
         "figures": [_figure(p) for p in figures],
     }
 

@@ -230,10 +230,12 @@ def requirement_texts(req: Requirements = Requirements(), limits: Limits = Limit
         "exact_gain_down": f"nor a gain reduction under {req.exact_gain_margin_db:g} dB",
         "exact_phase": f"nor a loop phase rotation under {req.exact_phase_margin_deg:g} deg",
         "margin_agreement": "the crossings and the eigenvalues give the same margins",
+        "delay_margin": (f"no loop delay under {1e3 * req.delay_margin_s:g} ms destabilizes a member"
+                         if req.delay_margin_s is not None else "the delay margin (not judged)"),
         "actuator_position": f"peak wing deflection <= {limits.max_deflection_deg:g} deg in the response to {step}",
         "actuator_rate": f"peak wing rate <= {limits.max_rate_deg_s:g} deg/s in it",
         "robust_alpha0": f"k a0 >= {req.robust_margin:g}",
-        "robust_structural": f"k struct lower >= {req.robust_margin:g}",
+        "robust_structural": f"k struct lower >= {req.structural_margin:g}",
         "robust_margin": "the robust margins computed",
         "lyapunov_residual": "the turbulence covariance solved accurately",
     }
@@ -256,10 +258,12 @@ def legend(req: Requirements = Requirements(), limits: Limits = Limits()) -> str
         f"closed-loop eigenvalues; inf: none); required >= {req.exact_gain_margin_db:g} dB. **PM**: the smallest loop "
         f"phase rotation that does; required >= {req.exact_phase_margin_deg:g} deg.",
         "- **zeta CL/OL**: the least closed-loop elastic damping against the open loop's least.",
-        "- **delay**: the smallest loop delay that destabilizes a member.",
+        "- **delay**: the smallest loop delay that destabilizes a member"
+        + (f"; required >= {1e3 * req.delay_margin_s:g} ms." if req.delay_margin_s is not None else "."),
         f"- **k a0**: proven lower end of the robust stability margin over the alpha0 spread (k = 1 is the "
         f"data's spread, scaled about its middle); required >= {req.robust_margin:g}. **k struct**: the margin "
-        f"[proven lower, destabilizing upper] with {struct} as well.",
+        f"[proven lower, destabilizing upper] with {struct} as well; its proven lower end required >= "
+        f"{req.structural_margin:g}.",
         "- **binding**: the requirement missed by the largest relative shortfall (a FAIL first):",
     ]
     lines += [f"  - `{k}`: {v}" for k, v in requirement_texts(req, limits).items()]

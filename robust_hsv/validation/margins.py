@@ -33,7 +33,7 @@ from robust_hsv.analysis.margins import (BrokenLoop, crossings, delay_margin, di
                                 peak_gain)
 from robust_hsv.validation.metric import Column, Metric
 from robust_hsv.model.modes import RootLabel
-from robust_hsv.requirements import WARN, Finding, Requirements
+from robust_hsv.requirements import WARN, Finding, Requirements, elastic_mode_rule
 
 __all__ = ["ModeStabilization", "MarginDisagreement", "LoopMargins", "judge_loop", "MarginsMetric", "loop_grid"]
 
@@ -258,36 +258,29 @@ def judge_loop(loop: BrokenLoop, *, ol_elastic=(), req: Requirements = Requireme
         min_pm = min(pms, default=math.inf)
         min_gm = min(gms, default=(math.inf, math.nan))
         why, failed = "", (math.nan, math.nan, "", ">=")
-        if pk <= -req.elastic_gain_stabilization_db:
-            how = "gain"
-        elif not pms and pk > 0:
+        how, _, short_of = elastic_mode_rule(pk, pms, [g for g, _ in gms],
+                                             gain_stabilization_db=req.elastic_gain_stabilization_db,
+                                             phase_margin_deg=req.elastic_phase_margin_deg,
+                                             gain_margin_db=req.rigid_gain_margin_db)
+        if short_of == "bandwidth_gm":
             # |L| > 1 across the whole band (a continuous |L| that reached 0 dB would cross it): the mode lies
             # inside the loop's bandwidth, held to the rigid-body gain margin at its crossings of the real axis
-            if min_gm[0] < req.rigid_gain_margin_db:
-                how = "insufficient"
-                why = (f"inside the loop bandwidth (|L| > 0 dB across the band) but a {min_gm[0]:.1f} dB gain change "
-                       f"reaches -1 at {_w(min_gm[1])} (< {req.rigid_gain_margin_db:g} dB)")
-                failed = (min_gm[0], req.rigid_gain_margin_db, "dB", ">=")
-            else:
-                how = "bandwidth"
-        elif not pms:
-            how = "insufficient"
+            why = (f"inside the loop bandwidth (|L| > 0 dB across the band) but a {min_gm[0]:.1f} dB gain change "
+                   f"reaches -1 at {_w(min_gm[1])} (< {req.rigid_gain_margin_db:g} dB)")
+            failed = (min_gm[0], req.rigid_gain_margin_db, "dB", ">=")
+        elif short_of == "gain_peak":
             gm_txt = f", a {min_gm[0]:.1f} dB gain rise reaches -1 at {_w(min_gm[1])}" if gms else ""
             why = (f"|L| peaks at {pk:.1f} dB at {_w(pw)} (gain stabilization needs <= "
                    f"-{req.elastic_gain_stabilization_db:g} dB) with no 0 dB crossing to phase-stabilize it{gm_txt}")
             failed = (pk, -req.elastic_gain_stabilization_db, "dB", "<=")
-        elif min_pm < req.elastic_phase_margin_deg:
-            how = "insufficient"
+        elif short_of == "phase_pm":
             why = (f"phase-stabilized with {min_pm:.0f} deg < {req.elastic_phase_margin_deg:g} deg "
                    f"(|L| peaks at {pk:.1f} dB)")
             failed = (min_pm, req.elastic_phase_margin_deg, "deg", ">=")
-        elif min_gm[0] < req.rigid_gain_margin_db:
-            how = "insufficient"
+        elif short_of == "phase_gm":
             why = (f"phase-stabilized ({min_pm:.0f} deg) but a {min_gm[0]:.1f} dB gain change reaches -1 at "
                    f"{_w(min_gm[1])} (< {req.rigid_gain_margin_db:g} dB)")
             failed = (min_gm[0], req.rigid_gain_margin_db, "dB", ">=")
-        else:
-            how = "phase"
         if why:
             failures.append(f"elastic mode {j}: {why}")
         modes.append(ModeStabilization(j, (lo, hi), pk, pw, how, min_pm, min_gm[0], why, *failed))
@@ -401,6 +394,15 @@ class MarginsMetric(Metric):
                                    f"(worst {d.gain_margin_db:.1f} dB / {d.phase_margin_deg:.0f} deg at {_w(d.w)}, "
                                    f"{wst.name})", requirement="disk_margin", member=wst.name,
                                    value=d.gain_margin_db, limit=req.disk_gain_margin_db, units="dB"))
+        if req.delay_margin_s is not None:
+            bad = [m for m in st if m.margins.delay_margin_s < req.delay_margin_s]
+            if bad:
+                wst = min(bad, key=lambda m: m.margins.delay_margin_s)
+                v = wst.margins.delay_margin_s
+                out.append(Finding(self.name, WARN, f"delay margin < {1e3 * req.delay_margin_s:g} ms on {len(bad)}/{n} "
+                                   f"(worst {1e3 * v:.1f} ms at the gain crossing at {_w(wst.margins.delay_w)}, "
+                                   f"{wst.name})", requirement="delay_margin", member=wst.name, value=1e3 * v,
+                                   limit=1e3 * req.delay_margin_s, units="ms"))
         for key, what, lim, unit in (("gain_up", "gain rise", req.exact_gain_margin_db, "dB"),
                                      ("gain_down", "gain reduction", req.exact_gain_margin_db, "dB"),
                                      ("phase", "loop phase rotation", req.exact_phase_margin_deg, "deg")):
@@ -445,5 +447,5 @@ class MarginsMetric(Metric):
         gm = f"{s['gain_margin_db']:.1f} dB" if math.isfinite(s["gain_margin_db"]) else "none"
         pm = f"{s['phase_margin_deg']:.0f} deg" if math.isfinite(s["phase_margin_deg"]) else "none"
         note = " (no crossing outside the elastic-mode bands)" if "none" in (gm, pm) else ""
-        return (f"rigid GM {gm} / PM {pm}{note}, exact {s['exact_gain_margin_db']:.1f} dB / "
-                f"{s['exact_phase_margin_deg']:.0f} deg")
+        return (f"rigid GM {gm} / PM {pm}{note}, exact {s['exact_gain_margin_db']:.2f} dB / "
+                f"{s['exact_phase_margin_deg']:.1f} deg, delay {1e3 * s['delay_margin_s']:.0f} ms")

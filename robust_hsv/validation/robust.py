@@ -24,16 +24,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robust_hsv.errors import InputError
 from robust_hsv.validation.metric import Column, Metric
 from robust_hsv.model.modes import RootLabel
 from robust_hsv.requirements import WARN, Finding
 from robust_hsv.analysis.closed_lft import lft_closed_loop
 from robust_hsv.analysis.robust_margin import DECIDED_RATIO, robust_margin
 from robust_hsv.errors import MissingDependencyError
-from robust_hsv.model.data import load_plant_data
 from robust_hsv.model.modes import classify_poles
-from robust_hsv.uncertainty import affine_from_family, uncertain_plant
+from robust_hsv.uncertainty import alpha0_set, structural_set
 
 __all__ = ["RobustResult", "RobustMetric"]
 
@@ -46,19 +44,6 @@ class RobustResult:
     structural: dict
     limiting: dict
     missing: str = ""   # why no margin was computed (a missing native dependency), else ""
-
-
-class _FamilyView(list):
-    """Members of one Mach that answer like a Family for affine_from_family (which needs the plant data)."""
-
-    def __init__(self, members, data=None):
-        super().__init__(members)
-        if data is None:
-            data = load_plant_data()
-            if data.identity != self[0].data_identity:
-                raise InputError("the members come from other plant data than the default: pass the Family itself, "
-                                 "or uncertainty= explicitly")
-        self.data = data
 
 
 def _limiting_mode(rm, unc, K, elastic_w) -> RootLabel:
@@ -142,7 +127,7 @@ class RobustMetric(Metric):
             elif isinstance(self.uncertainty, dict):
                 unc = self.uncertainty.get(mach)
             elif len({m.alpha0 for m in sub}) >= 2:
-                unc = affine_from_family(_FamilyView(sub, data), mach).with_outputs(K.input_labels).lft()
+                unc = alpha0_set(sub, mach, data=data).with_outputs(K.input_labels).lft()
             else:
                 unc = None
             if unc is not None:
@@ -151,8 +136,7 @@ class RobustMetric(Metric):
             want = (req.structural_frequency_pct, req.structural_damping_pct)
             if self.structural and any(v is not None for v in want) and len({m.alpha0 for m in sub}) >= 2:
                 note(f"{report.design.name}: robust margin at Mach {mach:g} (structural modes)")
-                model = uncertain_plant(_FamilyView(sub, data), mach, elastic_frequency_pct=want[0],
-                                        elastic_damping_pct=want[1])
+                model = structural_set(sub, mach, frequency_pct=want[0], damping_pct=want[1], data=data)
                 su = model.with_outputs(K.input_labels).lft()
                 rm = robust_margin(su, K, max_mu_calls=self.structural_mu_calls)
                 st[mach] = rm
@@ -174,6 +158,7 @@ class RobustMetric(Metric):
             out.append(Finding(self.name, WARN, f"robust margin over the alpha0 spread < {k:g}: "
                                                 + "; ".join(_interval_text(rm, m, k) for rm, m in low),
                                requirement="robust_alpha0", value=min(rm.lower for rm, _ in low), limit=k))
+        k = req.structural_margin
         short = [(rm, m) for m, rm in sorted(r.structural.items()) if rm.lower < k]
         if short:
             worst, at = min(short, key=lambda t: t[0].lower)   # the Mach with the lowest proven bound names the mode
@@ -205,7 +190,7 @@ class RobustMetric(Metric):
         s = self.summary(report)
         parts = []
         if np.isfinite(s["robust_margin_lower"]):
-            parts.append(f"robust k in [{s['robust_margin_lower']:.2g}, {s['robust_margin_upper']:.2g}]")
+            parts.append(f"robust k in [{s['robust_margin_lower']:.3g}, {s['robust_margin_upper']:.3g}]")
         if np.isfinite(s["structural_margin_lower"]):
-            parts.append(f"structural k in [{s['structural_margin_lower']:.2g}, {s['structural_margin_upper']:.2g}]")
+            parts.append(f"structural k in [{s['structural_margin_lower']:.3g}, {s['structural_margin_upper']:.3g}]")
         return ", ".join(parts)
