@@ -14,7 +14,7 @@ from robust_hsv.errors import InputError
 from robust_hsv.model.modes import PoleKind, classify_poles
 
 __all__ = ["pole_map", "closed_loop_pole_map", "loop_bode_nichols", "disturbance_responses", "robust_margin_bars",
-           "station_sweep_plot", "rms_deflection_plot"]
+           "station_sweep_plot", "rms_deflection_plot", "robust_rounds_plot", "robust_tradeoff_plot"]
 
 
 def pole_map(fam, *, nominal_alpha0=None, title="Open-loop poles (paper Fig. 8)"):
@@ -373,4 +373,71 @@ def rms_deflection_plot(reports, *, title=None):
     axes[0][0].set_ylim(bottom=0)
     fig.suptitle(title or "Fuselage deflection in Dryden vertical turbulence (exact RMS, Lyapunov)", fontsize=12)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
+    return fig
+
+
+def robust_rounds_plot(robust: dict, *, title=None):
+    """Robust tuning's rounds (a tuned design's ``diagnostics['robust']``, or a scheduled design's per Mach).
+
+    Left: the worst shortfall the tuner reached in each round, and how many worst-case points its analysis
+    found. Right: every plant added, one row per point, one column per parameter of the structural set: its
+    normalized value (+-k at the box's faces; 0 where the point sits at the parameter's middle).
+    """
+    rounds = robust["iterations"]
+    pts = robust["points"]
+    names = sorted({n for p in pts for n in p["delta"]}, key=lambda n: (n != "alpha0", n.split("_")[-1], n))
+    fig, (ax, hx) = plt.subplots(1, 2, figsize=(12, 1.8 + 0.35 * max(4, len(pts))),
+                                 gridspec_kw={"width_ratios": [1, 2.2]})
+    r = [it["round"] for it in rounds]
+    ax.plot(r, [100 * it["worst_shortfall"] for it in rounds], "o-", color="C0", label="worst shortfall (%)")
+    ax.bar(r, [len(it["found"]) for it in rounds], color="C3", alpha=0.35, label="destabilizing points found")
+    ax.axhline(0, color="0.4", lw=0.8)
+    ax.set_xlabel("round (0: after tuning on the members and the spec's points)")
+    ax.set_xticks(r)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    k = robust["k"]
+    if pts:
+        M = np.array([[p["delta"].get(n, 0.0) for n in names] for p in pts])
+        im = hx.imshow(M, cmap="coolwarm", vmin=-k, vmax=k, aspect="auto")
+        hx.set_xticks(range(len(names)), [n.replace("stiffness_", "freq ").replace("damping_", "damp ")
+                                          for n in names], rotation=60, ha="right", fontsize=7)
+        hx.set_yticks(range(len(pts)), [f"{p['name']} ({p['origin']})" for p in pts], fontsize=8)
+        fig.colorbar(im, ax=hx, label=f"normalized delta (+-{k:g}: the k box's faces)")
+    else:
+        hx.text(0.5, 0.5, "no point added", ha="center", va="center", transform=hx.transAxes)
+        hx.set_axis_off()
+    hx.set_title("worst-case plants added (freq: elastic mode stiffness, damp: its damping)", fontsize=10)
+    fig.suptitle(title or f"Robust tuning against the structural set at k = {k:g}")
+    fig.tight_layout()
+    return fig
+
+
+def robust_tradeoff_plot(points, *, requirement=None, title=None):
+    """Proven structural margin against the rigid-body margins, one point per robust-tuning target.
+
+    ``points``: dicts with ``k_target``, ``k_struct`` (the proven lower end, worst Mach), ``gm_db`` (the worst
+    exact gain margin, rise or reduction) and ``pm_deg`` (the worst exact phase margin), as measured by the
+    validation. ``requirement``: a Requirements, whose structural and exact thresholds are drawn.
+    """
+    pts = sorted(points, key=lambda p: p["k_target"])
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
+    x = [p["k_struct"] for p in pts]
+    for ax, key, unit, lim in ((a1, "gm_db", "dB", None if requirement is None else requirement.exact_gain_margin_db),
+                               (a2, "pm_deg", "deg", None if requirement is None else requirement.exact_phase_margin_deg)):
+        ax.plot(x, [p[key] for p in pts], "o-", color="C0")
+        for p in pts:
+            ax.annotate(f"k = {p['k_target']:g}", (p["k_struct"], p[key]), textcoords="offset points",
+                        xytext=(4, 5), fontsize=8)
+        if lim is not None:
+            ax.axhline(lim, color="C3", ls="--", lw=1, label=f"required {lim:g} {unit}")
+        if requirement is not None:
+            ax.axvline(requirement.structural_margin, color="0.3", ls=":", lw=1,
+                       label=f"required k struct {requirement.structural_margin:g}")
+        ax.set_xlabel("proven structural margin k (lower end, worst Mach)")
+        ax.set_ylabel(f"worst exact {'gain' if unit == 'dB' else 'phase'} margin ({unit})")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title or "What robustness to the structural set costs in rigid-body margins")
+    fig.tight_layout()
     return fig
