@@ -190,7 +190,7 @@ def _cmd_compare(args, argv=()) -> int:
         print()
         print(format_summary(summary, verbose=args.verbose))
         if not args.verbose and any(len(r["findings"]) > 3 for r in summary):
-            print("(every finding: --verbose, or findings.csv in the report folder)")
+            print("\n(every finding: --verbose, or findings.csv in the report folder)")
         for d in failed:
             print(f"{d.name}: NOT VALIDATED: synthesis {d.status.value}: {d.message}")
         for name, why in skipped:

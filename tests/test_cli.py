@@ -343,7 +343,7 @@ def test_compare_without_slycot_names_it_and_goes_on(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     assert "Traceback" not in r.stderr
     assert "hinf_m10_x735: NOT SYNTHESIZED: H-infinity output feedback (slycot sb10ad) needs slycot" in r.stdout
-    assert "lqr_m6: WARN" in r.stdout and "pip install slycot" in r.stdout
+    assert re.search(r"^lqr_m6 +states \(ideal\) +WARN ", r.stdout, re.M) and "pip install slycot" in r.stdout
     assert "robust margin not computed" not in r.stdout
     import csv
 

@@ -376,8 +376,8 @@ def test_robust_margin_bars_follow_the_intervals(ref_reports, reference_run):
     bars = [a for t, a in tags if t == "div" and "krow" in a.get("class", "").split() and "axis" not in a["class"]]
     want = []
     for r in reports:
-        need = r.requirements.robust_margin
-        for margins in (r.robust, r.structural):
+        for margins, need in ((r.robust, r.requirements.robust_margin),
+                              (r.structural, r.requirements.structural_margin)):
             for mach in sorted(margins):
                 m = margins[mach]
                 want.append("met" if m.lower >= need else "missed" if m.upper < need else "undecided")

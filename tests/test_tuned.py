@@ -200,7 +200,7 @@ def test_reference_sensor_only_design_is_judged_as_tuned(ref_designs, ref_report
     assert s["gain_margin_db"] == pytest.approx(
         t["rigid_gain_margin_db"] * (1 - d.diagnostics["shortfalls"]["rigid_gm"]), abs=0.1)
     for name, other in ref_designs.items():
-        assert other.feeds_back == ("sensors" if name in ("tuned_blend", "tuned_scheduled", "tuned_notch",
+        assert other.feeds_back == ("sensors" if name in ("tuned_blend", "tuned_scheduled", "tuned_notch", "tuned_robust",
                                                           "lqg_hinf_state_m6", "hinf_m10_x735")
                                     else "states (ideal)")
 
