@@ -69,7 +69,8 @@ def _track(lam: np.ndarray, near: np.ndarray) -> np.ndarray:
     return np.argmin(np.abs(lam - near[:, None]), axis=1)
 
 
-def _worst_vertices(cl: ClosedLFT, t: float, modes: np.ndarray, start: np.ndarray, iters: int = 6):
+def _worst_vertices(cl: ClosedLFT, t: float, modes: np.ndarray, start: np.ndarray, iters: int = 6,
+                    climbers: int = 4):
     """For each mode followed (its eigenvalue ``start`` at delta = 0): the vertex of the box |delta_i| <= t where
     the first-order gain of Re(lambda) is largest, by sign iteration (delta = t sign(dRe lambda / d delta) at
     the current vertex, until the signs stop changing). Returns (deltas (m, p), the spectral abscissa there)."""
@@ -86,7 +87,41 @@ def _worst_vertices(cl: ClosedLFT, t: float, modes: np.ndarray, start: np.ndarra
         if np.array_equal(new, deltas):
             break
         deltas = new
+    deltas = _climb(cl, deltas, climbers)
     return deltas, np.max(np.linalg.eigvals(cl.A_at(deltas)).real, axis=1)
+
+
+def _oscillatory_abscissa(lam: np.ndarray) -> np.ndarray:
+    """Per row, the largest real part among the complex eigenvalues (-inf where none): the slow real root of this
+    plant (about -1e-4) would otherwise hold the spectral abscissa flat over most of the box."""
+    osc = np.abs(lam.imag) > 1e-3 * np.maximum(np.abs(lam), 1e-300)
+    return np.max(np.where(osc, lam.real, -np.inf), axis=-1)
+
+
+def _climb(cl: ClosedLFT, deltas: np.ndarray, climbers: int = 4, iters: int = 10) -> np.ndarray:
+    """From the ``climbers`` distinct vertices among the rows of ``deltas`` whose largest real part of a complex
+    eigenvalue is highest, flip the one sign that raises it most, until no flip does: vertices the first-order
+    sign iteration cannot reach, where the modes' sensitivities change sign across the box or another mode takes
+    over. One stacked eigenvalue call of (climbers x parameters) matrices per step; the other rows unchanged."""
+    deltas = deltas.copy()
+    p = deltas.shape[1]
+    cur = _oscillatory_abscissa(np.linalg.eigvals(cl.A_at(deltas)))
+    _, first = np.unique(deltas, axis=0, return_index=True)        # modes often share their vertex
+    active = first[np.argsort(-cur[first], kind="stable")[:climbers]]
+    flip = np.ones((p, p)) - 2.0 * np.eye(p)
+    for _ in range(iters):
+        F = (deltas[active][:, None, :] * flip[None]).reshape(-1, p)
+        val = _oscillatory_abscissa(np.linalg.eigvals(cl.A_at(F))).reshape(len(active), p)
+        k = np.argmax(val, axis=1)
+        best = val[np.arange(len(active)), k]
+        up = best > cur[active]
+        rows = active[up]
+        deltas[rows] = F.reshape(len(active), p, p)[np.flatnonzero(up), k[up]]
+        cur[rows] = best[up]
+        active = rows
+        if active.size == 0:
+            break
+    return deltas
 
 
 def _coordinate_ascent(cl: ClosedLFT, delta: np.ndarray, t: float, near: complex, sweeps: int = 2,
@@ -120,8 +155,9 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8
        seeded random directions, each scanned and bisected (``tol`` relative);
     2. **worst vertices**: for every closed-loop mode, the vertex of the box of size t that raises its
        Re(lambda) most to first order (sign iteration on the eigenvalue gradients,
-       :meth:`ClosedLFT.eig_gradients`), on ``levels`` sizes t up to ``k_max``; the first size where one is
-       unstable is bisected;
+       :meth:`ClosedLFT.eig_gradients`), then improved one sign flip at a time while a flip raises the largest real part of a complex
+       eigenvalue, on
+       ``levels`` sizes t up to ``k_max``; the first size where one is unstable is bisected;
     3. **inside the box**: from that vertex, coordinate-wise ascent of the mode's Re(lambda) at sizes below it
        (bisected again), for points inside the box that destabilize at a smaller size.
 
