@@ -7,7 +7,7 @@ from robust_hsv.errors import InputError
 import fnmatch
 import shutil
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_savefig", "read_text", "RunFolder"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_savefig", "read_text", "RunFolder", "shipped_folder"]
 
 
 def read_text(path, fail):
@@ -210,3 +210,12 @@ class _Lock:
         except FileNotFoundError:
             pass
         self.f.close()
+
+
+def shipped_folder(name: str) -> Path:
+    """A top-level data folder of the project (``plants`` or ``designs``): the checkout's, else the wheel's copy."""
+    package = Path(__file__).resolve().parent   # robust_hsv/
+    checkout = package.parent / name
+    if checkout.is_dir() and (package.parent / "pyproject.toml").is_file():
+        return checkout
+    return package / f"_{name}"

@@ -217,7 +217,7 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8
     return best_t, best_d, how
 
 
-#: an interval [lower, upper] with upper / lower at most this is decided (issue 22's criterion)
+#: an interval [lower, upper] with upper / lower at most this is decided: tight within 5 %
 DECIDED_RATIO = 1.05
 
 

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from robust_hsv.errors import PlantDataError
-from robust_hsv._io import read_text
+from robust_hsv._io import read_text, shipped_folder
 from robust_hsv.errors import ScheduleError
 import dataclasses
 
@@ -218,15 +218,6 @@ def default_data_dir() -> Path:
     if env:
         return Path(env)
     return shipped_folder("plants")
-
-
-def shipped_folder(name: str) -> Path:
-    """A top-level data folder of the project (``plants`` or ``designs``): the checkout's, else the wheel's copy."""
-    package = Path(__file__).resolve().parents[1]   # robust_hsv/ (this file is robust_hsv/model/data.py)
-    checkout = package.parent / name
-    if checkout.is_dir() and (package.parent / "pyproject.toml").is_file():
-        return checkout
-    return package / f"_{name}"
 
 
 # ----------------------------------------------------------------------------- reading

@@ -21,7 +21,7 @@ from pathlib import Path
 from robust_hsv.synthesis import hinf, hinf_state, lmi, lqr, observer, tuned  # noqa: F401  (each registers its method)
 from robust_hsv.synthesis.registry import SpecFileError, sensor_stations, spec_classes, spec_from_dict, synthesize
 from robust_hsv._io import read_text
-from robust_hsv.model.data import shipped_folder
+from robust_hsv._io import shipped_folder
 
 __all__ = ["SpecFileError", "load_spec", "spec_from_dict", "reference_specs", "synthesize", "default_designs_dir",
            "SPEC_CLASSES", "spec_stations"]
