@@ -440,7 +440,7 @@ def test_robust_point_is_held_to_stability_like_a_member(m10):
 
 def test_robust_tuning_adds_worst_points_until_the_search_finds_none(m10):
     """Rounds on two members: the analysis of round 0 finds the structural set's worst plant in the k box,
-    the tuner adds it; the design's shortfall for each added point is that of the point's own closed loop
+    the tuner adds it (and the same point pushed out to the box); the design's shortfall for each added point is that of the point's own closed loop
     with the final controller, computed here from its eigenvalues (positive exactly where a pole has less
     than min_damping); the loop ends when a round finds nothing, or after its rounds."""
     from robust_hsv.analysis.loops import closed_loop
@@ -458,9 +458,12 @@ def test_robust_tuning_adds_worst_points_until_the_search_finds_none(m10):
     names = [p.name for p in model.params]
     zmin = spec.robust["min_damping"]
     worst = -np.inf
-    for pt in r["points"]:
+    found = [f for it in r["iterations"][:-1] for f in it["found"]]
+    assert len(found) == len(r["points"])   # every point found was added (no spec points here)
+    for pt, f in zip(r["points"], found):
         delta = np.array([pt["delta"].get(n, 0.0) for n in names])
-        assert np.max(np.abs(delta)) == pytest.approx(2.0)   # pushed out to the k box
+        # the point where the search found the loop destabilized, or that point pushed out to the k box
+        assert np.max(np.abs(delta)) == pytest.approx(2.0 if f["found_by"].endswith("pushed to k") else f["size"])
         lam = np.linalg.eigvals(closed_loop(model.at(delta, extrapolate=True), d.controller).A)
         worst = max(worst, np.max((-lam.real - zmin * np.abs(lam)) * -1 / (zmin * np.abs(lam))))
     assert d.diagnostics["shortfalls"]["robust_poles"] == pytest.approx(max(worst, -1.0), rel=1e-6)

@@ -28,12 +28,15 @@ __all__ = ["robust_tune", "worst_points", "structural_sets", "add_spec_points"]
 
 
 def worst_points(sets: dict, K, k: float) -> list:
-    """Per Mach number, the smallest destabilizing point of the set scaled by ``k``, pushed out to the k box.
+    """Per Mach number, the smallest destabilizing point of the set scaled by ``k``, and that point pushed out
+    to the k box.
 
     ``sets`` maps Mach -> the structural AffineModel (all outputs); K the controller. Returns a list of dicts
-    ``{mach, size, found_by, delta}``: ``size`` the point's max |delta_i| where it destabilizes, ``delta``
-    the point scaled to size ``k`` and clipped to the box (the worse plant the tuner then holds stable).
-    Empty where no point of the k box destabilizes the loop (the search's answer, not a proof).
+    ``{mach, size, found_by, delta}``, two per Mach number where a point was found: the point itself
+    (``size`` its max |delta_i|, where it destabilizes) and the point scaled to size ``k`` and clipped to the
+    box (a worse plant in the same direction, when stability is monotone along it; it need not be: a vertex
+    of the 1.6 box can be stable where the same vertex of the 1.2 box is not, so the point itself is kept
+    too). Empty where no point of the k box destabilizes the loop (the search's answer, not a proof).
     """
     out = []
     for mach, model in sorted(sets.items()):
@@ -41,8 +44,10 @@ def worst_points(sets: dict, K, k: float) -> list:
         t, delta, how = destabilizing_delta(cl, k_max=k)
         if delta is None or not t <= k:
             continue
-        pt = np.clip(delta * (k / t) if t > 0 else delta, -k, k)
-        out.append({"mach": float(mach), "size": float(t), "found_by": how, "delta": pt})
+        out.append({"mach": float(mach), "size": float(t), "found_by": how, "delta": np.asarray(delta, float)})
+        if 0 < t < k:
+            out.append({"mach": float(mach), "size": float(t), "found_by": f"{how}, pushed to k",
+                        "delta": np.clip(delta * (k / t), -k, k)})
     return out
 
 
