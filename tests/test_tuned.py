@@ -201,7 +201,8 @@ def test_reference_sensor_only_design_is_judged_as_tuned(ref_designs, ref_report
         t["rigid_gain_margin_db"] * (1 - d.diagnostics["shortfalls"]["rigid_gm"]), abs=0.1)
     for name, other in ref_designs.items():
         assert other.feeds_back == ("sensors" if name in ("tuned_blend", "tuned_scheduled", "tuned_notch", "tuned_robust",
-                                                          "lqg_hinf_state_m6", "hinf_m10_x735")
+                                                          "tuned_robust_scheduled", "lqg_hinf_state_m6",
+                                                          "hinf_m10_x735")
                                     else "states (ideal)")
 
 
@@ -469,3 +470,27 @@ def test_robust_tuning_adds_worst_points_until_the_search_finds_none(m10):
     assert d.diagnostics["shortfalls"]["robust_poles"] == pytest.approx(max(worst, -1.0), rel=1e-6)
     assert r["converged"] == (not r["iterations"][-1]["found"])
     assert r["converged"] or len(r["iterations"]) == 3
+
+
+@pytest.mark.parametrize("name, schedule", [("tuned_robust", ()), ("tuned_robust_scheduled", (6.0, 10.0))])
+def test_robust_tuned_references_pass_with_a_proven_structural_margin(ref_designs, ref_reports, name, schedule):
+    """Issue 22's targets 3a (one controller for all ten members) and 3b (a Mach-scheduled pair): sensor inputs
+    only, verdict PASS -- every requirement of the validation met on every member's full model, unrounded --
+    with the structural robust margin proven (a certified mu bound) at least Requirements.structural_margin
+    (1.2) at both Mach numbers and a delay margin of at least Requirements.delay_margin_s (50 ms). Checked
+    here from the report's own numbers, not from its verdict's text."""
+    d, r = ref_designs[name], ref_reports[name]
+    req = r.requirements
+    assert d.implementable and d.feeds_back == "sensors" and tuple(m for m, _ in d.schedule) == schedule
+    assert r.judgement.passed and r.findings() == []
+    for mach in (6.0, 10.0):
+        st = r.results["robust"].structural[mach]
+        assert st.certified and st.lower >= req.structural_margin and st.lower <= st.upper, (mach, st)
+    s = r.summary()
+    assert s["delay_margin_s"] >= req.delay_margin_s
+    assert s["min_elastic_damping"] >= s["ol_min_elastic_damping"]   # percent, unrounded
+    for m in r.members:
+        ex = m.results["margins"].exact
+        assert ex.gain_up.value >= req.exact_gain_margin_db and -ex.gain_down.value >= req.exact_gain_margin_db
+        assert abs(ex.phase.value) >= req.exact_phase_margin_deg, m.name
+    assert s["modes_not_stabilized"] == "-"
