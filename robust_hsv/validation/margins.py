@@ -358,6 +358,12 @@ class MarginsMetric(Metric):
     def _stable(self, report):
         return [m for m in report.members if m.stable]
 
+    @staticmethod
+    def _short(members, attr: str, lim: float):
+        """The members whose margin ``attr`` is below ``lim``, and the worst of them (None if none)."""
+        bad = [m for m in members if getattr(m.margins, attr) < lim]
+        return bad, (min(bad, key=lambda m: getattr(m.margins, attr)) if bad else None)
+
     def findings(self, report) -> list:
         req, n = report.requirements, len(report.members)
         st = self._stable(report)
@@ -367,9 +373,8 @@ class MarginsMetric(Metric):
                  "gain_margin"),
                 ("rigid_phase_margin_deg", "rigid_phase_margin_w", req.rigid_phase_margin_deg, "rigid-body PM", "deg",
                  "phase_margin")):
-            bad = [m for m in st if getattr(m.margins, attr) < lim]
+            bad, wst = self._short(st, attr, lim)
             if bad:
-                wst = min(bad, key=lambda m: getattr(m.margins, attr))
                 v, at = getattr(wst.margins, attr), getattr(wst.margins, at_attr)
                 out.append(Finding(self.name, WARN, f"{what} < {lim:g} {unit} on {len(bad)}/{n} (worst "
                                    f"{v:.1f} {unit} at {_w(at)}, {wst.name})", requirement=rid, member=wst.name,
@@ -386,18 +391,16 @@ class MarginsMetric(Metric):
                                member=m.name, mode=f"elastic {j}", value=s.failed_value, limit=s.failed_limit,
                                units=s.failed_units, sense=s.failed_sense))
         if req.disk_gain_margin_db is not None:
-            bad = [m for m in st if m.margins.disk_gain_margin_db < req.disk_gain_margin_db]
+            bad, wst = self._short(st, "disk_gain_margin_db", req.disk_gain_margin_db)
             if bad:
-                wst = min(bad, key=lambda m: m.margins.disk_margin)
                 d = wst.margins.disk
                 out.append(Finding(self.name, WARN, f"disk margin < {req.disk_gain_margin_db:g} dB on {len(bad)}/{n} "
                                    f"(worst {d.gain_margin_db:.1f} dB / {d.phase_margin_deg:.0f} deg at {_w(d.w)}, "
                                    f"{wst.name})", requirement="disk_margin", member=wst.name,
                                    value=d.gain_margin_db, limit=req.disk_gain_margin_db, units="dB"))
         if req.delay_margin_s is not None:
-            bad = [m for m in st if m.margins.delay_margin_s < req.delay_margin_s]
+            bad, wst = self._short(st, "delay_margin_s", req.delay_margin_s)
             if bad:
-                wst = min(bad, key=lambda m: m.margins.delay_margin_s)
                 v = wst.margins.delay_margin_s
                 out.append(Finding(self.name, WARN, f"delay margin < {1e3 * req.delay_margin_s:g} ms on {len(bad)}/{n} "
                                    f"(worst {1e3 * v:.1f} ms at the gain crossing at {_w(wst.margins.delay_w)}, "
