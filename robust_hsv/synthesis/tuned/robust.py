@@ -41,7 +41,7 @@ def worst_points(sets: dict, K, k: float) -> list:
     out = []
     for mach, model in sorted(sets.items()):
         cl = lft_closed_loop(model.with_outputs(K.input_labels).lft(), K)
-        t, delta, how = destabilizing_delta(cl, k_max=k)
+        t, delta, how = destabilizing_delta(cl)   # as the validation searches (its levels reach past k)
         if delta is None or not t <= k:
             continue
         out.append({"mach": float(mach), "size": float(t), "found_by": how, "delta": np.asarray(delta, float)})
