@@ -265,10 +265,11 @@ def dg_bound(Z: np.ndarray, real, d0=None, ghat0=None, *, maxiter: int = 100, re
     m = Z.shape[0]
     d0 = np.ones(m) if d0 is None else np.asarray(d0)
     ghat0 = np.zeros(m) if ghat0 is None else np.asarray(ghat0)
-    p = blocks.pack(d0, ghat0)
-    best_f, best_p = _dg_value_grad(p, Z, blocks)[0], p
     opts = {"maxiter": maxiter, "gtol": 1e-10}
-    with np.errstate(over="ignore", invalid="ignore"):   # a line search's trial step may overflow: not kept
+    # a start balanced out of range, or a line search's trial step, may overflow: such points are not kept
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        p = blocks.pack(d0, ghat0)
+        best_f, best_p = _dg_value_grad(p, Z, blocks)[0], p
         for level in (1e-2, 1e-3, 1e-4, 0.0):
             r = minimize(_dg_value_grad, best_p, args=(Z, blocks, level * best_f), jac=True, method="BFGS",
                          options=opts)

@@ -23,7 +23,7 @@ import markupsafe
 
 from robust_hsv._io import atomic_write_text
 from robust_hsv.errors import InputError
-from robust_hsv.reporting.summary import _COLUMNS as SUMMARY_COLUMNS, legend, summary_rows
+from robust_hsv.reporting.summary import SUMMARY_COLUMNS, legend, summary_rows
 from robust_hsv.validation import ValidationReport
 
 __all__ = ["render_html", "write_html_report", "FIGURE_CAPTIONS"]

@@ -13,7 +13,7 @@ from robust_hsv.errors import InputError
 from robust_hsv.reporting.findings import binding_order
 from robust_hsv.requirements import Limits, Requirements
 
-__all__ = ["SUMMARY_KEYS", "summary_rows", "format_summary", "short_finding", "summary_markdown", "requirement_texts",
+__all__ = ["SUMMARY_KEYS", "SUMMARY_COLUMNS", "summary_rows", "format_summary", "short_finding", "summary_markdown", "requirement_texts",
            "legend"]
 
 _NAN = float("nan")
@@ -93,7 +93,7 @@ def _num(v, fmt) -> str:
 
 
 #: (header, units, cell) of the summary table; cell(row) -> str
-_COLUMNS = (
+SUMMARY_COLUMNS = (
     ("design", "", lambda r: r["design"]),
     ("feeds back", "", lambda r: r["feeds_back"]),
     ("verdict", "", lambda r: r["verdict"]),
@@ -108,7 +108,7 @@ _COLUMNS = (
                                else "[" + ", ".join(_num(x, "{:.2f}") for x in r["k_structural"]) + "]"),
     ("binding", "", lambda r: r["binding"] or "-"),
 )
-_LEFT = (0, 1, 2, len(_COLUMNS) - 1)   # the text columns, left-aligned; the numbers right-aligned
+_LEFT = (0, 1, 2, len(SUMMARY_COLUMNS) - 1)   # the text columns, left-aligned; the numbers right-aligned
 
 
 def _g(v) -> str:
@@ -133,8 +133,8 @@ def _clip(text: str, width: int) -> str:
 
 
 def _table(rows) -> list:
-    cells = [[cell(r) for _, _, cell in _COLUMNS] for r in rows]
-    heads = [(h, u) for h, u, _ in _COLUMNS]
+    cells = [[cell(r) for _, _, cell in SUMMARY_COLUMNS] for r in rows]
+    heads = [(h, u) for h, u, _ in SUMMARY_COLUMNS]
     widths = [max(len(h), len(u), *(len(c[i]) for c in cells)) if cells else max(len(h), len(u))
               for i, (h, u) in enumerate(heads)]
 
@@ -202,9 +202,9 @@ def format_summary(rows, findings_per_design: int = 3, verbose: bool = False, wi
 
 def summary_markdown(rows) -> str:
     """The summary table as Markdown (the same columns and cells as :func:`format_summary`, units in the headers)."""
-    heads = [f"{h} ({u})" if u else h for h, u, _ in _COLUMNS]
+    heads = [f"{h} ({u})" if u else h for h, u, _ in SUMMARY_COLUMNS]
     out = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
-    out += ["| " + " | ".join(cell(r) for _, _, cell in _COLUMNS) + " |" for r in rows]
+    out += ["| " + " | ".join(cell(r) for _, _, cell in SUMMARY_COLUMNS) + " |" for r in rows]
     return "\n".join(out) + "\n"
 
 
