@@ -183,6 +183,10 @@ class Requirements:
         one is ours: about half the classical gain margin in dB, the common
         reading of "6 dB / 45 deg" as a disk of +-6 dB is 0.67 and no design
         here meets it. None: reported, not judged.
+    elastic_damping_ratio : float or None
+        The least closed-loop elastic damping over every member and mode must be at least this times the open
+        loop's least (1: the loop may not take damping from the structure, compared unrounded). None:
+        reported, not judged.
     robust_margin : float
         The proven robust stability margin over the alpha0 spread (exact: one parameter) must be at least
         this.
@@ -208,6 +212,7 @@ class Requirements:
     exact_gain_margin_db: float = 6.0
     exact_phase_margin_deg: float = 45.0
     disk_gain_margin_db: float | None = 3.0
+    elastic_damping_ratio: float | None = 1.0
     robust_margin: float = 1.0
     structural_margin: float = 1.2
     delay_margin_s: float | None = 0.05
@@ -216,7 +221,7 @@ class Requirements:
 
     def __post_init__(self):
         _positive(self, [f.name for f in fields(self)],
-                  allow_none=("disk_gain_margin_db", "delay_margin_s", "structural_frequency_pct",
+                  allow_none=("disk_gain_margin_db", "delay_margin_s", "elastic_damping_ratio", "structural_frequency_pct",
                               "structural_damping_pct"))
         if not 0 < self.elastic_band < 1:
             raise InputError(f"Requirements.elastic_band must be in (0, 1), got {self.elastic_band!r}")

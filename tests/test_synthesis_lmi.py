@@ -187,7 +187,7 @@ def test_whole_model_reference_passes_validation_on_every_member(ref_designs, re
     assert judged[0].value < 20.0   # ms: the 0 dB crossing above the modes (Requirements.delay_margin_s: 50 ms)
     # the one thing it misses: the structural-mode robust margin (README, "What the reference designs show")
     assert [f.text for f in r.findings() if f.metric == "robust"][0].startswith("structural robust margin < 1")
-    assert r.verdict.startswith("WARN: stable on all members, but structural robust margin")
+    assert r.verdict.startswith("WARN: stable on all members, but ") and "structural robust margin" in r.verdict
     # Requirements.rigid_gain_margin_db / rigid_phase_margin_deg and exact_gain_margin_db / exact_phase_margin_deg
     assert r.worst_abscissa < 0 and r.gain_margin_db >= 6.0 and r.phase_margin_deg >= 45.0
     assert r.exact_gain_margin_db >= 6.0 and r.exact_phase_margin_deg >= 45.0

@@ -267,3 +267,20 @@ def test_elastic_mode_rule_by_hand(peak, pms, gms, how, short, short_of):
     got = elastic_mode_rule(peak, pms, gms, gain_stabilization_db=8.0, phase_margin_deg=60.0, gain_margin_db=6.0)
     assert got[0] == how and got[1] == pytest.approx(short, rel=1e-12) and got[2] == short_of
     assert (got[1] <= 0) == (how != "insufficient")
+
+
+def test_elastic_damping_is_judged_against_the_open_loop_unrounded(ref_reports):
+    """Requirements.elastic_damping_ratio = 1: the least closed-loop elastic damping over every member and
+    mode must not be below the open loop's least, compared unrounded (tuned_notch misses it by about 2e-4
+    percentage points, which two decimals would hide). The finding holds both numbers, computed here from the
+    members' own elastic modes."""
+    for name, r in ref_reports.items():
+        if not r.stable_all:
+            continue
+        cl = min(e.cl_damping for m in r.members for e in m.results["modes"].elastic)
+        ol = min(e.ol_damping for m in r.members for e in m.results["modes"].elastic)
+        fs = [f for f in r.findings() if f.requirement == "elastic_damping"]
+        assert bool(fs) == (cl < r.requirements.elastic_damping_ratio * ol), name
+        if fs:
+            assert fs[0].value == pytest.approx(100 * cl, rel=1e-12) and fs[0].limit == pytest.approx(100 * ol)
+    assert [f for f in ref_reports["tuned_notch"].findings() if f.requirement == "elastic_damping"]

@@ -139,7 +139,12 @@ def _table(rows) -> list:
               for i, (h, u) in enumerate(heads)]
 
     def line(items):
-        return "  ".join(x.ljust(w) if i in _LEFT else x.rjust(w) for i, (x, w) in enumerate(zip(items, widths))).rstrip()
+        out = ""
+        for i, (x, w) in enumerate(zip(items, widths)):
+            # two spaces after a text column, one between right-aligned numbers (they stay apart by alignment)
+            gap = "" if i == 0 else ("  " if (i - 1) in _LEFT or i in _LEFT else " ")
+            out += gap + (x.ljust(w) if i in _LEFT else x.rjust(w))
+        return out.rstrip()
 
     out = [line([h for h, _ in heads]), line([u for _, u in heads])]
     out.append("-" * max(len(x) for x in out))
@@ -217,6 +222,10 @@ def requirement_texts(req: Requirements = Requirements(), limits: Limits = Limit
             else f"the balanced disk margin >= {req.disk_gain_margin_db:g} dB")
     return {
         "stability": "every member's closed loop stable (a FAIL)",
+        "elastic_damping": ("the least closed-loop elastic damping at least "
+                            + (f"{req.elastic_damping_ratio:g} x " if req.elastic_damping_ratio not in (None, 1) else "")
+                            + "the open loop's least, unrounded" if req.elastic_damping_ratio is not None
+                            else "the elastic damping (not judged)"),
         "gain_margin": f"|gain margin| >= {req.rigid_gain_margin_db:g} dB at every crossing of the negative real "
                        f"axis outside the elastic-mode bands ({band})",
         "phase_margin": f"|phase margin| >= {req.rigid_phase_margin_deg:g} deg at every gain crossing outside them",

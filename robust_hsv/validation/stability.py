@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from robust_hsv.validation.metric import Column, Metric
-from robust_hsv.requirements import FAIL, Finding
+from robust_hsv.requirements import FAIL, WARN, Finding
 
 __all__ = ["ElasticMode", "ModesResult", "StabilityMetric"]
 
@@ -73,6 +73,17 @@ class StabilityMetric(Metric):
             out.append(Finding(self.name, FAIL, f"unstable on {len(unstable)}/{len(ms)} ({', '.join(unstable[:3])}"
                                                 f"{', ...' if len(unstable) > 3 else ''})", requirement="stability",
                                member=worst.name, value=worst.spectral_abscissa, limit=0.0, units="1/s", sense="<="))
+        ratio = report.requirements.elastic_damping_ratio
+        if ratio is not None and not unstable:
+            cl = min(((e.cl_damping, m, e) for m in ms for e in m.results[self.name].elastic), key=lambda t: t[0])
+            ol = min(e.ol_damping for m in ms for e in m.results[self.name].elastic)
+            if cl[0] < ratio * ol:
+                lim = ratio * ol
+                out.append(Finding(self.name, WARN, f"least elastic damping {100 * cl[0]:.4f} % < "
+                                                    f"{100 * lim:.4f} % ({ratio:g} x the open loop's least; elastic "
+                                                    f"mode {cl[2].mode} on {cl[1].name})",
+                                   requirement="elastic_damping", member=cl[1].name, mode=f"elastic {cl[2].mode}",
+                                   value=100 * cl[0], limit=100 * lim, units="%"))
         return out
 
     def summary(self, report) -> dict:
@@ -87,5 +98,5 @@ class StabilityMetric(Metric):
 
     def passed(self, report) -> str:
         s = self.summary(report)
-        return (f"stable on all {len(report.members)}, elastic damping >= {s['min_elastic_damping']:.2f} % "
-                f"(open loop {s['ol_min_elastic_damping']:.2f} %)")
+        return (f"stable on all {len(report.members)}, least elastic damping {s['min_elastic_damping']:.4f} % "
+                f"(open loop {s['ol_min_elastic_damping']:.4f} %)")

@@ -282,11 +282,15 @@ class TuningProblem:
         return {m.name: float(lam[k].real.max()) for k, m in enumerate(self.members)}
 
     def shortfalls(self, x) -> np.ndarray:
-        """The shortfalls at ``x`` (free parameters scaled to [0, 1]) as a vector, grid terms and poles only."""
+        """The shortfalls at ``x`` (free parameters scaled to [0, 1]) as a vector, grid terms and poles only; a
+        positive shortfall times the spec's ``weights`` of its requirement (what the optimizer sees; the
+        diagnostics report them unweighted)."""
         x = np.asarray(x, dtype=float)
         key = x.tobytes()
         if self._cache is None or self._cache[0] != key:
-            self._cache = (key, np.array(list(self.evaluate(self.values(x), exact=False).values())))
+            out = self.evaluate(self.values(x), exact=False)
+            w = self.spec.weights
+            self._cache = (key, np.array([v * w.get(req, 1.0) if v > 0 else v for (_, req), v in out.items()]))
         return self._cache[1]
 
     def objective(self, x) -> float:

@@ -122,6 +122,10 @@ class TunedSpec:
         'slsqp' (default): the worst case as an epigraph (minimize t with every shortfall <= t), SQP steps
         with finite-difference gradients; 'nelder-mead': derivative-free on the worst shortfall; with
         'differential_evolution' a global search (seeded), then one SLSQP polish.
+    weights : dict
+        Requirement key (``poles``, ``rigid_gm``, ``mode3``, ``robust_poles`` ...) -> a factor on its positive
+        shortfall in what the optimizer minimizes: a requirement whose target has little room above what the
+        validation holds (the elastic damping against the open loop's) is then met first. Default 1.
     robust : dict
         Robust tuning against the structural set (:func:`~robust_hsv.synthesis.tuned.robust.robust_tune`);
         empty: none. ``k`` (required): the size of the set tuned against, in units of the validation's
@@ -148,6 +152,7 @@ class TunedSpec:
     mach_starts: dict = field(default_factory=dict)
     hinf: tuple = ()
     robust: dict = field(default_factory=dict)
+    weights: dict = field(default_factory=dict)
 
     def __post_init__(self):
         check_common_fields(self)
@@ -212,6 +217,10 @@ class TunedSpec:
             goals.append(dict(g))
         object.__setattr__(self, "hinf", tuple(goals))
         object.__setattr__(self, "robust", _check_robust(self.robust, self.max_evaluations, where))
+        if not isinstance(self.weights, dict) or not all(
+                isinstance(k, str) and is_positive_number(v) for k, v in self.weights.items()):
+            raise SynthesisInputError(f"{where}: weights must be a table {{requirement = positive number}} (e.g. "
+                                      f"poles = 10), got {self.weights!r}")
         ps = {p.name: p for p in self.parameters()}  # every value checked now, before any solver runs
         if not isinstance(self.mach_starts, dict):
             raise SynthesisInputError(f"{where}: mach_starts must be a table {{mach: {{parameter: start}}}}")
