@@ -101,7 +101,8 @@ SUMMARY_COLUMNS = (
     ("GM-", "dB", lambda r: _num(r["exact_gain_reduction_db"], "{:.1f}")),
     ("PM", "deg", lambda r: _num(r["exact_phase_margin_deg"], "{:.0f}")),
     ("zeta CL/OL", "%", lambda r: f"{_num(r['min_elastic_damping_pct'], '{:.2f}')}/"
-                                  f"{_num(r['ol_min_elastic_damping_pct'], '{:.2f}')}"),
+                                  f"{_num(r['ol_min_elastic_damping_pct'], '{:.2f}')}"
+                                  + ("*" if r["min_elastic_damping_pct"] < r["ol_min_elastic_damping_pct"] else "")),
     ("delay", "ms", lambda r: _num(r["delay_margin_ms"], "{:.0f}")),
     ("k a0", "", lambda r: _num(r["k_alpha0_lower"], "{:.2f}")),
     ("k struct", "", lambda r: "-" if all(math.isnan(x) for x in r["k_structural"])
@@ -125,7 +126,11 @@ def short_finding(f) -> str:
     u = f" {f.units}" if f.units else ""
     what = f"{f.requirement} ({f.mode})" if f.mode else f.requirement
     where = f", on {f.member}" if f.member else ""
-    return f"{what}: {_g(f.value)}{u}, needs {f.sense} {_g(f.limit)}{u}{where}"
+    digits = 3   # as many as it takes to tell the value from its limit (a miss must not print as met)
+    while digits < 9 and _num(f.value, f"{{:.{digits}g}}") == _num(f.limit, f"{{:.{digits}g}}"):
+        digits += 1
+    v, lim = (_num(x, f"{{:.{digits}g}}") for x in (f.value, f.limit))
+    return f"{what}: {v}{u}, needs {f.sense} {lim}{u}{where}"
 
 
 def _clip(text: str, width: int) -> str:
@@ -266,7 +271,8 @@ def legend(req: Requirements = Requirements(), limits: Limits = Limits()) -> str
         f"- **GM+ / GM-**: the smallest loop gain rise / reduction that destabilizes a member (exact, from "
         f"closed-loop eigenvalues; inf: none); required >= {req.exact_gain_margin_db:g} dB. **PM**: the smallest loop "
         f"phase rotation that does; required >= {req.exact_phase_margin_deg:g} deg.",
-        "- **zeta CL/OL**: the least closed-loop elastic damping against the open loop's least.",
+        "- **zeta CL/OL**: the least closed-loop elastic damping against the open loop's least; `*`: the closed "
+        "loop's is below, compared unrounded.",
         "- **delay**: the smallest loop delay that destabilizes a member"
         + (f"; required >= {1e3 * req.delay_margin_s:g} ms." if req.delay_margin_s is not None else "."),
         f"- **k a0**: proven lower end of the robust stability margin over the alpha0 spread (k = 1 is the "
