@@ -474,14 +474,14 @@ def test_robust_tuning_adds_worst_points_until_the_search_finds_none(m10):
 
 
 @pytest.mark.parametrize("name, schedule", [("tuned_robust", ()), ("tuned_robust_scheduled", (6.0, 10.0))])
-def test_robust_tuned_references_meet_all_but_the_unrounded_elastic_damping(ref_designs, ref_reports, name, schedule):
+def test_robust_tuned_references_against_issue_22s_targets(ref_designs, ref_reports, name, schedule):
     """Issue 22's targets 3a (one controller for all ten members) and 3b (a Mach-scheduled pair): sensor inputs
     only, stable on every member's full model, the structural robust margin proven (a certified mu bound) at
     least Requirements.structural_margin (1.2) at both Mach numbers, a delay margin of at least 50 ms, the
-    exact 6 dB both ways and 45 deg, every mode stabilized by the rule -- every requirement but one: the least
-    closed-loop elastic damping (mode 3 at Mach 10, alpha0 = +3, which the loop hardly touches) is below the
-    open loop's least by less than 1e-4 percentage points, and the verdict says so (WARN, that finding alone).
-    Checked from the report's numbers, not from its verdict's text."""
+    exact 6 dB both ways and 45 deg, every mode stabilized by the rule. The scheduled pair passes every
+    requirement; the single controller all but one: its least closed-loop elastic damping (mode 6 at Mach 10,
+    alpha0 = -1) is below the open loop's least by less than 1e-4 percentage points, and its verdict says so
+    (WARN, that finding alone). Checked from the reports' numbers, not from the verdicts' text."""
     d, r = ref_designs[name], ref_reports[name]
     req = r.requirements
     assert d.implementable and d.feeds_back == "sensors" and tuple(m for m, _ in d.schedule) == schedule
@@ -495,9 +495,11 @@ def test_robust_tuned_references_meet_all_but_the_unrounded_elastic_damping(ref_
         assert ex.gain_up.value >= req.exact_gain_margin_db and -ex.gain_down.value >= req.exact_gain_margin_db
         assert abs(ex.phase.value) >= req.exact_phase_margin_deg, m.name
     assert s["modes_not_stabilized"] == "-"
-    fs = r.findings()
-    assert [f.requirement for f in fs] == ["elastic_damping"] and not r.judgement.passed
-    assert 0 < s["ol_min_elastic_damping"] - s["min_elastic_damping"] < 1e-4   # percentage points, unrounded
+    gap = s["ol_min_elastic_damping"] - s["min_elastic_damping"]   # percentage points, unrounded
+    if schedule:
+        assert r.judgement.passed and r.findings() == [] and gap <= 0
+    else:
+        assert [f.requirement for f in r.findings()] == ["elastic_damping"] and 0 < gap < 1e-4
 
 
 def test_a_weight_scales_what_the_optimizer_sees_not_what_is_reported(m10):
