@@ -131,7 +131,9 @@ def test_update_readme_writes_the_runs_table_into_the_block(cli_run):
     assert after[:i] == before[:before.index(README_BEGIN)] and after[j:] == before[before.index(README_END):]
     md_rows = {ln.split(" | ")[0][2:]: [c.strip() for c in ln.strip().strip("|").split("|")]
                for ln in after[i:j].splitlines() if ln.startswith("| ") and not ln.startswith("| design ")}
-    printed = {ln.split(" ", 1)[0]: re.split(r"\s{2,}", ln.strip()) for ln in cli_run["out"].splitlines()
+    # the printed cells: numbers are one space apart, text cells may hold one ("states (ideal)", "[a, b]")
+    cell = re.compile(r"states \(ideal\)|\[[^\]]*\]|\S+")
+    printed = {ln.split(" ", 1)[0]: cell.findall(ln) for ln in cli_run["out"].splitlines()
                if ln.split(" ", 1)[0] in ("lqr_m6", "tuned_scheduled") and re.search(r"\s{2}(WARN|PASS|FAIL)\s", ln)}
     assert set(md_rows) == set(printed) == {"lqr_m6", "tuned_scheduled"}
     for name, cells in printed.items():

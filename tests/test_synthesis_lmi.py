@@ -174,7 +174,8 @@ def test_solver_options_reach_the_solver_and_bad_ones_are_named():
 
 def test_whole_model_reference_passes_validation_on_every_member(ref_designs, ref_reports):
     """designs/lmi_full.toml: one gain, all seven elastic modes in the design model, decay 0.2 -- it meets every
-    check but the delay margin and the structural robust margin (stability, actuator limits, every crossing
+    check but the delay margin, the elastic damping (below the open loop's) and the structural robust margin
+    (stability, actuator limits, every crossing
     judged, exact margins) on the full model of all ten members, with the decay rate met by the closed-loop
     eigenvalues of each; its loop crosses 0 dB above the modes, so every mode lies inside the loop bandwidth or
     is gain-stabilized -- and that high crossing (near 137 rad/s) is what leaves it a few ms of delay margin."""
@@ -183,8 +184,10 @@ def test_whole_model_reference_passes_validation_on_every_member(ref_designs, re
     assert len(d.diagnostics["member_margins"]) == len(FAM)
     r = ref_reports["lmi_full"]
     judged = [f for f in r.findings() if f.metric != "robust"]
-    assert r.stable_all and [f.requirement for f in judged] == ["delay_margin"], [f.text for f in judged]
-    assert judged[0].value < 20.0   # ms: the 0 dB crossing above the modes (Requirements.delay_margin_s: 50 ms)
+    assert r.stable_all and sorted(f.requirement for f in judged) == ["delay_margin", "elastic_damping"], \
+        [f.text for f in judged]
+    delay = next(f for f in judged if f.requirement == "delay_margin")
+    assert delay.value < 20.0   # ms: the 0 dB crossing above the modes (Requirements.delay_margin_s: 50 ms)
     # the one thing it misses: the structural-mode robust margin (README, "What the reference designs show")
     assert [f.text for f in r.findings() if f.metric == "robust"][0].startswith("structural robust margin < 1")
     assert r.verdict.startswith("WARN: stable on all members, but ") and "structural robust margin" in r.verdict
