@@ -93,6 +93,7 @@ nav:
       - Comparison: notebooks/05_compare.ipynb
       - Turbulence: notebooks/06_turbulence.ipynb
       - Sensor tuning: notebooks/07_sensor_tuning.ipynb
+      - Robust tuning: notebooks/08_robust_tuning.ipynb
   - API reference:
       - Base modules: api/base.md
       - Model: api/model.md

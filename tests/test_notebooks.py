@@ -64,3 +64,10 @@ def test_notebook_runs(path, tmp_path):
     client.execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"]
     assert not errors
+
+
+def test_every_notebook_is_in_the_documentation_site():
+    """mkdocs.yml's nav lists every notebook (a strict docs build refuses a page left out of the nav)."""
+    nav = (NB_DIR.parent / "mkdocs.yml").read_text()
+    missing = [p.name for p in NOTEBOOKS if f"notebooks/{p.name}" not in nav]
+    assert not missing, f"add to mkdocs.yml's nav: {missing}"
