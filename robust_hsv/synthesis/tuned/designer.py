@@ -88,11 +88,6 @@ def _local_search(args):
     return float(prob.shortfalls(x).max()), x, label, prob.evaluations - start
 
 
-def _one_search(prob: TuningProblem, x0, budget: int):
-    """One SLSQP search from ``x0`` with ``budget`` evaluations: (x, worst shortfall)."""
-    return _slsqp(prob, x0, budget)
-
-
 def _search(prob: TuningProblem, spec: TunedSpec, diag: dict, executor=None):
     """Local searches from the start values and seeded random starts; the best by worst shortfall.
 
@@ -204,7 +199,7 @@ def _tune(ms, spec: TunedSpec, executor=None, family=None):
         added = add_spec_points(prob, spec, sets)
     x, f, _ = _search(prob, spec, diag, executor)
     if spec.robust:
-        x, diag["robust"] = robust_tune(prob, spec, sets, x, _one_search, added=added)
+        x, diag["robust"] = robust_tune(prob, spec, sets, x, _slsqp, added=added)
     diag["solve_time_s"] = time.perf_counter() - t1
     vals = prob.values(x)
     short = prob.evaluate(vals)

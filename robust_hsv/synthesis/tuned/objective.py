@@ -195,8 +195,7 @@ class TuningProblem:
         for k, m in enumerate(self.members):
             out[(m.name, "poles")] = _pole_shortfall(lam[k], zmin)
         if self.points:
-            st = self._point_stacks
-            lam_p = np.linalg.eigvals(closed_loop_A_stack(st[0], st[1], st[2], st[3], _Matrices(*K)))
+            lam_p = np.linalg.eigvals(self.closed_loops(values, K=K, points=True))
             for k, pt in enumerate(self.points):
                 out[(pt.name, "robust_poles")] = _pole_shortfall(lam_p[k], pt.min_damping)
         if exact:
@@ -268,12 +267,13 @@ class TuningProblem:
             out.append(best)
         return out
 
-    def closed_loops(self, values: dict, c=1.0, *, K=None) -> np.ndarray:
-        """The closed-loop matrices of every member with the loop gain scaled by ``c`` (real or complex).
+    def closed_loops(self, values: dict, c=1.0, *, K=None, points: bool = False) -> np.ndarray:
+        """The closed-loop matrices of every member (``points``: of every plant robust tuning added instead) with
+        the loop gain scaled by ``c`` (real or complex).
 
         ``K``: the controller's ``(A, B, C, D)`` if already built from ``values``."""
         A, B, C, D = K if K is not None else controller_matrices(self.spec, values)[:4]
-        st = self._stacks
+        st = self._point_stacks if points else self._stacks
         return closed_loop_A_stack(st[0], st[1], st[2], st[3], _Matrices(A, B, c * C, c * D))
 
     def abscissae(self, values: dict) -> dict:
