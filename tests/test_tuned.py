@@ -479,9 +479,9 @@ def test_robust_tuned_references_against_issue_22s_targets(ref_designs, ref_repo
     only, stable on every member's full model, the structural robust margin proven (a certified mu bound) at
     least Requirements.structural_margin (1.2) at both Mach numbers, a delay margin of at least 50 ms, the
     exact 6 dB both ways and 45 deg, every mode stabilized by the rule. The scheduled pair passes every
-    requirement; the single controller all but one: its least closed-loop elastic damping (mode 6 at Mach 10,
-    alpha0 = -1) is below the open loop's least by less than 1e-4 percentage points, and its verdict says so
-    (WARN, that finding alone). Checked from the reports' numbers, not from the verdicts' text."""
+    requirement; so does the single controller: its least closed-loop elastic damping is above the open loop's
+    least (unrounded; by less than 1e-4 percentage points). Checked from the reports' numbers, not from the
+    verdicts' text."""
     d, r = ref_designs[name], ref_reports[name]
     req = r.requirements
     assert d.implementable and d.feeds_back == "sensors" and tuple(m for m, _ in d.schedule) == schedule
@@ -499,7 +499,7 @@ def test_robust_tuned_references_against_issue_22s_targets(ref_designs, ref_repo
     if schedule:
         assert r.judgement.passed and r.findings() == [] and gap <= 0
     else:
-        assert [f.requirement for f in r.findings()] == ["elastic_damping"] and 0 < gap < 1e-4
+        assert r.judgement.passed and r.findings() == [] and -1e-4 < gap < 0
 
 
 def test_a_weight_scales_what_the_optimizer_sees_not_what_is_reported(m10):
