@@ -31,6 +31,8 @@ from robust_hsv.analysis.closed_lft import lft_closed_loop
 from robust_hsv.analysis.montecarlo import monte_carlo
 from robust_hsv.synthesis.specs import default_designs_dir, load_spec, synthesize
 
+from bench_threads import blas_threads_section   # benchmarks/ is on the path (this script's folder)
+
 OUT: dict = {}
 
 
@@ -300,6 +302,7 @@ def main(argv=None):
     memory(100000 if args.quick else 1000000)
     structural_margin_stages(["lqr_m6", "tuned_notch"] if args.quick else
                              ["lqr_m6", "lmi_full", "hinf_m10_x735", "tuned_notch", "tuned_scheduled"])
+    blas_threads_section("tuned_notch", out=OUT)   # the case: its validation, default threads against one
     compare_stages(also_serial=not args.quick)
     Path(args.json).write_text(json.dumps(OUT, indent=2, default=float) + "\n")
     print(f"\nwrote {args.json}")

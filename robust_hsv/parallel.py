@@ -11,14 +11,19 @@ Everything here that runs over many members, samples or designs takes ``executor
 The work items are top-level functions of picklable arguments (arrays, dataclasses, ``control.StateSpace``),
 so they travel to other processes and machines. Results come back in the order of the items, whatever order
 they finish in, so a seeded sweep gives the same answer on any executor.
+
+The heavy in-process work -- a design's synthesis and its validation -- runs within :func:`one_blas_thread`:
+its matrices are at most about 40 x 40, where BLAS threads only cost (7x on a busy 2-core machine).
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import os
 
 from robust_hsv.errors import InputError
+from threadpoolctl import threadpool_limits
 import control as ct
 import copyreg
 import multiprocessing
@@ -26,7 +31,8 @@ import pickle
 import threading
 import time
 
-__all__ = ["InProcessExecutor", "run_map", "chunks", "free_cores", "process_pool", "check_executor", "stop_pool"]
+__all__ = ["InProcessExecutor", "run_map", "chunks", "free_cores", "process_pool", "check_executor", "stop_pool",
+           "one_blas_thread"]
 
 
 class InProcessExecutor(cf.Executor):
@@ -124,6 +130,59 @@ def stop_pool(pool) -> None:
         p.terminate()
     for p in procs:
         p.join(5)
+
+
+# ----------------------------------------------------------------------------- BLAS threads in this process
+
+_blas_lock = threading.Lock()
+_blas_owner = None   # the thread whose outermost one_blas_thread block holds the limit (None: no block open)
+
+
+@contextlib.contextmanager
+def one_blas_thread():
+    """Within the block, this process's BLAS libraries (OpenBLAS, MKL, ...) use one thread each.
+
+    Every in-process entry point of the heavy work -- :func:`robust_hsv.validation.validate`,
+    :func:`robust_hsv.synthesis.registry.synthesize` and the ``design_*`` designers -- runs within it. Their
+    matrices are at most about 40 x 40: there BLAS threads only cost, and on a busy machine they cost 7x
+    (issue 25: one design's validation took 112.6 s with OpenBLAS's default threads and 9.9 s with one, with
+    two other processes on the 2 cores). One thread is also one summation order, whatever the machine's cores.
+
+    The caller's own settings (``threadpoolctl.threadpool_limits``, the ``*_NUM_THREADS`` variables) are
+    restored when the block ends. The limit is process-wide (OpenBLAS with pthreads has one pool per process),
+    so one thread owns it: the first to open a block sets it, and restores the settings when its outermost
+    block ends. Blocks nested in it, and blocks opened meanwhile in other threads, change nothing -- the
+    behaviour of threadpoolctl 3.8, kept on older versions too, where a block in a second thread would save
+    the limit of the first as "the caller's" and leave it behind. Worker processes get one thread from their
+    start instead (their environment; see :class:`robust_hsv.reporting.runs.single_threaded_blas`).
+
+    Returns
+    -------
+    context manager
+        Also usable as a decorator: ``@one_blas_thread()``.
+
+    Examples
+    --------
+    >>> from threadpoolctl import threadpool_info
+    >>> with one_blas_thread():
+    ...     print({i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"})
+    {1}
+    """
+    global _blas_owner
+    me = threading.current_thread()
+    with _blas_lock:
+        owner = _blas_owner is None
+        if owner:
+            _blas_owner = me
+    if not owner:   # nested, or another thread's block holds the limit
+        yield
+        return
+    try:
+        with threadpool_limits(1, user_api="blas"):
+            yield
+    finally:
+        with _blas_lock:
+            _blas_owner = None
 
 
 # ----------------------------------------------------------------------------- pickling control.StateSpace

@@ -19,8 +19,8 @@ is x(mu) to near machine precision whatever the floating-point path.
 Everything is dense numpy: the problems here have at most a few hundred
 variables and LMIs of at most a few dozen rows. On matrices that small BLAS
 threads only cost (measured: 8 ms against 0.2 ms for one Hessian block with
-two threads against one), so the callers run it under
-``threadpoolctl.threadpool_limits(1)``; one thread is also one summation
+two threads against one), so the callers run it within
+``robust_hsv.parallel.one_blas_thread()``; one thread is also one summation
 order.
 """
 

@@ -30,6 +30,7 @@ from robust_hsv.synthesis.common import SynthesisInputError, check_common_fields
 # the generalized plant, its checks and the weights live in their own modules; re-exported here for callers
 from robust_hsv.synthesis.generalized import (AssumptionReport, GeneralizedPlant, HinfAssumptionError,  # noqa: F401
                           _measured_names, check_hinf_assumptions, mixed_sensitivity)
+from robust_hsv.parallel import one_blas_thread
 from robust_hsv.synthesis.registry import register_method
 from robust_hsv.synthesis.weights import complementary_weight, performance_weight, rolloff_weight  # noqa: F401
 from robust_hsv.synthesis.design import Design, Status
@@ -122,6 +123,7 @@ def _gp_controller(gp: GeneralizedPlant, K: ct.StateSpace) -> ct.StateSpace:
     return ct.ss(K.A, K.B * signs[None, :], K.C, K.D * signs[None, :])
 
 
+@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25)
 def design_hinf(members, spec: HinfSpec) -> Design:
     """H-infinity output feedback from the pitch sensors at ``spec.station``.
 

@@ -41,6 +41,7 @@ import control as ct
 import numpy as np
 
 from robust_hsv.errors import require_slycot
+from robust_hsv.parallel import one_blas_thread
 from robust_hsv.synthesis.registry import register_method
 from robust_hsv.scaling import balancing_scaling
 from robust_hsv.synthesis._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, run_with_timeout
@@ -206,6 +207,7 @@ def _bisect(A, G2, G1, Q, gamma0, gamma_max, gtol):
     return hi, solves + calls
 
 
+@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25)
 def design_hinf_state(members, spec: HinfStateSpec) -> Design:
     """H-infinity state feedback ``delta_cmd = K x`` on the design model of one member.
 

@@ -35,8 +35,8 @@ import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
+from robust_hsv.parallel import one_blas_thread
 from robust_hsv.synthesis.registry import register_method
 from robust_hsv.scaling import balancing_scaling, identity_scaling
 from robust_hsv.uncertainty.polytope import Polytope
@@ -277,6 +277,7 @@ def _inequalities(As, Bs, X, Y, spec, bmat, *, gamma=None, channel=None, cost=No
     return out
 
 
+@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25)
 def design_lmi(members, spec: LMISpec) -> Design:
     """One static state-feedback gain for all members of the design set.
 
@@ -445,7 +446,7 @@ def _central_cost(spec, Asc, Bsc, channel, cost, diag, result):
     diag["compile_time_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     try:
-        with threadpool_limits(1, user_api="blas"):   # tiny matrices: threads only cost (see _barrier)
+        with one_blas_thread():   # tiny matrices: threads only cost (see _barrier); a no-op within design_lmi
             _, lmis, x0, _ = frame(np.concatenate([np.eye(n)[np.triu_indices(n)] * min(1.0, bound / 2), np.zeros(n)]))
             shifted = {L.name for L in lmis if not L.name.startswith("X ")}
             start = strictly_feasible_point(lmis, x0, shifted=shifted, max_steps=steps)

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import scipy.linalg
 
+from robust_hsv.parallel import one_blas_thread
 from robust_hsv.synthesis.registry import register_method
 from robust_hsv.scaling import balancing_scaling, identity_scaling
 from robust_hsv.synthesis.common import (
@@ -69,6 +70,7 @@ def _riccati_residual(A, B, Q, R, P) -> float:
     return riccati_residual(A, B @ np.linalg.solve(R, B.T), Q, P)
 
 
+@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25)
 def design_lqr(members, spec: LQRSpec) -> Design:
     """LQR state feedback ``delta_cmd = -K x`` on the design model of one member.
 

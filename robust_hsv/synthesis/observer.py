@@ -44,6 +44,7 @@ from robust_hsv.synthesis.common import SynthesisInputError, check_common_fields
 from robust_hsv.synthesis.design import Design, DesignModelInfo, Status
 from robust_hsv.synthesis.hinf_state import disturbance_columns
 from robust_hsv.synthesis.models import design_model
+from robust_hsv.parallel import one_blas_thread
 from robust_hsv.synthesis.registry import register_method, spec_from_dict, synthesize
 
 __all__ = ["LQGSpec", "design_lqg"]
@@ -136,6 +137,7 @@ class LQGSpec:
         return d
 
 
+@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25)
 def design_lqg(members, spec: LQGSpec) -> Design:
     """The regulator of ``spec.regulator`` with a steady-state Kalman filter from the pitch sensors.
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 from robust_hsv.errors import InputError
+from robust_hsv.parallel import one_blas_thread
 
 __all__ = ["SpecFileError", "spec_from_dict", "synthesize", "Method", "register_method", "get_method", "method_of", "methods", "spec_classes", "sensor_stations"]
 
@@ -141,6 +142,9 @@ def spec_from_dict(d: dict, source: str = "<dict>"):
         raise SpecFileError(f"{source}: {exc}") from None
 
 
+@one_blas_thread()   # also a registered designer of a user's own: small matrices, threads only cost (issue 25)
 def synthesize(spec, members):
-    """Run the designer of the spec's registered method: ``design_<method>(members, spec) -> Design``."""
+    """Run the designer of the spec's registered method: ``design_<method>(members, spec) -> Design``.
+
+    With one BLAS thread in this process (:func:`robust_hsv.parallel.one_blas_thread`)."""
     return method_of(spec).designer(members, spec)

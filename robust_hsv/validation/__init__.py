@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from robust_hsv.errors import InputError
+from robust_hsv.parallel import one_blas_thread
 from robust_hsv.analysis.loops import broken_loop, closed_loop_A_stack, measurement_matrices
 from robust_hsv.model.modes import RootLabel, track_branches, classify_poles, modal_basis
 from robust_hsv.validation.actuator import ActuatorMetric, ActuatorResult, disturbance_response
@@ -83,6 +84,7 @@ def _root_labeller(loop, cl_table):
     return label
 
 
+@one_blas_thread()   # matrices of at most ~40 x 40: BLAS threads only cost (issue 25)
 def validate(design, members, *, limits: Limits = Limits(), requirements: Requirements = Requirements(),
              robust: bool = True, uncertainty=None, structural: bool = True, metrics=None,
              progress=None) -> ValidationReport:

@@ -21,7 +21,7 @@ from robust_hsv.synthesis.tuned.robust import add_spec_points, robust_tune, stru
 from robust_hsv.analysis.loops import closed_loop
 from robust_hsv.analysis.norms import hinf_norm
 from robust_hsv.errors import MissingDependencyError
-from robust_hsv.parallel import run_map
+from robust_hsv.parallel import one_blas_thread, run_map
 
 
 # ----------------------------------------------------------------------------- the designer
@@ -115,6 +115,7 @@ def _search(prob: TuningProblem, spec: TunedSpec, diag: dict, executor=None):
     return runs[0][1], runs[0][0], runs
 
 
+@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25)
 def design_tuned(members, spec: TunedSpec, *, executor=None) -> Design:
     """Tune a fixed-structure controller over every member of the design set.
 

@@ -1,0 +1,128 @@
+"""One BLAS thread within the heavy in-process work, the caller's own settings restored after it (issue 25).
+
+A design's synthesis and validation work on matrices of at most about 40 x 40, where BLAS threads only cost
+(7x on a busy 2-core machine). :func:`robust_hsv.parallel.one_blas_thread` limits them within
+``validate``, ``synthesize`` and the designers; these tests look at the BLAS libraries' thread counts from
+inside those calls (through a cheap function each of them calls) and after them.
+"""
+
+import threading
+from types import SimpleNamespace
+
+import pytest
+from threadpoolctl import threadpool_info, threadpool_limits
+
+import robust_hsv as rh
+import robust_hsv.synthesis.lqr as lqr_module
+import robust_hsv.validation as validation_module
+from robust_hsv.errors import InputError
+from robust_hsv.parallel import one_blas_thread
+
+SPEC = rh.LQRSpec(design_point=(6, 2), Q={"theta": 100, "thetadot": 1})
+
+
+def blas_threads() -> set:
+    """The thread counts of every BLAS library loaded in this process (a set: one value when they agree)."""
+    return {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+
+@pytest.fixture(scope="module")
+def member():
+    return rh.family(machs=[6], alpha0s=[2])
+
+
+@pytest.fixture
+def two_threads():
+    """The caller's own setting: two BLAS threads (restored after the test)."""
+    with threadpool_limits(2, user_api="blas"):
+        if blas_threads() != {2}:
+            pytest.skip(f"this BLAS cannot run two threads here ({blas_threads()}): nothing to tell 1 apart from")
+        yield 2
+
+
+@pytest.fixture
+def default_threads():
+    """The process's own setting, left as it is: a ``with threadpool_limits`` here would make this thread the
+    one that controls OpenBLAS (threadpoolctl >= 3.8), and the other threads' limits would do nothing."""
+    n = blas_threads()
+    if n == {1}:
+        pytest.skip("BLAS runs one thread here already (OPENBLAS_NUM_THREADS=1?): nothing to tell 1 apart from")
+    return n
+
+
+def spy(monkeypatch, module, name, seen: list):
+    """Replace ``module.name`` by a call that records the BLAS thread counts, then calls the original."""
+    original = getattr(module, name)
+
+    def recording(*args, **kwargs):
+        seen.append(blas_threads())
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(module, name, recording)
+
+
+def test_validate_runs_with_one_blas_thread_and_restores_the_callers(member, two_threads, monkeypatch):
+    d = rh.design_lqr(member, SPEC)
+    seen = []
+    spy(monkeypatch, validation_module, "broken_loop", seen)   # called once per member, inside validate
+    rep = rh.validate(d, member, robust=False)
+    assert rep.stable_all
+    assert seen == [{1}]
+    assert blas_threads() == {two_threads}
+
+
+def test_synthesis_runs_with_one_blas_thread_and_restores_the_callers(member, two_threads, monkeypatch):
+    seen = []
+    spy(monkeypatch, lqr_module, "design_model", seen)   # the designer builds its design model first
+    assert rh.synthesize(SPEC, member).ok      # through the registry (spec files, the CLI)
+    assert rh.design_lqr(member, SPEC).ok      # the designer called directly (notebooks, the API)
+    assert seen == [{1}, {1}]
+    assert blas_threads() == {two_threads}
+
+
+def test_an_error_inside_restores_the_callers_threads(member, two_threads):
+    with pytest.raises(InputError, match="no controller"):   # refused inside the limited call
+        rh.validate(SimpleNamespace(name="none", ok=False, controller=None), member)
+    with pytest.raises(RuntimeError):
+        with one_blas_thread():
+            raise RuntimeError("boom")
+    assert blas_threads() == {two_threads}
+
+
+def test_blocks_in_two_threads_leave_the_callers_threads(default_threads):
+    """The limit is process-wide: a block opened in a second thread while the first one's is open must not
+    save the first one's limit as the caller's setting (and leave it behind when it ends last)."""
+    entered, release, seen = threading.Event(), threading.Event(), {}
+
+    def first_block():
+        with one_blas_thread():
+            entered.set()
+            release.wait(10)
+
+    t = threading.Thread(target=first_block)
+    t.start()
+    assert entered.wait(10)
+    with one_blas_thread():                     # opened second, ends last
+        with one_blas_thread():                 # nested in the same thread
+            seen["nested"] = blas_threads()
+        release.set()
+        t.join(10)
+    assert seen == {"nested": {1}}
+    assert blas_threads() == default_threads
+
+
+def test_other_threads_can_still_set_limits_afterwards(default_threads):
+    """threadpoolctl >= 3.8 lets one thread at a time control OpenBLAS: our block must give that up at its end."""
+    with one_blas_thread():
+        pass
+    seen = []
+
+    def elsewhere():
+        with threadpool_limits(1, user_api="blas"):
+            seen.append(blas_threads())
+
+    t = threading.Thread(target=elsewhere)
+    t.start()
+    t.join(10)
+    assert seen == [{1}]
+    assert blas_threads() == default_threads
