@@ -27,7 +27,7 @@ from scipy.optimize import minimize
 from robust_hsv.analysis.closed_lft import ClosedLFT
 from robust_hsv.errors import InputError, require_slycot
 
-__all__ = ["MuBound", "Coverage", "certificate_crossings", "dg_bound", "mu_lower_margin", "certificate_bound", "scaled_norm_bound", "ab13md_bound", "complex_companion",
+__all__ = ["MuBound", "Coverage", "certificate_crossings", "cover_band", "dg_bound", "mu_lower_margin", "certificate_bound", "scaled_norm_bound", "ab13md_bound", "complex_companion",
            "mu_structure", "mu_grid"]
 
 
@@ -450,6 +450,58 @@ def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, m
         jump = 0.5 * (high - max(low, reach)) / max(high, 1e-12)
         reach = high
     return beta, tuple(out), False, steps, top, w_top
+
+
+def cover_band(cl: ClosedLFT, lo: float, hi: float, *, beta: float = 1.0, slack: float = 0.005,
+               max_steps: int = 40):
+    """Certificates of mu < ``beta`` chained over the band [lo, hi] at a fixed beta, and what they leave open.
+
+    As in :func:`mu_lower_margin`'s coverage, each D-G certificate proves the whole frequency interval around
+    its own point (:func:`certificate_crossings`), but beta is not raised: where the minimized bound is at or
+    above beta / (1 + ``slack``), the point cannot be certified, the chain steps on (1 % of w or an eighth of
+    the band, whichever is less, growing by half a step while it keeps failing) until a certificate holds again, and the stretch between is a gap. What
+    :mod:`robust_hsv.analysis.branch_bound` hands to the sub-boxes. Returns (gaps as a list of (a, b), the
+    D-G minimizations used, the largest bound met and its w); where ``max_steps`` runs out, the rest of the
+    band is a gap.
+    """
+    sys_z = _state_space_of_Z(cl, 0.0)
+    real = np.ones(cl.Bw.shape[1], dtype=bool)
+    reps = tuple(cl.reps)
+    gaps, steps, top, w_top = [], 0, 0.0, float("nan")
+    first = 0.01 if not np.isfinite(hi) else min(0.01, (hi - lo) / (8.0 * max(hi, 1e-12)))
+    reach, w, jump, warm, gap_from, fail_step = lo, lo, 0.0, None, None, first
+    while steps < max_steps:
+        got = _certify_at(cl, sys_z, w, beta, real, 0.0, slack, warm, reps)
+        steps += 1
+        if got is not None and got[0] > top:
+            top, w_top = got[0], w
+        if got is None or got[3] > beta:          # no certificate of mu < beta at w
+            gap_from = reach if gap_from is None else gap_from
+            w, warm, fail_step = max(w * (1.0 + fail_step), w + 1e-3), None, 1.5 * fail_step
+            if w >= hi:
+                gaps.append((gap_from, hi))
+                return gaps, steps, top, w_top
+            continue
+        mu, d, gh, _, x = got
+        eps_w = 1e-9 * (1.0 + w)
+        above, below = x[x > w + eps_w], x[(x < w - eps_w) & (x >= 0)]
+        high = float(above.min()) if above.size else float("inf")
+        low = float(below.max()) if below.size else 0.0
+        if gap_from is not None:
+            if low > gap_from:
+                gaps.append((gap_from, low))
+            gap_from, fail_step = None, first
+        elif w > reach and low >= reach:
+            w, jump = reach, 0.0            # a stretch between reach and this interval: certify at reach next
+            continue
+        warm = (d, gh)
+        if high >= hi:
+            return gaps, steps, top, w_top
+        jump = 0.5 * (high - max(low, reach)) / max(high, 1e-12)
+        reach = high
+        w = reach * (1.0 + jump)
+    gaps.append((gap_from if gap_from is not None else reach, hi))
+    return gaps, steps, top, w_top
 
 
 def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.0, extra_freqs=(), floor: float = 0.0,

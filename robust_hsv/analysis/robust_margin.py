@@ -5,7 +5,9 @@ range k times as wide about its middle, i.e. ``|delta_i| <= k``).
 
 - **upper bound** (``upper``): the size ``max_i |delta_i|`` of the smallest destabilizing delta found by a
   search. The loop is unstable at that delta, so k_max <= upper. The delta is reported.
-- **lower bound** (``lower``): 1 / the peak of a mu upper bound over frequency (:mod:`robust_hsv.analysis.mu`).
+- **lower bound** (``lower``): 1 / the peak of a mu upper bound over frequency (:mod:`robust_hsv.analysis.mu`),
+  or, where that leaves the interval undecided, the size of a box proven by branch-and-bound
+  (:mod:`robust_hsv.analysis.branch_bound`).
 
 "Lower" and "upper" here are bounds on the stability margin k_max, the quantity compare ranks by; on mu they
 are the other way round (mu_peak is between 1/upper and 1/lower).
@@ -20,10 +22,11 @@ import control as ct
 import numpy as np
 import scipy.linalg
 
+from robust_hsv.analysis.branch_bound import prove_box
 from robust_hsv.analysis.closed_lft import ClosedLFT, lft_closed_loop
 from robust_hsv.analysis.mu import mu_lower_margin
 
-__all__ = ["RobustMargin", "robust_margin", "destabilizing_delta", "one_parameter_margin", "DECIDED_RATIO"]
+__all__ = ["RobustMargin", "robust_margin", "destabilizing_delta", "interior_search", "one_parameter_margin", "DECIDED_RATIO"]
 
 
 def _directions(p: int, n_random: int, rng) -> np.ndarray:
@@ -143,6 +146,71 @@ def _coordinate_ascent(cl: ClosedLFT, delta: np.ndarray, t: float, near: complex
     return delta, float(np.max(np.linalg.eigvals(cl.A_at(delta[None]))[0].real))
 
 
+def _ascend(cl: ClosedLFT, X: np.ndarray, t: float, near: np.ndarray, iters: int = 60, step: float = 0.04):
+    """Projected gradient ascent of one followed eigenvalue's real part per row of ``X`` inside the box
+    |delta_i| <= t (the eigenvalue nearest ``near``, followed from step to step; the step in the inf-norm is
+    ``step`` t, shrinking linearly to a tenth). Returns (deltas, the followed eigenvalues there)."""
+    X = np.clip(X, -t, t)
+    rows = np.arange(len(X))
+    for it in range(iters):
+        lam, G = cl.eig_gradients(X)
+        j = _track(lam, near)
+        near = lam[rows, j]
+        g = G[rows, j].real
+        s = step * t * (1.0 - 0.9 * it / iters)
+        X = np.clip(X + s * g / (np.max(np.abs(g), axis=1, keepdims=True) + 1e-300), -t, t)
+    lam = np.linalg.eigvals(cl.A_at(X))
+    return X, lam[rows, _track(lam, near)]
+
+
+def interior_search(cl: ClosedLFT, lo: float, hi: float, w_peak: float, *, starts: int = 48, levels: int = 6,
+                    rng=0, tol: float = 2e-3):
+    """The smallest size t in [lo, hi] at which a destabilizing delta was found by gradient ascent inside the
+    box, and that delta: (inf, None) if none.
+
+    Worst cases inside the box, where two elastic modes' frequencies line up (found at stiffness parameters
+    of 0.96 and -0.72 of their ranges on a reference design, the others at a vertex), lie where neither the
+    vertex search nor a coordinate-wise ascent looks. From ``starts`` seeded random points of the box and its
+    sign vertices, half following the closed-loop mode nearest j ``w_peak`` (where the mu bound peaks) and half
+    the least damped oscillatory mode, the followed mode's Re(lambda) is raised by projected gradient ascent
+    (:meth:`ClosedLFT.eig_gradients`) on ``levels`` sizes from ``lo`` to ``hi``; the first size where a point
+    is unstable is bisected (to ``tol`` relative) from the best points of the level. Every delta returned is
+    verified unstable.
+    """
+    if not (np.isfinite(hi) and hi > lo > 0):
+        return float("inf"), None
+    p = len(cl.reps)
+    g = np.random.default_rng(rng)
+    U = np.vstack([g.uniform(-1.0, 1.0, (starts - starts // 4, p)), np.sign(g.uniform(-1.0, 1.0, (starts // 4, p)))])
+    lam0 = np.linalg.eigvals(cl.A_at(U * lo))
+    peak = lam0[np.arange(len(U)), _track(lam0, np.full(len(U), 1j * w_peak))]
+    osc = np.where(np.abs(lam0.imag) > 1e-3 * np.abs(lam0), lam0.real, -np.inf)
+    least = lam0[np.arange(len(U)), np.argmax(osc, axis=1)]
+    near = np.where(np.arange(len(U)) % 2 == 0, peak, least)
+    prev = lo
+    for t in np.geomspace(lo, hi, levels)[1:]:
+        X, lam = _ascend(cl, U * t, t, near)
+        hit = np.flatnonzero(lam.real >= 0)
+        if hit.size and np.any(cl.abscissa(X[hit]) >= 0):
+            break
+        U, near, prev = X / t, lam, t
+    else:
+        return float("inf"), None
+    order = np.argsort(-lam.real)[:4]
+    best_t, best_d = t, X[hit[np.argmax(cl.abscissa(X[hit]))]]
+    lo_t, hi_t, U, near = prev, t, X[order] / t, lam[order]
+    while hi_t - lo_t > tol * hi_t:
+        mid = 0.5 * (lo_t + hi_t)
+        Xm, lm = _ascend(cl, U * mid, mid, near, iters=40)
+        ab = cl.abscissa(Xm)
+        if np.any(ab >= 0):
+            hi_t, best_t, best_d = mid, mid, Xm[int(np.argmax(ab))]
+            U, near = Xm / mid, lm
+        else:
+            lo_t = mid
+    return float(np.max(np.abs(best_d))), best_d
+
+
 def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8, rng=0, tol: float = 1e-4,
                         levels: int = 12):
     """The smallest destabilizing delta found (inf-norm) and how it was found, or (inf, None, '') if none up to
@@ -240,7 +308,9 @@ class RobustMargin:
     peak_freq_rad_s : float
         Where the mu bound peaks.
     found_by : str
-        Which search found ``delta`` (``'ray'``, ``'worst vertex'``, ``'inside the box'``, ``'centre'``).
+        Which search found ``delta`` (``'ray'``, ``'worst vertex'``, ``'inside the box'``, ``'centre'``, or
+        ``'gradient ascent'``: :func:`interior_search`, run where the interval is still wider than
+        :data:`DECIDED_RATIO`).
     certified : bool
         The mu bound's certificates cover [0, inf) (see :class:`robust_hsv.analysis.mu.MuBound`).
     """
@@ -266,12 +336,13 @@ class RobustMargin:
 
     def format(self) -> str:
         d = "none found" if self.delta is None else ", ".join(f"{n}={v:+.3g}" for n, v in zip(self.params, self.delta))
-        return f"k in [{self.lower:.3g}, {self.upper:.3g}] (lower: 1/mu bound; upper: destabilizing delta {d})"
+        how = "branch-and-bound" if self.notes.get("branch_and_bound", {}).get("result") == "proven" else "1/mu bound"
+        return f"k in [{self.lower:.3g}, {self.upper:.3g}] (lower: {how}; upper: destabilizing delta {d})"
 
 
 def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps: float = 0.0, n_random: int = 8,
                   rng=0, extra_freqs=(), max_mu_calls: int | None = None, mu_solver: str = "dg",
-                  slack: float = 0.005, max_cover_steps: int = 200) -> RobustMargin:
+                  slack: float = 0.005, max_cover_steps: int = 200, bnb_steps: int = 40) -> RobustMargin:
     """The robust stability margin interval of controller K over the uncertain system ``unc`` (an UncertainLFT).
 
     Parameters
@@ -293,6 +364,11 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
         A budget of refinements for the grid pass of the mu bound (:func:`~robust_hsv.analysis.mu.mu_lower_margin`).
     slack, max_cover_steps : float, int
         The certified coverage's room and budget (:func:`~robust_hsv.analysis.mu.mu_lower_margin`).
+    bnb_steps : int
+        Where the interval is still wider than :data:`DECIDED_RATIO` after the bound and the searches (the
+        interior one included, :func:`interior_search`): the D-G minimizations branch-and-bound may spend
+        proving the box of size upper / DECIDED_RATIO (:func:`~robust_hsv.analysis.branch_bound.prove_box`),
+        which decides the interval when it succeeds. 0: no branch-and-bound. Needs Dzw = 0.
     """
     cl = lft_closed_loop(unc, K)
     upper, delta, how = destabilizing_delta(cl, k_max=k_search, n_random=n_random, rng=rng)
@@ -306,9 +382,29 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
     mb = mu_lower_margin(cl, complex_eps=complex_eps, extra_freqs=extra_freqs, floor=floor, max_calls=max_mu_calls,
                          solver=mu_solver, slack=slack, max_steps=max_cover_steps, beta_min=1.0 / k_search)
     lower = mb.margin
+    if mb.certified and lower > 0 and upper > DECIDED_RATIO * lower and np.isfinite(mb.peak_freq_rad_s):
+        # undecided: look inside the box, following the mode where the bound peaks (interior_search)
+        t_in, d_in = interior_search(cl, lower, min(upper, k_search), mb.peak_freq_rad_s, rng=rng)
+        if t_in < upper:
+            upper, delta, how = t_in, d_in, "gradient ascent"
+    proof = None
+    for _ in range(2):   # still undecided: prove the box upper / DECIDED_RATIO by branch-and-bound
+        if not (mb.certified and bnb_steps > 0 and np.isfinite(upper) and upper > DECIDED_RATIO * lower > 0
+                and not np.any(cl.Dzw)):
+            break
+        proof = prove_box(cl, upper / DECIDED_RATIO * (1.0 + 1e-9), max_steps=bnb_steps, slack=slack)
+        if proof.result == "proven":
+            lower = proof.k
+        elif proof.result == "destabilized" and np.max(np.abs(proof.delta)) < upper:
+            upper, delta, how = float(np.max(np.abs(proof.delta))), proof.delta, "branch-and-bound"
+            continue
+        break
     notes = {"method": "mu bound, certified over frequency", "grid_points": mb.grid_points, "mu_refinements": mb.refinements, "mu_solver": mu_solver,
              "complex_eps": complex_eps, "k_search": k_search, "certified_intervals": len(mb.intervals),
              "slack": slack}
+    if proof is not None:
+        notes["branch_and_bound"] = {"k": proof.k, "result": proof.result, "steps": proof.steps,
+                                     "leaves": proof.leaves, "trace": proof.trace}
     if lower > upper:   # cannot happen with a certified bound and a verified unstable point: say so loudly
         raise RuntimeError(f"robust_margin: proven lower bound {lower:.6g} above a destabilizing delta of size "
                            f"{upper:.6g} (a bug in the certificate or the search)")

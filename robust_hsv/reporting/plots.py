@@ -292,7 +292,7 @@ def robust_margin_bars(reports):
     ax.set_xscale("log")
     ax.invert_yaxis()
     ax.set_xlabel("robust stability margin k (every range about its middle, times k)")
-    handles = [plt.Rectangle((0, 0), 1, 1, color=col[m], alpha=0.85, label=f"Mach {m:g}: proven (1/mu)") for m in machs]
+    handles = [plt.Rectangle((0, 0), 1, 1, color=col[m], alpha=0.85, label=f"Mach {m:g}: proven (mu bound)") for m in machs]
     handles += [plt.Rectangle((0, 0), 1, 1, color="0.5", alpha=0.3, label="up to the destabilizing delta found"),
                 plt.Rectangle((0, 0), 1, 1, facecolor="0.5", hatch="xx", edgecolor="white",
                               label="structural: elastic freq. +-10 %, damping +-50 %, with alpha0")]

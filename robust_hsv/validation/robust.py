@@ -13,8 +13,8 @@ per Mach number:
   destabilizing delta found, else the mode nearest the mu peak).
 
 Both are computed on the loop alone: the uncertain model keeps only the outputs the controller reads. The
-lower end is proven (a mu bound certified over every frequency), the upper end is a verified destabilizing
-point; an interval is **decided** when it lies on one side of the requirement or is tight
+lower end is proven (a mu bound certified over every frequency, or branch-and-bound on the parameter box where
+that leaves the interval undecided), the upper end is a verified destabilizing point; an interval is **decided** when it lies on one side of the requirement or is tight
 (upper / lower <= 1.05), and **undecided** otherwise, with its gap in the finding.
 """
 

@@ -1,0 +1,105 @@
+"""Branch-and-bound on the parameter box and the interior search (issue 22): checked from the definition on a
+problem small enough to grid, where one D-G bound over the whole box is 1.7 times below a verified
+destabilizing point."""
+
+import numpy as np
+import pytest
+
+from robust_hsv.analysis.branch_bound import prove_box, sub_box
+from robust_hsv.analysis.closed_lft import ClosedLFT
+from robust_hsv.analysis.mu import cover_band, mu_lower_margin
+from robust_hsv.analysis.robust_margin import destabilizing_delta, interior_search
+from robust_hsv.errors import InputError
+
+
+def _coupled_pair(seed=14):
+    """Two lightly damped oscillators (w = 1 and about 1.86 rad/s, 5 % damping), cross-coupled, under three
+    real parameters entering through random rank-one directions (A(delta) = A + Bw diag(delta) Cz). The seed
+    was picked, from 40 of the same form, as the one whose whole-box D-G bound is furthest from the truth."""
+    r = np.random.default_rng(seed)
+    w2 = r.uniform(1.2, 2.0)
+    A = np.zeros((4, 4))
+    A[0, 1] = A[2, 3] = 1.0
+    A[1, 0], A[1, 1], A[3, 2], A[3, 3] = -1.0, -0.1, -w2 ** 2, -0.1 * w2
+    A[1, 2], A[3, 0] = 0.3 * r.normal(), 0.3 * r.normal()
+    Bw, Cz = 0.5 * r.normal(size=(4, 3)), 0.5 * r.normal(size=(3, 4))
+    return ClosedLFT(A, Bw, Cz, np.zeros((3, 3)), (1, 1, 1))
+
+
+@pytest.fixture(scope="module")
+def pair():
+    """The loop, a 61^3 grid of the unit box (the vertices among them), and k_ref: the size of a destabilizing
+    point found by the vertex search and verified unstable, so k_max <= k_ref."""
+    cl = _coupled_pair()
+    g = np.linspace(-1.0, 1.0, 61)
+    grid = np.array(np.meshgrid(g, g, g)).reshape(3, -1).T
+    k_ref, d, _ = destabilizing_delta(cl)
+    assert cl.abscissa(d[None])[0] >= 0
+    return cl, grid, k_ref
+
+
+def test_the_whole_box_bound_is_loose_here(pair):
+    """The premise: 1 / (the certified bound over the whole box) is below k_ref by more than 1.5 times (so a
+    bound on the whole box cannot decide this interval), and the box of 0.97 k_ref is stable on the grid."""
+    cl, grid, k_ref = pair
+    mb = mu_lower_margin(cl)
+    assert mb.certified and k_ref / mb.margin > 1.5, (mb.margin, k_ref)
+    assert np.max(cl.abscissa(0.97 * k_ref * grid)) < 0
+
+
+def test_branch_and_bound_proves_what_the_whole_box_cannot_and_the_proof_holds(pair):
+    """At 0.97 k_ref, branch-and-bound proves the box (with splits: the whole box alone does not), and from the
+    definition every point of the grid and 20 000 random points at that size are stable (the proof stays
+    proven)."""
+    cl, grid, k_ref = pair
+    k = 0.97 * k_ref
+    proof = prove_box(cl, k, max_steps=300)
+    assert proof.result == "proven" and proof.leaves > 1, proof
+    pts = np.concatenate([grid, np.random.default_rng(5).uniform(-1, 1, (20000, 3))])
+    assert np.max(cl.abscissa(k * pts)) < 0
+    # the trace ends with nothing left open, and the whole box alone left a band open
+    assert proof.trace[0][2] > 0 and proof.trace[-1][1:] == (0, 0)
+
+
+def test_branch_and_bound_never_proves_an_unstable_box(pair):
+    """Past k_ref (a verified unstable point inside), the answer is 'destabilized' (a verified unstable middle
+    of a sub-box) or 'undecided', never 'proven'."""
+    cl, _, k_ref = pair
+    proof = prove_box(cl, 1.02 * k_ref, max_steps=60)
+    assert proof.result in ("destabilized", "undecided")
+    if proof.result == "destabilized":
+        assert np.max(np.abs(proof.delta)) <= 1.02 * k_ref and cl.abscissa(proof.delta[None])[0] >= 0
+
+
+def test_a_sub_box_is_the_loop_recentred():
+    """sub_box(c, r) at its own delta d is the loop at c + r d (Dzw = 0), and it refuses a loop with Dzw != 0."""
+    cl = _coupled_pair()
+    c, r, d = np.array([0.1, -0.2, 0.05]), np.array([0.3, 0.1, 0.2]), np.array([[0.5, -1.0, 0.25]])
+    np.testing.assert_allclose(sub_box(cl, c, r).A_at(d), cl.A_at(c + r * d), rtol=0, atol=1e-12)
+    bad = ClosedLFT(cl.A, cl.Bw, cl.Cz, 0.1 * np.eye(3), cl.reps)
+    with pytest.raises(InputError, match="Dzw"):
+        sub_box(bad, c, r)
+
+
+def test_cover_band_leaves_open_only_where_the_bound_is_above_one(pair):
+    """A band's gaps hold every frequency where mu reaches 1: at 1.02 k_ref the whole box has an open band, and
+    a frequency well outside every gap is certified (the D-G bound there is below 1)."""
+    from robust_hsv.analysis.mu import dg_bound
+
+    cl, _, k_ref = pair
+    box = sub_box(cl, np.zeros(3), np.full(3, 1.02 * k_ref))
+    gaps, steps, top, _ = cover_band(box, 0.0, np.inf)
+    assert gaps and top >= 1.0 / 1.005 and steps > 0
+    w_out = 3.0 * max(b for _, b in gaps if np.isfinite(b))
+    assert not any(a <= w_out <= b for a, b in gaps)
+    assert dg_bound(box.N_at(w_out), np.ones(3, bool), reps=box.reps)[0] < 1.0
+
+
+def test_interior_search_returns_only_verified_points_at_or_above_the_proof(pair):
+    """The interior search from the proven size up: what it returns is unstable, no smaller than what
+    branch-and-bound proves (0.97 k_ref: a search can never undercut a proof), and within 1 % of the vertex
+    search's point (the bisection's tolerance), which is a vertex here."""
+    cl, _, k_ref = pair
+    t, d = interior_search(cl, 0.97 * k_ref, 2.0 * k_ref, 1.0)
+    assert np.isfinite(t) and cl.abscissa(d[None])[0] >= 0 and t >= 0.97 * k_ref
+    assert t <= k_ref * 1.01
