@@ -6,6 +6,9 @@ A design's synthesis and validation work on matrices of at most about 40 x 40, w
 inside those calls (through a cheap function each of them calls) and after them.
 """
 
+import os
+import subprocess
+import sys
 import threading
 from types import SimpleNamespace
 
@@ -19,6 +22,27 @@ from robust_hsv.errors import InputError
 from robust_hsv.parallel import one_blas_thread
 
 SPEC = rh.LQRSpec(design_point=(6, 2), Q={"theta": 100, "thetadot": 1})
+
+#: set in the fresh interpreter that runs a test whose caller's setting is two BLAS threads
+FRESH = "ROBUST_HSV_TEST_THREADS_FRESH"
+
+
+def in_fresh_process(request) -> bool:
+    """Run this test again in a fresh interpreter (plain pytest, no xdist) and check that it passed there; True
+    when it did (the caller then returns), False when this *is* that interpreter.
+
+    Under pytest-xdist a worker's BLAS libraries do not all take a second thread (threadpoolctl's one
+    controlling thread per process, and what ran before in that worker), which would leave these tests
+    skipped in the suite and never run. A fresh process has one library state: that of a new user's script."""
+    if os.environ.get(FRESH) == "1":
+        return False
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    env[FRESH] = "1"
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:xdist", "-p", "no:cacheprovider",
+                        "-o", "addopts=-ra", f"{__file__}::{request.node.name}"], env=env, capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0 and "1 passed" in r.stdout and "skipped" not in r.stdout, r.stdout[-3000:]
+    return True
 
 
 def blas_threads() -> set:
@@ -61,7 +85,10 @@ def spy(monkeypatch, module, name, seen: list):
     monkeypatch.setattr(module, name, recording)
 
 
-def test_validate_runs_with_one_blas_thread_and_restores_the_callers(member, two_threads, monkeypatch):
+def test_validate_runs_with_one_blas_thread_and_restores_the_callers(request, monkeypatch):
+    if in_fresh_process(request):
+        return
+    member, two_threads = request.getfixturevalue("member"), request.getfixturevalue("two_threads")
     d = rh.design_lqr(member, SPEC)
     seen = []
     spy(monkeypatch, validation_module, "broken_loop", seen)   # called once per member, inside validate
@@ -71,7 +98,10 @@ def test_validate_runs_with_one_blas_thread_and_restores_the_callers(member, two
     assert blas_threads() == {two_threads}
 
 
-def test_synthesis_runs_with_one_blas_thread_and_restores_the_callers(member, two_threads, monkeypatch):
+def test_synthesis_runs_with_one_blas_thread_and_restores_the_callers(request, monkeypatch):
+    if in_fresh_process(request):
+        return
+    member, two_threads = request.getfixturevalue("member"), request.getfixturevalue("two_threads")
     seen = []
     spy(monkeypatch, lqr_module, "design_model", seen)   # the designer builds its design model first
     assert rh.synthesize(SPEC, member).ok      # through the registry (spec files, the CLI)
@@ -80,7 +110,10 @@ def test_synthesis_runs_with_one_blas_thread_and_restores_the_callers(member, tw
     assert blas_threads() == {two_threads}
 
 
-def test_an_error_inside_restores_the_callers_threads(member, two_threads):
+def test_an_error_inside_restores_the_callers_threads(request):
+    if in_fresh_process(request):
+        return
+    member, two_threads = request.getfixturevalue("member"), request.getfixturevalue("two_threads")
     with pytest.raises(InputError, match="no controller"):   # refused inside the limited call
         rh.validate(SimpleNamespace(name="none", ok=False, controller=None), member)
     with pytest.raises(RuntimeError):
