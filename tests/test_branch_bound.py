@@ -103,3 +103,36 @@ def test_interior_search_returns_only_verified_points_at_or_above_the_proof(pair
     t, d = interior_search(cl, 0.97 * k_ref, 2.0 * k_ref, 1.0)
     assert np.isfinite(t) and cl.abscissa(d[None])[0] >= 0 and t >= 0.97 * k_ref
     assert t <= k_ref * 1.01
+
+
+def _flutter(c=0.01, zeta=0.007, w2sq=1.06):
+    """Coupled-mode flutter: two oscillators (w = 1 and 1.03 rad/s, 0.7 % damping) with a skew coupling c.
+    delta_1 moves the first one's stiffness by 30 %, delta_2 both dampings by 90 % (a repeated scalar). The
+    pair flutters only where the two frequencies line up (delta_1 near 0.2) and the damping is low: the worst
+    case lies inside the box in delta_1, where no vertex is."""
+    w2 = np.sqrt(w2sq)
+    A = np.array([[0, 1, 0, 0], [-1.0, -2 * zeta, c, 0], [0, 0, 0, 1], [-c, 0, -w2sq, -2 * zeta * w2]])
+    Bw, Cz = np.zeros((4, 3)), np.zeros((3, 4))
+    Bw[1, 0], Cz[0, 0] = 1.0, -0.3
+    Bw[1, 1], Cz[1, 1] = 1.0, -0.9 * 2 * zeta
+    Bw[3, 2], Cz[2, 3] = 1.0, -0.9 * 2 * zeta * w2
+    return ClosedLFT(A, Bw, Cz, np.zeros((3, 3)), (1, 2))
+
+
+def test_interior_search_finds_the_worst_case_inside_the_box():
+    """From the definition, on a 201 x 201 grid of the box scanned in 0.3 % steps from the proven lower end up:
+    the interior search's point is as small as the grid's first unstable size (within its step), lies inside
+    the box in delta_1, and is unstable; the vertex and coordinate searches stop 1.5 times further out. The
+    certified bound holds below it (and its D-G minimization survives trial steps where eigh fails)."""
+    cl = _flutter()
+    mb = mu_lower_margin(cl)
+    assert mb.certified
+    g = np.linspace(-1.0, 1.0, 201)
+    pts = np.array(np.meshgrid(g, g)).reshape(2, -1).T
+    k_grid = next(k for k in mb.margin * 1.003 ** np.arange(1000) if np.max(cl.abscissa(k * pts)) >= 0)
+    assert mb.margin <= k_grid
+    t, d = interior_search(cl, mb.margin, 3.0 * k_grid, mb.peak_freq_rad_s)
+    assert mb.margin <= t <= k_grid * 1.003 and cl.abscissa(d[None])[0] >= 0
+    assert abs(d[0]) < 0.8 * t                       # inside the box in delta_1: a frequency line-up
+    t_v, _, _ = destabilizing_delta(cl)
+    assert t_v > 1.5 * t

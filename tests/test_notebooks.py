@@ -27,7 +27,8 @@ OVERRIDES = {
     "07_sensor_tuning": (f"MAX_EVALUATIONS = 40\n{EXTREMES}\nPHASE_TARGETS = [20, 45]\nTRADE_OFF_BUDGET = 80\n"
                          "STATION_BUDGET = 60\nSWEEP_STATIONS = [500.0, 1100.0]"),
     "08_robust_tuning": ("ROUNDS = 1\nMAX_EVALUATIONS = 20\nMACHS = [10.0]\nMU_BUDGETS = [8]\n"
-                         "VALIDATE_ROBUST = False\nTRADE_OFF_K = [1.25]\nTRADE_OFF_BUDGET = 20\nTRADE_OFF_ROUNDS = 1"),
+                         "VALIDATE_ROBUST = False\nBNB_LEVELS = 1\nBNB_STEPS = 20\nTRADE_OFF_K = [1.25]\nTRADE_OFF_BUDGET = 20\n"
+                         "TRADE_OFF_ROUNDS = 1"),
 }
 
 

@@ -290,10 +290,9 @@ def test_every_reference_structural_interval_is_decided_but_one(ref_reports):
     """Issue 22's "done when": for every reference design and Mach the structural interval is decided --
     upper / lower <= DECIDED_RATIO, or a destabilizing point inside the set (upper < 1) -- every lower end
     certified and below its upper end. The one case the budget leaves undecided is named here (and in the
-    closing note): tuned_robust_scheduled at Mach 10, where the interior search's point and the bound leave
-    about 7 %. hinf_state_m6 at Mach 10 is decided by branch-and-bound (the bound over the whole box alone
-    left 9 %), and tuned_robust_scheduled at Mach 6 by the interior search (the vertex search's point was 20 %
-    higher)."""
+    closing note): tuned_robust_scheduled at Mach 10, where the bound and the point found leave about 8 %.
+    Branch-and-bound decides hinf_state_m6 at Mach 10 and tuned_robust_scheduled at Mach 6 (the bound over
+    the whole box alone left 9 % and 5 %): their lower ends are the boxes it proved."""
     from robust_hsv.analysis.robust_margin import DECIDED_RATIO
 
     undecided = []
@@ -303,6 +302,7 @@ def test_every_reference_structural_interval_is_decided_but_one(ref_reports):
             if not (st.upper < 1.0 or st.ratio <= DECIDED_RATIO):
                 undecided.append((name, mach))
     assert undecided == [("tuned_robust_scheduled", 10.0)], undecided
-    hinf = ref_reports["hinf_state_m6"].results["robust"].structural[10.0]
-    assert hinf.notes["branch_and_bound"]["result"] == "proven" and hinf.lower == hinf.notes["branch_and_bound"]["k"]
-    assert ref_reports["tuned_robust_scheduled"].results["robust"].structural[6.0].found_by == "gradient ascent"
+    for name, mach in (("hinf_state_m6", 10.0), ("tuned_robust_scheduled", 6.0)):
+        st = ref_reports[name].results["robust"].structural[mach]
+        bnb = st.notes["branch_and_bound"]
+        assert bnb["result"] == "proven" and st.lower == bnb["k"] and st.ratio <= DECIDED_RATIO, (name, mach)

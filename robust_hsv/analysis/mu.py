@@ -266,14 +266,18 @@ def dg_bound(Z: np.ndarray, real, d0=None, ghat0=None, *, maxiter: int = 100, re
     d0 = np.ones(m) if d0 is None else np.asarray(d0)
     ghat0 = np.zeros(m) if ghat0 is None else np.asarray(ghat0)
     opts = {"maxiter": maxiter, "gtol": 1e-10}
-    # a start balanced out of range, or a line search's trial step, may overflow: such points are not kept
+    # a start balanced out of range, or a line search's trial step, may overflow (or leave eigh without
+    # convergence): such points are not kept
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         p = blocks.pack(d0, ghat0)
         best_f, best_p = _dg_value_grad(p, Z, blocks)[0], p
         for level in (1e-2, 1e-3, 1e-4, 0.0):
-            r = minimize(_dg_value_grad, best_p, args=(Z, blocks, level * best_f), jac=True, method="BFGS",
-                         options=opts)
-            f = _dg_value_grad(r.x, Z, blocks)[0] if level else r.fun
+            try:
+                r = minimize(_dg_value_grad, best_p, args=(Z, blocks, level * best_f), jac=True, method="BFGS",
+                             options=opts)
+                f = _dg_value_grad(r.x, Z, blocks)[0] if level else r.fun
+            except np.linalg.LinAlgError:   # a trial step so far out that eigh fails: keep the best so far
+                continue
             if np.isfinite(f) and f < best_f:
                 best_f, best_p = f, r.x
     T, G = blocks.unpack(best_p)

@@ -163,7 +163,7 @@ def _ascend(cl: ClosedLFT, X: np.ndarray, t: float, near: np.ndarray, iters: int
     return X, lam[rows, _track(lam, near)]
 
 
-def interior_search(cl: ClosedLFT, lo: float, hi: float, w_peak: float, *, starts: int = 48, levels: int = 6,
+def interior_search(cl: ClosedLFT, lo: float, hi: float, w_peak, *, starts: int = 48, levels: int = 6,
                     rng=0, tol: float = 2e-3):
     """The smallest size t in [lo, hi] at which a destabilizing delta was found by gradient ascent inside the
     box, and that delta: (inf, None) if none.
@@ -171,8 +171,8 @@ def interior_search(cl: ClosedLFT, lo: float, hi: float, w_peak: float, *, start
     Worst cases inside the box, where two elastic modes' frequencies line up (found at stiffness parameters
     of 0.96 and -0.72 of their ranges on a reference design, the others at a vertex), lie where neither the
     vertex search nor a coordinate-wise ascent looks. From ``starts`` seeded random points of the box and its
-    sign vertices, half following the closed-loop mode nearest j ``w_peak`` (where the mu bound peaks) and half
-    the least damped oscillatory mode, the followed mode's Re(lambda) is raised by projected gradient ascent
+    sign vertices, half following the closed-loop mode nearest j ``w_peak`` (where the mu bound peaks; several
+    frequencies share those starts in turn) and half the least damped oscillatory mode, the followed mode's Re(lambda) is raised by projected gradient ascent
     (:meth:`ClosedLFT.eig_gradients`) on ``levels`` sizes from ``lo`` to ``hi``; the first size where a point
     is unstable is bisected (to ``tol`` relative) from the best points of the level. Every delta returned is
     verified unstable.
@@ -183,7 +183,8 @@ def interior_search(cl: ClosedLFT, lo: float, hi: float, w_peak: float, *, start
     g = np.random.default_rng(rng)
     U = np.vstack([g.uniform(-1.0, 1.0, (starts - starts // 4, p)), np.sign(g.uniform(-1.0, 1.0, (starts // 4, p)))])
     lam0 = np.linalg.eigvals(cl.A_at(U * lo))
-    peak = lam0[np.arange(len(U)), _track(lam0, np.full(len(U), 1j * w_peak))]
+    ws = np.atleast_1d(np.asarray(w_peak, dtype=float))
+    peak = lam0[np.arange(len(U)), _track(lam0, 1j * ws[(np.arange(len(U)) // 2) % ws.size])]
     osc = np.where(np.abs(lam0.imag) > 1e-3 * np.abs(lam0), lam0.real, -np.inf)
     least = lam0[np.arange(len(U)), np.argmax(osc, axis=1)]
     near = np.where(np.arange(len(U)) % 2 == 0, peak, least)

@@ -4,8 +4,9 @@ Part of :mod:`robust_hsv.synthesis.tuned` (the package docstring says what the m
 ``systune`` does for models with real uncertain parameters: the tuning sees a finite set of plants (the
 members, then the worst cases found so far); an analysis step searches the whole parameter box for the point
 that violates the goals most and adds it; this repeats until the analysis finds nothing. Here the analysis is
-the validation's own destabilizing search (:func:`~robust_hsv.analysis.robust_margin.destabilizing_delta`:
-worst vertices of every closed-loop mode and an ascent inside the box) on the loop closed with the
+the validation's own destabilizing searches (:func:`~robust_hsv.analysis.robust_margin.destabilizing_delta`:
+worst vertices of every closed-loop mode and an ascent inside the box; then
+:func:`~robust_hsv.analysis.robust_margin.interior_search`, gradient ascent inside the box) on the loop closed with the
 uncertainty set (:func:`~robust_hsv.uncertainty.structural_set`) scaled by ``k``; the plants it adds are held
 to closed-loop stability with a little damping (``min_damping``). Nothing here proves the margin: the
 validation's certified mu bound does, afterwards.
@@ -16,7 +17,8 @@ from __future__ import annotations
 import numpy as np
 
 from robust_hsv.analysis.closed_lft import lft_closed_loop
-from robust_hsv.analysis.robust_margin import destabilizing_delta
+from robust_hsv.analysis.mu import mu_lower_margin
+from robust_hsv.analysis.robust_margin import destabilizing_delta, interior_search
 from robust_hsv.requirements import Requirements
 from robust_hsv.synthesis.common import SynthesisInputError
 from robust_hsv.synthesis.tuned.objective import TuningProblem
@@ -42,6 +44,11 @@ def worst_points(sets: dict, K, k: float) -> list:
     for mach, model in sorted(sets.items()):
         cl = lft_closed_loop(model.with_outputs(K.input_labels).lft(), K)
         t, delta, how = destabilizing_delta(cl)   # as the validation searches (its levels reach past k)
+        # and inside the box, where modes line up (the validation's interior search, here from half the box
+        # up, following the mode where the mu bound peaks on its grid: _peak_frequency)
+        t_in, d_in = interior_search(cl, 0.5 * min(t, k), min(t, k), _peak_frequency(cl))
+        if t_in < t:
+            t, delta, how = t_in, d_in, "gradient ascent"
         if delta is None or not t <= k:
             continue
         out.append({"mach": float(mach), "size": float(t), "found_by": how, "delta": np.asarray(delta, float)})
@@ -49,6 +56,13 @@ def worst_points(sets: dict, K, k: float) -> list:
             out.append({"mach": float(mach), "size": float(t), "found_by": f"{how}, pushed to k",
                         "delta": np.clip(delta * (k / t), -k, k)})
     return out
+
+
+def _peak_frequency(cl) -> float:
+    """Where the mu bound peaks (rad/s): the grid pass of :func:`mu_lower_margin` alone (8 D-G minimizations,
+    each certificate bounding the rest of the grid), without the certified coverage, which would take several
+    seconds more and prove nothing the tuner uses."""
+    return mu_lower_margin(cl, max_calls=8, max_steps=1).peak_freq_rad_s
 
 
 def _named(model, delta) -> dict:
