@@ -62,35 +62,51 @@ def test_branch_and_bound_proves_what_the_whole_box_cannot_and_the_proof_holds(p
 
 
 def test_branch_and_bound_never_proves_an_unstable_box(pair):
-    """Past k_ref (a verified unstable point inside), the answer is 'destabilized' (a verified unstable middle
-    of a sub-box) or 'undecided', never 'proven'."""
+    """Past k_ref (a verified unstable point inside), the answer is 'destabilized' or 'undecided', never
+    'proven'."""
     cl, _, k_ref = pair
-    proof = prove_box(cl, 1.02 * k_ref, max_steps=60)
-    assert proof.result in ("destabilized", "undecided")
-    if proof.result == "destabilized":
-        assert np.max(np.abs(proof.delta)) <= 1.02 * k_ref and cl.abscissa(proof.delta[None])[0] >= 0
+    assert prove_box(cl, 1.02 * k_ref, max_steps=60).result in ("destabilized", "undecided")
+
+
+def test_branch_and_bound_returns_an_unstable_middle_as_a_verified_point():
+    """One real pole, A(delta) = -1 + delta / 2, unstable for delta > 2: in the box of size 3, halving reaches a
+    sub-box whose middle (2.25) is unstable, and that is the answer, inside the box and verified."""
+    cl = ClosedLFT(np.array([[-1.0]]), np.array([[1.0]]), np.array([[0.5]]), np.zeros((1, 1)), (1,))
+    proof = prove_box(cl, 3.0, max_steps=60)
+    assert proof.result == "destabilized" and proof.leaves > 1
+    assert np.max(np.abs(proof.delta)) <= 3.0 and cl.abscissa(proof.delta[None])[0] >= 0
 
 
 def test_a_sub_box_is_the_loop_recentred():
-    """sub_box(c, r) at its own delta d is the loop at c + r d (Dzw = 0), and it refuses a loop with Dzw != 0."""
-    cl = _coupled_pair()
+    """sub_box(c, r) at its own delta d is the loop at c + r d (Dzw = 0; also with a repeated scalar), and it
+    refuses a loop with Dzw != 0."""
     c, r, d = np.array([0.1, -0.2, 0.05]), np.array([0.3, 0.1, 0.2]), np.array([[0.5, -1.0, 0.25]])
+    cl = _coupled_pair()
     np.testing.assert_allclose(sub_box(cl, c, r).A_at(d), cl.A_at(c + r * d), rtol=0, atol=1e-12)
+    fl = _flutter()                                    # reps (1, 2): the damping scalar enters twice
+    np.testing.assert_allclose(sub_box(fl, c[:2], r[:2]).A_at(d[:, :2]), fl.A_at(c[:2] + r[:2] * d[:, :2]),
+                               rtol=0, atol=1e-12)
     bad = ClosedLFT(cl.A, cl.Bw, cl.Cz, 0.1 * np.eye(3), cl.reps)
     with pytest.raises(InputError, match="Dzw"):
         sub_box(bad, c, r)
 
 
 def test_cover_band_leaves_open_only_where_the_bound_is_above_one(pair):
-    """A band's gaps hold every frequency where mu reaches 1: at 1.02 k_ref the whole box has an open band, and
-    a frequency well outside every gap is certified (the D-G bound there is below 1)."""
+    """A band's gaps hold every frequency where mu reaches 1: at 1.02 k_ref the whole box has open bands, the
+    frequency where the verified unstable point's eigenvalue crosses the axis lies inside one of them (the
+    soundness the proof rests on), and a frequency well outside every gap is certified (its D-G bound is
+    below 1)."""
     from robust_hsv.analysis.mu import dg_bound
 
     cl, _, k_ref = pair
+    _, d, _ = destabilizing_delta(cl)
     box = sub_box(cl, np.zeros(3), np.full(3, 1.02 * k_ref))
     gaps, steps, top, _ = cover_band(box, 0.0, np.inf)
     assert gaps and top >= 1.0 / 1.005 and steps > 0
-    w_out = 3.0 * max(b for _, b in gaps if np.isfinite(b))
+    lam = np.linalg.eigvals(cl.A_at(d[None]))[0]
+    w_cross = abs(lam[np.argmax(lam.real)].imag)
+    assert any(a <= w_cross <= b for a, b in gaps), (w_cross, gaps)
+    w_out = 3.0 * max([b for _, b in gaps if np.isfinite(b)] + [w_cross])
     assert not any(a <= w_out <= b for a, b in gaps)
     assert dg_bound(box.N_at(w_out), np.ones(3, bool), reps=box.reps)[0] < 1.0
 

@@ -81,8 +81,12 @@ def _split_parameter(cl: ClosedLFT, w: float, candidates: int = 2):
             c, r = np.zeros(p), np.ones(p)
             r[i], c[i] = 0.5, 0.5 * sign
             half = sub_box(cl, c, r)
-            Z = half.N_at(w)
-            worst = max(worst, dg_bound(Z, real, scaled_norm_bound(Z[None])[1][0], maxiter=40, reps=cl.reps)[0])
+            try:
+                Z = half.N_at(w)
+                v = dg_bound(Z, real, scaled_norm_bound(Z[None])[1][0], maxiter=40, reps=cl.reps)[0]
+            except np.linalg.LinAlgError:   # a half's middle with an eigenvalue at j w: no bound there
+                v = np.inf
+            worst = max(worst, v if np.isfinite(v) else np.inf)
         if worst < best:
             best, pick = worst, i
     return pick, 2 * len(cand)
@@ -97,9 +101,14 @@ def prove_box(cl: ClosedLFT, k: float, *, max_steps: int = 60, slack: float = 0.
 
     The whole box first: certificates of mu < 1 chained over [0, inf) (:func:`cover_band`). Then, as long as
     a leaf leaves a frequency band uncertified, it is halved along the parameter that moves the closed-loop
-    modes nearest that band most and whose halves bound lowest there (:func:`_split_parameter`), and each half covers only its parent's open
-    bands. Leaves with the widest open band go first. ``max_steps`` D-G minimizations in all.
+    modes nearest that band most and whose halves bound lowest there (:func:`_split_parameter`), and each half
+    covers only its parent's open bands. Leaves with the most bandwidth left open go first. ``max_steps`` is a budget of certificate
+    attempts (each one or two D-G minimizations), checked before each split: the last split's bands finish,
+    so it can be passed by a few.
     """
+    if any(np.iscomplexobj(m) for m in (cl.A, cl.Bw, cl.Cz)):
+        raise InputError("prove_box: the loop's matrices must be real (the frequencies w < 0 are then those of "
+                         "w > 0, conjugated); got complex ones")
     if np.max(np.linalg.eigvals(cl.A).real) >= 0:
         return BoxProof(k, "destabilized", np.zeros(len(cl.reps)))
     p = len(cl.reps)

@@ -347,7 +347,7 @@ def _state_space_of_Z(cl: ClosedLFT, complex_eps: float):
     return A * (1.0 / s)[:, None] * s[None, :], Bw / s[:, None], Cz * s[None, :], Dzw
 
 
-def certificate_crossings(sys_z, d, ghat, beta, *, rtol: float = 1e-5) -> np.ndarray:
+def certificate_crossings(sys_z, d, ghat, beta, *, rtol: float = 1e-5, max_ratio: float | None = None) -> np.ndarray:
     """The frequencies w where the D-G certificate (d, ghat) at level beta stops or starts to hold.
 
     The certificate holds at w where Phi(w) = Y^H Y + j (Ghat Y - Y^H Ghat) - beta^2 I < 0, Y = D Z(jw) D^-1
@@ -356,7 +356,8 @@ def certificate_crossings(sys_z, d, ghat, beta, *, rtol: float = 1e-5) -> np.nda
     frequency test, as in the H-infinity norm's bisection): between two consecutive such w, Phi keeps its
     inertia. Eigenvalues within ``rtol`` (relative) of the imaginary axis count as crossings, so that one lost
     to rounding shortens an interval instead of lengthening it. Returns the sorted w (both signs), or None
-    where the scalings overflow.
+    where the scalings overflow, or where the Hamiltonian's largest entry is above ``max_ratio`` times (1 + A's
+    largest), if given (its eigenvalues near the axis are then only as good as that scale allows).
     """
     A, B, C, D = sys_z
     m = len(d)
@@ -368,11 +369,15 @@ def certificate_crossings(sys_z, d, ghat, beta, *, rtol: float = 1e-5) -> np.nda
     P = Cy.conj().T @ Cy
     S = Cy.conj().T @ (Dy - 1j * G)
     R = Dy.conj().T @ Dy - 1j * Dy.conj().T @ G + 1j * G @ Dy - beta ** 2 * np.eye(m)
-    Ri = np.linalg.inv(R)
-    F = A - By @ Ri @ S.conj().T
-    H = np.block([[F, -By @ Ri @ By.conj().T], [-(P - S @ Ri @ S.conj().T), -F.conj().T]])
-    if not np.all(np.isfinite(H)):
-        return None   # scalings out of floating-point range: no answer (the caller takes another certificate)
+    with np.errstate(over="ignore", invalid="ignore"):   # out-of-range scalings are refused just below
+        Ri = np.linalg.inv(R)
+        F = A - By @ Ri @ S.conj().T
+        H = np.block([[F, -By @ Ri @ By.conj().T], [-(P - S @ Ri @ S.conj().T), -F.conj().T]])
+    if not np.all(np.isfinite(H)) or (max_ratio is not None and np.max(np.abs(H)) > max_ratio * (1.0 + np.max(np.abs(A)))):
+        # scalings out of floating-point range, or (with max_ratio) so far out that the Hamiltonian's
+        # eigenvalues can lose crossings to rounding (a real channel that mu does not see drives G towards
+        # infinity): no answer (the caller takes another certificate)
+        return None
     lam = np.linalg.eigvals(H)
     on = np.abs(lam.real) <= rtol * np.maximum(1.0, np.abs(lam))
     return np.sort(lam.imag[on])
@@ -401,19 +406,24 @@ def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None):
     tries.append(lambda: dg_bound(Z, real, d_osb, reps=reps))
     # a plain D scaling (Osborne's) still certifies where a channel mu does not see drives G out of range
     tries.append(lambda: (float(certificate_bound(Z[None], d_osb, no_g)[0]), d_osb, no_g))
-    for k, attempt in enumerate(tries):
-        try:
-            mu, d, gh = attempt()
-            if not _valid_scaling(d, gh):
+    # well-scaled certificates first (a Hamiltonian within 1e13 of A's scale); only where none is, the others
+    done = {}
+    for max_ratio in (1e13, None):
+        for k, attempt in enumerate(tries):
+            try:
+                if k not in done:
+                    done[k] = attempt()
+                mu, d, gh = done[k]
+                if not _valid_scaling(d, gh):
+                    continue
+                if warm is not None and k == 0 and mu * (1.0 + slack) > beta:
+                    continue   # the warm start does not prove w with room: minimize properly
+                b = max(beta, mu * (1.0 + slack))
+                x = certificate_crossings(sys_z, d, gh, b, max_ratio=max_ratio)
+            except np.linalg.LinAlgError:   # scalings too far out for LAPACK: the next attempt
                 continue
-            if warm is not None and k == 0 and mu * (1.0 + slack) > beta:
-                continue   # the warm start does not prove w with room: minimize properly
-            b = max(beta, mu * (1.0 + slack))
-            x = certificate_crossings(sys_z, d, gh, b)
-        except np.linalg.LinAlgError:   # scalings too far out for LAPACK: the next attempt
-            continue
-        if x is not None:
-            return mu, d, gh, b, x
+            if x is not None:
+                return mu, d, gh, b, x
     return None
 
 
@@ -462,8 +472,9 @@ def cover_band(cl: ClosedLFT, lo: float, hi: float, *, beta: float = 1.0, slack:
 
     As in :func:`mu_lower_margin`'s coverage, each D-G certificate proves the whole frequency interval around
     its own point (:func:`certificate_crossings`), but beta is not raised: where the minimized bound is at or
-    above beta / (1 + ``slack``), the point cannot be certified, the chain steps on (1 % of w or an eighth of
-    the band, whichever is less, growing by half a step while it keeps failing) until a certificate holds again, and the stretch between is a gap. What
+    above beta / (1 + ``slack``), the point cannot be certified, the chain steps on (by a fraction of w: 1 % or
+    an eighth of the band relative to its top, whichever is less, at least 1e-3 rad/s, growing by half a step
+    while it keeps failing, up to half of w) until a certificate holds again, and the stretch between is a gap. What
     :mod:`robust_hsv.analysis.branch_bound` hands to the sub-boxes. Returns (gaps as a list of (a, b), the
     D-G minimizations used, the largest bound met and its w); where ``max_steps`` runs out, the rest of the
     band is a gap.
@@ -473,37 +484,44 @@ def cover_band(cl: ClosedLFT, lo: float, hi: float, *, beta: float = 1.0, slack:
     reps = tuple(cl.reps)
     gaps, steps, top, w_top = [], 0, 0.0, float("nan")
     first = 0.01 if not np.isfinite(hi) else min(0.01, (hi - lo) / (8.0 * max(hi, 1e-12)))
-    reach, w, jump, warm, gap_from, fail_step = lo, lo, 0.0, None, None, first
+    reach, w, jump, warm, gap_from, fail_step, w_fail = lo, lo, 0.0, None, None, first, lo
     while steps < max_steps:
-        got = _certify_at(cl, sys_z, w, beta, real, 0.0, slack, warm, reps)
+        try:
+            got = _certify_at(cl, sys_z, w, beta, real, 0.0, slack, warm, reps)
+        except np.linalg.LinAlgError:    # N(jw) out of LAPACK's reach (w at a pole of a sub-box's middle)
+            got = None
         steps += 1
         if got is not None and got[0] > top:
             top, w_top = got[0], w
         if got is None or got[3] > beta:          # no certificate of mu < beta at w
             gap_from = reach if gap_from is None else gap_from
-            w, warm, fail_step = max(w * (1.0 + fail_step), w + 1e-3), None, 1.5 * fail_step
-            if w >= hi:
+            w_fail = w
+            w, warm, fail_step = max(w * (1.0 + fail_step), w + 1e-3), None, min(1.5 * fail_step, 0.5)
+            if w >= hi or not np.isfinite(w):
                 gaps.append((gap_from, hi))
                 return gaps, steps, top, w_top
             continue
         mu, d, gh, _, x = got
         eps_w = 1e-9 * (1.0 + w)
-        above, below = x[x > w + eps_w], x[(x < w - eps_w) & (x >= 0)]
+        # the interval is open, (low, high); low over every crossing below w (a crossing that rounds below 0
+        # must not make w = 0 look held); the ends are compared with room for the rounding of a crossing
+        above, below = x[x > w + eps_w], x[x < w - eps_w]
         high = float(above.min()) if above.size else float("inf")
-        low = float(below.max()) if below.size else 0.0
+        low = float(below.max()) if below.size else -float("inf")
         if gap_from is not None:
-            if low > gap_from:
-                gaps.append((gap_from, low))
+            # the stretch from the gap's start to the last point that failed stays open, whatever this
+            # certificate's interval claims below w (it was not minimized there)
+            gaps.append((gap_from, max(low, w_fail)))
             gap_from, fail_step = None, first
-        elif w > reach and low >= reach:
+        elif w > reach and low >= reach - 1e-9 * (1.0 + reach):
             w, jump = reach, 0.0            # a stretch between reach and this interval: certify at reach next
             continue
         warm = (d, gh)
-        if high >= hi:
+        if high > hi or high == float("inf"):     # past the band's end (open intervals), or to infinity
             return gaps, steps, top, w_top
         jump = 0.5 * (high - max(low, reach)) / max(high, 1e-12)
         reach = high
-        w = reach * (1.0 + jump)
+        w = min(reach * (1.0 + jump), hi)
     gaps.append((gap_from if gap_from is not None else reach, hi))
     return gaps, steps, top, w_top
 

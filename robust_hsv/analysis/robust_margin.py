@@ -156,7 +156,7 @@ def _ascend(cl: ClosedLFT, X: np.ndarray, t: float, near: np.ndarray, iters: int
         lam, G = cl.eig_gradients(X)
         j = _track(lam, near)
         near = lam[rows, j]
-        g = G[rows, j].real
+        g = np.nan_to_num(G[rows, j].real, nan=0.0, posinf=0.0, neginf=0.0)   # a defective pair: no step
         s = step * t * (1.0 - 0.9 * it / iters)
         X = np.clip(X + s * g / (np.max(np.abs(g), axis=1, keepdims=True) + 1e-300), -t, t)
     lam = np.linalg.eigvals(cl.A_at(X))
@@ -311,7 +311,8 @@ class RobustMargin:
     found_by : str
         Which search found ``delta`` (``'ray'``, ``'worst vertex'``, ``'inside the box'``, ``'centre'``, or
         ``'gradient ascent'``: :func:`interior_search`, run where the interval is still wider than
-        :data:`DECIDED_RATIO`).
+        :data:`DECIDED_RATIO`; ``'branch-and-bound'``: a sub-box's unstable middle,
+        :func:`~robust_hsv.analysis.branch_bound.prove_box`).
     certified : bool
         The mu bound's certificates cover [0, inf) (see :class:`robust_hsv.analysis.mu.MuBound`).
     """
