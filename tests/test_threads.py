@@ -60,6 +60,7 @@ def two_threads():
     """The caller's own setting: two BLAS threads (restored after the test)."""
     with threadpool_limits(2, user_api="blas"):
         if blas_threads() != {2}:
+            # only ever reached in the fresh interpreter of in_fresh_process, whose caller fails on a skip
             pytest.skip(f"this BLAS cannot run two threads here ({blas_threads()}): nothing to tell 1 apart from")
         yield 2
 

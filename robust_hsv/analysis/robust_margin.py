@@ -192,20 +192,21 @@ def interior_search(cl: ClosedLFT, lo: float, hi: float, w_peak, *, starts: int 
     for t in np.geomspace(lo, hi, levels)[1:]:
         X, lam = _ascend(cl, U * t, t, near)
         hit = np.flatnonzero(lam.real >= 0)
-        if hit.size and np.any(cl.abscissa(X[hit]) >= 0):
+        ab = cl.abscissa(X[hit]) if hit.size else np.empty(0)
+        if np.any(ab >= 0):
             break
         U, near, prev = X / t, lam, t
     else:
         return float("inf"), None
     order = np.argsort(-lam.real)[:4]
-    best_t, best_d = t, X[hit[np.argmax(cl.abscissa(X[hit]))]]
+    best_d = X[hit[np.argmax(ab)]]
     lo_t, hi_t, U, near = prev, t, X[order] / t, lam[order]
     while hi_t - lo_t > tol * hi_t:
         mid = 0.5 * (lo_t + hi_t)
         Xm, lm = _ascend(cl, U * mid, mid, near, iters=40)
         ab = cl.abscissa(Xm)
         if np.any(ab >= 0):
-            hi_t, best_t, best_d = mid, mid, Xm[int(np.argmax(ab))]
+            hi_t, best_d = mid, Xm[int(np.argmax(ab))]
             U, near = Xm / mid, lm
         else:
             lo_t = mid

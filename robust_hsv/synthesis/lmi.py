@@ -446,11 +446,11 @@ def _central_cost(spec, Asc, Bsc, channel, cost, diag, result):
     diag["compile_time_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     try:
-        with one_blas_thread():   # tiny matrices: threads only cost (see _barrier); a no-op within design_lmi
-            _, lmis, x0, _ = frame(np.concatenate([np.eye(n)[np.triu_indices(n)] * min(1.0, bound / 2), np.zeros(n)]))
-            shifted = {L.name for L in lmis if not L.name.startswith("X ")}
-            start = strictly_feasible_point(lmis, x0, shifted=shifted, max_steps=steps)
-            r = central_point(frame, start, float(spec.cost_gap), max_steps=steps, tol=float(opts.get("tol", 1e-10)))
+        # one BLAS thread: design_lmi, the only caller, runs within one_blas_thread (see _barrier)
+        _, lmis, x0, _ = frame(np.concatenate([np.eye(n)[np.triu_indices(n)] * min(1.0, bound / 2), np.zeros(n)]))
+        shifted = {L.name for L in lmis if not L.name.startswith("X ")}
+        start = strictly_feasible_point(lmis, x0, shifted=shifted, max_steps=steps)
+        r = central_point(frame, start, float(spec.cost_gap), max_steps=steps, tol=float(opts.get("tol", 1e-10)))
     except NoInterior as exc:
         diag.update(solver="central_path", solver_status="infeasible", solver_time_s=time.perf_counter() - t1)
         return result(Status.INFEASIBLE, msg=f"infeasible: no point lies strictly inside every LMI with X < "
