@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import json
 import platform
 import subprocess
@@ -176,33 +177,42 @@ def tuner_cost():
 def compare_stages(also_serial: bool):
     print("\n== robust-hsv compare (default run, figures included): wall time and where it goes ==")
     res = {}
-    for jobs in ([None, 1] if also_serial else [None]):
-        with tempfile.TemporaryDirectory() as tmp:
-            cmd = [sys.executable, "-m", "robust_hsv.cli", "compare", "--out", str(Path(tmp) / "rep")]
-            if jobs:
-                cmd += ["--jobs", str(jobs)]
-            t0 = time.perf_counter()
-            r = subprocess.run(cmd, capture_output=True, text=True)
-            wall = time.perf_counter() - t0
-            if r.returncode != 0:
-                raise SystemExit(f"compare failed: {r.stderr[-2000:]}")
-            rows = list(csv.DictReader(open(Path(tmp) / "rep" / "timings.csv")))
-        stages = {}
-        for row in rows:
-            stages[row["stage"]] = stages.get(row["stage"], 0.0) + float(row["seconds"])
-        per = {}
-        for row in rows:
-            if row["design"]:
-                per[row["design"]] = per.get(row["design"], 0.0) + float(row["seconds"])
-        key = "pool" if jobs is None else "serial"
-        res[key] = {"wall_s": wall, "stages_s": stages, "per_design_s": per}
-        print(f"{'default (worker processes)' if jobs is None else '--jobs 1 (in process)'}: {wall:.1f} s wall; "
-              + ", ".join(f"{k} {v:.1f} s" for k, v in stages.items()) + " (summed over designs)")
-        print("  per design: " + ", ".join(f"{k} {v:.1f}" for k, v in sorted(per.items(), key=lambda t: -t[1])))
+    runs = [("cold", None), ("warm", None)] + ([("serial", 1)] if also_serial else [])
+    with tempfile.TemporaryDirectory() as cache_dir:
+        # a run cache of this benchmark's own: the cold run fills it, the warm run (nothing changed: the
+        # engineer's loop after a look at the report) reads it; the serial run reads and writes none
+        env = {**os.environ, "ROBUST_HSV_CACHE_DIR": cache_dir}
+        for key, jobs in runs:
+            with tempfile.TemporaryDirectory() as tmp:
+                cmd = [sys.executable, "-m", "robust_hsv.cli", "compare", "--out", str(Path(tmp) / "rep")]
+                if jobs:
+                    cmd += ["--jobs", str(jobs), "--no-cache"]
+                t0 = time.perf_counter()
+                r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+                wall = time.perf_counter() - t0
+                if r.returncode != 0:
+                    raise SystemExit(f"compare failed: {r.stderr[-2000:]}")
+                rows = list(csv.DictReader(open(Path(tmp) / "rep" / "timings.csv")))
+            stages = {}
+            for row in rows:
+                stages[row["stage"]] = stages.get(row["stage"], 0.0) + float(row["seconds"])
+            per = {}
+            for row in rows:
+                if row["design"]:
+                    per[row["design"]] = per.get(row["design"], 0.0) + float(row["seconds"])
+            res[key] = {"wall_s": wall, "stages_s": stages, "per_design_s": per}
+            what = {"cold": "default (worker processes), empty run cache",
+                    "warm": "default again, every design from the run cache",
+                    "serial": "--jobs 1 --no-cache (in process)"}[key]
+            print(f"{what}: {wall:.1f} s wall; "
+                  + ", ".join(f"{k} {v:.1f} s" for k, v in stages.items()) + " (summed over designs)")
+            print("  per design: " + ", ".join(f"{k} {v:.1f}" for k, v in sorted(per.items(), key=lambda t: -t[1])))
     if "serial" in res:
-        print(f"speed-up of the worker pool: {res['serial']['wall_s'] / res['pool']['wall_s']:.2f}x")
-    w = res["pool"]["wall_s"]
-    print(f"target <= 15 s: {'met' if w <= 15 else f'missed: {w:.0f} s'}")
+        print(f"speed-up of the worker pool: {res['serial']['wall_s'] / res['cold']['wall_s']:.2f}x")
+    print(f"speed-up of the run cache (warm against cold): {res['cold']['wall_s'] / res['warm']['wall_s']:.1f}x")
+    w = res["cold"]["wall_s"]
+    print(f"target <= 15 s (computing every design): {'met' if w <= 15 else f'missed: {w:.0f} s'}; "
+          f"from the run cache: {res['warm']['wall_s']:.1f} s")
     OUT["compare"] = res
 
 

@@ -19,6 +19,7 @@ from robust_hsv.errors import InputError, WorkbenchError
 from robust_hsv.model.modes import classify_poles
 from robust_hsv.model.plant import family
 from robust_hsv.parallel import free_cores, process_pool, stop_pool
+from robust_hsv.reporting.cache import default_cache
 from robust_hsv.reporting.runs import run_designs, write_figures
 from robust_hsv.reporting.html import write_html_report
 from robust_hsv.reporting.findings import findings_csv
@@ -76,6 +77,9 @@ def _build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--data", metavar="DIR", help="plant data folder (default: the repository's plants/)")
     cp.add_argument("--no-robust", action="store_true", help="skip the robust stability margin")
     cp.add_argument("--no-figures", action="store_true", help="write the tables only")
+    cp.add_argument("--no-cache", action="store_true", help="compute every design again, reading and writing no "
+                    "run cache (default: a design whose spec, plant data, code and libraries match a stored run "
+                    "comes from the cache in ~/.cache/robust-hsv; ROBUST_HSV_CACHE=off does the same)")
     cp.add_argument("--jobs", type=int, metavar="N", help="designs made and judged at once, in worker processes "
                                                           "(default: the free cores; 1: in this process)")
     cp.add_argument("--verbose", action="store_true", help="print every finding of every design in full "
@@ -137,6 +141,7 @@ def _cmd_compare(args, argv=()) -> int:
     want = _designs_wanted(args.designs) if args.designs is not None else None
     if args.jobs is not None and args.jobs < 1:
         raise InputError(f"--jobs must be at least 1, got {args.jobs}")
+    cache = None if args.no_cache else default_cache()
     specs = reference_specs(args.designs_dir or default_designs_dir())
     if want is not None:
         have = {s.name: s for s in specs}
@@ -162,9 +167,11 @@ def _cmd_compare(args, argv=()) -> int:
         figdir = None if args.no_figures else stage
         pool = process_pool(jobs) if jobs > 1 else None
         _progress(f"{len(specs)} designs, {'in this process' if pool is None else f'{jobs} worker processes'}")
+        _progress(f"run cache: {cache.folder} (--no-cache computes every design again)" if cache is not None
+                  else "run cache: off")
         try:
             results = run_designs(specs, full, fam, robust=not args.no_robust, figures_dir=figdir, executor=pool,
-                                  progress=_progress)
+                                  progress=_progress, cache=cache)
         except BaseException:   # Ctrl-C or an error: no worker goes on with a design nobody waits for
             if pool is not None:
                 stop_pool(pool)

@@ -1,4 +1,5 @@
-"""Shared fixtures: the repository's plant data, and a writable copy of it for bad-input tests."""
+"""Shared fixtures: the repository's plant data, a writable copy of it for bad-input tests, the session's run cache
+and the reference run."""
 
 import shutil
 from pathlib import Path
@@ -6,6 +7,7 @@ from pathlib import Path
 import pytest
 
 import robust_hsv as rh
+from robust_hsv.reporting.cache import default_cache
 
 REPO = Path(__file__).resolve().parent.parent
 PLANTS = REPO / "plants"
@@ -24,6 +26,22 @@ def pytest_collection_modifyitems(config, items):
         if uses(item):
             item.add_marker(pytest.mark.xdist_group("reference_run"))
     items.sort(key=lambda item: not uses(item))
+
+
+#: the run cache a user's ``robust-hsv compare`` reads and writes (robust_hsv.reporting.cache), taken before
+#: the session points every other test at a cache of its own; None where ROBUST_HSV_CACHE=off
+USER_CACHE = default_cache()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def own_run_cache(tmp_path_factory):
+    """Every test's compare (in process or in a child) reads and writes a run cache of this session's own, so a
+    test sees what its own session computed, never what the user's runs left; the reference run alone reads
+    the user's (:func:`reference_run`)."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("ROBUST_HSV_CACHE_DIR", str(tmp_path_factory.mktemp("run-cache")))
+    yield
+    mp.undo()
 
 
 @pytest.fixture(scope="session")
@@ -48,7 +66,13 @@ def data_copy(tmp_path):
 def reference_run():
     """Every reference design in designs/, synthesized and judged on the whole family once per test session, in
     process through the API (robust_hsv.reporting.runs.run_designs, a process pool: the work compare does, without the
-    command line or figures). ``{"family", "specs", "designs", "reports"}``; the CLI's own tests run the CLI."""
+    command line or figures). ``{"family", "specs", "designs", "reports"}``; the CLI's own tests run the CLI.
+
+    Through the user's run cache (``USER_CACHE``): where ``robust-hsv compare`` has run on this machine with
+    this very code, plant data, specs and libraries (the README's first command; .ci/run runs it first), its
+    designs and reports are read back instead of computed again -- the same computation's result, found by a
+    key over all of its inputs (tests/test_cache.py shows a stored result is the computed one). Anything else
+    is computed here and stored. ``ROBUST_HSV_CACHE=off pytest`` computes it all."""
     from robust_hsv.parallel import process_pool
     from robust_hsv.reporting.runs import run_designs
     from robust_hsv.synthesis.specs import reference_specs, spec_stations
@@ -58,7 +82,7 @@ def reference_run():
     full = rh.family(sensor_stations=stations)
     pool = process_pool()
     try:
-        results = run_designs(specs, full, full, robust=True, executor=pool)
+        results = run_designs(specs, full, full, robust=True, executor=pool, cache=USER_CACHE)
     finally:
         if pool is not None:
             pool.shutdown()

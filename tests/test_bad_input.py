@@ -479,17 +479,24 @@ def test_compare_out_that_is_a_file_foreign_or_unwritable(capsys, tmp_path):
     assert rc == 2 and "cannot write there" in err and "synthesizing" not in err
 
 
-def test_compare_twice_gives_the_same_tables_byte_for_byte(capsys, tmp_path):
-    """Timings are kept apart (timings.csv, the manifest): the comparison files are reproducible."""
+def test_compare_twice_gives_the_same_tables_byte_for_byte(capsys, tmp_path, monkeypatch):
+    """Timings are kept apart (timings.csv, the manifest): the comparison files are reproducible. Run a computes
+    (and fills an empty run cache), run b reads the cache, run c computes again (--no-cache): all three give
+    the same bytes."""
     import json
 
-    for out in ("a", "b"):
-        rc, _, _ = _cli(["compare", "--designs", "lqr_m6", "--machs", "6", "--alpha0s", "-1,3", "--no-figures",
-                         "--out", str(tmp_path / out)], capsys)
+    monkeypatch.setenv("ROBUST_HSV_CACHE_DIR", str(tmp_path / "cache"))
+    for out, extra in (("a", []), ("b", []), ("c", ["--no-cache"])):
+        rc, _, err = _cli(["compare", "--designs", "lqr_m6", "--machs", "6", "--alpha0s", "-1,3", "--no-figures",
+                           "--out", str(tmp_path / out), *extra], capsys)
         assert rc == 0
+        assert ("from the run cache" in err) == (out == "b"), err
     for name in ("comparison.csv", "comparison.md", "findings.csv"):
-        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+        for other in ("b", "c"):
+            assert (tmp_path / "a" / name).read_bytes() == (tmp_path / other / name).read_bytes(), (name, other)
         assert b"synth" not in (tmp_path / "a" / name).read_bytes()
+    stages_b = {t["stage"] for t in json.loads((tmp_path / "b" / "manifest.json").read_text())["timings"]}
+    assert "cache" in stages_b and "synthesis" not in stages_b
     m = json.loads((tmp_path / "a" / "manifest.json").read_text())
     assert [d["name"] for d in m["designs"]] == ["lqr_m6"] and m["family"]["machs"] == [6.0]
     assert m["family"]["data_identity"] == rh.load_plant_data().identity

@@ -2,7 +2,10 @@
 
 Each reference spec is synthesized twice in two processes: by the session's reference run (process-pool
 workers with one BLAS thread) and by ``robust-hsv design`` in a child process with two, and the controllers'
-frequency responses are compared: within 1e-6 (relative), 1e-3 for an LMI design (the issue's bounds). Another BLAS kernel (OPENBLAS_CORETYPE) is not tried here: the machines set it where older OpenBLAS
+frequency responses are compared: within 1e-6 (relative), 1e-3 for an LMI design (the issue's bounds). The two
+robust-tuned designs are left to benchmarks/bench_reproducibility.py (which builds every design): their
+synthesis is most of the child's minute, and it runs inside the same one-thread limit as every other method's
+(robust_hsv.parallel.one_blas_thread around synthesize), which the other nine check end to end. Another BLAS kernel (OPENBLAS_CORETYPE) is not tried here: the machines set it where older OpenBLAS
 builds compute wrong results, and tests leave it alone; benchmarks/bench_reproducibility.py tries it.
 """
 
@@ -17,21 +20,30 @@ import robust_hsv as rh
 from robust_hsv.analysis import response_difference
 from robust_hsv.synthesis.specs import reference_specs
 
+from conftest import DESIGNS
+
 OMEGA = np.logspace(-2, 3.5, 300)   # rad/s: below the pitch mode to above the actuator
 
 
+def checked_specs() -> list:
+    """The reference specs built in the child: all but the robust-tuned ones (module docstring)."""
+    return [s for s in reference_specs() if not getattr(s, "robust", None)]
+
+
 def build_in_child(out, **env):
-    """Start ``robust-hsv design --out OUT`` in a child process with these environment variables."""
+    """Start ``robust-hsv design --out OUT SPEC...`` (:func:`checked_specs`) in a child process with these
+    environment variables."""
     e = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
     e.update({k: str(v) for k, v in env.items()})
-    return subprocess.Popen([sys.executable, "-m", "robust_hsv.cli", "design", "--out", str(out)], env=e,
+    files = [str(DESIGNS / f"{s.name}.toml") for s in checked_specs()]
+    return subprocess.Popen([sys.executable, "-m", "robust_hsv.cli", "design", "--out", str(out), *files], env=e,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def differences(designs, dir_b) -> dict:
     """design name -> (method, largest relative frequency-response difference over its controllers)."""
     out = {}
-    for spec in reference_specs():
+    for spec in checked_specs():
         a = designs[spec.name]
         b = rh.load_design(dir_b / f"{spec.name}.json")
         assert a.ok and b.ok, spec.name
@@ -50,7 +62,7 @@ def test_every_reference_design_is_the_same_with_one_or_two_blas_threads(tmp_pat
     assert p.returncode == 0, f"two threads: {err[-2000:]}"
     assert all(d.ok for d in ref_designs.values())
     diff = differences(ref_designs, tmp_path / "threads2")
-    assert set(diff) == {s.name for s in reference_specs()}
+    assert set(diff) == {s.name for s in checked_specs()} and len(diff) >= 9
     bad = {k: v for k, (m, v) in diff.items() if not v <= tolerance(m)}
     assert not bad, bad
 

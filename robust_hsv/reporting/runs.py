@@ -15,6 +15,7 @@ from pathlib import Path
 from robust_hsv._io import atomic_savefig
 from robust_hsv.errors import MissingDependencyError, InputError
 from robust_hsv.parallel import check_executor
+from robust_hsv.reporting.cache import job_key
 from robust_hsv.synthesis.registry import synthesize
 from robust_hsv.validation import validate
 import concurrent.futures as cf
@@ -33,12 +34,42 @@ class JobResult:
     skipped: str = ""                       # a missing dependency (the design could not be made here)
     timings: list = field(default_factory=list)
     figures: list = field(default_factory=list)   # file names written into the job's figure folder
+    cached: bool = False                    # design and report came from the run cache (robust_hsv.reporting.cache)
 
 
-def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None) -> JobResult:
+def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None, cache=None) -> JobResult:
     """Synthesize ``spec`` on ``full`` (the whole family), validate on ``fam``, write its figures into
     ``figures_dir`` (None: no figures). A solver's failure is a status in the design; a missing optional
-    dependency is ``skipped``; anything else propagates (it is a bug)."""
+    dependency is ``skipped``; anything else propagates (it is a bug).
+
+    ``cache`` (a :class:`~robust_hsv.reporting.cache.RunCache`, or None) returns the design and report of a
+    job whose every input is the same as a stored one's (its key: :func:`~robust_hsv.reporting.cache.job_key`)
+    and stores what it computes; the figures are drawn either way."""
+    t = time.perf_counter()
+    key = job_key(spec, full, fam, robust=robust) if cache is not None else None
+    hit = cache.load(key) if key is not None else None
+    if hit is not None:
+        out = JobResult(spec.name, design=hit["design"], report=hit["report"], cached=True,
+                        timings=[{"design": spec.name, "stage": "cache", "seconds": time.perf_counter() - t}])
+        _figures(out, figures_dir)
+        return out
+    out = _compute(spec, full, fam, robust)
+    # only what succeeded: a failure may be a time limit (an H-infinity or LMI solve on a busy machine), which
+    # another run need not hit
+    if key is not None and out.design is not None and out.design.ok and out.report is not None:
+        cache.store(key, {"design": out.design, "report": out.report})
+    _figures(out, figures_dir)
+    return out
+
+
+def _figures(out: JobResult, figures_dir):
+    if figures_dir is not None and out.report is not None:
+        t = time.perf_counter()
+        out.figures = design_figures(out.report, Path(figures_dir))
+        out.timings.append({"design": out.name, "stage": "figures", "seconds": time.perf_counter() - t})
+
+
+def _compute(spec, full, fam, robust) -> JobResult:
     out = JobResult(spec.name)
     t = time.perf_counter()
     try:
@@ -53,15 +84,11 @@ def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None) -> Job
     t = time.perf_counter()
     out.report = validate(d, fam, robust=robust, progress=None)
     out.timings.append({"design": spec.name, "stage": "validation", "seconds": time.perf_counter() - t})
-    if figures_dir is not None:
-        t = time.perf_counter()
-        out.figures = design_figures(out.report, Path(figures_dir))
-        out.timings.append({"design": spec.name, "stage": "figures", "seconds": time.perf_counter() - t})
     return out
 
 
 def run_designs(specs, full, fam=None, *, robust: bool = True, figures_dir=None, executor=None,
-                progress=None) -> list:
+                progress=None, cache=None) -> list:
     """Every spec's :func:`design_job` through ``executor``; the results in the specs' order.
 
     The way to run a sweep of designs (weights, stations, structures written as specs): independent jobs, so
@@ -75,6 +102,9 @@ def run_designs(specs, full, fam=None, *, robust: bool = True, figures_dir=None,
         What the designs are made on.
     progress : callable(str), optional
         Called once per design as it finishes (in the order they finish).
+    cache : RunCache, optional
+        Jobs whose inputs match a stored job's come from it (:func:`design_job`); None (the default): every
+        job is computed. ``robust-hsv compare`` passes :func:`~robust_hsv.reporting.cache.default_cache`.
     """
     ex = check_executor(executor)
     fam = full if fam is None else fam
@@ -82,7 +112,8 @@ def run_designs(specs, full, fam=None, *, robust: bool = True, figures_dir=None,
     if len(set(names)) != len(names):
         raise InputError(f"run_designs: design names must be unique, got {names}")
     with single_threaded_blas():   # a process pool starts its workers at the first submit: one BLAS thread each
-        futs = {ex.submit(design_job, s, full, fam, robust=robust, figures_dir=figures_dir): s.name for s in specs}
+        futs = {ex.submit(design_job, s, full, fam, robust=robust, figures_dir=figures_dir, cache=cache): s.name
+                for s in specs}
     done = {}
     try:
         for f in cf.as_completed(futs):
@@ -92,7 +123,9 @@ def run_designs(specs, full, fam=None, *, robust: bool = True, figures_dir=None,
                 d = r.design
                 what = ("not synthesized" if r.skipped else d.status.value if not d.ok
                         else r.report.judgement.level.value)
-                progress(f"[{len(done)}/{len(specs)}] {r.name}: {what} ({sum(t['seconds'] for t in r.timings):.1f} s)")
+                took = sum(t['seconds'] for t in r.timings)
+                progress(f"[{len(done)}/{len(specs)}] {r.name}: {what} "
+                         f"({'from the run cache, ' if r.cached else ''}{took:.1f} s)")
     except BaseException:
         for f in futs:
             f.cancel()

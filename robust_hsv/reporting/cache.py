@@ -1,0 +1,227 @@
+"""A cache on disk of design jobs (synthesis and validation), keyed by everything the result depends on.
+
+The engineer's loop is: change one spec, run ``robust-hsv compare`` again, read the verdict. Only the design
+whose inputs changed needs its minutes of work again; the others come back from here. A result is stored
+under a key (SHA-256) over
+
+- the spec's contents (every field, canonical: dictionaries by sorted key, floats exactly, arrays by dtype,
+  shape and bytes);
+- both families' contents: per member its Mach number, alpha0, plant data identity (the hash over the data
+  files), its matrices' bytes and its signal names; the sensor stations;
+- whether the robust margins are judged;
+- the code: the bytes of every file of the installed ``robust_hsv`` package;
+- the environment: Python, the machine, the versions of numpy, scipy, python-control, slycot, cvxpy, Clarabel
+  and threadpoolctl, and the BLAS library threadpoolctl reports (its kind, version and CPU kernel, since an
+  LMI's digits can follow the kernel: issue 16).
+
+Any change to any of these is another key, so an entry is never stale: it is just not found. What is found was
+computed by the same code on the same inputs. Entries are pickles written atomically (never half-written);
+one that cannot be read is recomputed and replaced. The folder keeps its newest :data:`MAX_ENTRIES` entries.
+
+Where: ``$ROBUST_HSV_CACHE_DIR``, else ``$XDG_CACHE_HOME/robust-hsv/runs``, else ``~/.cache/robust-hsv/runs``.
+``ROBUST_HSV_CACHE=off`` (or ``0``, ``no``, ``false``) turns it off, and so does ``robust-hsv compare --no-cache``.
+The cache holds what this machine computed: it is not shared between machines (the key names the BLAS kernel,
+not the CPU model).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import io
+import os
+import pickle
+import platform
+import sys
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
+
+from robust_hsv._io import atomic_write_bytes
+from robust_hsv.errors import InputError
+
+__all__ = ["RunCache", "default_cache", "job_key", "code_fingerprint", "tree_fingerprint", "MAX_ENTRIES", "FORMAT"]
+
+#: entries kept in the folder, the least recently used go first (one is 1-3 MB)
+MAX_ENTRIES = 120
+#: bumped when what an entry holds changes shape
+FORMAT = 1
+_OFF = {"0", "off", "no", "false"}
+_LIBRARIES = ("numpy", "scipy", "control", "slycot", "cvxpy", "clarabel", "threadpoolctl")
+
+
+class RunCache:
+    """A folder of design-job results, keyed by :func:`job_key`.
+
+    Parameters
+    ----------
+    folder : path-like
+        Created on the first store.
+    """
+
+    def __init__(self, folder):
+        self.folder = Path(folder)
+        if self.folder.exists() and not self.folder.is_dir():
+            raise InputError(f"run cache {self.folder}: is a file, not a folder; set ROBUST_HSV_CACHE_DIR to a "
+                             "folder, or ROBUST_HSV_CACHE=off")
+
+    def __repr__(self) -> str:
+        return f"RunCache({str(self.folder)!r})"
+
+    def _path(self, key: str) -> Path:
+        return self.folder / f"{key}.pkl"
+
+    def load(self, key: str):
+        """The stored result under ``key``, or None (not stored, or not readable: it will be recomputed)."""
+        path = self._path(key)
+        try:
+            with open(path, "rb") as fh:
+                fmt, stored_key, value = pickle.load(fh)
+        except FileNotFoundError:
+            return None
+        except Exception:   # a truncated or foreign file (any unpickling error): a miss, replaced on store
+            return None
+        if fmt != FORMAT or stored_key != key:
+            return None
+        try:
+            os.utime(path)   # recently used: kept longest
+        except OSError:
+            pass
+        return value
+
+    def store(self, key: str, value) -> Path | None:
+        """Store ``value`` under ``key`` (atomically); None where the folder cannot be written (no error: the
+        cache only saves time)."""
+        buf = io.BytesIO()
+        pickle.dump((FORMAT, key, value), buf, protocol=pickle.HIGHEST_PROTOCOL)
+        try:
+            path = atomic_write_bytes(self._path(key), buf.getvalue())
+        except OSError:
+            return None
+        self._prune()
+        return path
+
+    def _prune(self):
+        try:
+            entries = sorted(self.folder.glob("*.pkl"), key=lambda p: p.stat().st_mtime, reverse=True)
+            for p in entries[MAX_ENTRIES:]:
+                p.unlink(missing_ok=True)
+        except OSError:
+            pass
+
+    def clear(self) -> int:
+        """Remove every entry; returns how many."""
+        n = 0
+        for p in self.folder.glob("*.pkl"):
+            p.unlink(missing_ok=True)
+            n += 1
+        return n
+
+
+def default_cache() -> RunCache | None:
+    """The cache the environment asks for (module docstring), or None where ``ROBUST_HSV_CACHE`` turns it off."""
+    if os.environ.get("ROBUST_HSV_CACHE", "").strip().lower() in _OFF:
+        return None
+    folder = os.environ.get("ROBUST_HSV_CACHE_DIR")
+    if not folder:
+        base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+        folder = Path(base) / "robust-hsv" / "runs"
+    return RunCache(folder)
+
+
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """SHA-256 over the relative path and bytes of every file of the ``robust_hsv`` package (sorted), with the
+    Python, machine, library versions and BLAS kernel of this process."""
+    return tree_fingerprint(Path(__file__).resolve().parent.parent, extra=repr(_environment()))
+
+
+def tree_fingerprint(folder, *, extra: str = "") -> str:
+    """SHA-256 over the relative path and bytes of every file below ``folder`` (sorted; compiled bytecode
+    left out), then ``extra``."""
+    h = hashlib.sha256()
+    folder = Path(folder)
+    for p in sorted(folder.rglob("*")):
+        if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".pyo"):
+            h.update(str(p.relative_to(folder).as_posix()).encode())
+            h.update(b"\0")
+            h.update(p.read_bytes())
+            h.update(b"\0")
+    h.update(extra.encode())
+    return h.hexdigest()
+
+
+def _environment() -> tuple:
+    from importlib import metadata
+
+    versions = []
+    for name in _LIBRARIES:
+        try:
+            versions.append((name, metadata.version(name)))
+        except metadata.PackageNotFoundError:
+            versions.append((name, None))
+    try:
+        from threadpoolctl import threadpool_info
+
+        blas = sorted((d.get("internal_api", ""), d.get("version") or "", d.get("architecture") or "")
+                      for d in threadpool_info() if d.get("user_api") == "blas")
+    except Exception:   # threadpoolctl missing or failing: the key names that instead
+        blas = ["unknown"]
+    return (sys.version, platform.machine(), platform.system(), tuple(versions), tuple(blas))
+
+
+def job_key(spec, full, fam, *, robust: bool) -> str | None:
+    """The key of one design job (module docstring), or None where the spec holds something with no canonical
+    form (such a job is not cached)."""
+    h = hashlib.sha256()
+    try:
+        h.update(repr(("spec", type(spec).__module__, type(spec).__qualname__, _canon(spec))).encode())
+    except TypeError:
+        return None
+    for tag, f in (("full", full), ("fam", fam)):
+        h.update(tag.encode())
+        _family_digest(h, f)
+    h.update(repr(("robust", bool(robust), "format", FORMAT)).encode())
+    h.update(code_fingerprint().encode())
+    return h.hexdigest()
+
+
+def _family_digest(h, fam):
+    h.update(repr(tuple(float(x) for x in getattr(fam, "sensor_stations", ()))).encode())
+    for m in fam:
+        h.update(repr((float(m.mach), float(m.alpha0), m.data_identity, tuple(m.sys.state_labels),
+                       tuple(m.sys.input_labels), tuple(m.sys.output_labels))).encode())
+        for M in (m.sys.A, m.sys.B, m.sys.C, m.sys.D):
+            a = np.ascontiguousarray(M, dtype=float)
+            h.update(repr(a.shape).encode())
+            h.update(a.tobytes())
+
+
+def _canon(x):
+    """A canonical, hash-seed-free form of a spec's contents; TypeError for what has none."""
+    if x is None or isinstance(x, (bool, int, str)):
+        return x
+    if isinstance(x, float):
+        return ("f", x.hex())
+    if isinstance(x, Enum):
+        return ("enum", type(x).__qualname__, x.name)
+    if isinstance(x, (np.integer, np.floating, np.bool_)):
+        return _canon(x.item())
+    if isinstance(x, np.ndarray):
+        a = np.ascontiguousarray(x)
+        if a.dtype == object:
+            return ("objarray", a.shape, tuple(_canon(v) for v in a.ravel()))
+        return ("array", a.dtype.str, a.shape, hashlib.sha256(a.tobytes()).hexdigest())
+    if isinstance(x, Path):
+        return ("path", str(x))
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return ("dc", type(x).__qualname__, tuple((f.name, _canon(getattr(x, f.name))) for f in dataclasses.fields(x)))
+    if isinstance(x, dict):
+        return ("dict", tuple(sorted(((_canon(k), _canon(v)) for k, v in x.items()), key=repr)))
+    if isinstance(x, (list, tuple)):
+        return (type(x).__name__, tuple(_canon(v) for v in x))
+    if isinstance(x, (set, frozenset)):
+        return ("set", tuple(sorted((_canon(v) for v in x), key=repr)))
+    raise TypeError(f"no canonical form for {type(x).__qualname__}")
