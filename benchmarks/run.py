@@ -17,6 +17,7 @@ import csv
 import os
 import json
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -174,45 +175,31 @@ def tuner_cost():
                     "evaluations": ev}
 
 
-def compare_stages(also_serial: bool):
+def compare_stages(also_serial: bool, cache_dir):
+    """``cache_dir``: an empty run cache of this benchmark's own. The cold run fills it, the warm run (nothing
+    changed: the engineer's loop after a look at the report) reads it; the serial run reads and writes none."""
     print("\n== robust-hsv compare (default run, figures included): wall time and where it goes ==")
     res = {}
-    runs = [("cold", None), ("warm", None)] + ([("serial", 1)] if also_serial else [])
-    with tempfile.TemporaryDirectory() as cache_dir:
-        # a run cache of this benchmark's own: the cold run fills it, the warm run (nothing changed: the
-        # engineer's loop after a look at the report) reads it; the serial run reads and writes none
-        env = {**os.environ, "ROBUST_HSV_CACHE_DIR": cache_dir}
-        for key, jobs in runs:
-            with tempfile.TemporaryDirectory() as tmp:
-                cmd = [sys.executable, "-m", "robust_hsv.cli", "compare", "--out", str(Path(tmp) / "rep")]
-                if jobs:
-                    cmd += ["--jobs", str(jobs), "--no-cache"]
-                t0 = time.perf_counter()
-                r = subprocess.run(cmd, capture_output=True, text=True, env=env)
-                wall = time.perf_counter() - t0
-                if r.returncode != 0:
-                    raise SystemExit(f"compare failed: {r.stderr[-2000:]}")
-                rows = list(csv.DictReader(open(Path(tmp) / "rep" / "timings.csv")))
-            stages = {}
-            for row in rows:
-                stages[row["stage"]] = stages.get(row["stage"], 0.0) + float(row["seconds"])
-            per = {}
-            for row in rows:
-                if row["design"]:
-                    per[row["design"]] = per.get(row["design"], 0.0) + float(row["seconds"])
-            res[key] = {"wall_s": wall, "stages_s": stages, "per_design_s": per}
-            what = {"cold": "default (worker processes), empty run cache",
-                    "warm": "default again, every design from the run cache",
-                    "serial": "--jobs 1 --no-cache (in process)"}[key]
-            print(f"{what}: {wall:.1f} s wall; "
-                  + ", ".join(f"{k} {v:.1f} s" for k, v in stages.items()) + " (summed over designs)")
-            print("  per design: " + ", ".join(f"{k} {v:.1f}" for k, v in sorted(per.items(), key=lambda t: -t[1])))
+    runs = [("cold", []), ("warm", [])] + ([("serial", ["--jobs", "1", "--no-cache"])] if also_serial else [])
+    env = {**os.environ, "ROBUST_HSV_CACHE_DIR": str(cache_dir)}
+    for key, args in runs:
+        wall, rows = _compare_wall(args, env)
+        by = {}
+        for row in rows:
+            if row["design"]:
+                d = by.setdefault(row["design"], {})
+                d[row["stage"]] = d.get(row["stage"], 0.0) + float(row["seconds"])
+        per = {name: sum(st.values()) for name, st in by.items()}
+        res[key] = {"wall_s": wall, "stages_s": _stages(rows), "per_design_s": per, "per_design_stages_s": by}
+        what = {"cold": "default (worker processes), empty run cache",
+                "warm": "default again, every design from the run cache",
+                "serial": "--jobs 1 --no-cache (in process)"}[key]
+        print(f"{what}: {wall:.1f} s wall; "
+              + ", ".join(f"{k} {v:.1f} s" for k, v in res[key]["stages_s"].items()) + " (summed over designs)")
+        print("  per design: " + ", ".join(f"{k} {v:.1f}" for k, v in sorted(per.items(), key=lambda t: -t[1])))
     if "serial" in res:
         print(f"speed-up of the worker pool: {res['serial']['wall_s'] / res['cold']['wall_s']:.2f}x")
     print(f"speed-up of the run cache (warm against cold): {res['cold']['wall_s'] / res['warm']['wall_s']:.1f}x")
-    w = res["cold"]["wall_s"]
-    print(f"target <= 15 s (computing every design): {'met' if w <= 15 else f'missed: {w:.0f} s'}; "
-          f"from the run cache: {res['warm']['wall_s']:.1f} s")
     OUT["compare"] = res
 
 
@@ -296,24 +283,156 @@ def structural_margin_stages(names):
     OUT["structural_margin_stages"] = rows
 
 
+def _compare_wall(args, env=None) -> tuple:
+    """One ``robust-hsv compare`` in a child process: (wall s, its timings.csv rows)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "robust_hsv.cli", "compare", "--out", str(Path(tmp) / "rep"), *args]
+        t0 = time.perf_counter()
+        r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+        wall = time.perf_counter() - t0
+        if r.returncode != 0:
+            raise SystemExit(f"compare {' '.join(args)} failed: {r.stderr[-2000:]}")
+        return wall, list(csv.DictReader(open(Path(tmp) / "rep" / "timings.csv")))
+
+
+def _stages(rows, design=None) -> dict:
+    out = {}
+    for row in rows:
+        if design is None or row["design"] == design:
+            out[row["stage"]] = out.get(row["stage"], 0.0) + float(row["seconds"])
+    return out
+
+
+#: issue 25's targets: (key, what, limit in s, the next step where it is missed)
+TARGETS = (
+    ("single", "`compare --designs X`, any single reference design, full judgment and figures", 5.0,
+     "the structural margin's searches and mu bound per Mach number (see the structural-margin section): "
+     "the plant side once per family, a cheaper D-G minimizer"),
+    ("single_validation", "its validation alone", 3.0,
+     "as above: the structural margin is most of every validation"),
+    ("compare", "the default compare over all designs", 15.0,
+     "the robust-tuned designs' synthesis (their analysis rounds) and every validation's structural margin"),
+    ("lmi_full", "`lmi_full` synthesis", 3.0, "the LMI data build and Newton steps (the LMI section)"),
+    ("tuned", "any tuned design's synthesis from its committed start", 3.0,
+     "a robust-tuned design's analysis round (interior search, worst vertices, the mu peak) on every rebuild"),
+    ("suite", "the test suite (`pytest`, after compare as .ci/run runs it)", 120.0,
+     "the notebooks (08's robust-tuning rounds) and the branch-and-bound and dg_bound tests"),
+)
+
+
+def targets(suite: bool, cache_dir):
+    """Issue 25's targets against what this run measured (the cold compare's stages, two single-design
+    compares, and the suite when asked), with the same run's baselines: the warm compare (every design from
+    the run cache) and, where run, the in-process compare. ``cache_dir``: the run cache compare_stages filled."""
+    print("\n== issue 25's targets ==")
+    cold = OUT["compare"]["cold"]
+    per = cold["per_design_s"]
+    env = {**os.environ, "ROBUST_HSV_CACHE_DIR": str(cache_dir)}
+    slowest = max((d for d in per if d), key=lambda d: per[d])
+    single = {}
+    for name in ("lqr_m6", slowest):
+        wall, rows = _compare_wall(["--designs", name, "--no-cache"], env)
+        single[name] = {"wall_s": wall, "stages_s": _stages(rows, name)}
+    got = {"single": (max(v["wall_s"] for v in single.values()),
+                      "; ".join(f"{n} {v['wall_s']:.1f} s (" + ", ".join(f"{k} {t:.1f}" for k, t in
+                                                                        v["stages_s"].items()) + ")"
+                                for n, v in single.items()))}
+    val = {d: _stages_of(cold, d).get("validation", 0.0) for d in per if d}
+    worst_v = max(val, key=val.get)
+    got["single_validation"] = (val[worst_v], f"slowest {worst_v}; fastest {min(val, key=val.get)} "
+                                              f"{min(val.values()):.1f} s")
+    got["compare"] = (cold["wall_s"], "stages summed over designs: " + ", ".join(
+        f"{k} {v:.0f} s" for k, v in cold["stages_s"].items()) + f"; baseline, every design from the run cache: "
+        f"{OUT['compare']['warm']['wall_s']:.1f} s")
+    got["lmi_full"] = (_stages_of(cold, "lmi_full").get("synthesis", float("nan")), "in the cold compare")
+    syn = {d: _stages_of(cold, d).get("synthesis", 0.0) for d in per if d.startswith("tuned")}
+    worst_t = max(syn, key=syn.get)
+    got["tuned"] = (syn[worst_t], f"slowest {worst_t}; " + ", ".join(f"{d} {v:.1f}" for d, v in sorted(syn.items())
+                                                                     if d != worst_t))
+    if suite:
+        # the suite as .ci/run runs it: after the compare that filled the run cache its reference run reads
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
+                           cwd=Path(__file__).resolve().parent.parent, capture_output=True, text=True, env=env)
+        got["suite"] = (time.perf_counter() - t0, (r.stdout.strip().splitlines() or ["no output"])[-1])
+    rows = []
+    for key, what, limit, step in TARGETS:
+        if key not in got:
+            continue
+        v, where = got[key]
+        met = v <= limit
+        rows.append({"target": what, "limit_s": limit, "measured_s": v, "met": met, "where": where,
+                     "next": "" if met else step})
+        print(f"{what}: {v:.1f} s against {limit:g} s: {'met' if met else 'MISSED'} ({where})")
+    OUT["targets"] = rows
+    return rows
+
+
+def _stages_of(run: dict, design: str) -> dict:
+    return run.get("per_design_stages_s", {}).get(design, {})
+
+
+def targets_markdown(rows) -> str:
+    m = OUT["machine"]
+    head = (f"Measured by `python benchmarks/run.py --update-docs docs/benchmarks.md` on {m['cores_free']} free "
+            f"cores ({m['platform']}, Python {m['python']}), {m['time_utc']}. A target is met only with the "
+            "number unrounded.\n\n")
+    lines = ["| target | limit | measured | | where the time goes | next step |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['target']} | {r['limit_s']:g} s | {r['measured_s']:.1f} s | "
+                     f"{'met' if r['met'] else '**missed**'} | {r['where']} | {r['next'] or '-'} |")
+    return head + "\n".join(lines) + "\n"
+
+
+BEGIN, END = "<!-- targets:begin (benchmarks/run.py --update-docs) -->", "<!-- targets:end -->"
+
+
+def update_docs(path, text: str):
+    """Replace the block between BEGIN and END in ``path`` (written atomically)."""
+    from robust_hsv._io import atomic_write_text
+
+    doc = Path(path).read_text()
+    if BEGIN not in doc or END not in doc:
+        raise SystemExit(f"{path}: no block {BEGIN} ... {END} to replace")
+    a, b = doc.index(BEGIN) + len(BEGIN), doc.index(END)
+    atomic_write_text(path, doc[:a] + "\n" + text + doc[b:])
+    print(f"updated {path}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller sizes, no second compare run")
     ap.add_argument("--json", default="benchmark_results.json", help="where to write every number (JSON)")
+    ap.add_argument("--suite", action="store_true", help="also time the test suite (after a compare, as .ci/run)")
+    ap.add_argument("--update-docs", metavar="FILE", help="write the targets table into FILE's targets block "
+                    "(docs/benchmarks.md)")
+    ap.add_argument("--targets-only", action="store_true", help="only the compare runs and the targets")
     args = ap.parse_args(argv)
+    if args.update_docs:   # checked before any work, not after it
+        doc = Path(args.update_docs).read_text()
+        if BEGIN not in doc or END not in doc:
+            raise SystemExit(f"{args.update_docs}: no block {BEGIN} ... {END} to replace")
     OUT["machine"] = {"python": platform.python_version(), "cores_free": free_cores(), "platform": platform.platform(),
                       "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     print(f"robust_hsv benchmarks on {free_cores()} free cores, {platform.platform()}")
-    validation_throughput([10, 1000, 10000] if args.quick else [10, 1000, 10000, 100000])
-    lmi_scaling([2, 4, 10] if args.quick else [2, 4, 10, 20, 40], full=not args.quick)
-    hinf_cost()
-    tuner_cost()
-    dask_speedup(20000 if args.quick else 100000)
-    memory(100000 if args.quick else 1000000)
-    structural_margin_stages(["lqr_m6", "tuned_notch"] if args.quick else
-                             ["lqr_m6", "lmi_full", "hinf_m10_x735", "tuned_notch", "tuned_scheduled"])
-    blas_threads_section("tuned_notch", out=OUT)   # the issue's case: its validation, default threads against one
-    compare_stages(also_serial=not args.quick)
+    if not args.targets_only:
+        validation_throughput([10, 1000, 10000] if args.quick else [10, 1000, 10000, 100000])
+        lmi_scaling([2, 4, 10] if args.quick else [2, 4, 10, 20, 40], full=not args.quick)
+        hinf_cost()
+        tuner_cost()
+        dask_speedup(20000 if args.quick else 100000)
+        memory(100000 if args.quick else 1000000)
+        structural_margin_stages(["lqr_m6", "tuned_notch"] if args.quick else
+                                 ["lqr_m6", "lmi_full", "hinf_m10_x735", "tuned_notch", "tuned_scheduled"])
+        blas_threads_section("tuned_notch", out=OUT)   # the issue's case: its validation, default threads against one
+    cache_dir = tempfile.mkdtemp(prefix="robust-hsv-bench-cache.")
+    try:
+        compare_stages(not (args.quick or args.targets_only), cache_dir)
+        rows = targets(args.suite, cache_dir)
+    finally:
+        shutil.rmtree(cache_dir, ignore_errors=True)
+    if args.update_docs:
+        update_docs(args.update_docs, targets_markdown(rows))
     Path(args.json).write_text(json.dumps(OUT, indent=2, default=float) + "\n")
     print(f"\nwrote {args.json}")
 

@@ -1,7 +1,7 @@
-"""The ``robust-hsv`` command line: ``plants``, ``design`` and ``compare`` (the main job).
+"""The ``robust-hsv`` command line: ``plants``, ``design``, ``compare`` (the main job) and ``prove``.
 
 Exit codes: 0 when the command ran; 1 from ``compare --check`` when a design's
-verdict is not PASS (for a user's CI); 2 for bad input or a file-system error
+verdict is not PASS (for a user's CI), and from ``prove`` when the box is not proven; 2 for bad input or a file-system error
 (a one-line message on stderr naming the problem, no traceback); 130 when
 interrupted. Only the workbench's own errors (:class:`robust_hsv.errors.WorkbenchError`)
 and file-system errors become exit 2; any other exception is a bug and shows
@@ -90,6 +90,17 @@ def _build_parser() -> argparse.ArgumentParser:
                                                              "'<!-- results:begin -->' and '<!-- results:end -->' "
                                                              "markers of FILE (e.g. README.md) with this run's "
                                                              "summary table")
+    pv = sub.add_parser("prove", help="prove a design stable on the structural set scaled by k (branch-and-bound), "
+                        "with a budget of your choosing")
+    pv.add_argument("design", metavar="DESIGN", help="a design name from the designs folder")
+    pv.add_argument("--mach", type=float, required=True, metavar="M", help="the Mach number whose controller and "
+                    "structural set are proven")
+    pv.add_argument("--k", type=float, required=True, metavar="K", help="the size of the box: 1 is the validation's "
+                    "structural set (elastic frequency +-10 %%, damping +-50 %%, the alpha0 spread)")
+    pv.add_argument("--max-steps", type=int, default=400, metavar="N", help="D-G minimizations allowed "
+                    "(default 400; the validation's own branch-and-bound has 40)")
+    pv.add_argument("--designs-dir", metavar="DIR", help="folder of design specs (default: the repository's designs/)")
+    pv.add_argument("--data", metavar="DIR", help="plant data folder (default: the repository's plants/)")
     return p
 
 
@@ -244,6 +255,63 @@ def _cmd_compare(args, argv=()) -> int:
     return 0
 
 
+def _cmd_prove(args) -> int:
+    """Exit 0 when the box is proven, 1 when it is not (destabilized, or undecided within the budget)."""
+    import numpy as np
+
+    from robust_hsv.analysis.branch_bound import BoxProof, prove_box
+    from robust_hsv.analysis.closed_lft import lft_closed_loop
+    from robust_hsv.analysis.robust_margin import destabilizing_delta
+    from robust_hsv.requirements import Requirements
+    from robust_hsv.validation.robust import structural_loop_set
+
+    if not (args.k > 0 and args.k < float("inf")):
+        raise InputError(f"--k must be a positive finite box size (1 is the structural set), got {args.k:g}")
+    if args.max_steps < 1:
+        raise InputError(f"--max-steps must be at least 1, got {args.max_steps}")
+    have = {s.name: s for s in reference_specs(args.designs_dir or default_designs_dir())}
+    if args.design not in have:
+        raise SpecFileError(f"unknown design {args.design!r}; the designs folder holds {sorted(have)}")
+    spec = have[args.design]
+    fam = family(sensor_stations=spec_stations(spec) or None, data=args.data)
+    if args.mach not in fam.machs:
+        raise InputError(f"--mach {args.mach:g}: the family holds Mach {', '.join(f'{m:g}' for m in fam.machs)}")
+    t0 = time.perf_counter()
+    d = synthesize(spec, fam)
+    if not d.ok:
+        raise InputError(f"{spec.name}: synthesis {d.status.value}: {d.message}; nothing to prove")
+    t1 = time.perf_counter()
+    req = Requirements()
+    K = d.controller_for(args.mach)
+    su = structural_loop_set(fam, args.mach, K, req, data=fam.data)
+    cl = lft_closed_loop(su, K)
+    # a destabilizing point first, as the validation searches (vertices, rays, inside the box): branch-and-bound
+    # only finds one where a sub-box's middle is unstable
+    t_bad, d_bad, how = destabilizing_delta(cl, k_max=args.k)
+    if d_bad is not None and t_bad <= args.k:
+        pr = BoxProof(args.k, "destabilized", np.asarray(d_bad, float))
+        how = f"found by the destabilizing search ({how}) at size {t_bad:.4g}"
+    else:
+        pr = prove_box(cl, args.k, max_steps=args.max_steps)
+        how = "the middle of a sub-box"
+    took = time.perf_counter() - t1
+    box = (f"elastic frequency +-{args.k * req.structural_frequency_pct:g} %, damping "
+           f"+-{args.k * req.structural_damping_pct:g} %, the alpha0 spread x{args.k:g}")
+    print(f"robust-hsv prove: {spec.name} at Mach {args.mach:g} (synthesized in {t1 - t0:.1f} s), the structural "
+          f"set scaled by k = {args.k:g} ({box})")
+    work = f"{pr.steps} D-G minimizations, {pr.leaves} box{'es' if pr.leaves != 1 else ''}, {took:.1f} s"
+    if pr.result == "proven":
+        print(f"PROVEN: stable on the whole box, every frequency certified on every sub-box ({work}); "
+              f"k_struct >= {args.k:g}")
+        return 0
+    if pr.result == "destabilized":
+        at = ", ".join(f"{p.name} = {v:+.3g}" for p, v in zip(su.params, pr.delta) if v != 0) or "the box's centre"
+        print(f"DESTABILIZED: unstable at a point of the box, {how}: {at} ({took:.1f} s); k_struct < {args.k:g}")
+        return 1
+    print(f"UNDECIDED: the budget ran out ({work}); give --max-steps more, or a smaller --k")
+    return 1
+
+
 def _cmd_plants(args) -> int:
     out_dir = Path(args.out)
     if out_dir.exists() and not out_dir.is_dir():   # said before the tables, not after them
@@ -280,6 +348,8 @@ def main(argv=None) -> int:
             return _cmd_design(args)
         if args.command == "compare":
             return _cmd_compare(args, argv)
+        if args.command == "prove":
+            return _cmd_prove(args)
     except WorkbenchError as exc:  # the workbench's own errors: the message names the problem
         print(f"robust-hsv {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -351,3 +351,56 @@ def test_compare_without_slycot_names_it_and_goes_on(tmp_path):
 
     row = next(r for r in csv.DictReader(open(tmp_path / "comparison.csv")) if r["design"] == "lqr_m6")
     assert float(row["structural_margin_lower"]) > 0 and float(row["robust_margin_lower"]) > 0
+
+
+# ---------------------------------------------------------------- robust-hsv prove
+
+def _lqr_m6_loop(mach):
+    from robust_hsv.analysis.closed_lft import lft_closed_loop
+    from robust_hsv.synthesis.specs import default_designs_dir, load_spec, synthesize
+    from robust_hsv.validation.robust import structural_loop_set
+
+    spec = load_spec(default_designs_dir() / "lqr_m6.toml")
+    fam = rh.family()
+    K = synthesize(spec, fam).controller_for(mach)
+    return lft_closed_loop(structural_loop_set(fam, mach, K, rh.Requirements(), data=fam.data), K)
+
+
+def test_prove_proves_a_box_and_the_proof_holds_at_every_sampled_point(capsys):
+    """lqr_m6 at Mach 10 on the structural set itself (k = 1): proven, exit 0; no point of the box, sampled
+    densely (2,000 random points and 2,000 random vertices of the 15 parameters), is unstable."""
+    rc = main(["prove", "lqr_m6", "--mach", "10", "--k", "1", "--max-steps", "40"])
+    out = capsys.readouterr().out
+    assert rc == 0 and "PROVEN" in out and "k_struct >= 1" in out, out
+    cl = _lqr_m6_loop(10.0)
+    rng = np.random.default_rng(5)
+    p = len(cl.reps)
+    pts = np.vstack([rng.uniform(-1, 1, (2000, p)), rng.choice([-1.0, 1.0], (2000, p))])
+    assert cl.abscissa(pts).max() < 0
+
+
+def test_prove_names_a_destabilizing_point_and_an_exhausted_budget(capsys):
+    rc = main(["prove", "lqr_m6", "--mach", "6", "--k", "1"])
+    out = capsys.readouterr().out
+    assert rc == 1 and "DESTABILIZED" in out and "k_struct < 1" in out and "stiffness_eta" in out, out
+    size = float(re.search(r"at size ([0-9.e+-]+)", out).group(1))
+    assert 0 < size <= 1
+    rc = main(["prove", "lqr_m6", "--mach", "10", "--k", "1", "--max-steps", "1"])
+    out = capsys.readouterr().out
+    assert rc == 1 and "UNDECIDED" in out and "give --max-steps more" in out, out
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["prove", "nope", "--mach", "6", "--k", "1"], "unknown design 'nope'"),
+    (["prove", "lqr_m6", "--mach", "7", "--k", "1"], "--mach 7: the family holds Mach 6, 10"),
+    (["prove", "lqr_m6", "--mach", "6", "--k", "0"], "--k must be a positive finite box size"),
+    (["prove", "lqr_m6", "--mach", "6", "--k", "inf"], "--k must be a positive finite box size"),
+    (["prove", "lqr_m6", "--mach", "6", "--k", "1", "--max-steps", "0"], "--max-steps must be at least 1"),
+    (["prove", "lqr_m6", "--k", "1"], "the following arguments are required: --mach"),
+])
+def test_prove_bad_input(argv, needle, capsys):
+    with pytest.raises(SystemExit) as e:
+        raise SystemExit(main(argv))
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err

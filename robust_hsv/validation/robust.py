@@ -33,7 +33,20 @@ from robust_hsv.errors import MissingDependencyError
 from robust_hsv.model.modes import classify_poles
 from robust_hsv.uncertainty import alpha0_set, structural_set
 
-__all__ = ["RobustResult", "RobustMetric"]
+__all__ = ["RobustResult", "RobustMetric", "structural_loop_set"]
+
+
+def structural_loop_set(members, mach: float, K, requirements, *, data=None):
+    """The structural set the validation judges ``K`` on at ``mach``, as an LFT of the loop alone.
+
+    Every elastic mode's frequency and damping by the Requirements' percentages and the alpha0 spread of the
+    Mach number's members (:func:`~robust_hsv.uncertainty.structural_set`), keeping only the outputs ``K``
+    reads. Close it with :func:`~robust_hsv.analysis.closed_lft.lft_closed_loop` (``robust-hsv prove`` does).
+    """
+    sub = [m for m in members if m.mach == mach]
+    model = structural_set(sub, mach, frequency_pct=requirements.structural_frequency_pct,
+                           damping_pct=requirements.structural_damping_pct, data=data)
+    return model.with_outputs(K.input_labels).lft()
 
 
 @dataclass(frozen=True)
@@ -136,8 +149,7 @@ class RobustMetric(Metric):
             want = (req.structural_frequency_pct, req.structural_damping_pct)
             if self.structural and any(v is not None for v in want) and len({m.alpha0 for m in sub}) >= 2:
                 note(f"{report.design.name}: robust margin at Mach {mach:g} (structural modes)")
-                model = structural_set(sub, mach, frequency_pct=want[0], damping_pct=want[1], data=data)
-                su = model.with_outputs(K.input_labels).lft()
+                su = structural_loop_set(members, mach, K, req, data=data)
                 rm = robust_margin(su, K, max_mu_calls=self.structural_mu_calls)
                 st[mach] = rm
                 elastic_w = {p.mode: p.freq_rad_s for p in report.members_at(mach)[0].open_loop.elastic}
