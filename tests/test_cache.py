@@ -67,16 +67,19 @@ def test_every_input_is_in_the_key(small, monkeypatch):
     assert k not in others.values() and len(set(others.values())) == len(others), others
 
 
-def test_the_key_does_not_follow_the_hash_seed(small):
+def test_the_key_does_not_follow_the_hash_seed_or_what_else_is_loaded(small):
     """Dictionaries and sets are put in a canonical order: another process with another hash seed gives the
-    same key (a key that moved with PYTHONHASHSEED would miss on every run)."""
-    code = ("import robust_hsv as rh; from robust_hsv.reporting.cache import job_key; "
+    same key (a key that moved with PYTHONHASHSEED would miss on every run). So does a process that has loaded
+    cvxpy first, whose SCS brings an OpenBLAS of its own (the key names the BLAS numpy, scipy and slycot use,
+    not every one loaded: a compare worker and a test process load different sets)."""
+    code = ("import sys; sys.argv[1] == 'cvxpy' and __import__('cvxpy'); "
+            "import robust_hsv as rh; from robust_hsv.reporting.cache import job_key; "
             "f = rh.family(machs=[10], alpha0s=[-1, 2]); "
             "s = rh.LQRSpec(name='lqr_cache', design_point=(10, 2), Q={'theta': 100.0, 'thetadot': 1}); "
             "print(job_key(s, f, f, robust=True))")
     keys = set()
-    for seed in ("1", "2"):
-        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+    for seed, first in (("1", "nothing"), ("2", "cvxpy")):
+        r = subprocess.run([sys.executable, "-c", code, first], capture_output=True, text=True,
                            env={**os.environ, "PYTHONHASHSEED": seed}, check=True)
         keys.add(r.stdout.strip())
     assert keys == {job_key(spec(), small, small, robust=True)}

@@ -162,14 +162,29 @@ def _environment() -> tuple:
             versions.append((name, metadata.version(name)))
         except metadata.PackageNotFoundError:
             versions.append((name, None))
+    return (sys.version, platform.machine(), platform.system(), tuple(versions), _blas())
+
+
+def _blas() -> tuple:
+    """The BLAS libraries the workbench computes with -- numpy's, scipy's and slycot's (each wheel brings its
+    own OpenBLAS) -- with their version and CPU kernel, the same whatever else this process has loaded (SCS,
+    which cvxpy imports, brings another). All BLAS libraries loaded where none is found by those names (a
+    system-wide OpenBLAS, MKL)."""
+    import scipy.linalg  # noqa: F401  (loaded before the libraries are listed)
+
+    try:
+        import slycot  # noqa: F401
+    except ImportError:
+        pass
     try:
         from threadpoolctl import threadpool_info
 
-        blas = sorted((d.get("internal_api", ""), d.get("version") or "", d.get("architecture") or "")
-                      for d in threadpool_info() if d.get("user_api") == "blas")
+        libs = [d for d in threadpool_info() if d.get("user_api") == "blas"]
     except Exception:   # threadpoolctl missing or failing: the key names that instead
-        blas = ["unknown"]
-    return (sys.version, platform.machine(), platform.system(), tuple(versions), tuple(blas))
+        return ("unknown",)
+    ours = [d for d in libs if Path(str(d.get("filepath", ""))).parent.name.startswith(("numpy", "scipy", "slycot"))]
+    return tuple(sorted({(d.get("internal_api", ""), d.get("version") or "", d.get("architecture") or "")
+                         for d in (ours or libs)}))
 
 
 def job_key(spec, full, fam, *, robust: bool) -> str | None:
