@@ -1,6 +1,7 @@
 """Shared fixtures: the repository's plant data, a writable copy of it for bad-input tests, the session's run cache
 and the reference run."""
 
+import os
 import shutil
 from pathlib import Path
 
@@ -31,6 +32,39 @@ def pytest_collection_modifyitems(config, items):
 #: the run cache a user's ``robust-hsv compare`` reads and writes (robust_hsv.reporting.cache), taken before
 #: the session points every other test at a cache of its own; None where ROBUST_HSV_CACHE=off
 USER_CACHE = default_cache()
+
+
+def _load_every_blas():
+    """Every BLAS the workbench uses, loaded now (threadpoolctl limits only the libraries already loaded): each
+    wheel brings an OpenBLAS of its own (numpy, scipy, slycot; SCS's with cvxpy)."""
+    import scipy.linalg  # noqa: F401
+
+    for name in ("slycot", "cvxpy"):
+        try:
+            __import__(name)
+        except ImportError:
+            pass
+
+
+if not os.environ.get("ROBUST_HSV_TEST_THREADS_FRESH"):   # that interpreter holds what a new user's script loads
+    _load_every_blas()
+
+
+@pytest.fixture(autouse=True)
+def one_blas_thread_per_worker(request):
+    """Each test in the suite's own processes (pytest, or each xdist worker: one per core) runs with one BLAS
+    thread, as the workbench's heavy calls do (robust_hsv.parallel.one_blas_thread); the tests that call lower
+    layers directly (dg_bound, slycot's ab13md, the searches) would otherwise run two threads per worker on
+    two cores, each worker's threads fighting the other's (measured: 52 s for a test that takes 5 s alone).
+    A child process a test starts keeps its own settings; tests/test_threads.py, which looks at the thread
+    counts themselves, is left alone (and so is the fresh interpreter it starts)."""
+    from threadpoolctl import threadpool_limits
+
+    if request.module.__name__.endswith("test_threads") or os.environ.get("ROBUST_HSV_TEST_THREADS_FRESH"):
+        yield
+        return
+    with threadpool_limits(1, user_api="blas"):
+        yield
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -69,10 +69,12 @@ def test_branch_and_bound_never_proves_an_unstable_box(pair):
 
 
 def test_branch_and_bound_returns_an_unstable_middle_as_a_verified_point():
-    """One real pole, A(delta) = -1 + delta / 2, unstable for delta > 2: in the box of size 3, halving reaches a
-    sub-box whose middle (2.25) is unstable, and that is the answer, inside the box and verified."""
+    """One real pole, A(delta) = -1 + delta / 2, unstable for delta > 2: in the box of size 5, halving reaches a
+    sub-box whose middle (2.5) is unstable, and that is the answer, inside the box and verified. (The box of
+    size 3 needs a second halving, to 2.25, and each D-G minimization here takes about a second: at w > 0
+    real mu of this scalar is 0, and the bound only tends to it as G grows without limit.)"""
     cl = ClosedLFT(np.array([[-1.0]]), np.array([[1.0]]), np.array([[0.5]]), np.zeros((1, 1)), (1,))
-    proof = prove_box(cl, 3.0, max_steps=60)
+    proof = prove_box(cl, 5.0, max_steps=60)
     assert proof.result == "destabilized" and proof.leaves > 1
     assert np.max(np.abs(proof.delta)) <= 3.0 and cl.abscissa(proof.delta[None])[0] >= 0
 
