@@ -143,7 +143,10 @@ def one_blas_thread():
     """Within the block, this process's BLAS libraries (OpenBLAS, MKL, ...) use one thread each.
 
     Every in-process entry point of the heavy work -- :func:`robust_hsv.validation.validate`,
-    :func:`robust_hsv.synthesis.registry.synthesize` and the ``design_*`` designers -- runs within it. Their
+    :func:`robust_hsv.synthesis.registry.synthesize`, the ``design_*`` designers, and the robust analysis a
+    notebook calls directly (:func:`~robust_hsv.analysis.robust_margin.robust_margin`,
+    :func:`~robust_hsv.analysis.mu.mu_lower_margin`, :func:`~robust_hsv.analysis.branch_bound.prove_box`)
+    -- runs within it. Their
     matrices are at most about 40 x 40: there BLAS threads only cost, and on a busy machine they cost 7x
     (issue 25: one design's validation took 112.6 s with OpenBLAS's default threads and 9.9 s with one, with
     two other processes on the 2 cores). One thread is also one summation order, whatever the machine's cores.

@@ -111,6 +111,37 @@ def test_synthesis_runs_with_one_blas_thread_and_restores_the_callers(request, m
     assert blas_threads() == {two_threads}
 
 
+def test_the_robust_analysis_runs_with_one_blas_thread_and_restores_the_callers(request, monkeypatch):
+    """robust_margin, mu_lower_margin and prove_box, which notebooks call directly, outside validate."""
+    if in_fresh_process(request):
+        return
+    import numpy as np
+
+    import robust_hsv.analysis.branch_bound as bb_module
+    import robust_hsv.analysis.mu as mu_module
+    from robust_hsv.analysis.branch_bound import prove_box
+    from robust_hsv.analysis.closed_lft import ClosedLFT
+    from robust_hsv.analysis.mu import mu_lower_margin
+    from robust_hsv.analysis.robust_margin import robust_margin
+
+    two_threads = request.getfixturevalue("two_threads")
+    member = request.getfixturevalue("member")
+    seen = []
+    spy(monkeypatch, mu_module, "dg_bound", seen)   # every bound goes through it
+    spy(monkeypatch, bb_module, "cover_band", seen)
+    cl = ClosedLFT(np.array([[-1.0, 2.0], [-2.0, -1.0]]), np.eye(2), 0.5 * np.eye(2), np.zeros((2, 2)), (1, 1))
+    mu_lower_margin(cl, max_calls=1, max_steps=2)
+    prove_box(cl, 0.5, max_steps=2)
+    from robust_hsv.uncertainty import structural_set
+
+    K = rh.design_lqr(member, SPEC).controller
+    two = rh.family(machs=[6], alpha0s=[1, 2])   # the alpha0 spread needs two members
+    robust_margin(structural_set(two, 6, frequency_pct=10, damping_pct=50).with_outputs(K.input_labels).lft(),
+                  K, max_mu_calls=1, max_cover_steps=2, bnb_steps=1)
+    assert seen and all(s == {1} for s in seen), seen
+    assert blas_threads() == {two_threads}
+
+
 def test_an_error_inside_restores_the_callers_threads(request):
     if in_fresh_process(request):
         return

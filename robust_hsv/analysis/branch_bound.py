@@ -21,6 +21,7 @@ import numpy as np
 from robust_hsv.analysis.closed_lft import ClosedLFT
 from robust_hsv.analysis.mu import cover_band, dg_bound, scaled_norm_bound
 from robust_hsv.errors import InputError
+from robust_hsv.parallel import one_blas_thread
 
 __all__ = ["BoxProof", "prove_box", "sub_box"]
 
@@ -96,6 +97,7 @@ def _width(gaps) -> float:
     return float(sum(min(b, 1e6) - a for a, b in gaps))
 
 
+@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25); a no-op when nested
 def prove_box(cl: ClosedLFT, k: float, *, max_steps: int = 60, slack: float = 0.005) -> BoxProof:
     """Prove the loop stable on the whole box |delta_i| <= k by branch-and-bound, or find it unstable there.
 

@@ -26,6 +26,7 @@ from scipy.optimize import minimize
 
 from robust_hsv.analysis.closed_lft import ClosedLFT
 from robust_hsv.errors import InputError, require_slycot
+from robust_hsv.parallel import one_blas_thread
 
 __all__ = ["MuBound", "Coverage", "certificate_crossings", "cover_band", "dg_bound", "mu_lower_margin", "certificate_bound", "scaled_norm_bound", "ab13md_bound", "complex_companion",
            "mu_structure", "mu_grid"]
@@ -526,6 +527,7 @@ def cover_band(cl: ClosedLFT, lo: float, hi: float, *, beta: float = 1.0, slack:
     return gaps, steps, top, w_top
 
 
+@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25); a no-op when nested
 def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.0, extra_freqs=(), floor: float = 0.0,
                     max_calls: int | None = None, solver: str = "dg", slack: float = 0.005,
                     max_steps: int = 200, beta_min: float = 1e-3) -> MuBound:

@@ -25,6 +25,7 @@ import scipy.linalg
 from robust_hsv.analysis.branch_bound import prove_box
 from robust_hsv.analysis.closed_lft import ClosedLFT, lft_closed_loop
 from robust_hsv.analysis.mu import mu_lower_margin
+from robust_hsv.parallel import one_blas_thread
 
 __all__ = ["RobustMargin", "robust_margin", "destabilizing_delta", "interior_search", "one_parameter_margin", "DECIDED_RATIO"]
 
@@ -343,6 +344,7 @@ class RobustMargin:
         return f"k in [{self.lower:.3g}, {self.upper:.3g}] (lower: {how}; upper: destabilizing delta {d})"
 
 
+@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25); a no-op when nested
 def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps: float = 0.0, n_random: int = 8,
                   rng=0, extra_freqs=(), max_mu_calls: int | None = None, mu_solver: str = "dg",
                   slack: float = 0.005, max_cover_steps: int = 200, bnb_steps: int = 40) -> RobustMargin:
