@@ -308,3 +308,19 @@ def test_every_reference_structural_interval_is_decided_but_two(ref_reports):
     assert bnb["result"] == "proven" and st.lower == bnb["k"] and st.ratio <= DECIDED_RATIO
     # 1.5: issue 22's target 3b for the scheduled pair, met at Mach 6 (not at Mach 10: see the closing note)
     assert ref_reports["tuned_robust_scheduled"].results["robust"].structural[6.0].lower >= 1.5
+
+
+def test_an_undecided_structural_finding_names_the_command_that_decides_it():
+    """Below the requirement and undecided (or tight but unproven): the finding gives the `robust-hsv prove`
+    line for that design, Mach and requirement; destabilized inside the set, it does not (nothing to prove)."""
+    from types import SimpleNamespace
+
+    from robust_hsv.validation.robust import _interval_text
+
+    undecided = SimpleNamespace(lower=0.9, upper=1.4, ratio=1.4 / 0.9, certified=True)
+    tight = SimpleNamespace(lower=1.18, upper=1.21, ratio=1.21 / 1.18, certified=True)
+    bad = SimpleNamespace(lower=0.5, upper=0.8, ratio=1.6, certified=True)
+    cmd = "`robust-hsv prove my_design --mach 10 --k 1.2` tries a larger budget"
+    assert cmd in _interval_text(undecided, 10.0, 1.2, design="my_design")
+    assert cmd in _interval_text(tight, 10.0, 1.2, design="my_design")
+    assert "prove" not in _interval_text(bad, 10.0, 1.2, design="my_design")

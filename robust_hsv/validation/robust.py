@@ -82,16 +82,19 @@ def _limiting_mode(rm, unc, K, elastic_w) -> RootLabel:
     return RootLabel("none found")
 
 
-def _interval_text(rm, mach, k, limiting=None) -> str:
-    """One Mach's interval as a finding states it: decided (destabilized inside the set, or tight) or undecided."""
+def _interval_text(rm, mach, k, limiting=None, design=None) -> str:
+    """One Mach's interval as a finding states it: decided (destabilized inside the set, or tight) or undecided
+    (then, with the design's name, the command that tries a larger budget)."""
+    prove = (f"; `robust-hsv prove {design} --mach {mach:g} --k {k:g}` tries a larger budget"
+             if design is not None else "")
     if rm.upper < k:
         what = f"destabilized inside the set at k = {rm.upper:.3g}"
     elif not rm.certified:
-        what = "undecided: the mu bound's certificates did not cover the frequency axis within their budget"
+        what = f"undecided: the mu bound's certificates did not cover the frequency axis within their budget{prove}"
     elif rm.ratio <= DECIDED_RATIO:
-        what = f"tight (upper/lower {rm.ratio:.3f}) but not proven to reach {k:g}"
+        what = f"tight (upper/lower {rm.ratio:.3f}) but not proven to reach {k:g}{prove}"
     else:
-        what = f"undecided: gap {100 * (rm.ratio - 1):.0f} %"
+        what = f"undecided: gap {100 * (rm.ratio - 1):.0f} %{prove}"
     lim = f"; limited by {limiting}" if limiting is not None else ""
     return f"Mach {mach:g} k in [{rm.lower:.3g}, {rm.upper:.3g}] ({what}{lim})"
 
@@ -178,7 +181,8 @@ class RobustMetric(Metric):
             out.append(Finding(self.name, WARN, f"structural robust margin < {k:g} with elastic "
                                                 f"frequency +-{req.structural_frequency_pct:g} % and damping "
                                                 f"+-{req.structural_damping_pct:g} % and the alpha0 spread: "
-                                                + "; ".join(_interval_text(rm, m, k, r.limiting.get(m))
+                                                + "; ".join(_interval_text(rm, m, k, r.limiting.get(m),
+                                                                           report.design.name)
                                                             for rm, m in short),
                                requirement="robust_structural", mode=lab.label if lab is not None else None,
                                value=worst.lower, limit=k))
