@@ -159,3 +159,22 @@ def test_run_designs_reads_the_cache_on_any_executor(small, tmp_path):
     assert [r.cached for r in first] == [False, False] and [r.cached for r in again] == [True, True]
     assert all("from the run cache" in s for s in seen)
     assert [r.report.summary() for r in first] == [r.report.summary() for r in again]
+
+
+def test_a_hit_writes_the_figures_the_job_drew(small, tmp_path, monkeypatch):
+    """A job stored without figures (a --no-figures run) gains them the first time they are asked for; after
+    that a hit writes the very bytes the job drew, without drawing."""
+    import robust_hsv.reporting.runs as runs_mod
+
+    c = RunCache(tmp_path / "c")
+    design_job(spec(), small, small, robust=False, cache=c)                       # no figures
+    drawn = design_job(spec(), small, small, robust=False, cache=c, figures_dir=tmp_path / "a")
+    assert drawn.cached and sorted(drawn.figures) == ["loop_lqr_cache.png", "poles_lqr_cache.png",
+                                                      "response_lqr_cache.png"]
+    calls = []
+    original = runs_mod.design_figures
+    monkeypatch.setattr(runs_mod, "design_figures", lambda *a, **k: calls.append(a) or original(*a, **k))
+    again = design_job(spec(), small, small, robust=False, cache=c, figures_dir=tmp_path / "b")
+    assert again.cached and not calls and again.figures == drawn.figures
+    for n in drawn.figures:
+        assert (tmp_path / "a" / n).read_bytes() == (tmp_path / "b" / n).read_bytes()

@@ -1,4 +1,5 @@
-"""A cache on disk of design jobs (synthesis and validation), keyed by everything the result depends on.
+"""A cache on disk of design jobs (synthesis, validation and the design's figures), keyed by everything the
+result depends on.
 
 The engineer's loop is: change one spec, run ``robust-hsv compare`` again, read the verdict. Only the design
 whose inputs changed needs its minutes of work again; the others come back from here. A result is stored

@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from robust_hsv._io import atomic_savefig
+from robust_hsv._io import atomic_savefig, atomic_write_bytes
 from robust_hsv.errors import MissingDependencyError, InputError
 from robust_hsv.parallel import check_executor
 from robust_hsv.reporting.cache import job_key
@@ -42,24 +42,36 @@ def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None, cache=
     ``figures_dir`` (None: no figures). A solver's failure is a status in the design; a missing optional
     dependency is ``skipped``; anything else propagates (it is a bug).
 
-    ``cache`` (a :class:`~robust_hsv.reporting.cache.RunCache`, or None) returns the design and report of a
-    job whose every input is the same as a stored one's (its key: :func:`~robust_hsv.reporting.cache.job_key`)
-    and stores what it computes; the figures are drawn either way."""
+    ``cache`` (a :class:`~robust_hsv.reporting.cache.RunCache`, or None) returns the design, report and figures
+    of a job whose every input is the same as a stored one's (its key:
+    :func:`~robust_hsv.reporting.cache.job_key`; the figures' code is part of the code it names), and stores
+    what it computes."""
     t = time.perf_counter()
     key = job_key(spec, full, fam, robust=robust) if cache is not None else None
     hit = cache.load(key) if key is not None else None
     if hit is not None:
         out = JobResult(spec.name, design=hit["design"], report=hit["report"], cached=True,
                         timings=[{"design": spec.name, "stage": "cache", "seconds": time.perf_counter() - t}])
-        _figures(out, figures_dir)
+        if figures_dir is not None and hit.get("figures"):   # the PNG files it drew when it was computed
+            t = time.perf_counter()
+            out.figures = [atomic_write_bytes(Path(figures_dir) / n, b).name for n, b in hit["figures"].items()]
+            out.timings.append({"design": out.name, "stage": "figures", "seconds": time.perf_counter() - t})
+        elif figures_dir is not None:   # stored without figures (a run with none): drawn, and the entry gains them
+            _figures(out, figures_dir)
+            cache.store(key, {**hit, "figures": _figure_bytes(out, figures_dir)})
         return out
     out = _compute(spec, full, fam, robust)
+    _figures(out, figures_dir)
     # only what succeeded: a failure may be a time limit (an H-infinity or LMI solve on a busy machine), which
     # another run need not hit
     if key is not None and out.design is not None and out.design.ok and out.report is not None:
-        cache.store(key, {"design": out.design, "report": out.report})
-    _figures(out, figures_dir)
+        cache.store(key, {"design": out.design, "report": out.report,
+                          "figures": _figure_bytes(out, figures_dir) if figures_dir is not None else None})
     return out
+
+
+def _figure_bytes(out: JobResult, figures_dir) -> dict:
+    return {n: (Path(figures_dir) / n).read_bytes() for n in out.figures}
 
 
 def _figures(out: JobResult, figures_dir):
