@@ -178,3 +178,14 @@ def test_a_hit_writes_the_figures_the_job_drew(small, tmp_path, monkeypatch):
     assert again.cached and not calls and again.figures == drawn.figures
     for n in drawn.figures:
         assert (tmp_path / "a" / n).read_bytes() == (tmp_path / "b" / n).read_bytes()
+
+
+def test_every_file_of_the_plant_data_is_in_the_key(data_copy):
+    """The turbulence data (turbulence.toml) is read by the validation but is not part of the plant tables'
+    data identity: changing it must miss too."""
+    before = rh.family(machs=[10], alpha0s=[-1, 2], data=data_copy)
+    k = job_key(spec(), before, before, robust=False)
+    t = data_copy / "turbulence.toml"
+    t.write_text(t.read_text() + "\n# edited\n")
+    after = rh.family(machs=[10], alpha0s=[-1, 2], data=data_copy)
+    assert job_key(spec(), after, after, robust=False) != k

@@ -8,11 +8,12 @@ under a key (SHA-256) over
 - the spec's contents (every field, canonical: dictionaries by sorted key, floats exactly, arrays by dtype,
   shape and bytes);
 - both families' contents: per member its Mach number, alpha0, plant data identity (the hash over the data
-  files), its matrices' bytes and its signal names; the sensor stations;
+  files), its matrices' bytes and its signal names; the sensor stations; the bytes of every file in the plant
+  data folder (the turbulence data too, which the validation reads beside the tables);
 - whether the robust margins are judged;
 - the code: the bytes of every file of the installed ``robust_hsv`` package;
-- the environment: Python, the machine, the versions of numpy, scipy, python-control, slycot, cvxpy, Clarabel
-  and threadpoolctl, and the BLAS library threadpoolctl reports (its kind, version and CPU kernel, since an
+- the environment: Python, the machine, the versions of numpy, scipy, python-control, slycot, cvxpy, Clarabel,
+  threadpoolctl and matplotlib (the figures), and the BLAS library threadpoolctl reports (its kind, version and CPU kernel, since an
   LMI's digits can follow the kernel: issue 16).
 
 Any change to any of these is another key, so an entry is never stale: it is just not found. What is found was
@@ -50,7 +51,7 @@ MAX_ENTRIES = 120
 #: bumped when what an entry holds changes shape
 FORMAT = 1
 _OFF = {"0", "off", "no", "false"}
-_LIBRARIES = ("numpy", "scipy", "control", "slycot", "cvxpy", "clarabel", "threadpoolctl")
+_LIBRARIES = ("numpy", "scipy", "control", "slycot", "cvxpy", "clarabel", "threadpoolctl", "matplotlib")
 
 
 class RunCache:
@@ -206,6 +207,9 @@ def job_key(spec, full, fam, *, robust: bool) -> str | None:
 
 def _family_digest(h, fam):
     h.update(repr(tuple(float(x) for x in getattr(fam, "sensor_stations", ()))).encode())
+    data = getattr(fam, "data", None)
+    if data is not None:   # every file of the data folder: the validation reads turbulence.toml too, which the
+        h.update(tree_fingerprint(data.folder).encode())   # data identity (the plant tables') does not cover
     for m in fam:
         h.update(repr((float(m.mach), float(m.alpha0), m.data_identity, tuple(m.sys.state_labels),
                        tuple(m.sys.input_labels), tuple(m.sys.output_labels))).encode())
