@@ -189,3 +189,69 @@ def test_every_file_of_the_plant_data_is_in_the_key(data_copy):
     t.write_text(t.read_text() + "\n# edited\n")
     after = rh.family(machs=[10], alpha0s=[-1, 2], data=data_copy)
     assert job_key(spec(), after, after, robust=False) != k
+
+
+def test_figures_drawn_with_other_matplotlib_settings_are_drawn_again(small, tmp_path, monkeypatch):
+    import matplotlib
+
+    import robust_hsv.reporting.runs as runs_mod
+
+    c = RunCache(tmp_path / "c")
+    design_job(spec(), small, small, robust=False, cache=c, figures_dir=tmp_path / "a")
+    calls = []
+    original = runs_mod.design_figures
+    monkeypatch.setattr(runs_mod, "design_figures", lambda *a, **k: calls.append(a) or original(*a, **k))
+    with matplotlib.rc_context({"lines.linewidth": 3.0}):   # a matplotlibrc or a style would do the same
+        r = design_job(spec(), small, small, robust=False, cache=c, figures_dir=tmp_path / "b")
+    assert r.cached and len(calls) == 1
+
+
+def test_what_the_key_cannot_name_is_not_cached(small, monkeypatch):
+    """Insertion order is part of a spec's tables; a plain list of members (no data folder), a designer from
+    outside the package and package files changed since import give no key."""
+    from robust_hsv.synthesis.registry import register_method, unregister_method
+
+    k = job_key(spec(), small, small, robust=False)
+    swapped = rh.LQRSpec(name="lqr_cache", design_point=(10, 2), Q={"thetadot": 1, "theta": 100.0})
+    assert job_key(swapped, small, small, robust=False) not in (None, k)
+    assert job_key(spec(), list(small), small, robust=False) is None
+
+    @dataclasses.dataclass(frozen=True)
+    class OwnSpec:
+        name: str = "own"
+
+    register_method("own_cache_test", OwnSpec, lambda members, s: None)
+    try:
+        assert job_key(OwnSpec(), small, small, robust=False) is None
+    finally:
+        unregister_method("own_cache_test")
+    monkeypatch.setattr(cache_mod, "_STAT_AT_IMPORT", ())   # as if a package file changed since import
+    assert job_key(spec(), small, small, robust=False) is None
+
+
+def test_a_result_a_time_limit_shaped_is_not_stored():
+    from types import SimpleNamespace
+
+    from robust_hsv.reporting.cache import storable
+
+    ok = lambda diag: SimpleNamespace(ok=True, diagnostics=diag)   # noqa: E731
+    assert storable(ok({"gamma": 1.2, "gamma_verified": 1.2, "solver_status": "optimal"}))
+    assert not storable(ok({"gamma_verified": None, "norm_check": "timed out after 30 s"}))
+    assert not storable(ok({"mach_10": {"hinf": [{"norm_check": "crashed"}]}}))
+    assert not storable(ok({"solver_status_backoff": "user_limit"}))
+    assert not storable(SimpleNamespace(ok=False, diagnostics={}))
+
+
+def test_no_home_folder_is_no_cache(monkeypatch):
+    """A container's arbitrary uid may have no HOME and no passwd entry: Path.home() raises; compare runs
+    without a cache rather than stopping."""
+    from pathlib import Path
+
+    for var in ("ROBUST_HSV_CACHE", "ROBUST_HSV_CACHE_DIR", "XDG_CACHE_HOME"):
+        monkeypatch.delenv(var, raising=False)
+
+    def no_home():
+        raise RuntimeError("Could not determine home directory.")
+
+    monkeypatch.setattr(Path, "home", staticmethod(no_home))
+    assert default_cache() is None

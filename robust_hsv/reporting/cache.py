@@ -5,20 +5,26 @@ The engineer's loop is: change one spec, run ``robust-hsv compare`` again, read 
 whose inputs changed needs its minutes of work again; the others come back from here. A result is stored
 under a key (SHA-256) over
 
-- the spec's contents (every field, canonical: dictionaries by sorted key, floats exactly, arrays by dtype,
-  shape and bytes);
+- the spec's contents (every field, canonical: dictionaries in their order, sets sorted, floats exactly,
+  arrays by dtype, shape and bytes), and which registered designer makes it;
 - both families' contents: per member its Mach number, alpha0, plant data identity (the hash over the data
   files), its matrices' bytes and its signal names; the sensor stations; the bytes of every file in the plant
   data folder (the turbulence data too, which the validation reads beside the tables);
 - whether the robust margins are judged;
 - the code: the bytes of every file of the installed ``robust_hsv`` package;
-- the environment: Python, the machine, the versions of numpy, scipy, python-control, slycot, cvxpy, Clarabel,
-  threadpoolctl and matplotlib (the figures), and the BLAS library threadpoolctl reports (its kind, version and CPU kernel, since an
+- the environment: Python, the machine, the versions of numpy, scipy, python-control, slycot (and whether it
+  imports), cvxpy, Clarabel, SCS, OSQP, ECOS and threadpoolctl, and the BLAS library threadpoolctl reports (its kind, version and CPU kernel, since an
   LMI's digits can follow the kernel: issue 16).
 
 Any change to any of these is another key, so an entry is never stale: it is just not found. What is found was
-computed by the same code on the same inputs. Entries are pickles written atomically (never half-written);
-one that cannot be read is recomputed and replaced. The folder keeps its newest :data:`MAX_ENTRIES` entries.
+computed by the same code on the same inputs. The figures an entry holds are keyed apart as well
+(:func:`figure_fingerprint`: matplotlib's settings and the versions of matplotlib, Pillow and kiwisolver), and
+drawn again where that differs. Nothing is cached (no key) where the key could not name every input: a family
+without its plant data folder (a plain list of members), a designer registered from outside the package, a
+spec value with no canonical form, or package files changed on disk since the package was imported (an edit
+in a running notebook). Nothing is stored that failed or that a time limit or crash shaped
+(:func:`storable`). Entries are pickles written atomically (never half-written); one that cannot be read is
+recomputed and replaced. The folder keeps its newest :data:`MAX_ENTRIES` entries.
 
 Where: ``$ROBUST_HSV_CACHE_DIR``, else ``$XDG_CACHE_HOME/robust-hsv/runs``, else ``~/.cache/robust-hsv/runs``.
 ``ROBUST_HSV_CACHE=off`` (or ``0``, ``no``, ``false``) turns it off, and so does ``robust-hsv compare --no-cache``.
@@ -36,6 +42,7 @@ import os
 import pickle
 import platform
 import sys
+import time
 from enum import Enum
 from pathlib import Path
 
@@ -44,14 +51,19 @@ import numpy as np
 from robust_hsv._io import atomic_write_bytes
 from robust_hsv.errors import InputError
 
-__all__ = ["RunCache", "default_cache", "job_key", "code_fingerprint", "tree_fingerprint", "MAX_ENTRIES", "FORMAT"]
+__all__ = ["RunCache", "default_cache", "job_key", "storable", "code_fingerprint", "figure_fingerprint",
+           "tree_fingerprint", "MAX_ENTRIES", "FORMAT"]
 
 #: entries kept in the folder, the least recently used go first (one is 1-3 MB)
 MAX_ENTRIES = 120
 #: bumped when what an entry holds changes shape
-FORMAT = 1
+FORMAT = 2
 _OFF = {"0", "off", "no", "false"}
-_LIBRARIES = ("numpy", "scipy", "control", "slycot", "cvxpy", "clarabel", "threadpoolctl", "matplotlib")
+_LIBRARIES = ("numpy", "scipy", "control", "slycot", "cvxpy", "clarabel", "scs", "osqp", "ecos", "threadpoolctl")
+#: what the figures also depend on (their part of an entry is keyed apart: :func:`figure_fingerprint`)
+_FIGURE_LIBRARIES = ("matplotlib", "pillow", "kiwisolver")
+#: statuses of a solver stopped by a limit or an error: a result they shaped is not stored
+_LIMITED = ("limit", "error", "timeout")
 
 
 class RunCache:
@@ -65,7 +77,7 @@ class RunCache:
 
     def __init__(self, folder):
         self.folder = Path(folder)
-        if self.folder.exists() and not self.folder.is_dir():
+        if self.folder.is_file():   # is_file: False (no error) where a parent cannot be searched
             raise InputError(f"run cache {self.folder}: is a file, not a folder; set ROBUST_HSV_CACHE_DIR to a "
                              "folder, or ROBUST_HSV_CACHE=off")
 
@@ -97,10 +109,10 @@ class RunCache:
         """Store ``value`` under ``key`` (atomically); None where the folder cannot be written (no error: the
         cache only saves time)."""
         buf = io.BytesIO()
-        pickle.dump((FORMAT, key, value), buf, protocol=pickle.HIGHEST_PROTOCOL)
         try:
+            pickle.dump((FORMAT, key, value), buf, protocol=pickle.HIGHEST_PROTOCOL)
             path = atomic_write_bytes(self._path(key), buf.getvalue())
-        except OSError:
+        except (OSError, pickle.PicklingError, TypeError, AttributeError):   # not writable, or not picklable
             return None
         self._prune()
         return path
@@ -110,6 +122,10 @@ class RunCache:
             entries = sorted(self.folder.glob("*.pkl"), key=lambda p: p.stat().st_mtime, reverse=True)
             for p in entries[MAX_ENTRIES:]:
                 p.unlink(missing_ok=True)
+            now = time.time()
+            for p in self.folder.glob(".*.pkl.*.tmp"):   # a write whose process was killed (older than an hour)
+                if now - p.stat().st_mtime > 3600:
+                    p.unlink(missing_ok=True)
         except OSError:
             pass
 
@@ -128,7 +144,10 @@ def default_cache() -> RunCache | None:
         return None
     folder = os.environ.get("ROBUST_HSV_CACHE_DIR")
     if not folder:
-        base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+        try:
+            base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+        except RuntimeError:   # no HOME and no passwd entry (a container's arbitrary uid): no cache
+            return None
         folder = Path(base) / "robust-hsv" / "runs"
     return RunCache(folder)
 
@@ -145,14 +164,50 @@ def tree_fingerprint(folder, *, extra: str = "") -> str:
     left out), then ``extra``."""
     h = hashlib.sha256()
     folder = Path(folder)
-    for p in sorted(folder.rglob("*")):
-        if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".pyo"):
-            h.update(str(p.relative_to(folder).as_posix()).encode())
-            h.update(b"\0")
-            h.update(p.read_bytes())
-            h.update(b"\0")
-    h.update(extra.encode())
+    for p in _files(folder):
+        h.update(repr((p.relative_to(folder).as_posix(), hashlib.sha256(p.read_bytes()).hexdigest())).encode())
+    h.update(repr(extra).encode())
     return h.hexdigest()
+
+
+def _files(folder: Path) -> list:
+    return [p for p in sorted(Path(folder).rglob("*"))
+            if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".pyo")]
+
+
+def _package_stat() -> tuple:
+    """(path, size, mtime) of every file of the package: cheap, to tell whether the code changed since import."""
+    pkg = Path(__file__).resolve().parent.parent
+    out = []
+    for p in _files(pkg):
+        st = p.stat()
+        out.append((p.relative_to(pkg).as_posix(), st.st_size, st.st_mtime_ns))
+    return tuple(out)
+
+
+#: the package's files when this module was imported (with the package): where they differ at a job's key,
+#: the code running need not be the code on disk (an edit in a notebook session, autoreload), and nothing is
+#: cached
+_STAT_AT_IMPORT = _package_stat()
+
+
+def figure_fingerprint() -> str:
+    """SHA-256 over matplotlib's settings (rcParams, which a matplotlibrc file or a style can change) and the
+    versions of matplotlib, Pillow and kiwisolver: the figures an entry holds are used only where it matches."""
+    import matplotlib
+
+    from importlib import metadata
+
+    versions = []
+    for name in _FIGURE_LIBRARIES:
+        try:
+            versions.append((name, metadata.version(name)))
+        except metadata.PackageNotFoundError:
+            versions.append((name, None))
+    # not the backend: the figures are written as PNG files through Agg whichever is set (and choosing one
+    # changes rcParams['backend'] itself)
+    rc = sorted((k, repr(v)) for k, v in matplotlib.rcParams.items() if not k.startswith("backend"))
+    return hashlib.sha256(repr((versions, rc)).encode()).hexdigest()
 
 
 def _environment() -> tuple:
@@ -164,7 +219,12 @@ def _environment() -> tuple:
             versions.append((name, metadata.version(name)))
         except metadata.PackageNotFoundError:
             versions.append((name, None))
-    return (sys.version, platform.machine(), platform.system(), tuple(versions), _blas())
+    try:   # installed is not importable (a broken build): the designs that use it degrade
+        import slycot  # noqa: F401
+        slycot_imports = True
+    except ImportError:
+        slycot_imports = False
+    return (sys.version, platform.machine(), platform.system(), tuple(versions), slycot_imports, _blas())
 
 
 def _blas() -> tuple:
@@ -189,12 +249,50 @@ def _blas() -> tuple:
                          for d in (ours or libs)}))
 
 
+def storable(design) -> bool:
+    """Whether a design may be stored: it succeeded, and nothing in it was shaped by a time limit or a
+    crash -- an H-infinity norm check that timed out (``norm_check``, a ``gamma_verified`` of None), an LMI
+    re-solve stopped at its time limit (a solver status naming a limit or an error). Another run need not
+    hit them."""
+    if design is None or not design.ok:
+        return False
+
+    def shaped(x) -> bool:
+        if isinstance(x, dict):
+            for k, v in x.items():
+                if k == "norm_check" or (k in ("gamma_verified", "gamma_reduced") and v is None):
+                    return True
+                if "status" in str(k) and isinstance(v, str) and any(w in v.lower() for w in _LIMITED):
+                    return True
+                if shaped(v):
+                    return True
+        elif isinstance(x, (list, tuple)):
+            return any(shaped(v) for v in x)
+        return False
+
+    return not shaped(getattr(design, "diagnostics", {}))
+
+
 def job_key(spec, full, fam, *, robust: bool) -> str | None:
     """The key of one design job (module docstring), or None where the spec holds something with no canonical
     form (such a job is not cached)."""
+    from robust_hsv.synthesis.registry import method_of
+
+    if any(getattr(f, "data", None) is None for f in (full, fam)):
+        return None   # a plain list of members: the validation would read the default data folder, not keyed
+    try:
+        designer = method_of(spec).designer
+    except TypeError:
+        return None
+    where = getattr(designer, "__module__", "") or ""
+    if where.split(".")[0] != "robust_hsv":
+        return None   # a user's own designer: its code is not in the package's fingerprint
+    if _package_stat() != _STAT_AT_IMPORT:
+        return None   # the code on disk changed since import: what runs need not be what the key would name
     h = hashlib.sha256()
     try:
-        h.update(repr(("spec", type(spec).__module__, type(spec).__qualname__, _canon(spec))).encode())
+        h.update(repr(("spec", type(spec).__module__, type(spec).__qualname__, _canon(spec),
+                       "designer", where, getattr(designer, "__qualname__", ""))).encode())
     except TypeError:
         return None
     for tag, f in (("full", full), ("fam", fam)):
@@ -233,13 +331,14 @@ def _canon(x):
         a = np.ascontiguousarray(x)
         if a.dtype == object:
             return ("objarray", a.shape, tuple(_canon(v) for v in a.ravel()))
-        return ("array", a.dtype.str, a.shape, hashlib.sha256(a.tobytes()).hexdigest())
+        return ("array", repr(a.dtype.descr), a.shape, hashlib.sha256(a.tobytes()).hexdigest())
     if isinstance(x, Path):
         return ("path", str(x))
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
         return ("dc", type(x).__qualname__, tuple((f.name, _canon(getattr(x, f.name))) for f in dataclasses.fields(x)))
     if isinstance(x, dict):
-        return ("dict", tuple(sorted(((_canon(k), _canon(v)) for k, v in x.items()), key=repr)))
+        # in their order: a spec's tables keep it (what the report prints, the first of two equal Mach keys)
+        return ("dict", tuple((_canon(k), _canon(v)) for k, v in x.items()))
     if isinstance(x, (list, tuple)):
         return (type(x).__name__, tuple(_canon(v) for v in x))
     if isinstance(x, (set, frozenset)):

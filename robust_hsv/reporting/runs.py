@@ -15,7 +15,7 @@ from pathlib import Path
 from robust_hsv._io import atomic_savefig, atomic_write_bytes
 from robust_hsv.errors import MissingDependencyError, InputError
 from robust_hsv.parallel import check_executor
-from robust_hsv.reporting.cache import job_key
+from robust_hsv.reporting.cache import figure_fingerprint, job_key, storable
 from robust_hsv.synthesis.registry import synthesize
 from robust_hsv.validation import validate
 import concurrent.futures as cf
@@ -52,21 +52,24 @@ def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None, cache=
     if hit is not None:
         out = JobResult(spec.name, design=hit["design"], report=hit["report"], cached=True,
                         timings=[{"design": spec.name, "stage": "cache", "seconds": time.perf_counter() - t}])
-        if figures_dir is not None and hit.get("figures"):   # the PNG files it drew when it was computed
+        if figures_dir is None:
+            return out
+        fkey = figure_fingerprint()
+        if hit.get("figures") and hit.get("figure_key") == fkey:   # the PNG files it drew, with these settings
             t = time.perf_counter()
             out.figures = [atomic_write_bytes(Path(figures_dir) / n, b).name for n, b in hit["figures"].items()]
             out.timings.append({"design": out.name, "stage": "figures", "seconds": time.perf_counter() - t})
-        elif figures_dir is not None:   # stored without figures (a run with none): drawn, and the entry gains them
+        else:   # stored without figures (a run with none), or drawn with other settings: drawn, and stored
             _figures(out, figures_dir)
-            cache.store(key, {**hit, "figures": _figure_bytes(out, figures_dir)})
+            cache.store(key, {**hit, "figures": _figure_bytes(out, figures_dir), "figure_key": fkey})
         return out
     out = _compute(spec, full, fam, robust)
     _figures(out, figures_dir)
-    # only what succeeded: a failure may be a time limit (an H-infinity or LMI solve on a busy machine), which
-    # another run need not hit
-    if key is not None and out.design is not None and out.design.ok and out.report is not None:
+    # only what succeeded, untouched by a time limit (cache.storable): another run need not hit it
+    if key is not None and storable(out.design) and out.report is not None:
         cache.store(key, {"design": out.design, "report": out.report,
-                          "figures": _figure_bytes(out, figures_dir) if figures_dir is not None else None})
+                          "figures": _figure_bytes(out, figures_dir) if figures_dir is not None else None,
+                          "figure_key": figure_fingerprint() if figures_dir is not None else None})
     return out
 
 
