@@ -196,29 +196,28 @@ def figure_fingerprint() -> str:
     versions of matplotlib, Pillow and kiwisolver: the figures an entry holds are used only where it matches."""
     import matplotlib
 
-    from importlib import metadata
-
-    versions = []
-    for name in _FIGURE_LIBRARIES:
-        try:
-            versions.append((name, metadata.version(name)))
-        except metadata.PackageNotFoundError:
-            versions.append((name, None))
+    versions = _versions(_FIGURE_LIBRARIES)
     # not the backend: the figures are written as PNG files through Agg whichever is set (and choosing one
     # changes rcParams['backend'] itself)
     rc = sorted((k, repr(v)) for k, v in matplotlib.rcParams.items() if not k.startswith("backend"))
     return hashlib.sha256(repr((versions, rc)).encode()).hexdigest()
 
 
-def _environment() -> tuple:
+def _versions(names) -> tuple:
+    """(name, installed version or None) of each distribution."""
     from importlib import metadata
 
-    versions = []
-    for name in _LIBRARIES:
+    out = []
+    for name in names:
         try:
-            versions.append((name, metadata.version(name)))
+            out.append((name, metadata.version(name)))
         except metadata.PackageNotFoundError:
-            versions.append((name, None))
+            out.append((name, None))
+    return tuple(out)
+
+
+def _environment() -> tuple:
+    versions = _versions(_LIBRARIES)
     try:   # installed is not importable (a broken build): the designs that use it degrade
         import slycot  # noqa: F401
         slycot_imports = True
