@@ -93,9 +93,7 @@ class RunCache:
         try:
             with open(path, "rb") as fh:
                 fmt, stored_key, value = pickle.load(fh)
-        except FileNotFoundError:
-            return None
-        except Exception:   # a truncated or foreign file (any unpickling error): a miss, replaced on store
+        except Exception:   # not stored, or a truncated or foreign file (any unpickling error): a miss
             return None
         if fmt != FORMAT or stored_key != key:
             return None
@@ -128,14 +126,6 @@ class RunCache:
                     p.unlink(missing_ok=True)
         except OSError:
             pass
-
-    def clear(self) -> int:
-        """Remove every entry; returns how many."""
-        n = 0
-        for p in self.folder.glob("*.pkl"):
-            p.unlink(missing_ok=True)
-            n += 1
-        return n
 
 
 def default_cache() -> RunCache | None:
@@ -231,12 +221,8 @@ def _blas() -> tuple:
     own OpenBLAS) -- with their version and CPU kernel, the same whatever else this process has loaded (SCS,
     which cvxpy imports, brings another). All BLAS libraries loaded where none is found by those names (a
     system-wide OpenBLAS, MKL)."""
-    import scipy.linalg  # noqa: F401  (loaded before the libraries are listed)
+    import scipy.linalg  # noqa: F401  (loaded before the libraries are listed; slycot is, by _environment)
 
-    try:
-        import slycot  # noqa: F401
-    except ImportError:
-        pass
     try:
         from threadpoolctl import threadpool_info
 
