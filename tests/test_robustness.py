@@ -144,6 +144,58 @@ def test_dg_bound_certificate_and_ab13md_on_the_structural_loop():
         assert beta <= ab13md_bound(Z[i], nblock, itype)[0] * 1.015   # measured: within 1.1 %, often below
 
 
+def _random_closed_lft(seed=3, n=8, reps=(1, 2, 1)):
+    """A stable random loop with a feedthrough Dzw seen by Delta (so (I - Dzw Delta)^-1 is not the identity)."""
+    from robust_hsv.analysis.closed_lft import ClosedLFT
+
+    g = np.random.default_rng(seed)
+    nw = sum(reps)
+    A = g.normal(size=(n, n))
+    A -= (np.max(np.linalg.eigvals(A).real) + 0.5) * np.eye(n)
+    return ClosedLFT(A, g.normal(size=(n, nw)), g.normal(size=(nw, n)), 0.2 * g.normal(size=(nw, nw)), reps)
+
+
+def _followed_fd(cl, delta, near, h=1e-6):
+    """Central finite differences of the eigenvalue of A(delta) nearest ``near``, in every delta_i."""
+    out = []
+    for i in range(len(cl.reps)):
+        e = np.zeros(len(cl.reps))
+        e[i] = h
+        lp, lm = (np.linalg.eigvals(cl.A_at((delta + s * e)[None]))[0] for s in (1, -1))
+        out.append((lp[np.argmin(np.abs(lp - near))] - lm[np.argmin(np.abs(lm - near))]) / (2 * h))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("which", ["random, with feedthrough", "structural loop of lqr_m6"])
+def test_eigenvalue_gradients_agree_with_finite_differences(which, fam):
+    """ClosedLFT.eig_gradients (every eigenvalue, from the eigendecomposition) and followed_gradients (one
+    eigenvalue per row, by inverse iteration: what the searches' ascents use) against central differences, on
+    a random loop with Dzw != 0 and repeated blocks, and on a reference design's structural loop."""
+    from robust_hsv.validation.robust import structural_loop_set
+    from robust_hsv.synthesis.specs import default_designs_dir, load_spec, synthesize
+
+    if which.startswith("random"):
+        cl = _random_closed_lft()
+        X = np.random.default_rng(0).uniform(-0.3, 0.3, (5, len(cl.reps)))
+    else:
+        K = synthesize(load_spec(default_designs_dir() / "lqr_m6.toml"), fam).controller_for(10.0)
+        cl = lft_closed_loop(structural_loop_set(fam, 10.0, K, rh.Requirements(), data=fam.data), K)
+        X = np.random.default_rng(0).uniform(-0.5, 0.5, (5, len(cl.reps)))
+    lam, G = cl.eig_gradients(X)
+    osc = np.where(np.abs(lam.imag) > 1e-3, lam.real, -np.inf)
+    j = np.argmax(osc, axis=1)   # the least damped oscillatory mode of each row (simple, away from others)
+    rows = np.arange(len(X))
+    near = lam[rows, j] + 1e-9
+    lam2, j2, g2 = cl.followed_gradients(X, near)
+    assert np.array_equal(j2, j)
+    assert np.allclose(lam2, lam, rtol=1e-9, atol=1e-9 * np.abs(lam).max())
+    for r in rows:
+        fd = _followed_fd(cl, X[r], lam[r, j[r]])
+        scale = np.abs(fd).max()
+        assert np.abs(G[r, j[r]] - fd).max() <= 1e-4 * scale, (G[r, j[r]], fd)
+        assert np.abs(g2[r] - G[r, j[r]]).max() <= 1e-7 * scale, (g2[r], G[r, j[r]])
+
+
 # ----------------------------------------------------------------------------- decisive margins (issue 22)
 
 def _oscillators(w, zeta=0.02, wn=(3.0, 7.0), coupling=0.4):

@@ -7,9 +7,11 @@ sample): what the destabilizing search, the mu bound and the Monte Carlo sweeps 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import control as ct
 import numpy as np
+import scipy.linalg
 
 from robust_hsv.analysis.interconnection import lower_lft
 from robust_hsv.analysis.loops import measurement_matrices
@@ -51,9 +53,7 @@ class ClosedLFT:
         ``lam`` (N, n) and ``grad`` (N, n, p), complex. Valid where the eigenvalues are simple.
         """
         D = self._Delta(deltas)
-        I = np.eye(self.Dzw.shape[0])[None]
-        L = self.Bw[None] @ np.linalg.inv(I - D @ self.Dzw[None])              # (N, n, nw)
-        R = np.linalg.solve(I - self.Dzw[None] @ D, np.broadcast_to(self.Cz, (len(D),) + self.Cz.shape))
+        L, R = self._loop_factors(D)                                            # (N, n, nw), (N, nw, n)
         A = self.A[None] + L @ D @ self.Cz[None]
         lam, V = np.linalg.eig(A)
         per_channel = (np.linalg.inv(V) @ L) * np.swapaxes(R @ V, -1, -2)      # (N, n, nw): w_j^H L_c * R_c v_j
@@ -61,6 +61,80 @@ class ClosedLFT:
         grad = np.zeros(per_channel.shape[:2] + (len(self.reps),), dtype=complex)
         np.add.at(grad, (slice(None), slice(None), owner), per_channel)
         return lam, grad
+
+    def _loop_factors(self, D):
+        """(L, R) with A(delta) = A + L Delta Cz and dA = L dDelta R: L = Bw (I - Delta Dzw)^-1 and
+        R = (I - Dzw Delta)^-1 Cz, stacked over ``D`` (N, nw, nw); Bw and Cz themselves where Dzw = 0."""
+        if not np.any(self.Dzw):
+            return self.Bw[None], self.Cz[None]
+        I = np.eye(self.Dzw.shape[0])[None]
+        L = self.Bw[None] @ np.linalg.inv(I - D @ self.Dzw[None])
+        R = np.linalg.solve(I - self.Dzw[None] @ D, np.broadcast_to(self.Cz, (len(D),) + self.Cz.shape))
+        return L, R
+
+    @cached_property
+    def _balance(self) -> np.ndarray:
+        """The diagonal similarity that balances the centre's A (scipy's matrix_balance, no permutation)."""
+        _, (s, _) = scipy.linalg.matrix_balance(self.A, permute=False, separate=True)
+        return s
+
+    def followed_gradients(self, deltas: np.ndarray, near: np.ndarray):
+        """Per row of ``deltas`` (N, p): the eigenvalues of A(delta), which one is followed (the one nearest
+        ``near``, one value per row), and that eigenvalue's derivatives in every delta_i.
+
+        What :meth:`eig_gradients` gives for one eigenvalue per row, at the price of the eigenvalues alone:
+        the followed eigenvalue's right and left eigenvectors come from two steps of inverse iteration on
+        A(delta) - lambda I (in the coordinates that balance the centre's A), not from a full
+        eigendecomposition and the inverse of its eigenvector matrix. A row whose eigenvector residual is
+        not at rounding level (an eigenvalue too close to another for inverse iteration) falls back to
+        :meth:`eig_gradients`. Returns ``lam`` (N, n), ``j`` (N,) and ``grad`` (N, p), complex; valid where
+        the followed eigenvalue is simple.
+        """
+        D = self._Delta(deltas)
+        N = len(D)
+        s = self._balance
+        L, R = self._loop_factors(D)
+        Lb, Rb = L / s[:, None], R * s[None, :]
+        Ab = (self.A / s[:, None]) * s[None, :]
+        A = Ab[None] + Lb @ D @ (self.Cz * s[None, :])[None]
+        lam = np.linalg.eigvals(A)
+        rows = np.arange(N)
+        j = np.argmin(np.abs(lam - np.asarray(near)[:, None]), axis=1)
+        mu = lam[rows, j]
+        n = A.shape[-1]
+        I = np.eye(n)
+        # the shift a hair off the eigenvalue: A - mu I is singular to rounding, and a pivot exactly zero
+        # would stop the solve; the other eigenvectors' share shrinks by (that hair / their distance) a step
+        M = A - (mu * (1.0 + 1e-11) + 1e-13)[:, None, None] * I[None]
+        v = np.broadcast_to(np.ones(n, dtype=complex), (N, n))
+        w = v
+        ok = np.ones(N, dtype=bool)
+        Mh = np.conj(np.swapaxes(M, -1, -2))
+        try:
+            for _ in range(2):
+                v = np.linalg.solve(M, v[..., None])[..., 0]
+                w = np.linalg.solve(Mh, w[..., None])[..., 0]
+                v = v / np.linalg.norm(v, axis=1, keepdims=True)
+                w = w / np.linalg.norm(w, axis=1, keepdims=True)
+        except np.linalg.LinAlgError:   # a pivot exactly zero somewhere in the stack: every row the full way
+            ok[:] = False
+        with np.errstate(invalid="ignore", over="ignore"):
+            scale = np.max(np.abs(A), axis=(1, 2))
+            res_r = np.linalg.norm(np.einsum("nij,nj->ni", A, v) - mu[:, None] * v, axis=1)
+            res_l = np.linalg.norm(np.einsum("nji,nj->ni", A.conj(), w) - mu.conj()[:, None] * w, axis=1)
+            ok &= (res_r <= 1e-9 * scale) & (res_l <= 1e-9 * scale)
+            wl = np.einsum("ni,nic->nc", w.conj(), np.broadcast_to(Lb, (N,) + Lb.shape[1:]))
+            rv = np.einsum("nci,ni->nc", np.broadcast_to(Rb, (N,) + Rb.shape[1:]), v)
+            per_channel = wl * rv / np.sum(w.conj() * v, axis=1)[:, None]
+        owner = np.repeat(np.arange(len(self.reps)), self.reps)
+        grad = np.zeros((N, len(self.reps)), dtype=complex)
+        np.add.at(grad, (slice(None), owner), per_channel)
+        bad = np.flatnonzero(~ok)
+        if bad.size:
+            lam_b, g_b = self.eig_gradients(np.atleast_2d(deltas)[bad])
+            jb = np.argmin(np.abs(lam_b - np.asarray(near)[bad][:, None]), axis=1)
+            lam[bad], j[bad], grad[bad] = lam_b, jb, g_b[np.arange(bad.size), jb]
+        return lam, j, grad
 
     def abscissa(self, deltas: np.ndarray) -> np.ndarray:
         return np.max(np.linalg.eigvals(self.A_at(deltas)).real, axis=1)

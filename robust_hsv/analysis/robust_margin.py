@@ -82,12 +82,11 @@ def _worst_vertices(cl: ClosedLFT, t: float, modes: np.ndarray, start: np.ndarra
     g = grad[0][modes].real
     deltas = t * np.where(g >= 0, 1.0, -1.0)
     near = start.copy()
+    rows = np.arange(len(modes))
     for _ in range(iters):
-        lam, grad = cl.eig_gradients(deltas)
-        j = _track(lam, near)
-        rows = np.arange(len(modes))
+        lam, j, g = cl.followed_gradients(deltas, near)
         near = lam[rows, j]
-        new = t * np.where(grad[rows, j].real >= 0, 1.0, -1.0)
+        new = t * np.where(g.real >= 0, 1.0, -1.0)
         if np.array_equal(new, deltas):
             break
         deltas = new
@@ -154,10 +153,9 @@ def _ascend(cl: ClosedLFT, X: np.ndarray, t: float, near: np.ndarray, iters: int
     X = np.clip(X, -t, t)
     rows = np.arange(len(X))
     for it in range(iters):
-        lam, G = cl.eig_gradients(X)
-        j = _track(lam, near)
+        lam, j, G = cl.followed_gradients(X, near)
         near = lam[rows, j]
-        g = np.nan_to_num(G[rows, j].real, nan=0.0, posinf=0.0, neginf=0.0)   # a defective pair: no step
+        g = np.nan_to_num(G.real, nan=0.0, posinf=0.0, neginf=0.0)   # a defective pair: no step
         s = step * t * (1.0 - 0.9 * it / iters)
         X = np.clip(X + s * g / (np.max(np.abs(g), axis=1, keepdims=True) + 1e-300), -t, t)
     lam = np.linalg.eigvals(cl.A_at(X))
@@ -174,7 +172,7 @@ def interior_search(cl: ClosedLFT, lo: float, hi: float, w_peak, *, starts: int 
     vertex search nor a coordinate-wise ascent looks. From ``starts`` seeded random points of the box and its
     sign vertices, half following the closed-loop mode nearest j ``w_peak`` (where the mu bound peaks; several
     frequencies share those starts in turn) and half the least damped oscillatory mode, the followed mode's Re(lambda) is raised by projected gradient ascent
-    (:meth:`ClosedLFT.eig_gradients`) on ``levels`` sizes from ``lo`` to ``hi``; the first size where a point
+    (:meth:`ClosedLFT.followed_gradients`) on ``levels`` sizes from ``lo`` to ``hi``; the first size where a point
     is unstable is bisected (to ``tol`` relative) from the best points of the level. Every delta returned is
     verified unstable.
     """
@@ -226,7 +224,7 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8
        seeded random directions, each scanned and bisected (``tol`` relative);
     2. **worst vertices**: for every closed-loop mode, the vertex of the box of size t that raises its
        Re(lambda) most to first order (sign iteration on the eigenvalue gradients,
-       :meth:`ClosedLFT.eig_gradients`), then improved one sign flip at a time while a flip raises the largest real part of a complex
+       :meth:`ClosedLFT.followed_gradients`), then improved one sign flip at a time while a flip raises the largest real part of a complex
        eigenvalue, on
        ``levels`` sizes t up to ``k_max``; the first size where one is unstable is bisected;
     3. **inside the box**: from that vertex, coordinate-wise ascent of the mode's Re(lambda) at sizes below it
