@@ -173,11 +173,19 @@ def _cmd_compare(args, argv=()) -> int:
         print(f"robust-hsv compare: {len(specs)} designs on {len(fam)} members "
               f"(Mach {', '.join(f'{m:g}' for m in fam.machs)}; alpha0 {', '.join(f'{a:g}' for a in fam.alpha0s)} "
               "deg)", file=sys.stderr)
-        jobs = min(args.jobs if args.jobs is not None else free_cores(), len(specs))
+        cores = args.jobs if args.jobs is not None else free_cores()
+        jobs = min(cores, len(specs))
         stage = run.stage
         figdir = None if args.no_figures else stage
         pool = process_pool(jobs) if jobs > 1 else None
-        _progress(f"{len(specs)} designs, {'in this process' if pool is None else f'{jobs} worker processes'}")
+        how = "in this process" if pool is None else f"{jobs} worker processes"
+        if len(specs) == 1 and cores > 1 and not args.no_robust and len(fam.machs) > 1:
+            # one design alone: its first Mach number's structural margin here, the others' in workers, side by
+            # side (run_designs; the same result)
+            n = min(len(fam.machs), cores) - 1
+            pool = process_pool(n, min_workers=1)
+            how = f"in this process; {n} worker process{'es' if n > 1 else ''} for its other Mach numbers' structural margins"
+        _progress(f"{len(specs)} designs, {how}")
         _progress(f"run cache: {cache.folder} (--no-cache computes every design again)" if cache is not None
                   else "run cache: off")
         try:

@@ -87,14 +87,15 @@ def free_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def process_pool(max_workers: int | None = None):
-    """A process pool of ``max_workers`` (default: the free cores), or None when only one core is free.
+def process_pool(max_workers: int | None = None, *, min_workers: int = 2):
+    """A process pool of ``max_workers`` (default: the free cores), or None when fewer than ``min_workers``
+    (a pool of one worker is worth it only beside work of this process's own: ``min_workers=1``).
 
     The workers are started with 'spawn' (no copy of this process's threads and locks; matplotlib and BLAS
     are safe in them), which costs about a second of start-up: worth it for work of several seconds.
     """
     n = free_cores() if max_workers is None else int(max_workers)
-    if n < 2:
+    if n < max(1, min_workers):
         return None
     return cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
                                   initializer=_watch_parent, initargs=(os.getpid(),))

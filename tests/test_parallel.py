@@ -139,3 +139,23 @@ def test_run_designs_in_order_on_any_executor():
     assert len(seen) == 3 and all(s.startswith("[") for s in seen)
     with pytest.raises(ValueError, match="design names must be unique"):
         run_designs(specs + specs[:1], fam, robust=False)
+
+
+def test_a_validation_with_a_pool_is_the_one_in_process(ref_designs, ref_reports, ref_family):
+    """validate(executor=pool), as a one-design compare runs it: the first Mach number's structural margin here,
+    the other's in a worker, side by side -- the same intervals, destabilizing points and limiting modes as the
+    reference run's, where each design's Mach numbers ran one after another."""
+    from robust_hsv.parallel import process_pool
+
+    name = "lmi_all"   # the reference design whose structural margins are quickest
+    with process_pool(1, min_workers=1) as pool:
+        rep = rh.validate(ref_designs[name], ref_family, executor=pool)
+    ref = ref_reports[name]
+    assert sorted(rep.structural) == sorted(ref.structural) == [6.0, 10.0]
+    for mach, rm in rep.structural.items():
+        r0 = ref.structural[mach]
+        assert (rm.lower, rm.upper, rm.found_by, rm.certified) == (r0.lower, r0.upper, r0.found_by, r0.certified)
+        assert np.array_equal(rm.delta, r0.delta)
+    assert rep.results["robust"].limiting == ref.results["robust"].limiting
+    assert rep.robust.keys() == ref.robust.keys()
+    assert all(rep.robust[m].lower == ref.robust[m].lower for m in rep.robust)

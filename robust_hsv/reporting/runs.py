@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from robust_hsv._io import atomic_savefig, atomic_write_bytes
 from robust_hsv.errors import MissingDependencyError, InputError
-from robust_hsv.parallel import check_executor
+from robust_hsv.parallel import InProcessExecutor, check_executor
 from robust_hsv.reporting.cache import figure_fingerprint, job_key, storable
 from robust_hsv.synthesis.registry import synthesize
 from robust_hsv.validation import validate
@@ -37,7 +37,7 @@ class JobResult:
     cached: bool = False                    # design and report came from the run cache (robust_hsv.reporting.cache)
 
 
-def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None, cache=None) -> JobResult:
+def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None, cache=None, executor=None) -> JobResult:
     """Synthesize ``spec`` on ``full`` (the whole family), validate on ``fam``, write its figures into
     ``figures_dir`` (None: no figures). A solver's failure is a status in the design; a missing optional
     dependency is ``skipped``; anything else propagates (it is a bug).
@@ -45,7 +45,8 @@ def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None, cache=
     ``cache`` (a :class:`~robust_hsv.reporting.cache.RunCache`, or None) returns the design, report and figures
     of a job whose every input is the same as a stored one's (its key:
     :func:`~robust_hsv.reporting.cache.job_key`; the figures' code is part of the code it names), and stores
-    what it computes."""
+    what it computes. ``executor`` (optional) runs the validation's structural margins of the Mach numbers side
+    by side (:func:`~robust_hsv.validation.validate`), with the same result."""
     t = time.perf_counter()
     key = job_key(spec, full, fam, robust=robust) if cache is not None else None
     hit = cache.load(key) if key is not None else None
@@ -63,7 +64,7 @@ def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None, cache=
             _figures(out, figures_dir)
             cache.store(key, {**hit, "figures": _figure_bytes(out, figures_dir), "figure_key": fkey})
         return out
-    out = _compute(spec, full, fam, robust)
+    out = _compute(spec, full, fam, robust, executor)
     _figures(out, figures_dir)
     # only what succeeded, untouched by a time limit (cache.storable): another run need not hit it
     if key is not None and storable(out.design) and out.report is not None:
@@ -84,7 +85,7 @@ def _figures(out: JobResult, figures_dir):
         out.timings.append({"design": out.name, "stage": "figures", "seconds": time.perf_counter() - t})
 
 
-def _compute(spec, full, fam, robust) -> JobResult:
+def _compute(spec, full, fam, robust, executor=None) -> JobResult:
     out = JobResult(spec.name)
     t = time.perf_counter()
     try:
@@ -97,7 +98,7 @@ def _compute(spec, full, fam, robust) -> JobResult:
     if not d.ok:
         return out
     t = time.perf_counter()
-    out.report = validate(d, fam, robust=robust, progress=None)
+    out.report = validate(d, fam, robust=robust, progress=None, executor=executor)
     out.timings.append({"design": spec.name, "stage": "validation", "seconds": time.perf_counter() - t})
     return out
 
@@ -120,14 +121,21 @@ def run_designs(specs, full, fam=None, *, robust: bool = True, figures_dir=None,
     cache : RunCache, optional
         Jobs whose inputs match a stored job's come from it (:func:`design_job`); None (the default): every
         job is computed. ``robust-hsv compare`` passes :func:`~robust_hsv.reporting.cache.default_cache`.
+
+    With one spec and a pool for ``executor``, the job runs here and the pool's workers take its validation's
+    structural margins, one Mach number each (the same result: one design uses more than one core).
     """
     ex = check_executor(executor)
     fam = full if fam is None else fam
     names = [s.name for s in specs]
     if len(set(names)) != len(names):
         raise InputError(f"run_designs: design names must be unique, got {names}")
+    inner = None
+    if len(specs) == 1 and executor is not None and not isinstance(ex, InProcessExecutor):
+        inner, ex = ex, InProcessExecutor()
     with single_threaded_blas():   # a process pool starts its workers at the first submit: one BLAS thread each
-        futs = {ex.submit(design_job, s, full, fam, robust=robust, figures_dir=figures_dir, cache=cache): s.name
+        futs = {ex.submit(design_job, s, full, fam, robust=robust, figures_dir=figures_dir, cache=cache,
+                          executor=inner): s.name
                 for s in specs}
     done = {}
     try:

@@ -43,12 +43,13 @@ __all__ = ["Limits", "Requirements", "Finding", "FAIL", "WARN", "Level", "Verdic
            "disturbance_response", "stability_sweep"]
 
 
-def default_metrics(*, limits: Limits = Limits(), robust: bool = True, uncertainty=None, structural: bool = True):
+def default_metrics(*, limits: Limits = Limits(), robust: bool = True, uncertainty=None, structural: bool = True,
+                    executor=None):
     """The metrics ``validate`` runs unless told otherwise: modes, margins, actuator, turbulence and (optionally)
-    robust margins."""
+    robust margins (their structural margins per Mach number through ``executor``, if given)."""
     out = [StabilityMetric(), MarginsMetric(), ActuatorMetric(limits), TurbulenceMetric()]
     if robust:
-        out.append(RobustMetric(uncertainty, structural=structural))
+        out.append(RobustMetric(uncertainty, structural=structural, executor=executor))
     return tuple(out)
 
 
@@ -87,7 +88,7 @@ def _root_labeller(loop, cl_table):
 @one_blas_thread()   # matrices of at most ~40 x 40: BLAS threads only cost (issue 25)
 def validate(design, members, *, limits: Limits = Limits(), requirements: Requirements = Requirements(),
              robust: bool = True, uncertainty=None, structural: bool = True, metrics=None,
-             progress=None) -> ValidationReport:
+             progress=None, executor=None) -> ValidationReport:
     """Judge a design on the full model of every member.
 
     Parameters
@@ -107,6 +108,10 @@ def validate(design, members, *, limits: Limits = Limits(), requirements: Requir
         Default :func:`default_metrics` (``limits``, ``robust``, ``uncertainty``, ``structural`` set them up).
     progress : callable(str), optional
         Called with a short message per step.
+    executor : concurrent.futures.Executor, optional
+        Where the structural margins of the Mach numbers run (the largest cost of a validation, independent per
+        Mach number): a process pool (:func:`robust_hsv.parallel.process_pool`) runs them side by side, with the
+        same result. Default: one after another, in this process.
 
     Returns
     -------
@@ -127,7 +132,8 @@ def validate(design, members, *, limits: Limits = Limits(), requirements: Requir
     ms = _members(members)
     Ks = [design.controller_for(m.mach) for m in ms]   # a scheduled design flies its Mach number's controller
     note = progress or (lambda s: None)
-    mets = tuple(default_metrics(limits=limits, robust=robust, uncertainty=uncertainty, structural=structural)
+    mets = tuple(default_metrics(limits=limits, robust=robust, uncertainty=uncertainty, structural=structural,
+                                 executor=executor)
                  if metrics is None else metrics)
     for mt in mets:
         if not isinstance(mt, Metric):

@@ -107,6 +107,12 @@ def _nearest_mode(w, elastic_w) -> RootLabel:
             else RootLabel("a rigid-body root", (f"{w:.3g} rad/s",)))
 
 
+def _structural_margin(task):
+    """One Mach number's structural margin (a module-level function: a process pool's worker runs it)."""
+    su, K, mu_calls = task
+    return robust_margin(su, K, max_mu_calls=mu_calls)
+
+
 class RobustMetric(Metric):
     """The robust stability margin over the alpha0 spread and over the structural-mode uncertainty, per Mach."""
 
@@ -119,10 +125,13 @@ class RobustMetric(Metric):
         Column("structural_limited_by", "struct limited by", "{}"),
     )
 
-    def __init__(self, uncertainty=None, structural: bool = True, structural_mu_calls: int | None = 8):
+    def __init__(self, uncertainty=None, structural: bool = True, structural_mu_calls: int | None = 8,
+                 executor=None):
         self.uncertainty = uncertainty
         self.structural = structural
         self.structural_mu_calls = structural_mu_calls
+        # where the Mach numbers' structural margins run, side by side (None: one after another, here)
+        self.executor = executor
 
     def design(self, report, members, progress=None) -> RobustResult:
         try:
@@ -133,7 +142,7 @@ class RobustMetric(Metric):
     def _design(self, report, members, progress=None) -> RobustResult:
         note = progress or (lambda s: None)
         req = report.requirements
-        a0, st, lim = {}, {}, {}
+        a0, st, lim, tasks = {}, {}, {}, []
         data = getattr(members, "data", None)
         for mach in sorted({m.mach for m in report.members}):
             sub = [m for m in members if m.mach == mach]
@@ -152,11 +161,25 @@ class RobustMetric(Metric):
             want = (req.structural_frequency_pct, req.structural_damping_pct)
             if self.structural and any(v is not None for v in want) and len({m.alpha0 for m in sub}) >= 2:
                 note(f"{report.design.name}: robust margin at Mach {mach:g} (structural modes)")
-                su = structural_loop_set(members, mach, K, req, data=data)
-                rm = robust_margin(su, K, max_mu_calls=self.structural_mu_calls)
-                st[mach] = rm
-                elastic_w = {p.mode: p.freq_rad_s for p in report.members_at(mach)[0].open_loop.elastic}
-                lim[mach] = _limiting_mode(rm, su, K, elastic_w)
+                tasks.append((mach, structural_loop_set(members, mach, K, req, data=data), K))
+        # the largest cost of a validation, independent per Mach number: with an executor, every Mach number
+        # but the first goes to it while this process computes the first (the same computation either way, one
+        # BLAS thread each; a worker's start-up overlaps the first's work)
+        jobs = [(su, K, self.structural_mu_calls) for _, su, K in tasks]
+        if self.executor is not None and len(jobs) > 1:
+            rest = [self.executor.submit(_structural_margin, j) for j in jobs[1:]]
+            try:
+                margins = [_structural_margin(jobs[0])] + [f.result() for f in rest]
+            except BaseException:
+                for f in rest:
+                    f.cancel()
+                raise
+        else:
+            margins = [_structural_margin(j) for j in jobs]
+        for (mach, su, K), rm in zip(tasks, margins):
+            st[mach] = rm
+            elastic_w = {p.mode: p.freq_rad_s for p in report.members_at(mach)[0].open_loop.elastic}
+            lim[mach] = _limiting_mode(rm, su, K, elastic_w)
         return RobustResult(a0, st, lim)
 
     def findings(self, report) -> list:
