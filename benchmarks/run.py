@@ -306,17 +306,25 @@ def _stages(rows, design=None) -> dict:
 #: issue 25's targets: (key, what, limit in s, the next step where it is missed)
 TARGETS = (
     ("single", "`compare --designs X`, any single reference design, full judgment and figures", 5.0,
-     "the structural margin's searches and mu bound per Mach number (see the structural-margin section): "
-     "the plant side once per family, a cheaper D-G minimizer"),
+     "the structural margin, one Mach number here and the other in a worker beside it: its D-G minimizations "
+     "(about 200 evaluations each, 0.27 ms of eigh and gradient plus 0.15 ms of scipy's line search apiece) and "
+     "its searches' stacked eigenvalue problems (0.15 ms per 31-state matrix). Next: the D-G bound minimized "
+     "for a batch of frequencies at once (one eigh over the stack, the line search shared), and the coverage on "
+     "it. Not the plant side: everything but the robust margins is 1.4 s of a validation (NOTES.md)"),
     ("single_validation", "its validation alone", 3.0,
      "as above: the structural margin is most of every validation"),
     ("compare", "the default compare over all designs", 15.0,
-     "the robust-tuned designs' synthesis (their analysis rounds) and every validation's structural margin"),
+     "validation is three quarters of the summed work, nearly all of it structural margins (as above); then the "
+     "robust-tuned syntheses' analysis rounds"),
     ("lmi_full", "`lmi_full` synthesis", 3.0, "the LMI data build and Newton steps (the LMI section)"),
     ("tuned", "any tuned design's synthesis from its committed start", 3.0,
-     "a robust-tuned design's analysis round (interior search, worst vertices, the mu peak) on every rebuild"),
+     "a robust-tuned design's analysis round on every rebuild, per Mach number: the destabilizing search, the "
+     "interior search's gradient ascent and the mu peak's 8 D-G minimizations. Next: the rounds' Mach numbers "
+     "side by side, and the batched D-G minimizer"),
     ("suite", "the test suite (`pytest`, after compare as .ci/run runs it)", 120.0,
-     "the notebooks (08's robust-tuning rounds) and the branch-and-bound and dg_bound tests"),
+     "about 490 s of work over the two workers: notebook 08 alone is about 100 s (its robust-tuning rounds, a "
+     "rebuild of tuned_robust, a trade-off point), then test_tuned's rounds (27 s). Under 120 s needs half the "
+     "work gone: the analysis round's speed, and notebook 08 reading compare's judged design from the run cache"),
 )
 
 
