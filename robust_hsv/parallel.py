@@ -31,7 +31,7 @@ import pickle
 import threading
 import time
 
-__all__ = ["InProcessExecutor", "run_map", "chunks", "free_cores", "process_pool", "check_executor", "stop_pool",
+__all__ = ["side_by_side", "InProcessExecutor", "run_map", "chunks", "free_cores", "process_pool", "check_executor", "stop_pool",
            "one_blas_thread"]
 
 
@@ -68,6 +68,26 @@ def run_map(fn, items, *, executor=None) -> list:
         return [f.result() for f in futures]
     except BaseException:
         for f in futures:
+            f.cancel()
+        raise
+
+
+def side_by_side(fn, items, *, executor=None) -> list:
+    """``[fn(item) for item in items]``, the first here and the others through ``executor`` at the same time.
+
+    For a few long, independent calls where this process would otherwise wait: a pool's worker starts up
+    (spawn: about 2 s of imports) while this process already computes the first. Without an executor (or with
+    one item), one after another here. Results in the order of ``items``; the first exception propagates,
+    after the calls not yet started are cancelled.
+    """
+    items = list(items)
+    if executor is None or len(items) < 2:
+        return [fn(x) for x in items]
+    rest = [check_executor(executor).submit(fn, x) for x in items[1:]]
+    try:
+        return [fn(items[0])] + [f.result() for f in rest]
+    except BaseException:
+        for f in rest:
             f.cancel()
         raise
 

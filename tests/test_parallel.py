@@ -159,3 +159,50 @@ def test_a_validation_with_a_pool_is_the_one_in_process(ref_designs, ref_reports
     assert rep.results["robust"].limiting == ref.results["robust"].limiting
     assert rep.robust.keys() == ref.robust.keys()
     assert all(rep.robust[m].lower == ref.robust[m].lower for m in rep.robust)
+
+
+def test_side_by_side_keeps_the_order_and_the_first_error():
+    """side_by_side: the first item here, the rest through the executor; results in order; without an
+    executor, one after another; an error in any call propagates."""
+    from robust_hsv.parallel import side_by_side
+
+    here = []
+
+    def f(x):
+        here.append(x)
+        if x == "bad":
+            raise ValueError("bad item")
+        return 2 * x
+
+    assert side_by_side(f, [1, 2, 3]) == [2, 4, 6] and here == [1, 2, 3]
+    with cf.ThreadPoolExecutor(2) as ex:
+        assert side_by_side(f, [5, 6, 7], executor=ex) == [10, 12, 14]
+        with pytest.raises(ValueError, match="bad item"):
+            side_by_side(f, [1, "bad"], executor=ex)
+        with pytest.raises(ValueError, match="bad item"):
+            side_by_side(f, ["bad", 1], executor=ex)
+    assert side_by_side(f, [], executor=None) == []
+
+
+def test_a_scheduled_tuned_design_tunes_its_mach_numbers_side_by_side():
+    """A Mach-scheduled tuned design with an executor: its Mach numbers tuned at once (the first here) -- the
+    same parameters, evaluations and controllers as one after another."""
+    import dataclasses
+
+    from robust_hsv.synthesis.specs import default_designs_dir
+    from robust_hsv.synthesis.tuned import design_tuned
+
+    spec = rh.load_spec(default_designs_dir() / "tuned_scheduled.toml")
+    spec = dataclasses.replace(spec, max_evaluations=30)
+    fam = rh.family(sensor_stations=spec.sensor_stations())
+    a = design_tuned(fam, spec)
+    with cf.ThreadPoolExecutor(1) as ex:
+        b = design_tuned(fam, spec, executor=ex)
+    machs = [k for k in a.diagnostics if k.startswith("mach_")]
+    assert len(machs) == 2
+    for k in machs:
+        assert a.diagnostics[k]["parameters"] == b.diagnostics[k]["parameters"]
+        assert a.diagnostics[k]["evaluations"] == b.diagnostics[k]["evaluations"]
+    w = np.logspace(-1, 3, 50)
+    for mach in (6.0, 10.0):
+        assert np.array_equal(a.controller_for(mach)(1j * w), b.controller_for(mach)(1j * w))

@@ -45,8 +45,9 @@ def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None, cache=
     ``cache`` (a :class:`~robust_hsv.reporting.cache.RunCache`, or None) returns the design, report and figures
     of a job whose every input is the same as a stored one's (its key:
     :func:`~robust_hsv.reporting.cache.job_key`; the figures' code is part of the code it names), and stores
-    what it computes. ``executor`` (optional) runs the validation's structural margins of the Mach numbers side
-    by side (:func:`~robust_hsv.validation.validate`), with the same result."""
+    what it computes. ``executor`` (optional) runs the Mach numbers side by side where a job has them to run:
+    the validation's structural margins (:func:`~robust_hsv.validation.validate`) and a tuned design's rounds
+    (:func:`~robust_hsv.synthesis.registry.synthesize`), with the same result."""
     t = time.perf_counter()
     key = job_key(spec, full, fam, robust=robust) if cache is not None else None
     hit = cache.load(key) if key is not None else None
@@ -89,7 +90,7 @@ def _compute(spec, full, fam, robust, executor=None) -> JobResult:
     out = JobResult(spec.name)
     t = time.perf_counter()
     try:
-        d = synthesize(spec, full)
+        d = synthesize(spec, full, executor=executor)
     except MissingDependencyError as exc:
         out.skipped = str(exc)
         return out

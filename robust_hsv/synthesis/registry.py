@@ -14,6 +14,8 @@ with a ``sensor_stations()`` method (default: none).
 
 from __future__ import annotations
 
+import inspect
+
 import dataclasses
 import re
 from dataclasses import dataclass
@@ -143,8 +145,13 @@ def spec_from_dict(d: dict, source: str = "<dict>"):
 
 
 @one_blas_thread()   # also a registered designer of a user's own: small matrices, threads only cost (issue 25)
-def synthesize(spec, members):
+def synthesize(spec, members, *, executor=None):
     """Run the designer of the spec's registered method: ``design_<method>(members, spec) -> Design``.
 
-    With one BLAS thread in this process (:func:`robust_hsv.parallel.one_blas_thread`)."""
-    return method_of(spec).designer(members, spec)
+    With one BLAS thread in this process (:func:`robust_hsv.parallel.one_blas_thread`). ``executor``
+    (optional) goes to a designer that takes one (``design_tuned``: its multi-starts, and its Mach numbers side
+    by side); the others run as they are. The result is the same either way."""
+    designer = method_of(spec).designer
+    if executor is not None and "executor" in inspect.signature(designer).parameters:
+        return designer(members, spec, executor=executor)
+    return designer(members, spec)

@@ -31,6 +31,7 @@ from robust_hsv.analysis.closed_lft import lft_closed_loop
 from robust_hsv.analysis.robust_margin import DECIDED_RATIO, robust_margin
 from robust_hsv.errors import MissingDependencyError
 from robust_hsv.model.modes import classify_poles
+from robust_hsv.parallel import side_by_side
 from robust_hsv.uncertainty import alpha0_set, structural_set
 
 __all__ = ["RobustResult", "RobustMetric", "structural_loop_set"]
@@ -165,17 +166,8 @@ class RobustMetric(Metric):
         # the largest cost of a validation, independent per Mach number: with an executor, every Mach number
         # but the first goes to it while this process computes the first (the same computation either way, one
         # BLAS thread each; a worker's start-up overlaps the first's work)
-        jobs = [(su, K, self.structural_mu_calls) for _, su, K in tasks]
-        if self.executor is not None and len(jobs) > 1:
-            rest = [self.executor.submit(_structural_margin, j) for j in jobs[1:]]
-            try:
-                margins = [_structural_margin(jobs[0])] + [f.result() for f in rest]
-            except BaseException:
-                for f in rest:
-                    f.cancel()
-                raise
-        else:
-            margins = [_structural_margin(j) for j in jobs]
+        margins = side_by_side(_structural_margin, [(su, K, self.structural_mu_calls) for _, su, K in tasks],
+                               executor=self.executor)
         for (mach, su, K), rm in zip(tasks, margins):
             st[mach] = rm
             elastic_w = {p.mode: p.freq_rad_s for p in report.members_at(mach)[0].open_loop.elastic}

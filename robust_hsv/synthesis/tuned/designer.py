@@ -21,7 +21,7 @@ from robust_hsv.synthesis.tuned.robust import add_spec_points, robust_tune, stru
 from robust_hsv.analysis.loops import closed_loop
 from robust_hsv.analysis.norms import hinf_norm
 from robust_hsv.errors import MissingDependencyError
-from robust_hsv.parallel import one_blas_thread, run_map
+from robust_hsv.parallel import one_blas_thread, run_map, side_by_side
 
 
 # ----------------------------------------------------------------------------- the designer
@@ -125,8 +125,10 @@ def design_tuned(members, spec: TunedSpec, *, executor=None) -> Design:
         With the sensor stations of ``spec.stations`` (``family(sensor_stations=spec.sensor_stations())``).
     spec : TunedSpec
     executor : concurrent.futures.Executor, optional
-        Runs the multi-starts at once (:mod:`robust_hsv.parallel`); default one after the other, here.
-        The result is the same either way.
+        Runs the multi-starts at once (:mod:`robust_hsv.parallel`), and the robust rounds' analysis of each
+        Mach number; a Mach-scheduled design's Mach numbers are tuned side by side instead (the first here:
+        :func:`~robust_hsv.parallel.side_by_side`). Default one after the other, here. The result is the same
+        either way.
 
     Returns
     -------
@@ -151,7 +153,10 @@ def design_tuned(members, spec: TunedSpec, *, executor=None) -> Design:
     ident = ms[0].data_identity
     groups = ([[m for m in ms if m.mach == mach] for mach in sorted({m.mach for m in ms})]
               if spec.schedule == "mach" else [ms])
-    runs = [_tune(g, spec, executor, members) for g in groups]
+    if executor is not None and len(groups) > 1:   # a Mach-scheduled design: its Mach numbers side by side
+        runs = side_by_side(_tune_group, [(g, spec, members) for g in groups], executor=executor)
+    else:
+        runs = [_tune(g, spec, executor, members) for g in groups]
     if spec.schedule == "mach":
         diag = {f"mach_{g[0].mach:g}": d for g, (_, d) in zip(groups, runs)}
         for k in ("build_time_s", "solve_time_s"):
@@ -181,6 +186,12 @@ def design_tuned(members, spec: TunedSpec, *, executor=None) -> Design:
                   schedule=schedule)
 
 
+def _tune_group(task):
+    """One Mach number's group of a scheduled design, tuned (a module-level function: a worker runs it)."""
+    ms, spec, family = task
+    return _tune(ms, spec, None, family)
+
+
 def _tune(ms, spec: TunedSpec, executor=None, family=None):
     """Tune the spec's structure over the members ``ms``: (parameter values, diagnostics). ``family``: every
     member given (robust tuning's structural set is the alpha0 spread of all of them at ``ms``' Mach numbers,
@@ -200,7 +211,7 @@ def _tune(ms, spec: TunedSpec, executor=None, family=None):
         added = add_spec_points(prob, spec, sets)
     x, f, _ = _search(prob, spec, diag, executor)
     if spec.robust:
-        x, diag["robust"] = robust_tune(prob, spec, sets, x, _slsqp, added=added)
+        x, diag["robust"] = robust_tune(prob, spec, sets, x, _slsqp, added=added, executor=executor)
     diag["solve_time_s"] = time.perf_counter() - t1
     vals = prob.values(x)
     short = prob.evaluate(vals)

@@ -19,6 +19,7 @@ import numpy as np
 from robust_hsv.analysis.closed_lft import lft_closed_loop
 from robust_hsv.analysis.mu import mu_lower_margin
 from robust_hsv.analysis.robust_margin import destabilizing_delta, interior_search
+from robust_hsv.parallel import side_by_side
 from robust_hsv.requirements import Requirements
 from robust_hsv.synthesis.common import SynthesisInputError
 from robust_hsv.synthesis.tuned.objective import TuningProblem
@@ -29,7 +30,7 @@ from robust_hsv.uncertainty import structural_set
 __all__ = ["robust_tune", "worst_points", "structural_sets", "add_spec_points"]
 
 
-def worst_points(sets: dict, K, k: float) -> list:
+def worst_points(sets: dict, K, k: float, *, executor=None) -> list:
     """Per Mach number, the smallest destabilizing point of the set scaled by ``k``, and that point pushed out
     to the k box.
 
@@ -39,22 +40,30 @@ def worst_points(sets: dict, K, k: float) -> list:
     box (a worse plant in the same direction, when stability is monotone along it; it need not be: a vertex
     of the 1.6 box can be stable where the same vertex of the 1.2 box is not, so the point itself is kept
     too). Empty where no point of the k box destabilizes the loop (the search's answer, not a proof).
+    ``executor`` (optional): the Mach numbers side by side, the first here
+    (:func:`~robust_hsv.parallel.side_by_side`; the same result).
     """
-    out = []
-    for mach, model in sorted(sets.items()):
-        cl = lft_closed_loop(model.with_outputs(K.input_labels).lft(), K)
-        t, delta, how = destabilizing_delta(cl)   # as the validation searches (its levels reach past k)
-        # and inside the box, where modes line up (the validation's interior search, here from half the box
-        # up, following the mode where the mu bound peaks on its grid: _peak_frequency)
-        t_in, d_in = interior_search(cl, 0.5 * min(t, k), min(t, k), _peak_frequency(cl))
-        if t_in < t:
-            t, delta, how = t_in, d_in, "gradient ascent"
-        if delta is None or not t <= k:
-            continue
-        out.append({"mach": float(mach), "size": float(t), "found_by": how, "delta": np.asarray(delta, float)})
-        if 0 < t < k:
-            out.append({"mach": float(mach), "size": float(t), "found_by": f"{how}, pushed to k",
-                        "delta": np.clip(delta * (k / t), -k, k)})
+    found = side_by_side(_worst_at, [(mach, model, K, k) for mach, model in sorted(sets.items())],
+                         executor=executor)
+    return [pt for pts in found for pt in pts]
+
+
+def _worst_at(task) -> list:
+    """:func:`worst_points` at one Mach number (a module-level function: a process pool's worker runs it)."""
+    mach, model, K, k = task
+    cl = lft_closed_loop(model.with_outputs(K.input_labels).lft(), K)
+    t, delta, how = destabilizing_delta(cl)   # as the validation searches (its levels reach past k)
+    # and inside the box, where modes line up (the validation's interior search, here from half the box
+    # up, following the mode where the mu bound peaks on its grid: _peak_frequency)
+    t_in, d_in = interior_search(cl, 0.5 * min(t, k), min(t, k), _peak_frequency(cl))
+    if t_in < t:
+        t, delta, how = t_in, d_in, "gradient ascent"
+    if delta is None or not t <= k:
+        return []
+    out = [{"mach": float(mach), "size": float(t), "found_by": how, "delta": np.asarray(delta, float)}]
+    if 0 < t < k:
+        out.append({"mach": float(mach), "size": float(t), "found_by": f"{how}, pushed to k",
+                    "delta": np.clip(delta * (k / t), -k, k)})
     return out
 
 
@@ -97,7 +106,7 @@ def add_spec_points(prob: TuningProblem, spec: TunedSpec, sets: dict) -> list:
     return added
 
 
-def robust_tune(prob: TuningProblem, spec: TunedSpec, sets: dict, x, search, *, added=()):
+def robust_tune(prob: TuningProblem, spec: TunedSpec, sets: dict, x, search, *, added=(), executor=None):
     """The robust-tuning rounds from the tuned point ``x``: (x, diagnostics).
 
     Parameters
@@ -115,6 +124,8 @@ def robust_tune(prob: TuningProblem, spec: TunedSpec, sets: dict, x, search, *, 
         ``search(prob, x0, budget) -> (x, worst shortfall)``: one local search.
     added : sequence of dict
         The points added before (:func:`add_spec_points`).
+    executor : concurrent.futures.Executor, optional
+        Each round's analysis with its Mach numbers side by side (:func:`worst_points`).
 
     Returns
     -------
@@ -130,7 +141,7 @@ def robust_tune(prob: TuningProblem, spec: TunedSpec, sets: dict, x, search, *, 
     rounds = []
     for it in range(rob["iterations"] + 1):
         K = controller_from_values(spec, prob.values(x))
-        found = worst_points(sets, K, k)
+        found = worst_points(sets, K, k, executor=executor)
         rounds.append({"round": it, "worst_shortfall": float(prob.shortfalls(x).max()),
                        "found": [{"mach": f["mach"], "size": f["size"], "found_by": f["found_by"],
                                   "delta": _named(sets[f["mach"]], f["delta"])} for f in found]})
