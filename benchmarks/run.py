@@ -319,8 +319,9 @@ TARGETS = (
     ("lmi_full", "`lmi_full` synthesis", 3.0, "the LMI data build and Newton steps (the LMI section)"),
     ("tuned", "any tuned design's synthesis from its committed start", 3.0,
      "a robust-tuned design's analysis round on every rebuild, per Mach number: the destabilizing search, the "
-     "interior search's gradient ascent and the mu peak's 8 D-G minimizations. Next: the rounds' Mach numbers "
-     "side by side, and the batched D-G minimizer"),
+     "interior search's gradient ascent and the mu peak's 8 D-G minimizations (a one-design compare runs the "
+     "Mach numbers side by side; in the full compare every worker has a design of its own). Next: the batched "
+     "D-G minimizer"),
     ("suite", "the test suite (`pytest`, after compare as .ci/run runs it)", 120.0,
      "about 490 s of work over the two workers: notebook 08 alone is about 100 s (its robust-tuning rounds, a "
      "rebuild of tuned_robust, a trade-off point), then test_tuned's rounds (27 s). Under 120 s needs half the "
