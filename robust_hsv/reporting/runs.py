@@ -112,6 +112,10 @@ def run_designs(specs, full, fam=None, *, robust: bool = True, figures_dir=None,
     any ``concurrent.futures.Executor`` runs them at once -- a process pool (:func:`robust_hsv.parallel.process_pool`),
     a Dask client's ``get_executor()``. ``fam`` (default ``full``) is what the designs are judged on.
 
+    With one spec and a pool for ``executor``, the job runs here and the pool's workers take the Mach numbers
+    its synthesis and validation can run side by side (:func:`design_job`; the same result: one design uses
+    more than one core).
+
     Parameters
     ----------
     specs : sequence of specs
@@ -122,9 +126,6 @@ def run_designs(specs, full, fam=None, *, robust: bool = True, figures_dir=None,
     cache : RunCache, optional
         Jobs whose inputs match a stored job's come from it (:func:`design_job`); None (the default): every
         job is computed. ``robust-hsv compare`` passes :func:`~robust_hsv.reporting.cache.default_cache`.
-
-    With one spec and a pool for ``executor``, the job runs here and the pool's workers take its validation's
-    structural margins, one Mach number each (the same result: one design uses more than one core).
     """
     ex = check_executor(executor)
     fam = full if fam is None else fam
