@@ -167,7 +167,7 @@ def _followed_fd(cl, delta, near, h=1e-6):
 
 
 @pytest.mark.parametrize("which", ["random, with feedthrough", "structural loop of lqr_m6"])
-def test_eigenvalue_gradients_agree_with_finite_differences(which, fam):
+def test_eigenvalue_gradients_agree_with_finite_differences(which, fam, monkeypatch):
     """ClosedLFT.eig_gradients (every eigenvalue, from the eigendecomposition) and followed_gradients (one
     eigenvalue per row, by inverse iteration: what the searches' ascents use) against central differences, on
     a random loop with Dzw != 0 and repeated blocks, and on a reference design's structural loop."""
@@ -186,14 +186,49 @@ def test_eigenvalue_gradients_agree_with_finite_differences(which, fam):
     j = np.argmax(osc, axis=1)   # the least damped oscillatory mode of each row (simple, away from others)
     rows = np.arange(len(X))
     near = lam[rows, j] + 1e-9
-    lam2, j2, g2 = cl.followed_gradients(X, near)
-    assert np.array_equal(j2, j)
-    assert np.allclose(lam2, lam, rtol=1e-9, atol=1e-9 * np.abs(lam).max())
+    with monkeypatch.context() as m:   # inverse iteration on every row here: no row may fall back
+        m.setattr(type(cl), "eig_gradients", lambda *a, **k: pytest.fail("a row fell back to eig_gradients"))
+        lam2, j2, g2 = cl.followed_gradients(X, near)
+    tol = 1e-9 * np.abs(lam).max()
+    assert np.abs(lam2[rows, j2] - lam[rows, j]).max() <= tol   # the same eigenvalue followed (by value:
+    # the balanced and unbalanced eigenvalue problems need not list them in the same order)
+    assert np.abs(lam2[:, :, None] - lam[:, None, :]).min(axis=2).max() <= tol   # the same spectra
     for r in rows:
         fd = _followed_fd(cl, X[r], lam[r, j[r]])
         scale = np.abs(fd).max()
         assert np.abs(G[r, j[r]] - fd).max() <= 1e-4 * scale, (G[r, j[r]], fd)
         assert np.abs(g2[r] - G[r, j[r]]).max() <= 1e-7 * scale, (g2[r], G[r, j[r]])
+
+
+def test_followed_gradient_of_a_near_repeated_eigenvalue_comes_from_the_eigendecomposition():
+    """Two eigenvalues 1e-10 apart: any mix of their eigenvectors passes a residual test, so inverse iteration
+    cannot tell them apart (a reviewer measured its gradient off by 1.7 there); the row falls back to
+    eig_gradients, and only that row."""
+    from robust_hsv.analysis.closed_lft import ClosedLFT
+
+    g = np.random.default_rng(5)
+    Q = np.linalg.qr(g.normal(size=(6, 6)))[0]
+    A = Q @ np.diag([-1.0, -1.0 + 1e-10, -2.0, -3.0, -4.0, -5.0]) @ Q.T
+    cl = ClosedLFT(A, g.normal(size=(6, 2)), g.normal(size=(2, 6)), np.zeros((2, 2)), (1, 1))
+    X = np.zeros((2, 2))   # the centre twice: the first row follows -4, the second the near pair at -1
+    calls = []
+    real = ClosedLFT.eig_gradients
+
+    def spy(self, deltas):
+        calls.append(np.array(deltas))
+        return real(self, deltas)
+
+    import unittest.mock as um
+
+    with um.patch.object(ClosedLFT, "eig_gradients", spy):
+        lam, j, grad = cl.followed_gradients(X, np.array([-4.0 + 0j, -1.0 + 0j]))
+    assert len(calls) == 1 and np.array_equal(calls[0], X[1:]), calls   # the near pair's row only
+    lam_ref, g_ref = real(cl, X[1:])
+    jr = np.argmin(np.abs(lam_ref[0] + 1.0))
+    assert np.allclose(grad[1], g_ref[0, jr]) and abs(lam[1, j[1]] - lam_ref[0, jr]) < 1e-12
+    # the first row follows -4, far from the others: inverse iteration, against central differences
+    fd = _followed_fd(cl, X[0], -4.0)
+    assert np.abs(grad[0] - fd).max() <= 1e-5 * np.abs(fd).max()
 
 
 # ----------------------------------------------------------------------------- decisive margins (issue 22)

@@ -85,10 +85,12 @@ class ClosedLFT:
         What :meth:`eig_gradients` gives for one eigenvalue per row, at the price of the eigenvalues alone:
         the followed eigenvalue's right and left eigenvectors come from two steps of inverse iteration on
         A(delta) - lambda I (in the coordinates that balance the centre's A), not from a full
-        eigendecomposition and the inverse of its eigenvector matrix. A row whose eigenvector residual is
-        not at rounding level (an eigenvalue too close to another for inverse iteration) falls back to
-        :meth:`eig_gradients`. Returns ``lam`` (N, n), ``j`` (N,) and ``grad`` (N, p), complex; valid where
-        the followed eigenvalue is simple.
+        eigendecomposition and the inverse of its eigenvector matrix. A row falls back to
+        :meth:`eig_gradients` where inverse iteration cannot be trusted: the followed eigenvalue within
+        1e-6 (relative to the matrix's largest entry) of another one, whose eigenvector a mix of the two would
+        pass any residual test; an eigenvector residual above 1e-12 of that scale (measured at most 2e-14 on
+        the structural loops); or a pivot exactly zero. Returns ``lam`` (N, n), ``j`` (N,) and ``grad``
+        (N, p), complex; valid where the followed eigenvalue is simple.
         """
         D = self._Delta(deltas)
         N = len(D)
@@ -97,32 +99,32 @@ class ClosedLFT:
         Lb, Rb = L / s[:, None], R * s[None, :]
         Ab = (self.A / s[:, None]) * s[None, :]
         A = Ab[None] + Lb @ D @ (self.Cz * s[None, :])[None]
-        lam = np.linalg.eigvals(A)
+        lam = np.linalg.eigvals(A).astype(complex)
         rows = np.arange(N)
         j = np.argmin(np.abs(lam - np.asarray(near)[:, None]), axis=1)
         mu = lam[rows, j]
         n = A.shape[-1]
+        scale = np.max(np.abs(A), axis=(1, 2))
+        gap = np.abs(lam - mu[:, None])
+        gap[rows, j] = np.inf
+        ok = np.min(gap, axis=1, initial=np.inf) > 1e-6 * scale
         I = np.eye(n)
         # the shift a hair off the eigenvalue: A - mu I is singular to rounding, and a pivot exactly zero
         # would stop the solve; the other eigenvectors' share shrinks by (that hair / their distance) a step
         M = A - (mu * (1.0 + 1e-11) + 1e-13)[:, None, None] * I[None]
-        v = np.broadcast_to(np.ones(n, dtype=complex), (N, n))
-        w = v
-        ok = np.ones(N, dtype=bool)
         Mh = np.conj(np.swapaxes(M, -1, -2))
-        try:
-            for _ in range(2):
-                v = np.linalg.solve(M, v[..., None])[..., 0]
-                w = np.linalg.solve(Mh, w[..., None])[..., 0]
-                v = v / np.linalg.norm(v, axis=1, keepdims=True)
-                w = w / np.linalg.norm(w, axis=1, keepdims=True)
-        except np.linalg.LinAlgError:   # a pivot exactly zero somewhere in the stack: every row the full way
-            ok[:] = False
+        v = np.ones((N, n), dtype=complex)
+        w = v.copy()
+        for _ in range(2):
+            v, okv = _solve_rows(M, v)
+            w, okw = _solve_rows(Mh, w)
+            ok &= okv & okw
+            v = v / np.linalg.norm(v, axis=1, keepdims=True)
+            w = w / np.linalg.norm(w, axis=1, keepdims=True)
         with np.errstate(invalid="ignore", over="ignore"):
-            scale = np.max(np.abs(A), axis=(1, 2))
             res_r = np.linalg.norm(np.einsum("nij,nj->ni", A, v) - mu[:, None] * v, axis=1)
             res_l = np.linalg.norm(np.einsum("nji,nj->ni", A.conj(), w) - mu.conj()[:, None] * w, axis=1)
-            ok &= (res_r <= 1e-9 * scale) & (res_l <= 1e-9 * scale)
+            ok &= (res_r <= 1e-12 * scale) & (res_l <= 1e-12 * scale)
             wl = np.einsum("ni,nic->nc", w.conj(), np.broadcast_to(Lb, (N,) + Lb.shape[1:]))
             rv = np.einsum("nci,ni->nc", np.broadcast_to(Rb, (N,) + Rb.shape[1:]), v)
             per_channel = wl * rv / np.sum(w.conj() * v, axis=1)[:, None]
@@ -142,6 +144,21 @@ class ClosedLFT:
     def N_at(self, w: float) -> np.ndarray:
         n = self.A.shape[0]
         return self.Cz @ np.linalg.solve(1j * w * np.eye(n) - self.A, self.Bw) + self.Dzw
+
+
+def _solve_rows(M: np.ndarray, b: np.ndarray):
+    """x with M[i] x[i] = b[i] for every row, and which rows were solved: one stacked solve, or row by row where
+    a pivot exactly zero stops it (those rows are left as they were and marked)."""
+    try:
+        return np.linalg.solve(M, b[..., None])[..., 0], np.ones(len(M), dtype=bool)
+    except np.linalg.LinAlgError:
+        x, ok = b.copy(), np.ones(len(M), dtype=bool)
+        for i in range(len(M)):
+            try:
+                x[i] = np.linalg.solve(M[i], b[i])
+            except np.linalg.LinAlgError:
+                ok[i] = False
+        return x, ok
 
 
 def lft_closed_loop(unc, K: ct.StateSpace) -> ClosedLFT:
