@@ -83,8 +83,10 @@ def side_by_side(fn, items, *, executor=None) -> list:
     items = list(items)
     if executor is None or len(items) < 2:
         return [fn(x) for x in items]
-    rest = [check_executor(executor).submit(fn, x) for x in items[1:]]
+    ex = check_executor(executor)
+    rest = []
     try:
+        rest.extend(ex.submit(fn, x) for x in items[1:])
         return [fn(items[0])] + [f.result() for f in rest]
     except BaseException:
         for f in rest:
@@ -118,7 +120,16 @@ def process_pool(max_workers: int | None = None, *, min_workers: int = 2):
     if n < max(1, min_workers):
         return None
     return cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
-                                  initializer=_watch_parent, initargs=(os.getpid(),))
+                                  initializer=_worker_start, initargs=(os.getpid(),))
+
+
+def _worker_start(parent_pid: int):
+    """A pool worker's start: one BLAS thread for good (its work is small dense matrices, and the pool already
+    has a worker per core; whatever the environment it was started from), and the watch on its parent."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+    _watch_parent(parent_pid)
 
 
 def _watch_parent(parent_pid: int, period_s: float = 0.5):

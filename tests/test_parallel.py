@@ -147,9 +147,12 @@ def test_a_validation_with_a_pool_is_the_one_in_process(ref_designs, ref_reports
     reference run's, where each design's Mach numbers ran one after another."""
     from robust_hsv.parallel import process_pool
 
+    import pickle
+
     name = "lmi_all"   # the reference design whose structural margins are quickest
     with process_pool(1, min_workers=1) as pool:
         rep = rh.validate(ref_designs[name], ref_family, executor=pool)
+    rep = pickle.loads(pickle.dumps(rep))   # the run cache stores it: the pool it ran on is not part of it
     ref = ref_reports[name]
     assert sorted(rep.structural) == sorted(ref.structural) == [6.0, 10.0]
     for mach, rm in rep.structural.items():
@@ -166,10 +169,13 @@ def test_side_by_side_keeps_the_order_and_the_first_error():
     executor, one after another; an error in any call propagates."""
     from robust_hsv.parallel import side_by_side
 
-    here = []
+    import threading
+
+    here, where = [], {}
 
     def f(x):
         here.append(x)
+        where[x] = threading.get_ident()
         if x == "bad":
             raise ValueError("bad item")
         return 2 * x
@@ -177,6 +183,7 @@ def test_side_by_side_keeps_the_order_and_the_first_error():
     assert side_by_side(f, [1, 2, 3]) == [2, 4, 6] and here == [1, 2, 3]
     with cf.ThreadPoolExecutor(2) as ex:
         assert side_by_side(f, [5, 6, 7], executor=ex) == [10, 12, 14]
+        assert where[5] == threading.get_ident() and where[6] != threading.get_ident()   # the first here
         with pytest.raises(ValueError, match="bad item"):
             side_by_side(f, [1, "bad"], executor=ex)
         with pytest.raises(ValueError, match="bad item"):
@@ -195,8 +202,10 @@ def test_a_scheduled_tuned_design_tunes_its_mach_numbers_side_by_side():
     spec = rh.load_spec(default_designs_dir() / "tuned_scheduled.toml")
     spec = dataclasses.replace(spec, max_evaluations=30)
     fam = rh.family(sensor_stations=spec.sensor_stations())
+    from robust_hsv.parallel import process_pool
+
     a = design_tuned(fam, spec)
-    with cf.ThreadPoolExecutor(1) as ex:
+    with process_pool(1, min_workers=1) as ex:   # a worker process: the second Mach number's group pickled
         b = design_tuned(fam, spec, executor=ex)
     machs = [k for k in a.diagnostics if k.startswith("mach_")]
     assert len(machs) == 2

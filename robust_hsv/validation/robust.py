@@ -134,6 +134,11 @@ class RobustMetric(Metric):
         # where the Mach numbers' structural margins run, side by side (None: one after another, here)
         self.executor = executor
 
+    def __getstate__(self):
+        # where a run computed is not part of its result: a report holding this metric pickles without it (the
+        # run cache, a user's own pickle; a pool holds locks and does not pickle)
+        return {**self.__dict__, "executor": None}
+
     def design(self, report, members, progress=None) -> RobustResult:
         try:
             return self._design(report, members, progress)

@@ -21,7 +21,7 @@ from robust_hsv.synthesis.tuned.robust import add_spec_points, robust_tune, stru
 from robust_hsv.analysis.loops import closed_loop
 from robust_hsv.analysis.norms import hinf_norm
 from robust_hsv.errors import MissingDependencyError
-from robust_hsv.parallel import one_blas_thread, run_map, side_by_side
+from robust_hsv.parallel import one_blas_thread, side_by_side
 
 
 # ----------------------------------------------------------------------------- the designer
@@ -107,8 +107,9 @@ def _search(prob: TuningProblem, spec: TunedSpec, diag: dict, executor=None):
         starts = [np.clip(r.x, 0, 1)]
     # each search on its own (shallow) copy: its cache and counter are its own, the arrays are shared read-only
     # -- threads may run them at once; processes get copies anyway
-    out = run_map(_local_search, [(copy.copy(prob), x0, spec.optimizer, spec.max_evaluations, f"start {k}")
-                                  for k, x0 in enumerate(starts)], executor=executor)
+    # the first start here, the others through the executor (one start alone: here, not sent to a worker)
+    out = side_by_side(_local_search, [(copy.copy(prob), x0, spec.optimizer, spec.max_evaluations, f"start {k}")
+                                       for k, x0 in enumerate(starts)], executor=executor)
     prob.evaluations += sum(r[3] for r in out)
     runs = sorted(((f, x, lab) for f, x, lab, _ in out), key=lambda r: r[0])
     diag["starts"] = [{"start": s, "worst_shortfall": f} for f, _, s in runs]
