@@ -346,10 +346,13 @@ def targets(suite: bool, cache_dir):
                       "; ".join(f"{n} {v['wall_s']:.1f} s (" + ", ".join(f"{k} {t:.1f}" for k, t in
                                                                         v["stages_s"].items()) + ")"
                                 for n, v in single.items()))}
-    val = {d: _stages_of(cold, d).get("validation", 0.0) for d in per if d}
+    # the single-design compares' own validation stage (a design alone, its Mach numbers side by side), not
+    # the full compare's, where each worker shares the cores with another design
+    val = {n: v["stages_s"].get("validation", float("nan")) for n, v in single.items()}
     worst_v = max(val, key=val.get)
-    got["single_validation"] = (val[worst_v], f"slowest {worst_v}; fastest {min(val, key=val.get)} "
-                                              f"{min(val.values()):.1f} s")
+    got["single_validation"] = (val[worst_v], "; ".join(f"{n} {v:.1f} s" for n, v in val.items())
+                                + "; in the full compare, each beside another design: " + ", ".join(
+                                    f"{n} {_stages_of(cold, n).get('validation', float('nan')):.1f} s" for n in val))
     got["compare"] = (cold["wall_s"], "stages summed over designs: " + ", ".join(
         f"{k} {v:.0f} s" for k, v in cold["stages_s"].items()) + f"; baseline, every design from the run cache: "
         f"{OUT['compare']['warm']['wall_s']:.1f} s")
