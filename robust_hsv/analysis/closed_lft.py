@@ -101,7 +101,7 @@ class ClosedLFT:
         A = Ab[None] + Lb @ D @ (self.Cz * s[None, :])[None]
         lam = np.linalg.eigvals(A).astype(complex)
         rows = np.arange(N)
-        j = np.argmin(np.abs(lam - np.asarray(near)[:, None]), axis=1)
+        j = nearest(lam, np.asarray(near))
         mu = lam[rows, j]
         n = A.shape[-1]
         scale = np.max(np.abs(A), axis=(1, 2))
@@ -134,7 +134,7 @@ class ClosedLFT:
         bad = np.flatnonzero(~ok)
         if bad.size:
             lam_b, g_b = self.eig_gradients(np.atleast_2d(deltas)[bad])
-            jb = np.argmin(np.abs(lam_b - np.asarray(near)[bad][:, None]), axis=1)
+            jb = nearest(lam_b, np.asarray(near)[bad])
             lam[bad], j[bad], grad[bad] = lam_b, jb, g_b[np.arange(bad.size), jb]
         return lam, j, grad
 
@@ -144,6 +144,11 @@ class ClosedLFT:
     def N_at(self, w: float) -> np.ndarray:
         n = self.A.shape[0]
         return self.Cz @ np.linalg.solve(1j * w * np.eye(n) - self.A, self.Bw) + self.Dzw
+
+
+def nearest(lam: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """Per row of ``lam`` (N, n), the index of the eigenvalue nearest ``near`` (N,): the mode followed."""
+    return np.argmin(np.abs(lam - near[:, None]), axis=1)
 
 
 def _solve_rows(M: np.ndarray, b: np.ndarray):

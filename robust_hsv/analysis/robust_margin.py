@@ -23,7 +23,7 @@ import numpy as np
 import scipy.linalg
 
 from robust_hsv.analysis.branch_bound import prove_box
-from robust_hsv.analysis.closed_lft import ClosedLFT, lft_closed_loop
+from robust_hsv.analysis.closed_lft import ClosedLFT, lft_closed_loop, nearest
 from robust_hsv.analysis.mu import mu_lower_margin
 from robust_hsv.parallel import one_blas_thread
 
@@ -66,11 +66,6 @@ def _ray_search(cl: ClosedLFT, dirs: np.ndarray, k_max: float, tol: float):
         if hi < best_t:
             best_t, best_d = hi, hi * v
     return best_t, best_d
-
-
-def _track(lam: np.ndarray, near: np.ndarray) -> np.ndarray:
-    """Per row, the index of the eigenvalue nearest ``near`` (the mode followed)."""
-    return np.argmin(np.abs(lam - near[:, None]), axis=1)
 
 
 def _worst_vertices(cl: ClosedLFT, t: float, modes: np.ndarray, start: np.ndarray, iters: int = 6,
@@ -139,10 +134,10 @@ def _coordinate_ascent(cl: ClosedLFT, delta: np.ndarray, t: float, near: complex
             trial = np.repeat(delta[None], points + 1, axis=0)
             trial[:points, i] = grid
             lam = np.linalg.eigvals(cl.A_at(trial))
-            re = lam[np.arange(len(trial)), _track(lam, np.full(len(trial), near))].real
+            re = lam[np.arange(len(trial)), nearest(lam, np.full(len(trial), near))].real
             k = int(np.argmax(re))
             delta = trial[k]
-            near = lam[k, _track(lam[k:k + 1], np.array([near]))[0]]
+            near = lam[k, nearest(lam[k:k + 1], np.array([near]))[0]]
     return delta, float(np.max(np.linalg.eigvals(cl.A_at(delta[None]))[0].real))
 
 
@@ -159,7 +154,7 @@ def _ascend(cl: ClosedLFT, X: np.ndarray, t: float, near: np.ndarray, iters: int
         s = step * t * (1.0 - 0.9 * it / iters)
         X = np.clip(X + s * g / (np.max(np.abs(g), axis=1, keepdims=True) + 1e-300), -t, t)
     lam = np.linalg.eigvals(cl.A_at(X))
-    return X, lam[rows, _track(lam, near)]
+    return X, lam[rows, nearest(lam, near)]
 
 
 def interior_search(cl: ClosedLFT, lo: float, hi: float, w_peak, *, starts: int = 48, levels: int = 6,
@@ -183,7 +178,7 @@ def interior_search(cl: ClosedLFT, lo: float, hi: float, w_peak, *, starts: int 
     U = np.vstack([g.uniform(-1.0, 1.0, (starts - starts // 4, p)), np.sign(g.uniform(-1.0, 1.0, (starts // 4, p)))])
     lam0 = np.linalg.eigvals(cl.A_at(U * lo))
     ws = np.atleast_1d(np.asarray(w_peak, dtype=float))
-    peak = lam0[np.arange(len(U)), _track(lam0, 1j * ws[(np.arange(len(U)) // 2) % ws.size])]
+    peak = lam0[np.arange(len(U)), nearest(lam0, 1j * ws[(np.arange(len(U)) // 2) % ws.size])]
     osc = np.where(np.abs(lam0.imag) > 1e-3 * np.abs(lam0), lam0.real, -np.inf)
     least = lam0[np.arange(len(U)), np.argmax(osc, axis=1)]
     near = np.where(np.arange(len(U)) % 2 == 0, peak, least)

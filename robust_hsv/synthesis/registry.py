@@ -14,9 +14,8 @@ with a ``sensor_stations()`` method (default: none).
 
 from __future__ import annotations
 
-import inspect
-
 import dataclasses
+import inspect
 import re
 from dataclasses import dataclass
 from types import MappingProxyType
