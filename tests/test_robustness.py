@@ -333,8 +333,19 @@ def test_one_parameter_margin_is_exact_against_a_dense_scan(fam):
         ds = np.linspace(-2 * k, 2 * k, 20001)
         ab = cl.abscissa(ds[:, None])
         first = np.min(np.abs(ds[ab >= 0]))
-        step = ds[1] - ds[0]
-        assert k * (1 - 1e-12) <= first <= k + step   # the scan can land on the crossing itself
+        # the scan's own first point past the crossing (linspace rounds its points: k + step is not one of them);
+        # a scan point within 1e-9 of k may fall either way (the abscissa's slope there is about 0.3, its rounding
+        # near the axis about 1e-10)
+        side = np.sign(ds[(ab >= 0) & (np.abs(ds) == first)][0])   # the side that crosses first
+        beyond = np.min(side * ds[side * ds > k * (1 + 1e-9)])
+        assert k * (1 - 1e-9) <= first <= beyond
+        # and k is the crossing itself: bisected from the definition (the sign of the abscissa) on the scan's
+        # bracket, they agree to 1e-10 (the unrefined pencil candidate was off by 3e-6 on tuned_robust, Mach 10)
+        lo_, hi_ = first - (ds[1] - ds[0]), first
+        for _ in range(60):
+            mid = 0.5 * (lo_ + hi_)
+            lo_, hi_ = (lo_, mid) if cl.abscissa(np.array([[side * mid]]))[0] >= 0 else (mid, hi_)
+        assert k == pytest.approx(hi_, rel=1e-10)
         r = robust_margin(unc, d.controller_for(mach))
         assert r.lower == pytest.approx(k, rel=1e-8) and r.lower < first
         assert r.lower <= r.upper <= k * (1 + 1e-3) and r.notes["method"].startswith("one")

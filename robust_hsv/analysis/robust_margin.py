@@ -21,13 +21,15 @@ from itertools import product
 import control as ct
 import numpy as np
 import scipy.linalg
+import scipy.optimize
 
 from robust_hsv.analysis.branch_bound import prove_box
 from robust_hsv.analysis.closed_lft import ClosedLFT, lft_closed_loop, nearest
 from robust_hsv.analysis.mu import mu_lower_margin
 from robust_hsv.parallel import one_blas_thread
 
-__all__ = ["RobustMargin", "robust_margin", "destabilizing_delta", "interior_search", "one_parameter_margin", "DECIDED_RATIO"]
+__all__ = ["RobustMargin", "robust_margin", "destabilizing_delta", "interior_search", "one_parameter_margin", "DECIDED_RATIO",
+           "EXACT_RTOL"]
 
 
 def _directions(p: int, n_random: int, rng) -> np.ndarray:
@@ -284,6 +286,11 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8
 #: an interval [lower, upper] with upper / lower at most this is decided: tight within 5 %
 DECIDED_RATIO = 1.05
 
+#: a one-parameter loop's exact margin and the destabilizing search's verified point agree when the point is
+#: at least (1 - EXACT_RTOL) of it: the search bisects to 1e-4 and the abscissa it tests is only as exact as
+#: the eigenvalues' rounding near the axis
+EXACT_RTOL = 1e-6
+
 
 @dataclass(frozen=True)
 class RobustMargin:
@@ -372,9 +379,12 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
     upper, delta, how = destabilizing_delta(cl, k_max=k_search, n_random=n_random, rng=rng)
     if len(cl.reps) == 1 and not np.any(cl.Dzw) and upper > 0:
         exact, _ = one_parameter_margin(cl)
-        if exact <= upper:   # else a crossing was missed (never seen): the mu bound below answers instead
-            # the candidate is the crossing itself, to rounding: stable strictly below it
-            return RobustMargin(float(exact) * (1 - 1e-9), float(upper), delta, tuple(p.name for p in unc.params), float("nan"),
+        # the search's point is verified unstable and the exact crossing is refined to 1e-13: they agree within
+        # EXACT_RTOL or a crossing was missed (never seen), and then the mu bound below answers instead
+        if exact <= upper * (1.0 + EXACT_RTOL):
+            # the crossing itself, to rounding: stable strictly below it (and below the verified point)
+            return RobustMargin(min(float(exact), float(upper)) * (1 - 1e-9), float(upper), delta,
+                                tuple(p.name for p in unc.params), float("nan"),
                                 {"method": "one parameter, exact", "k_search": k_search}, how, True)
     floor = 1.0 / upper if np.isfinite(upper) and upper > 0 else 0.0
     mb = mu_lower_margin(cl, complex_eps=complex_eps, extra_freqs=extra_freqs, floor=floor, max_calls=max_mu_calls,
@@ -462,4 +472,29 @@ def one_parameter_margin(cl: ClosedLFT, *, real_rtol: float = 1e-2):
         if _is_crossing(cl, float(d)):
             cands.append(float(d))
     cands = np.array(sorted(cands, key=abs))
-    return (float(np.abs(cands[0])) if cands.size else float("inf")), cands
+    if not cands.size:
+        return float("inf"), cands
+    # the candidates are exact only to about sqrt(eps) (a crossing pair is a double eigenvalue of V^T K0^-1 U,
+    # which rounding splits): the nearest one on each side is refined on the spectral abscissa itself, which
+    # is negative from delta = 0 up to the crossing
+    refined = [_refine_crossing(cl, float(d)) for d in
+               [next((c for c in cands if c > 0), None), next((c for c in cands if c < 0), None)] if d is not None]
+    return float(min(abs(r) for r in refined)), cands
+
+
+def _refine_crossing(cl: ClosedLFT, d: float, rtol: float = 1e-13) -> float:
+    """The first zero of the spectral abscissa along sign(d) near the candidate ``d``, to ``rtol`` (relative).
+
+    Brackets it by widening d (1 -+ h) from h = 1e-5 until the abscissa is negative below and non-negative
+    above (the loop is stable from delta = 0 up to the crossing), then brentq. Where no bracket is found by
+    h = 1e-2, the candidate itself is returned."""
+    def ab(x):
+        return float(cl.abscissa(np.array([[x]]))[0])
+
+    h = 1e-5
+    while h <= 1e-2:
+        lo, hi = d * (1.0 - h), d * (1.0 + h)
+        if ab(lo) < 0 <= ab(hi):
+            return float(scipy.optimize.brentq(ab, lo, hi, xtol=rtol * abs(d), rtol=4 * np.finfo(float).eps))
+        h *= 10.0
+    return d
