@@ -324,3 +324,19 @@ def test_an_undecided_structural_finding_names_the_command_that_decides_it():
     assert cmd in _interval_text(undecided, 10.0, 1.2, design="my_design")
     assert cmd in _interval_text(tight, 10.0, 1.2, design="my_design")
     assert "prove" not in _interval_text(bad, 10.0, 1.2, design="my_design")
+
+
+def test_a_destabilizing_corner_ranks_no_parameter_above_another():
+    """At a corner of the box every |delta_i| ties, so the finding names no 'largest' parameter (the old text
+    read 'largest: stiffness_eta7' for every corner, the last name winning the tie); at an edge it names the
+    parameters there, with their signed values, and counts the rest."""
+    from robust_hsv.validation.robust import perturbation_text
+
+    names = ("alpha0", "stiffness_eta1", "damping_eta1", "stiffness_eta7")
+    corner = perturbation_text(np.array([1.26, -1.26, 1.26, -1.26]), names)
+    assert "corner" in corner and "4 parameters" in corner and "stiffness_eta7" not in corner
+    edge = perturbation_text(np.array([0.3, -1.5, 1.5 * (1 - 1e-12), 0.0]), names)
+    assert "stiffness_eta1 = -1.5" in edge and "damping_eta1 = +1.5" in edge and "2 inside" in edge
+    assert "alpha0" not in edge
+    many = perturbation_text(np.array([1.0, -1.0, 1.0, -1.0, 0.5]), names + ("damping_eta7",))
+    assert "4 of 5 parameters" in many and "1 inside" in many and "stiffness_eta7" not in many

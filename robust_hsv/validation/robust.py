@@ -34,7 +34,7 @@ from robust_hsv.model.modes import classify_poles
 from robust_hsv.parallel import side_by_side
 from robust_hsv.uncertainty import alpha0_set, structural_set
 
-__all__ = ["RobustResult", "RobustMetric", "structural_loop_set"]
+__all__ = ["RobustResult", "RobustMetric", "perturbation_text", "structural_loop_set"]
 
 
 def structural_loop_set(members, mach: float, K, requirements, *, data=None):
@@ -72,15 +72,32 @@ def _limiting_mode(rm, unc, K, elastic_w) -> RootLabel:
         n = unc.M.nstates
         table = classify_poles(A, reference=unc.M.A[:n, :n])
         p = max(table.poles, key=lambda q: q.s.real)
-        big = max(zip(np.abs(rm.delta), rm.params))[1]
         # its real part there is the bisection's tolerance, not a number to read: the frequency is
         w = abs(p.s.imag)
         return RootLabel(p.label, (f"crossing at {w:.3g} rad/s ({w / (2 * np.pi):.3g} Hz) at the destabilizing "
-                                   f"delta; largest: {big}",))
+                                   f"delta, {perturbation_text(rm.delta, rm.params)}",))
     if np.isfinite(rm.peak_freq_rad_s):
         near = _nearest_mode(rm.peak_freq_rad_s, elastic_w)
         return RootLabel(near.label, near.details + (f"mu peak at {rm.peak_freq_rad_s:.3g} rad/s",))
     return RootLabel("none found")
+
+
+def perturbation_text(delta, params, rtol: float = 1e-9) -> str:
+    """Where a destabilizing delta sits in its box, without ranking parameters that tie.
+
+    At a corner every |delta_i| is the box's size, so no parameter is "the largest": the text says how many
+    parameters are at the box's edge (within ``rtol`` of max |delta_i|), names them with their signed values
+    when they are few (at most three), and says how many lie inside. The point itself is ``RobustMargin.delta``.
+    """
+    delta = np.asarray(delta, dtype=float)
+    size = float(np.max(np.abs(delta)))
+    edge = np.flatnonzero(np.abs(delta) >= size * (1.0 - rtol))
+    inside = len(delta) - edge.size
+    if edge.size == len(delta):
+        return f"a corner of the box: every one of the {len(delta)} parameters at |delta| = {size:.3g}"
+    named = (", ".join(f"{params[i]} = {delta[i]:+.3g}" for i in edge) if edge.size <= 3
+             else f"{edge.size} of {len(delta)} parameters")
+    return f"at the box's edge |delta| = {size:.3g}: {named}; {inside} inside"
 
 
 def _interval_text(rm, mach, k, limiting=None, design=None) -> str:
