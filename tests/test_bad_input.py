@@ -9,6 +9,7 @@ import pytest
 
 import robust_hsv as rh
 from robust_hsv.errors import PlantDataError, ScheduleError
+from robust_hsv.synthesis.common import SynthesisInputError
 
 
 def _edit(path, old, new, count=1):
@@ -351,6 +352,33 @@ def test_flags_where_numbers_belong():
         rh.plant(6, sensor_stations=[True])
 
 
+def test_flags_where_weights_belong():
+    """A TOML `true` is not a weight: float(True) would have taken it as 1.0."""
+    from robust_hsv.synthesis.lqr import LQRSpec, design_lqr
+
+    m = rh.family(machs=[6], alpha0s=[2]).at(6, 2)
+    with pytest.raises(SynthesisInputError, match=r"Q and R must be numbers, got \{'theta': True\}"):
+        design_lqr([m], LQRSpec(name="flag", Q={"theta": True}))
+    with pytest.raises(SynthesisInputError, match="must be numbers"):
+        design_lqr([m], LQRSpec(name="text", Q={"theta": "100"}))
+
+
+def test_the_central_path_solver_keeps_its_time_limit():
+    """time_limit_s reaches the LMI designer's own central-path solver too (it went on to 'optimal' after
+    0.49 s with a limit of 0.001 s): the design fails, saying the limit, and is never stored."""
+    from robust_hsv.reporting.cache import storable
+    from robust_hsv.synthesis.lmi import LMISpec, design_lmi
+
+    m = rh.family(machs=[6], alpha0s=[2]).at(6, 2)
+    spec = LMISpec(name="quick", objective="guaranteed_cost", Q={"theta": 100.0, "thetadot": 1.0}, R=1.0,
+                   time_limit_s=1e-4)
+    d = design_lmi([m], spec)
+    assert d.status.value == "failed" and "time limit (time_limit_s = 0.0001 s)" in d.message
+    assert d.diagnostics["solver_status"] == "time_limit" and not storable(d)
+    assert design_lmi([m], LMISpec(name="ample", objective="guaranteed_cost", Q={"theta": 100.0, "thetadot": 1.0},
+                                   R=1.0, time_limit_s=600.0)).ok
+
+
 def test_close_stations_get_names_of_their_own():
     """735 and 735.0004 in used to share theta_x735 (21 outputs, 18 names); now every station is named exactly."""
     sys = rh.plant(6, sensor_stations=[735, 735.0004])
@@ -599,9 +627,9 @@ def test_an_edited_controller_is_refused_naming_what_changed(tmp_path):
     p.write_text(json.dumps(obj))
     with pytest.raises(DesignFileError, match=r"controller was edited .*\(controller\.D no longer match"):
         rh.load_design(p)
-    del obj["controller_digest"]
+    del obj["digest"]
     p.write_text(json.dumps(obj))
-    with pytest.raises(DesignFileError, match="no 'controller_digest'"):
+    with pytest.raises(DesignFileError, match="no 'digest'"):
         rh.load_design(p)
 
 
@@ -735,3 +763,47 @@ def test_findings_and_summaries_refuse_what_they_cannot_read():
     twin = SimpleNamespace(design=SimpleNamespace(name="d"), findings=lambda: [])
     with pytest.raises(ValueError, match=r"design name\(s\) \['d'\] given more than once"):
         findings_csv([twin, twin])
+
+
+@pytest.mark.parametrize("edit, field", [
+    (lambda o: o["spec"].update(R=123.0), "spec"),
+    (lambda o: o["model"].update(members=o["model"]["members"] + [[10.0, 2.0]]), "model"),
+    (lambda o: o["diagnostics"].update(riccati_residual=0.0), "diagnostics"),
+    (lambda o: o.update(status="inaccurate"), "status"),
+])
+def test_a_design_file_whose_record_was_edited_is_refused(tmp_path, edit, field):
+    """The digest covers everything the status vouches for: an edited spec, member list, diagnostic or status
+    loaded as optimal when the digest covered the controller alone."""
+    import json
+
+    from robust_hsv.synthesis.design import DesignFileError
+    from robust_hsv.synthesis.specs import load_spec, synthesize
+
+    from conftest import DESIGNS
+
+    p = rh.save_design(synthesize(load_spec(DESIGNS / "lqr_m6.toml"), rh.family(machs=[6])), tmp_path / "d.json")
+    obj = json.loads(p.read_text())
+    edit(obj)
+    p.write_text(json.dumps(obj))
+    with pytest.raises(DesignFileError, match=rf"d.json: its record was edited .*\({field} no longer match"):
+        rh.load_design(p)
+
+
+def test_a_static_controller_that_gained_states_names_the_file(tmp_path):
+    """A static controller's empty A edited to name a state: refused naming the file and the field (numpy's
+    'cannot reshape array of size 0' before)."""
+    import json
+
+    from robust_hsv.synthesis.design import DesignFileError, _digests
+    from robust_hsv.synthesis.specs import load_spec, synthesize
+
+    from conftest import DESIGNS
+
+    p = rh.save_design(synthesize(load_spec(DESIGNS / "lqr_m6.toml"), rh.family(machs=[6])), tmp_path / "d.json")
+    obj = json.loads(p.read_text())
+    assert obj["controller"]["states"] == []
+    obj["controller"]["states"] = ["x1"]
+    obj["digest"] = _digests(obj)
+    p.write_text(json.dumps(obj))
+    with pytest.raises(DesignFileError, match=r"d.json: controller.A must be a finite 1x1 matrix, got shape \(0,\)"):
+        rh.load_design(p)

@@ -96,9 +96,9 @@ def test_an_edited_design_file_is_refused(ref_designs, tmp_path, which, edit, ne
     if _digests(o) != before:
         p.write_text(json.dumps(o))
         # the digest, unless the edit is caught first by a check of the controller's form (a repeated input)
-        with pytest.raises(DesignFileError, match=f"the controller was edited after the design was made|{needle}"):
+        with pytest.raises(DesignFileError, match=f"edited after the design was made|{needle}"):
             load_design(p)
-        o["controller_digest"] = _digests(o)   # a forger who also rewrites the digest
+        o["digest"] = _digests(o)   # a forger who also rewrites the digest
     p.write_text(json.dumps(o))
     with pytest.raises(DesignFileError, match=needle) as e:
         load_design(p)

@@ -26,6 +26,7 @@ order.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +38,15 @@ __all__ = ["AffineLMI", "affine_lmis", "BarrierResult", "central_point", "strict
 
 class BarrierError(ArithmeticError):
     """Newton's method could not proceed (no descent direction, no feasible step)."""
+
+
+class TimeLimitReached(BarrierError):
+    """The solve passed its deadline (``time_limit_s``): no result, said as a limit, not as a failure."""
+
+
+def _check_deadline(deadline) -> None:
+    if deadline is not None and time.perf_counter() > deadline:
+        raise TimeLimitReached("the time limit was reached before the central point")
 
 
 class NoInterior(BarrierError):
@@ -121,8 +131,9 @@ def _newton_direction(H, g):
         return -(V[:, keep] @ ((V[:, keep].T @ gs) / w[keep])) / dd
 
 
-def _center(objective, lmis, x, scale, tol, max_steps, steps_done=0, stop=None):
-    """argmin objective(x)/scale + phi(x) by damped Newton from a strictly feasible x."""
+def _center(objective, lmis, x, scale, tol, max_steps, steps_done=0, stop=None, deadline=None):
+    """argmin objective(x)/scale + phi(x) by damped Newton from a strictly feasible x (checking ``deadline``, a
+    time.perf_counter() value, before every step)."""
     def F(z, hess=True):
         phi, gp, Hp = _barrier(lmis, z, hess)
         if not np.isfinite(phi):
@@ -140,6 +151,7 @@ def _center(objective, lmis, x, scale, tol, max_steps, steps_done=0, stop=None):
     steps = steps_done
     dec = prev = np.inf
     while steps < max_steps:
+        _check_deadline(deadline)
         dx = _newton_direction(H, g)
         slope = float(g @ dx)
         dec = -slope / 2.0
@@ -169,7 +181,7 @@ def _center(objective, lmis, x, scale, tol, max_steps, steps_done=0, stop=None):
     return BarrierResult(x, steps, dec)
 
 
-def central_point(frame, x0, gap, *, tol=1e-10, max_steps=400) -> BarrierResult:
+def central_point(frame, x0, gap, *, tol=1e-10, max_steps=400, deadline=None) -> BarrierResult:
     """x(mu) = argmin f0(x) + mu * phi(x) with mu * nu = gap * f0(x(mu)), for a convex f0 > 0.
 
     ``frame(x) -> (objective, lmis, xt, back)`` states the problem in
@@ -199,7 +211,7 @@ def central_point(frame, x0, gap, *, tol=1e-10, max_steps=400) -> BarrierResult:
 
     def stage(here, x, mu, tol):   # a stage works in the frame of its start (the first one's is built above)
         objective, lmis, xt, back = here or frame(x)
-        r = _center(objective, lmis, xt, mu, tol, max_steps, steps)
+        r = _center(objective, lmis, xt, mu, tol, max_steps, steps, deadline=deadline)
         return back(r.x), r, objective(r.x, False)[0]
 
     while mu > 8.0 * gap * f / nu:   # down the path, to near the fixed point
@@ -217,7 +229,7 @@ def central_point(frame, x0, gap, *, tol=1e-10, max_steps=400) -> BarrierResult:
     raise BarrierError("the barrier weight did not settle (mu = gap f0 / nu)")
 
 
-def strictly_feasible_point(lmis, x0, *, shifted, max_steps=400):
+def strictly_feasible_point(lmis, x0, *, shifted, max_steps=400, deadline=None):
     """A point strictly inside every LMI; :class:`NoInterior` where there is none.
 
     Phase one: minimize s with ``S_L(x) + s I > 0`` for the LMIs named in
@@ -252,7 +264,10 @@ def strictly_feasible_point(lmis, x0, *, shifted, max_steps=400):
     start = z[-1]
     while steps < max_steps:
         try:
-            r = _center(lin, aug, z, 1.0 / t, 1e-6, max_steps, steps, stop=lambda zz: zz[-1] < 0)
+            r = _center(lin, aug, z, 1.0 / t, 1e-6, max_steps, steps, stop=lambda zz: zz[-1] < 0,
+                        deadline=deadline)
+        except TimeLimitReached:
+            raise
         except BarrierError as exc:
             if not 0 <= z[-1] < 1e-6 * start:   # not the boundary-only case: a numerical failure, said as one
                 raise

@@ -118,6 +118,10 @@ def state_weights(Q: dict, R, dm, *, what: str = "Q") -> tuple:
         how = f" (h={dm.h!r}, elastic_modes={list(dm.elastic_modes)})" if hasattr(dm, "h") else ""
         raise SynthesisInputError(
             f"{what} names state(s) {unknown} that the design model does not have; its states are {list(states)}{how}")
+    not_numbers = {k: v for k, v in Q.items() if not _is_real(v)}
+    if not_numbers or not _is_real(R):
+        # a TOML `true` would pass float() as 1.0: a weight is a number, never a flag or a string
+        raise SynthesisInputError(f"{what} and R must be numbers, got {dict(not_numbers) or dict(Q)} and {R!r}")
     try:
         q = np.array([float(Q.get(n, 0.0)) for n in states])
         r = float(R)
@@ -153,6 +157,11 @@ def riccati_residual(A, G, Q, X) -> float:
 
 
 # ----------------------------------------------------------------------------- what every spec and designer shares
+
+def _is_real(v) -> bool:
+    """An int or float (numpy's too), not a bool: finite or not, the callers check that themselves."""
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
 
 def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)

@@ -31,7 +31,7 @@ import hashlib
 
 __all__ = ["Status", "Design", "DesignModelInfo", "DesignFileError", "save_design", "load_design", "SCHEMA_VERSION"]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2   # 2: the digest covers the whole record, not the controller alone
 
 
 class DesignFileError(WorkbenchError, ValueError):
@@ -240,8 +240,14 @@ def _controller_dict(K) -> dict:
             "states": list(K.state_labels), "inputs": list(K.input_labels), "outputs": list(K.output_labels)}
 
 
+#: the record's fields the status and diagnostics vouch for, besides the controllers: what was designed, how,
+#: on which data and members, and what came of it
+_VOUCHED = ("name", "method", "status", "plant_data_identity", "model", "spec", "diagnostics", "message")
+
+
 def _digests(obj: dict) -> dict:
-    """SHA-256 of each controller field as written in the file (plain JSON), the schedule's included.
+    """SHA-256 of each field as written in the file (plain JSON): every controller field (the schedule's
+    included) and the record's own (:data:`_VOUCHED`).
 
     What the file's status and diagnostics vouch for; a field edited afterwards no longer matches.
     """
@@ -249,7 +255,7 @@ def _digests(obj: dict) -> dict:
         return hashlib.sha256(json.dumps(v, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
     ctrls = [("controller", obj.get("controller"))]
-    parts = {}
+    parts = {k: h(obj.get(k)) for k in _VOUCHED}
     for i, e in enumerate(obj.get("schedule") or []):
         if isinstance(e, dict):
             ctrls.append((f"schedule[{i}].controller", e.get("controller")))
@@ -277,7 +283,7 @@ def design_to_dict(d: Design) -> dict:
     if d.schedule:
         out["schedule"] = [{"mach": m, "controller": _controller_dict(K)} for m, K in d.schedule]
     if ctrl is not None:
-        out["controller_digest"] = _digests(out)   # out is plain JSON data already
+        out["digest"] = _digests(out)   # out is plain JSON data already
     return out
 
 
@@ -292,7 +298,7 @@ def _matrix(obj, key, shape, path, where="controller"):
         M = np.array(obj[key], dtype=float)
     except (KeyError, TypeError, ValueError):
         raise DesignFileError(f"{path}: {where}.{key} is missing or not a matrix of numbers") from None
-    if M.size == 0:
+    if M.size == 0 and 0 in shape:   # a static controller's empty A, B, C: [] for any zero-sized shape
         M = M.reshape(shape)
     if M.shape != shape or not np.all(np.isfinite(M)):
         raise DesignFileError(f"{path}: {where}.{key} must be a finite {shape[0]}x{shape[1]} matrix, got shape {M.shape}")
@@ -372,16 +378,18 @@ def load_design(path, *, data=None, check_identity: bool = True) -> Design:
         schedule = tuple((float(e["mach"]), _controller_from(e.get("controller"), path, f"schedule[{i}].controller"))
                          for i, e in enumerate(sch))
     if ctrl is not None:   # the controller must be the one the status and diagnostics vouch for
-        saved = obj.get("controller_digest")
+        saved = obj.get("digest")
         if not isinstance(saved, dict):
-            raise DesignFileError(f"{path}: no 'controller_digest': nothing says that the controller is the one its "
-                                  f"status ({obj['status']}) and diagnostics were computed for; re-run the design")
+            raise DesignFileError(f"{path}: no 'digest': nothing says that the controller and its record are the ones "
+                                  f"its status ({obj['status']}) and diagnostics were computed for; re-run the design")
         now = _digests(obj)
         changed = sorted(k for k in set(saved) | set(now) if saved.get(k) != now.get(k))
         if changed:
-            raise DesignFileError(f"{path}: the controller was edited after the design was made ({', '.join(changed)} "
-                                  f"no longer match the file's controller_digest); its status and diagnostics do not "
-                                  f"vouch for it: re-run the design")
+            what = ("the controller was" if any(k.startswith(("controller", "schedule")) for k in changed)
+                    else "its record was")
+            raise DesignFileError(f"{path}: {what} edited after the design was made ({', '.join(changed)} no longer "
+                                  f"match the file's digest); its status and diagnostics do not vouch for what it "
+                                  f"holds now: re-run the design")
     m = obj["model"]
     try:
         model = DesignModelInfo(

@@ -40,7 +40,9 @@ from robust_hsv.parallel import one_blas_thread
 from robust_hsv.synthesis.registry import register_method
 from robust_hsv.scaling import balancing_scaling, identity_scaling
 from robust_hsv.uncertainty.polytope import Polytope
-from robust_hsv.synthesis._barrier import BarrierError, NoInterior, affine_lmis, central_point, strictly_feasible_point
+from robust_hsv.synthesis._barrier import (
+    BarrierError, NoInterior, TimeLimitReached, affine_lmis, central_point, strictly_feasible_point,
+)
 from robust_hsv.synthesis._cvxpy import solve
 from robust_hsv.synthesis.common import (
     SynthesisInputError, check_common_fields, design_result, is_positive_number, model_info, pick_members,
@@ -449,8 +451,15 @@ def _central_cost(spec, Asc, Bsc, channel, cost, diag, result):
         # one BLAS thread: design_lmi, the only caller, runs within one_blas_thread (see _barrier)
         _, lmis, x0, _ = frame(np.concatenate([np.eye(n)[np.triu_indices(n)] * min(1.0, bound / 2), np.zeros(n)]))
         shifted = {L.name for L in lmis if not L.name.startswith("X ")}
-        start = strictly_feasible_point(lmis, x0, shifted=shifted, max_steps=steps)
-        r = central_point(frame, start, float(spec.cost_gap), max_steps=steps, tol=float(opts.get("tol", 1e-10)))
+        deadline = t1 + float(spec.time_limit_s)   # the spec's time limit, as the cvxpy solvers get it
+        start = strictly_feasible_point(lmis, x0, shifted=shifted, max_steps=steps, deadline=deadline)
+        r = central_point(frame, start, float(spec.cost_gap), max_steps=steps, tol=float(opts.get("tol", 1e-10)),
+                          deadline=deadline)
+    except TimeLimitReached:
+        took = time.perf_counter() - t1
+        diag.update(solver="central_path", solver_status="time_limit", solver_time_s=took)
+        return result(Status.FAILED, msg=f"the central-path solve reached its time limit (time_limit_s = "
+                                         f"{float(spec.time_limit_s):g} s) after {took:.2f} s: give it more time")
     except NoInterior as exc:
         diag.update(solver="central_path", solver_status="infeasible", solver_time_s=time.perf_counter() - t1)
         return result(Status.INFEASIBLE, msg=f"infeasible: no point lies strictly inside every LMI with X < "
