@@ -267,7 +267,7 @@ def _cmd_prove(args) -> int:
     """Exit 0 when the box is proven, 1 when it is not (destabilized, or undecided within the budget)."""
     import numpy as np
 
-    from robust_hsv.analysis.branch_bound import BoxProof, prove_box
+    from robust_hsv.analysis.branch_bound import BoxProof, ProofResult, prove_box
     from robust_hsv.analysis.closed_lft import lft_closed_loop
     from robust_hsv.analysis.robust_margin import destabilizing_delta
     from robust_hsv.requirements import Requirements
@@ -297,7 +297,7 @@ def _cmd_prove(args) -> int:
     # only finds one where a sub-box's middle is unstable
     t_bad, d_bad, how = destabilizing_delta(cl, k_max=args.k)
     if d_bad is not None and t_bad <= args.k:
-        pr = BoxProof(args.k, "destabilized", np.asarray(d_bad, float))
+        pr = BoxProof(args.k, ProofResult.DESTABILIZED, np.asarray(d_bad, float))
         how = f"found by the destabilizing search ({how}) at size {t_bad:.4g}"
     else:
         pr = prove_box(cl, args.k, max_steps=args.max_steps)
@@ -308,11 +308,11 @@ def _cmd_prove(args) -> int:
     print(f"robust-hsv prove: {spec.name} at Mach {args.mach:g} (synthesized in {t1 - t0:.1f} s), the structural "
           f"set scaled by k = {args.k:g} ({box})")
     work = f"{pr.steps} D-G minimizations, {pr.leaves} box{'es' if pr.leaves != 1 else ''}, {took:.1f} s"
-    if pr.result == "proven":
+    if pr.result is ProofResult.PROVEN:
         print(f"PROVEN: stable on the whole box, every frequency certified on every sub-box ({work}); "
               f"k_struct >= {args.k:g}")
         return 0
-    if pr.result == "destabilized":
+    if pr.result is ProofResult.DESTABILIZED:
         at = ", ".join(f"{p.name} = {v:+.3g}" for p, v in zip(su.params, pr.delta) if v != 0) or "the box's centre"
         print(f"DESTABILIZED: unstable at a point of the box, {how}: {at} ({took:.1f} s); k_struct < {args.k:g}")
         return 1

@@ -5,7 +5,7 @@ destabilizing point."""
 import numpy as np
 import pytest
 
-from robust_hsv.analysis.branch_bound import prove_box, sub_box
+from robust_hsv.analysis.branch_bound import ProofResult, prove_box, sub_box
 from robust_hsv.analysis.closed_lft import ClosedLFT
 from robust_hsv.analysis.mu import cover_band, mu_lower_margin
 from robust_hsv.analysis.robust_margin import destabilizing_delta, interior_search
@@ -54,7 +54,7 @@ def test_branch_and_bound_proves_what_the_whole_box_cannot_and_the_proof_holds(p
     cl, grid, k_ref = pair
     k = 0.97 * k_ref
     proof = prove_box(cl, k, max_steps=300)
-    assert proof.result == "proven" and proof.leaves > 1, proof
+    assert proof.result is ProofResult.PROVEN and proof.leaves > 1, proof
     pts = np.concatenate([grid, np.random.default_rng(5).uniform(-1, 1, (20000, 3))])
     assert np.max(cl.abscissa(k * pts)) < 0
     # the trace ends with nothing left open, and the whole box alone left a band open
@@ -65,7 +65,7 @@ def test_branch_and_bound_never_proves_an_unstable_box(pair):
     """Past k_ref (a verified unstable point inside), the answer is 'destabilized' or 'undecided', never
     'proven'."""
     cl, _, k_ref = pair
-    assert prove_box(cl, 1.02 * k_ref, max_steps=60).result in ("destabilized", "undecided")
+    assert prove_box(cl, 1.02 * k_ref, max_steps=60).result in (ProofResult.DESTABILIZED, ProofResult.UNDECIDED)
 
 
 def test_branch_and_bound_returns_an_unstable_middle_as_a_verified_point():
@@ -75,7 +75,7 @@ def test_branch_and_bound_returns_an_unstable_middle_as_a_verified_point():
     real mu of this scalar is 0, and the bound only tends to it as G grows without limit.)"""
     cl = ClosedLFT(np.array([[-1.0]]), np.array([[1.0]]), np.array([[0.5]]), np.zeros((1, 1)), (1,))
     proof = prove_box(cl, 5.0, max_steps=60)
-    assert proof.result == "destabilized" and proof.leaves > 1
+    assert proof.result is ProofResult.DESTABILIZED and proof.leaves > 1
     assert np.max(np.abs(proof.delta)) <= 3.0 and cl.abscissa(proof.delta[None])[0] >= 0
 
 

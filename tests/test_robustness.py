@@ -6,7 +6,7 @@ import pytest
 
 import robust_hsv as rh
 from robust_hsv.analysis.closed_lft import lft_closed_loop
-from robust_hsv.analysis.robust_margin import robust_margin
+from robust_hsv.analysis.robust_margin import MarginMethod, robust_margin
 from robust_hsv.uncertainty import AffineModel, RealParam
 from robust_hsv.uncertainty._systems import Signals
 
@@ -29,7 +29,7 @@ def test_scalar_example_exact_margin():
     assert r.upper == pytest.approx(2.0, rel=2e-4) and r.upper >= 2.0
     assert r.delta[0] == pytest.approx(2.0, rel=2e-4)
     # one parameter: the exact margin (one_parameter_margin), by hand 1 / 0.5
-    assert r.lower == pytest.approx(2.0, rel=1e-8) and r.lower < 2.0 and r.notes["method"].startswith("one parameter")
+    assert r.lower == pytest.approx(2.0, rel=1e-8) and r.lower < 2.0 and r.method is MarginMethod.ONE_PARAMETER
 
 
 def test_two_parameter_example_exact_margin():
@@ -348,7 +348,7 @@ def test_one_parameter_margin_is_exact_against_a_dense_scan(fam):
         assert k == pytest.approx(hi_, rel=1e-10)
         r = robust_margin(unc, d.controller_for(mach))
         assert r.lower == pytest.approx(k, rel=1e-8) and r.lower < first
-        assert r.lower <= r.upper <= k * (1 + 1e-3) and r.notes["method"].startswith("one")
+        assert r.lower <= r.upper <= k * (1 + 1e-3) and r.method is MarginMethod.ONE_PARAMETER
 
 
 def _shared_stiffness(wn=(1.0, 1.6), zeta=0.05, coupling=0.3):

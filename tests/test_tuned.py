@@ -8,6 +8,7 @@ import pytest
 
 import robust_hsv as rh
 from robust_hsv.analysis.margins import exact_margins
+from robust_hsv.analysis.robust_margin import MarginMethod
 from robust_hsv.analysis.loops import broken_loop
 from robust_hsv.model.modes import modal_basis
 from robust_hsv.synthesis import Status, SynthesisInputError, methods
@@ -232,7 +233,7 @@ def test_the_sensor_only_reference_meets_issue_11s_target(ref_designs, ref_repor
     assert s["peak_deflection_deg"] <= lim.max_deflection_deg and s["peak_rate_deg_s"] <= lim.max_rate_deg_s
     # issue 11 asked 3 over the alpha0 spread (the validation requires 1): one parameter, so the margin is exact
     # (one_parameter_margin, the Kronecker-sum pencil; tests/test_robustness.py checks it against a scan)
-    assert s["robust_margin_lower"] >= 3.0 and r.results["robust"].alpha0[10.0].notes["method"].startswith("one")
+    assert s["robust_margin_lower"] >= 3.0 and r.results["robust"].alpha0[10.0].method is MarginMethod.ONE_PARAMETER
     # what it does not have: a structural margin of 1. Decided (issue 22): a verified destabilizing point inside
     # the set at Mach 10 (through an elastic mode), above a proven lower end
     st = r.results["robust"].structural

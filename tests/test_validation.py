@@ -10,6 +10,7 @@ import robust_hsv as rh
 from robust_hsv.analysis.loops import closed_loop, loop_transfer
 from robust_hsv.synthesis import LQRSpec, design_lqr
 from robust_hsv.analysis import BrokenLoop
+from robust_hsv.analysis.branch_bound import ProofResult
 from robust_hsv.validation import Limits, judge_loop, stability_sweep, validate
 
 FAM = rh.family()
@@ -305,7 +306,7 @@ def test_every_reference_structural_interval_is_decided_but_two(ref_reports):
     assert sorted(undecided) == [("tuned_robust_scheduled", 6.0), ("tuned_robust_scheduled", 10.0)], undecided
     st = ref_reports["hinf_state_m6"].results["robust"].structural[10.0]
     bnb = st.notes["branch_and_bound"]
-    assert bnb["result"] == "proven" and st.lower == bnb["k"] and st.ratio <= DECIDED_RATIO
+    assert st.proof is ProofResult.PROVEN and st.lower == bnb["k"] and st.ratio <= DECIDED_RATIO
     # 1.5: issue 22's target 3b for the scheduled pair, met at Mach 6 (not at Mach 10: see the closing note)
     assert ref_reports["tuned_robust_scheduled"].results["robust"].structural[6.0].lower >= 1.5
 

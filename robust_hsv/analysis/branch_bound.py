@@ -15,6 +15,7 @@ a middle that is unstable is a destabilizing point inside the box.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from robust_hsv.analysis.mu import cover_band, dg_bound, scaled_norm_bound
 from robust_hsv.errors import InputError
 from robust_hsv.parallel import one_blas_thread
 
-__all__ = ["BoxProof", "prove_box", "sub_box"]
+__all__ = ["BoxProof", "ProofResult", "prove_box", "sub_box"]
 
 
 def sub_box(cl: ClosedLFT, centre: np.ndarray, radius: np.ndarray) -> ClosedLFT:
@@ -37,6 +38,14 @@ def sub_box(cl: ClosedLFT, centre: np.ndarray, radius: np.ndarray) -> ClosedLFT:
     return ClosedLFT(cl.A + (cl.Bw * c[None, :]) @ cl.Cz, cl.Bw * r[None, :], cl.Cz, cl.Dzw, cl.reps)
 
 
+class ProofResult(str, Enum):
+    """What a branch-and-bound proof of a box came to (a closed set: decisions compare members, not text)."""
+
+    PROVEN = "proven"              # stable on the whole box: every frequency certified on every leaf
+    DESTABILIZED = "destabilized"  # a sub-box's middle (or the centre) is unstable
+    UNDECIDED = "undecided"        # the budget ran out
+
+
 @dataclass(frozen=True)
 class BoxProof:
     """What :func:`prove_box` found for the box |delta_i| <= k.
@@ -44,7 +53,7 @@ class BoxProof:
     Attributes
     ----------
     k : float
-    result : {'proven', 'destabilized', 'undecided'}
+    result : ProofResult
         ``proven``: stable on the whole box (every frequency certified on every leaf). ``destabilized``:
         ``delta`` (a sub-box's middle) is unstable. ``undecided``: the budget ran out.
     delta : ndarray or None
@@ -57,7 +66,7 @@ class BoxProof:
     """
 
     k: float
-    result: str
+    result: ProofResult
     delta: np.ndarray | None = None
     steps: int = 0
     leaves: int = 1
@@ -112,7 +121,7 @@ def prove_box(cl: ClosedLFT, k: float, *, max_steps: int = 60, slack: float = 0.
         raise InputError("prove_box: the loop's matrices must be real (the frequencies w < 0 are then those of "
                          "w > 0, conjugated); got complex ones")
     if np.max(np.linalg.eigvals(cl.A).real) >= 0:
-        return BoxProof(k, "destabilized", np.zeros(len(cl.reps)))
+        return BoxProof(k, ProofResult.DESTABILIZED, np.zeros(len(cl.reps)))
     p = len(cl.reps)
     root = sub_box(cl, np.zeros(p), np.full(p, float(k)))
     gaps, steps, _, _ = cover_band(root, 0.0, np.inf, slack=slack, max_steps=max_steps)
@@ -121,7 +130,7 @@ def prove_box(cl: ClosedLFT, k: float, *, max_steps: int = 60, slack: float = 0.
     made = 1
     while leaves:
         if steps >= max_steps:
-            return BoxProof(k, "undecided", None, steps, made, tuple(trace))
+            return BoxProof(k, ProofResult.UNDECIDED, None, steps, made, tuple(trace))
         leaves.sort(key=lambda lf: _width(lf[2]))
         c, r, gaps = leaves.pop()
         a, b = max(gaps, key=lambda g: min(g[1], 1e6) - g[0])
@@ -134,7 +143,7 @@ def prove_box(cl: ClosedLFT, k: float, *, max_steps: int = 60, slack: float = 0.
             child = sub_box(cl, k * c2, k * r2)
             made += 1
             if np.max(np.linalg.eigvals(child.A).real) >= 0:
-                return BoxProof(k, "destabilized", k * c2, steps, made, tuple(trace))
+                return BoxProof(k, ProofResult.DESTABILIZED, k * c2, steps, made, tuple(trace))
             open_ = []
             for lo, hi in gaps:
                 g, s, _, _ = cover_band(child, lo, hi, slack=slack, max_steps=max(1, max_steps - steps))
@@ -143,4 +152,4 @@ def prove_box(cl: ClosedLFT, k: float, *, max_steps: int = 60, slack: float = 0.
             if open_:
                 leaves.append((c2, r2, open_))
         trace.append((steps, len(leaves), sum(_width(lf[2]) for lf in leaves)))
-    return BoxProof(k, "proven", None, steps, made, tuple(trace))
+    return BoxProof(k, ProofResult.PROVEN, None, steps, made, tuple(trace))

@@ -16,6 +16,7 @@ are the other way round (mu_peak is between 1/upper and 1/lower).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
 from itertools import product
 
 import control as ct
@@ -23,13 +24,13 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from robust_hsv.analysis.branch_bound import prove_box
+from robust_hsv.analysis.branch_bound import ProofResult, prove_box
 from robust_hsv.analysis.closed_lft import ClosedLFT, lft_closed_loop, nearest
 from robust_hsv.analysis.mu import mu_lower_margin
 from robust_hsv.parallel import one_blas_thread
 
 __all__ = ["RobustMargin", "robust_margin", "destabilizing_delta", "interior_search", "one_parameter_margin", "DECIDED_RATIO",
-           "EXACT_RTOL"]
+           "EXACT_RTOL", "MarginMethod"]
 
 
 def _directions(p: int, n_random: int, rng) -> np.ndarray:
@@ -292,6 +293,14 @@ DECIDED_RATIO = 1.05
 EXACT_RTOL = 1e-6
 
 
+class MarginMethod(str, Enum):
+    """How a margin's lower end was proven (a closed set: decisions compare members, not text)."""
+
+    ONE_PARAMETER = "one parameter, exact"       # :func:`one_parameter_margin`
+    MU_BOUND = "mu bound, certified over frequency"   # :func:`~robust_hsv.analysis.mu.mu_lower_margin`, and
+    #                                                   branch-and-bound where that left the interval undecided
+
+
 @dataclass(frozen=True)
 class RobustMargin:
     """k_max lies in [lower, upper].
@@ -329,6 +338,17 @@ class RobustMargin:
     certified: bool = True
 
     @property
+    def method(self) -> MarginMethod:
+        """How ``lower`` was proven."""
+        return MarginMethod(self.notes["method"])
+
+    @property
+    def proof(self) -> ProofResult | None:
+        """What branch-and-bound came to, where it ran (None where it did not)."""
+        bnb = self.notes.get("branch_and_bound")
+        return None if bnb is None else ProofResult(bnb["result"])
+
+    @property
     def ratio(self) -> float:
         """upper / lower (inf where nothing is proven or nothing destabilizing was found)."""
         return self.upper / self.lower if self.lower > 0 else float("inf")
@@ -340,7 +360,7 @@ class RobustMargin:
 
     def format(self) -> str:
         d = "none found" if self.delta is None else ", ".join(f"{n}={v:+.3g}" for n, v in zip(self.params, self.delta))
-        how = "branch-and-bound" if self.notes.get("branch_and_bound", {}).get("result") == "proven" else "1/mu bound"
+        how = "branch-and-bound" if self.proof is ProofResult.PROVEN else "1/mu bound"
         return f"k in [{self.lower:.3g}, {self.upper:.3g}] (lower: {how}; upper: destabilizing delta {d})"
 
 
@@ -385,7 +405,7 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
             # the crossing itself, to rounding: stable strictly below it (and below the verified point)
             return RobustMargin(min(float(exact), float(upper)) * (1 - 1e-9), float(upper), delta,
                                 tuple(p.name for p in unc.params), float("nan"),
-                                {"method": "one parameter, exact", "k_search": k_search}, how, True)
+                                {"method": MarginMethod.ONE_PARAMETER, "k_search": k_search}, how, True)
     floor = 1.0 / upper if np.isfinite(upper) and upper > 0 else 0.0
     mb = mu_lower_margin(cl, complex_eps=complex_eps, extra_freqs=extra_freqs, floor=floor, max_calls=max_mu_calls,
                          solver=mu_solver, slack=slack, max_steps=max_cover_steps, beta_min=1.0 / k_search)
@@ -401,13 +421,13 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
                 and not np.any(cl.Dzw)):
             break
         proof = prove_box(cl, upper / DECIDED_RATIO * (1.0 + 1e-9), max_steps=bnb_steps, slack=slack)
-        if proof.result == "proven":
+        if proof.result is ProofResult.PROVEN:
             lower = proof.k
-        elif proof.result == "destabilized" and np.max(np.abs(proof.delta)) < upper:
+        elif proof.result is ProofResult.DESTABILIZED and np.max(np.abs(proof.delta)) < upper:
             upper, delta, how = float(np.max(np.abs(proof.delta))), proof.delta, "branch-and-bound"
             continue
         break
-    notes = {"method": "mu bound, certified over frequency", "grid_points": mb.grid_points, "mu_refinements": mb.refinements, "mu_solver": mu_solver,
+    notes = {"method": MarginMethod.MU_BOUND, "grid_points": mb.grid_points, "mu_refinements": mb.refinements, "mu_solver": mu_solver,
              "complex_eps": complex_eps, "k_search": k_search, "certified_intervals": len(mb.intervals),
              "slack": slack}
     if proof is not None:
