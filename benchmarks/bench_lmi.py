@@ -42,8 +42,10 @@ def main():
     base = base_row[1]
     print(f"{'formulation':<11}{'time s':>9}{'ratio':>8}  {'status':<11}{'solver said':<22}{'verified':<9}")
     for name, dt, d in rows:
-        print(f"{name:<11}{dt:9.3f}{dt / base:8.3f}  {d.status.value:<11}{d.diagnostics.get('solver_status', ''):<22}"
-              f"{'yes' if d.ok else 'no':<9}")
+        print(
+            f"{name:<11}{dt:9.3f}{dt / base:8.3f}  {d.status.value:<11}{d.diagnostics.get('solver_status', ''):<22}"
+            f"{'yes' if d.ok else 'no':<9}"
+        )
     print(f"baseline: {base_row[0]} ({base:.3f} s), the first formulation that solved, measured in this run")
 
 

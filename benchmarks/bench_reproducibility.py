@@ -29,19 +29,25 @@ import robust_hsv as rh
 from robust_hsv.analysis import response_difference
 from robust_hsv.synthesis.specs import reference_specs
 
-DESIGN = ("import sys, json; from threadpoolctl import threadpool_info; from robust_hsv.cli import main; "
-          "rc = main(sys.argv[1:]); print('KERNEL', json.dumps([i.get('architecture') for i in threadpool_info()])); "
-          "sys.exit(rc)")
+DESIGN = (
+    "import sys, json; from threadpoolctl import threadpool_info; from robust_hsv.cli import main; "
+    "rc = main(sys.argv[1:]); print('KERNEL', json.dumps([i.get('architecture') for i in threadpool_info()])); "
+    "sys.exit(rc)"
+)
 OMEGA = np.logspace(-2, 3.5, 300)
 
 
 def _build(out: Path, **env) -> tuple:
-    e = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_CORETYPE",
-                                                           "OPENBLAS_L2_SIZE")}
+    e = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
+    }
     e.update({k: str(v) for k, v in env.items()})
     t = time.perf_counter()
-    r = subprocess.run([sys.executable, "-c", DESIGN, "design", "--out", str(out)], env=e, capture_output=True,
-                       text=True, timeout=1200)
+    r = subprocess.run(
+        [sys.executable, "-c", DESIGN, "design", "--out", str(out)], env=e, capture_output=True, text=True, timeout=1200
+    )
     if r.returncode != 0:
         raise SystemExit(f"design with {env} failed:\n{r.stderr[-2000:]}")
     kernel = next((ln.split(" ", 1)[1] for ln in r.stdout.splitlines() if ln.startswith("KERNEL")), "?")
@@ -49,8 +55,10 @@ def _build(out: Path, **env) -> tuple:
 
 
 def main() -> int:
-    runs = {"baseline (default kernel, 1 thread)": dict(OPENBLAS_NUM_THREADS=1),
-            "2 threads": dict(OPENBLAS_NUM_THREADS=2)}
+    runs = {
+        "baseline (default kernel, 1 thread)": dict(OPENBLAS_NUM_THREADS=1),
+        "2 threads": dict(OPENBLAS_NUM_THREADS=2),
+    }
     if platform.machine() in ("x86_64", "AMD64"):
         runs["OPENBLAS_CORETYPE=SandyBridge, 1 thread"] = dict(OPENBLAS_NUM_THREADS=1, OPENBLAS_CORETYPE="SandyBridge")
     with tempfile.TemporaryDirectory() as tmp:

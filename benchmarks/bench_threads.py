@@ -50,8 +50,10 @@ def blas_threads_section(name: str = "tuned_notch", *, robust: bool = True, out:
     dict
         ``default_s``, ``one_thread_s``, ``ratio`` (default / one thread) and the thread counts seen.
     """
-    print(f"\n== BLAS threads: {name}'s validation in this process ({'full judgment' if robust else 'no robust margins'})"
-          f", the default threads against one_blas_thread ==")
+    print(
+        f"\n== BLAS threads: {name}'s validation in this process ({'full judgment' if robust else 'no robust margins'})"
+        f", the default threads against one_blas_thread =="
+    )
     specs = {s.name: s for s in reference_specs(default_designs_dir())}
     if name not in specs:
         raise SystemExit(f"unknown design {name!r}; the designs are {sorted(specs)}")
@@ -60,14 +62,24 @@ def blas_threads_section(name: str = "tuned_notch", *, robust: bool = True, out:
     d = synthesize(spec, fam)
     if not d.ok:
         raise SystemExit(f"{name} was not synthesized: {d.status.value}")
-    validate(d, fam.select(machs=[fam.machs[0]], alpha0s=[fam.alpha0s[0]]), robust=False)   # warm the imports
+    validate(d, fam.select(machs=[fam.machs[0]], alpha0s=[fam.alpha0s[0]]), robust=False)  # warm the imports
     default = _blas_threads()
-    t_def, seen_def = _timed_validation(validate.__wrapped__, d, fam, robust)   # undecorated: default threads
+    t_def, seen_def = _timed_validation(validate.__wrapped__, d, fam, robust)  # undecorated: default threads
     t_one, seen_one = _timed_validation(validate, d, fam, robust)
-    res = {"design": name, "robust": robust, "default_threads": default, "seen_default": seen_def,
-           "seen_limited": seen_one, "default_s": t_def, "one_thread_s": t_one, "ratio": t_def / t_one}
-    print(f"default BLAS threads {default} (seen inside: {seen_def}): {t_def:.2f} s; one thread (seen inside: "
-          f"{seen_one}): {t_one:.2f} s; ratio default / one thread {t_def / t_one:.2f}x")
+    res = {
+        "design": name,
+        "robust": robust,
+        "default_threads": default,
+        "seen_default": seen_def,
+        "seen_limited": seen_one,
+        "default_s": t_def,
+        "one_thread_s": t_one,
+        "ratio": t_def / t_one,
+    }
+    print(
+        f"default BLAS threads {default} (seen inside: {seen_def}): {t_def:.2f} s; one thread (seen inside: "
+        f"{seen_one}): {t_one:.2f} s; ratio default / one thread {t_def / t_one:.2f}x"
+    )
     if out is not None:
         out["blas_threads"] = res
     return res

@@ -33,7 +33,7 @@ from robust_hsv.analysis.closed_lft import lft_closed_loop
 from robust_hsv.analysis.montecarlo import monte_carlo
 from robust_hsv.synthesis.specs import default_designs_dir, load_spec, synthesize
 
-from bench_threads import blas_threads_section   # benchmarks/ is on the path (this script's folder)
+from bench_threads import blas_threads_section  # benchmarks/ is on the path (this script's folder)
 
 OUT: dict = {}
 
@@ -55,11 +55,13 @@ def _row(*cols, widths=(34, 12, 12, 10, 30)):
 
 
 def _lqr():
-    return rh.design_lqr(rh.family(machs=[6], alpha0s=[2]),
-                         rh.LQRSpec(design_point=(6, 2), Q={"theta": 100, "thetadot": 1}))
+    return rh.design_lqr(
+        rh.family(machs=[6], alpha0s=[2]), rh.LQRSpec(design_point=(6, 2), Q={"theta": 100, "thetadot": 1})
+    )
 
 
 # ----------------------------------------------------------------------------- sections
+
 
 def validation_throughput(Ns):
     print("\n== validation throughput: closed-loop stability of N sampled members (Mach 10, 9 parameters) ==")
@@ -79,12 +81,22 @@ def validation_throughput(Ns):
     rows = []
     for n in Ns:
         t, r = _t(monte_carlo, unc, K, n, seed=1)
-        rows.append({"N": n, "seconds": t, "ms_per_sample": 1e3 * t / n, "vs_eigvals": t / n / t_eig,
-                     "vs_loop": t / n / t_loop, "unstable": r.n_unstable})
+        rows.append(
+            {
+                "N": n,
+                "seconds": t,
+                "ms_per_sample": 1e3 * t / n,
+                "vs_eigvals": t / n / t_eig,
+                "vs_loop": t / n / t_loop,
+                "unstable": r.n_unstable,
+            }
+        )
         _row(n, f"{t:.3f}", f"{1e3 * t / n:.4f}", f"{t / n / t_eig:.2f}", f"{t / n / t_loop:.3f}")
     p = _slope([r["N"] for r in rows], [r["seconds"] for r in rows])
-    print(f"baselines (this run): python-control loop {1e3 * t_loop:.3f} ms/sample, bare batched eigvals "
-          f"{1e3 * t_eig:.4f} ms/sample; growth t ~ N^{p:.2f}")
+    print(
+        f"baselines (this run): python-control loop {1e3 * t_loop:.3f} ms/sample, bare batched eigvals "
+        f"{1e3 * t_eig:.4f} ms/sample; growth t ~ N^{p:.2f}"
+    )
     OUT["validation"] = {"rows": rows, "loop_ms": 1e3 * t_loop, "eigvals_ms": 1e3 * t_eig, "exponent": p}
 
 
@@ -101,10 +113,23 @@ def lmi_scaling(counts, full: bool):
         spec = dataclasses.replace(base, vertices="all", name=f"lmi_v{v}")
         t, d = _t(synthesize, spec, fam)
         dg = d.diagnostics
-        rows.append({"vertices": v, "build_s": t_b + dg.get("build_time_s", 0.0), "compile_s": dg.get("compile_time_s"),
-                     "solver_s": dg.get("solver_time_s"), "total_s": t + t_b, "status": d.status.value})
-        _row(v, f"{rows[-1]['build_s']:.2f}", f"{dg.get('solve_time_s', float('nan')):.2f}", f"{t + t_b:.2f}",
-             d.status.value)
+        rows.append(
+            {
+                "vertices": v,
+                "build_s": t_b + dg.get("build_time_s", 0.0),
+                "compile_s": dg.get("compile_time_s"),
+                "solver_s": dg.get("solver_time_s"),
+                "total_s": t + t_b,
+                "status": d.status.value,
+            }
+        )
+        _row(
+            v,
+            f"{rows[-1]['build_s']:.2f}",
+            f"{dg.get('solve_time_s', float('nan')):.2f}",
+            f"{t + t_b:.2f}",
+            d.status.value,
+        )
     p = _slope([r["vertices"] for r in rows], [r["total_s"] for r in rows])
     print(f"growth t ~ V^{p:.2f}")
     OUT["lmi"] = {"rows": rows, "exponent": p}
@@ -114,10 +139,19 @@ def lmi_scaling(counts, full: bool):
         fam = rh.family()
         t, d = _t(synthesize, spec, fam)
         dg = d.diagnostics
-        res = {"central_path": {"total_s": t, "lmi_data_s": dg.get("compile_time_s"), "newton_s": dg.get("solver_time_s"),
-                                "newton_steps": dg.get("newton_steps"), "status": d.status.value}}
-        print(f"central path total {t:6.2f} s: affine LMI data {dg.get('compile_time_s', 0):.2f} s, Newton "
-              f"{dg.get('solver_time_s', 0):.2f} s ({dg.get('newton_steps')} steps) -> {d.status.value}")
+        res = {
+            "central_path": {
+                "total_s": t,
+                "lmi_data_s": dg.get("compile_time_s"),
+                "newton_s": dg.get("solver_time_s"),
+                "newton_steps": dg.get("newton_steps"),
+                "status": d.status.value,
+            }
+        }
+        print(
+            f"central path total {t:6.2f} s: affine LMI data {dg.get('compile_time_s', 0):.2f} s, Newton "
+            f"{dg.get('solver_time_s', 0):.2f} s ({dg.get('newton_steps')} steps) -> {d.status.value}"
+        )
         OUT["lmi_full"] = res
         tgt = res["central_path"]["total_s"]
         print(f"target <= 3 s: {'met' if tgt <= 3 else f'missed by {tgt - 3:.1f} s'}")
@@ -136,8 +170,7 @@ def hinf_cost():
     m = fam.at(*spec.design_point)
     W1, W2, W3 = spec.weights()
     dm = design_model(m, elastic_modes=spec.elastic_modes, h=spec.h, outputs=["theta_x735", "q_x735"])
-    gp = mixed_sensitivity(dm.sys, station=spec.station, W1=W1, W2=W2, W3=W3, measure=spec.measure,
-                           noise=spec.noise)
+    gp = mixed_sensitivity(dm.sys, station=spec.station, W1=W1, W2=W2, W3=W3, measure=spec.measure, noise=spec.noise)
     P = balancing_scaling(gp.P.A).system(gp.P)
     t_d = min(_t(hinf_sb10ad, P.A, P.B, P.C, P.D, ncon=1, nmeas=len(gp.y))[0] for _ in range(3))
 
@@ -151,8 +184,10 @@ def hinf_cost():
     t_hinf, _ = _t(synthesize, spec, fam)
     t_state, ds = _t(synthesize, load_spec(default_designs_dir() / "hinf_state_m6.toml"), rh.family())
     print(f"sb10ad bracketed (ours) {t_d:.4f} s; control.hinfsyn {t_l:.4f} s (gamma {g}); ratio {t_d / t_l:.3f}")
-    print(f"design_hinf hinf_m10_x735 whole (plant, weights, checks, sb10ad, norm check) {t_hinf:.3f} s; "
-          f"hinf_state_m6 (Riccati bisection, {ds.diagnostics.get('riccati_solves', '?')} solves) {t_state:.3f} s")
+    print(
+        f"design_hinf hinf_m10_x735 whole (plant, weights, checks, sb10ad, norm check) {t_hinf:.3f} s; "
+        f"hinf_state_m6 (Riccati bisection, {ds.diagnostics.get('riccati_solves', '?')} solves) {t_state:.3f} s"
+    )
     OUT["hinf"] = {"sb10ad_s": t_d, "hinfsyn_s": t_l, "design_hinf_s": t_hinf, "design_hinf_state_s": t_state}
 
 
@@ -169,10 +204,17 @@ def tuner_cost():
     t_exact = _t(lambda: [prob.evaluate(vals, exact=True) for _ in range(n)])[0] / n
     t_d, d = _t(synthesize, spec, fam)
     ev = d.diagnostics.get("evaluations", float("nan"))
-    print(f"setup (plant responses on the grids) {t_p:.2f} s; one evaluation {1e3 * t_fast:.1f} ms grid only, "
-          f"{1e3 * t_exact:.1f} ms with the eigenvalue cross-check; tuned_blend {t_d:.2f} s ({ev} evaluations)")
-    OUT["tuner"] = {"setup_s": t_p, "eval_ms": 1e3 * t_fast, "eval_exact_ms": 1e3 * t_exact, "design_s": t_d,
-                    "evaluations": ev}
+    print(
+        f"setup (plant responses on the grids) {t_p:.2f} s; one evaluation {1e3 * t_fast:.1f} ms grid only, "
+        f"{1e3 * t_exact:.1f} ms with the eigenvalue cross-check; tuned_blend {t_d:.2f} s ({ev} evaluations)"
+    )
+    OUT["tuner"] = {
+        "setup_s": t_p,
+        "eval_ms": 1e3 * t_fast,
+        "eval_exact_ms": 1e3 * t_exact,
+        "design_s": t_d,
+        "evaluations": ev,
+    }
 
 
 def compare_stages(also_serial: bool, cache_dir):
@@ -191,11 +233,16 @@ def compare_stages(also_serial: bool, cache_dir):
                 d[row["stage"]] = d.get(row["stage"], 0.0) + float(row["seconds"])
         per = {name: sum(st.values()) for name, st in by.items()}
         res[key] = {"wall_s": wall, "stages_s": _stages(rows), "per_design_s": per, "per_design_stages_s": by}
-        what = {"cold": "default (worker processes), empty run cache",
-                "warm": "default again, every design from the run cache",
-                "serial": "--jobs 1 --no-cache (in process)"}[key]
-        print(f"{what}: {wall:.1f} s wall; "
-              + ", ".join(f"{k} {v:.1f} s" for k, v in res[key]["stages_s"].items()) + " (summed over designs)")
+        what = {
+            "cold": "default (worker processes), empty run cache",
+            "warm": "default again, every design from the run cache",
+            "serial": "--jobs 1 --no-cache (in process)",
+        }[key]
+        print(
+            f"{what}: {wall:.1f} s wall; "
+            + ", ".join(f"{k} {v:.1f} s" for k, v in res[key]["stages_s"].items())
+            + " (summed over designs)"
+        )
         print("  per design: " + ", ".join(f"{k} {v:.1f}" for k, v in sorted(per.items(), key=lambda t: -t[1])))
     if "serial" in res:
         print(f"speed-up of the worker pool: {res['serial']['wall_s'] / res['cold']['wall_s']:.2f}x")
@@ -215,10 +262,17 @@ def dask_speedup(n: int):
     unc = rh.uncertain_plant(fam, elastic_frequency_pct=5, propulsive_gain_pct=20).lft()
     times = {}
     for w in (1, 2):
-        with distributed.LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None,
-                                      env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}) as lc, \
-                distributed.Client(lc) as c:
-            monte_carlo(unc, K, 2000, seed=0, executor=c.get_executor())   # warm the workers
+        with (
+            distributed.LocalCluster(
+                n_workers=w,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"},
+            ) as lc,
+            distributed.Client(lc) as c,
+        ):
+            monte_carlo(unc, K, 2000, seed=0, executor=c.get_executor())  # warm the workers
             times[w], r = _t(monte_carlo, unc, K, n, seed=2, chunk=5000, executor=c.get_executor())
         print(f"{w} worker(s): {times[w]:.2f} s ({r.n_unstable} unstable)")
     print(f"speed-up 2 workers / 1: {times[1] / times[2]:.2f}x (in-process baseline is the validation table above)")
@@ -231,7 +285,8 @@ import robust_hsv as rh
 from robust_hsv.analysis.montecarlo import monte_carlo
 n = int(sys.argv[1])
 fam = rh.family(machs=[10])
-K = rh.design_lqr(rh.family(machs=[6], alpha0s=[2]), rh.LQRSpec(design_point=(6, 2), Q={'theta': 100, 'thetadot': 1})).controller
+spec = rh.LQRSpec(design_point=(6, 2), Q={'theta': 100, 'thetadot': 1})
+K = rh.design_lqr(rh.family(machs=[6], alpha0s=[2]), spec).controller
 unc = rh.uncertain_plant(fam, elastic_frequency_pct=5, propulsive_gain_pct=20).lft()
 t0 = time.perf_counter()
 r = monte_carlo(unc, K, n, seed=4)
@@ -246,8 +301,10 @@ def memory(n: int):
         raise SystemExit(r.stderr[-2000:])
     t, kb, unst, worst = r.stdout.split()
     mb = int(kb) / 1024
-    print(f"{float(t):.1f} s, peak RSS {mb:.0f} MiB ({unst} unstable, worst abscissa {float(worst):.3g} 1/s); "
-          f"target <= 1024 MiB: {'met' if mb <= 1024 else 'missed'}")
+    print(
+        f"{float(t):.1f} s, peak RSS {mb:.0f} MiB ({unst} unstable, worst abscissa {float(worst):.3g} 1/s); "
+        f"target <= 1024 MiB: {'met' if mb <= 1024 else 'missed'}"
+    )
     OUT["memory"] = {"n": n, "seconds": float(t), "peak_rss_mib": mb}
 
 
@@ -261,8 +318,14 @@ def structural_margin_stages(names):
     from robust_hsv.uncertainty import uncertain_plant
 
     print("\n== structural margin: time per stage (search, mu bound) against 1000 stacked eigenvalue problems ==")
-    _row("design, Mach", "search s", "mu bound s", "certs", "interval, ratio to baseline (search, mu)",
-         widths=(26, 10, 12, 7, 50))
+    _row(
+        "design, Mach",
+        "search s",
+        "mu bound s",
+        "certs",
+        "interval, ratio to baseline (search, mu)",
+        widths=(26, 10, 12, 7, 50),
+    )
     specs = {s.name: s for s in reference_specs()}
     fam = rh.family(sensor_stations=sorted({x for s in specs.values() for x in spec_stations(s)}))
     rows = []
@@ -276,10 +339,26 @@ def structural_margin_stages(names):
             t_base, _ = _t(cl.abscissa, rng)
             t_s, (up, _, how) = _t(destabilizing_delta, cl)
             t_m, mb = _t(mu_lower_margin, cl, floor=1 / up if np.isfinite(up) else 0.0, max_calls=8, beta_min=0.1)
-            rows.append({"design": name, "mach": mach, "search_s": t_s, "mu_s": t_m, "certificates": len(mb.intervals),
-                         "lower": mb.margin, "upper": up, "baseline_s": t_base})
-            _row(f"{name} M{mach:g}", f"{t_s:.2f}", f"{t_m:.2f}", len(mb.intervals),
-                 f"[{mb.margin:.3f}, {up:.3f}], {t_s / t_base:.0f}x, {t_m / t_base:.0f}x", widths=(26, 10, 12, 7, 50))
+            rows.append(
+                {
+                    "design": name,
+                    "mach": mach,
+                    "search_s": t_s,
+                    "mu_s": t_m,
+                    "certificates": len(mb.intervals),
+                    "lower": mb.margin,
+                    "upper": up,
+                    "baseline_s": t_base,
+                }
+            )
+            _row(
+                f"{name} M{mach:g}",
+                f"{t_s:.2f}",
+                f"{t_m:.2f}",
+                len(mb.intervals),
+                f"[{mb.margin:.3f}, {up:.3f}], {t_s / t_base:.0f}x, {t_m / t_base:.0f}x",
+                widths=(26, 10, 12, 7, 50),
+            )
     OUT["structural_margin_stages"] = rows
 
 
@@ -305,27 +384,42 @@ def _stages(rows, design=None) -> dict:
 
 #: issue 25's targets: (key, what, limit in s, the next step where it is missed)
 TARGETS = (
-    ("single", "`compare --designs X`, any single reference design, full judgment and figures", 5.0,
-     "the structural margin, one Mach number here and the other in a worker beside it: its D-G minimizations "
-     "(about 200 evaluations each, 0.27 ms of eigh and gradient plus 0.15 ms of scipy's line search apiece) and "
-     "its searches' stacked eigenvalue problems (0.15 ms per 31-state matrix). Next: the D-G bound minimized "
-     "for a batch of frequencies at once (one eigh over the stack, the line search shared), and the coverage on "
-     "it. Not the plant side: everything but the robust margins is 1.4 s of a validation (NOTES.md)"),
-    ("single_validation", "its validation alone", 3.0,
-     "as above: the structural margin is most of every validation"),
-    ("compare", "the default compare over all designs", 15.0,
-     "validation is three quarters of the summed work, nearly all of it structural margins (as above); then the "
-     "robust-tuned syntheses' analysis rounds"),
+    (
+        "single",
+        "`compare --designs X`, any single reference design, full judgment and figures",
+        5.0,
+        "the structural margin, one Mach number here and the other in a worker beside it: its D-G minimizations "
+        "(about 200 evaluations each, 0.27 ms of eigh and gradient plus 0.15 ms of scipy's line search apiece) and "
+        "its searches' stacked eigenvalue problems (0.15 ms per 31-state matrix). Next: the D-G bound minimized "
+        "for a batch of frequencies at once (one eigh over the stack, the line search shared), and the coverage on "
+        "it. Not the plant side: everything but the robust margins is 1.4 s of a validation (NOTES.md)",
+    ),
+    ("single_validation", "its validation alone", 3.0, "as above: the structural margin is most of every validation"),
+    (
+        "compare",
+        "the default compare over all designs",
+        15.0,
+        "validation is three quarters of the summed work, nearly all of it structural margins (as above); then the "
+        "robust-tuned syntheses' analysis rounds",
+    ),
     ("lmi_full", "`lmi_full` synthesis", 3.0, "the LMI data build and Newton steps (the LMI section)"),
-    ("tuned", "any tuned design's synthesis from its committed start", 3.0,
-     "a robust-tuned design's analysis round on every rebuild, per Mach number: the destabilizing search, the "
-     "interior search's gradient ascent and the mu peak's 8 D-G minimizations (a one-design compare runs the "
-     "Mach numbers side by side; in the full compare every worker has a design of its own). Next: the batched "
-     "D-G minimizer"),
-    ("suite", "the test suite (`pytest`, after compare as .ci/run runs it)", 120.0,
-     "about 490 s of work over the two workers: notebook 08 alone is about 100 s (its robust-tuning rounds, a "
-     "rebuild of tuned_robust, a trade-off point), then test_tuned's rounds (27 s). Under 120 s needs half the "
-     "work gone: the analysis round's speed, and notebook 08 reading compare's judged design from the run cache"),
+    (
+        "tuned",
+        "any tuned design's synthesis from its committed start",
+        3.0,
+        "a robust-tuned design's analysis round on every rebuild, per Mach number: the destabilizing search, the "
+        "interior search's gradient ascent and the mu peak's 8 D-G minimizations (a one-design compare runs the "
+        "Mach numbers side by side; in the full compare every worker has a design of its own). Next: the batched "
+        "D-G minimizer",
+    ),
+    (
+        "suite",
+        "the test suite (`pytest`, after compare as .ci/run runs it)",
+        120.0,
+        "about 490 s of work over the two workers: notebook 08 alone is about 100 s (its robust-tuning rounds, a "
+        "rebuild of tuned_robust, a trade-off point), then test_tuned's rounds (27 s). Under 120 s needs half the "
+        "work gone: the analysis round's speed, and notebook 08 reading compare's judged design from the run cache",
+    ),
 )
 
 
@@ -342,30 +436,49 @@ def targets(suite: bool, cache_dir):
     for name in ("lqr_m6", slowest):
         wall, rows = _compare_wall(["--designs", name, "--no-cache"], env)
         single[name] = {"wall_s": wall, "stages_s": _stages(rows, name)}
-    got = {"single": (max(v["wall_s"] for v in single.values()),
-                      "; ".join(f"{n} {v['wall_s']:.1f} s (" + ", ".join(f"{k} {t:.1f}" for k, t in
-                                                                        v["stages_s"].items()) + ")"
-                                for n, v in single.items()))}
+    got = {
+        "single": (
+            max(v["wall_s"] for v in single.values()),
+            "; ".join(
+                f"{n} {v['wall_s']:.1f} s (" + ", ".join(f"{k} {t:.1f}" for k, t in v["stages_s"].items()) + ")"
+                for n, v in single.items()
+            ),
+        )
+    }
     # the single-design compares' own validation stage (a design alone, its Mach numbers side by side), not
     # the full compare's, where each worker shares the cores with another design
     val = {n: v["stages_s"].get("validation", float("nan")) for n, v in single.items()}
     worst_v = max(val, key=val.get)
-    got["single_validation"] = (val[worst_v], "; ".join(f"{n} {v:.1f} s" for n, v in val.items())
-                                + "; in the full compare, each beside another design: " + ", ".join(
-                                    f"{n} {_stages_of(cold, n).get('validation', float('nan')):.1f} s" for n in val))
-    got["compare"] = (cold["wall_s"], "stages summed over designs: " + ", ".join(
-        f"{k} {v:.0f} s" for k, v in cold["stages_s"].items()) + f"; baseline, every design from the run cache: "
-        f"{OUT['compare']['warm']['wall_s']:.1f} s")
+    got["single_validation"] = (
+        val[worst_v],
+        "; ".join(f"{n} {v:.1f} s" for n, v in val.items())
+        + "; in the full compare, each beside another design: "
+        + ", ".join(f"{n} {_stages_of(cold, n).get('validation', float('nan')):.1f} s" for n in val),
+    )
+    got["compare"] = (
+        cold["wall_s"],
+        "stages summed over designs: "
+        + ", ".join(f"{k} {v:.0f} s" for k, v in cold["stages_s"].items())
+        + f"; baseline, every design from the run cache: "
+        f"{OUT['compare']['warm']['wall_s']:.1f} s",
+    )
     got["lmi_full"] = (_stages_of(cold, "lmi_full").get("synthesis", float("nan")), "in the cold compare")
     syn = {d: _stages_of(cold, d).get("synthesis", 0.0) for d in per if d.startswith("tuned")}
     worst_t = max(syn, key=syn.get)
-    got["tuned"] = (syn[worst_t], f"slowest {worst_t}; " + ", ".join(f"{d} {v:.1f}" for d, v in sorted(syn.items())
-                                                                     if d != worst_t))
+    got["tuned"] = (
+        syn[worst_t],
+        f"slowest {worst_t}; " + ", ".join(f"{d} {v:.1f}" for d, v in sorted(syn.items()) if d != worst_t),
+    )
     if suite:
         # the suite as .ci/run runs it: after the compare that filled the run cache its reference run reads
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
-                           cwd=Path(__file__).resolve().parent.parent, capture_output=True, text=True, env=env)
+        r = subprocess.run(
+            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
+            cwd=Path(__file__).resolve().parent.parent,
+            capture_output=True,
+            text=True,
+            env=env,
+        )
         got["suite"] = (time.perf_counter() - t0, (r.stdout.strip().splitlines() or ["no output"])[-1])
     rows = []
     for key, what, limit, step in TARGETS:
@@ -373,8 +486,9 @@ def targets(suite: bool, cache_dir):
             continue
         v, where = got[key]
         met = v <= limit
-        rows.append({"target": what, "limit_s": limit, "measured_s": v, "met": met, "where": where,
-                     "next": "" if met else step})
+        rows.append(
+            {"target": what, "limit_s": limit, "measured_s": v, "met": met, "where": where, "next": "" if met else step}
+        )
         print(f"{what}: {v:.1f} s against {limit:g} s: {'met' if met else 'MISSED'} ({where})")
     OUT["targets"] = rows
     return rows
@@ -386,13 +500,17 @@ def _stages_of(run: dict, design: str) -> dict:
 
 def targets_markdown(rows) -> str:
     m = OUT["machine"]
-    head = (f"Measured by `python benchmarks/run.py --update-docs docs/benchmarks.md` on {m['cores_free']} free "
-            f"cores ({m['platform']}, Python {m['python']}), {m['time_utc']}. A target is met only with the "
-            "number unrounded.\n\n")
+    head = (
+        f"Measured by `python benchmarks/run.py --update-docs docs/benchmarks.md` on {m['cores_free']} free "
+        f"cores ({m['platform']}, Python {m['python']}), {m['time_utc']}. A target is met only with the "
+        "number unrounded.\n\n"
+    )
     lines = ["| target | limit | measured | | where the time goes | next step |", "|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['target']} | {r['limit_s']:g} s | {r['measured_s']:.1f} s | "
-                     f"{'met' if r['met'] else '**missed**'} | {r['where']} | {r['next'] or '-'} |")
+        lines.append(
+            f"| {r['target']} | {r['limit_s']:g} s | {r['measured_s']:.1f} s | "
+            f"{'met' if r['met'] else '**missed**'} | {r['where']} | {r['next'] or '-'} |"
+        )
     return head + "\n".join(lines) + "\n"
 
 
@@ -416,16 +534,21 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="smaller sizes, no second compare run")
     ap.add_argument("--json", default="benchmark_results.json", help="where to write every number (JSON)")
     ap.add_argument("--suite", action="store_true", help="also time the test suite (after a compare, as .ci/run)")
-    ap.add_argument("--update-docs", metavar="FILE", help="write the targets table into FILE's targets block "
-                    "(docs/benchmarks.md)")
+    ap.add_argument(
+        "--update-docs", metavar="FILE", help="write the targets table into FILE's targets block (docs/benchmarks.md)"
+    )
     ap.add_argument("--targets-only", action="store_true", help="only the compare runs and the targets")
     args = ap.parse_args(argv)
-    if args.update_docs:   # checked before any work, not after it
+    if args.update_docs:  # checked before any work, not after it
         doc = Path(args.update_docs).read_text()
         if BEGIN not in doc or END not in doc:
             raise SystemExit(f"{args.update_docs}: no block {BEGIN} ... {END} to replace")
-    OUT["machine"] = {"python": platform.python_version(), "cores_free": free_cores(), "platform": platform.platform(),
-                      "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    OUT["machine"] = {
+        "python": platform.python_version(),
+        "cores_free": free_cores(),
+        "platform": platform.platform(),
+        "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
     print(f"robust_hsv benchmarks on {free_cores()} free cores, {platform.platform()}")
     if not args.targets_only:
         validation_throughput([10, 1000, 10000] if args.quick else [10, 1000, 10000, 100000])
@@ -434,9 +557,12 @@ def main(argv=None):
         tuner_cost()
         dask_speedup(20000 if args.quick else 100000)
         memory(100000 if args.quick else 1000000)
-        structural_margin_stages(["lqr_m6", "tuned_notch"] if args.quick else
-                                 ["lqr_m6", "lmi_full", "hinf_m10_x735", "tuned_notch", "tuned_scheduled"])
-        blas_threads_section("tuned_notch", out=OUT)   # the issue's case: its validation, default threads against one
+        structural_margin_stages(
+            ["lqr_m6", "tuned_notch"]
+            if args.quick
+            else ["lqr_m6", "lmi_full", "hinf_m10_x735", "tuned_notch", "tuned_scheduled"]
+        )
+        blas_threads_section("tuned_notch", out=OUT)  # the issue's case: its validation, default threads against one
     cache_dir = tempfile.mkdtemp(prefix="robust-hsv-bench-cache.")
     try:
         compare_stages(not (args.quick or args.targets_only), cache_dir)

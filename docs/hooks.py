@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 # ----------------------------------------------------------------------------- files from outside docs/
 
+
 def _outside_files() -> list:
     """The repository files the site shows, as paths relative to the repository root (= their site paths)."""
     return [p.relative_to(ROOT).as_posix() for p in sorted((ROOT / "notebooks").glob("*.ipynb"))] + ["NOTES.md"]
@@ -36,8 +37,9 @@ def on_files(files, config):
             raise PluginError(f"docs/{uri} exists, but the site reads {uri} from the repository: remove the copy")
         # a file whose source folder is the repository root: read in place (mkdocs-jupyter needs a real
         # source path, which File.generated does not give its wrapper)
-        files.append(File(uri, src_dir=str(ROOT), dest_dir=config["site_dir"],
-                          use_directory_urls=config["use_directory_urls"]))
+        files.append(
+            File(uri, src_dir=str(ROOT), dest_dir=config["site_dir"], use_directory_urls=config["use_directory_urls"])
+        )
     return files
 
 
@@ -48,6 +50,7 @@ def on_serve(server, config, builder):
 
 
 # ----------------------------------------------------------------------------- tables from the code
+
 
 def _md_table(header, rows) -> str:
     def cell(x):
@@ -81,8 +84,11 @@ def _literal(v) -> str:
     if isinstance(v, dict):
         return "`{" + ", ".join(f"{k} = {_literal(x).strip('`')}" for k, x in v.items()) + "}`" if v else "`{}`"
     if isinstance(v, float):
-        text = repr(v) if 1e-4 <= abs(v) < 1e6 or v == 0 else re.sub(r"e([+-])0*(\d)", lambda m: "e" + (
-            "-" if m.group(1) == "-" else "") + m.group(2), f"{v:g}")
+        text = (
+            repr(v)
+            if 1e-4 <= abs(v) < 1e6 or v == 0
+            else re.sub(r"e([+-])0*(\d)", lambda m: "e" + ("-" if m.group(1) == "-" else "") + m.group(2), f"{v:g}")
+        )
         return f"`{text}`"
     return f"`{v!r}`"
 
@@ -111,8 +117,9 @@ def _attribute_docs(cls) -> dict:
 
 def _fields_table(cls, first_rows=(), prefix="") -> list:
     docs = _attribute_docs(cls)
-    return list(first_rows) + [(f"`{prefix}{f.name}`", _literal(_default(f)), docs.get(f.name, ""))
-                               for f in dataclasses.fields(cls)]
+    return list(first_rows) + [
+        (f"`{prefix}{f.name}`", _literal(_default(f)), docs.get(f.name, "")) for f in dataclasses.fields(cls)
+    ]
 
 
 def spec_keys(method: str) -> str:
@@ -121,8 +128,10 @@ def spec_keys(method: str) -> str:
 
     if method not in SPEC_CLASSES:
         raise PluginError(f"spec-keys: unknown method {method!r}; the methods are {sorted(SPEC_CLASSES)}")
-    first = [("`method`", f'`"{method}"`', "required: the method's registered name"),
-             ("`description`", "(none)", "free text, kept with the design")]
+    first = [
+        ("`method`", f'`"{method}"`', "required: the method's registered name"),
+        ("`description`", "(none)", "free text, kept with the design"),
+    ]
     return _md_table(["key", "default", "meaning"], _fields_table(SPEC_CLASSES[method], first))
 
 
@@ -132,8 +141,9 @@ def reference_designs(method: str) -> str:
     for p in sorted((ROOT / "designs").glob("*.toml")):
         d = tomllib.loads(p.read_text(encoding="utf-8"))
         if method in ("all", d.get("method")):
-            rows.append((f"`{d.get('name', p.stem)}`", f"`{d.get('method')}`", f"`designs/{p.name}`",
-                         d.get("description", "")))
+            rows.append(
+                (f"`{d.get('name', p.stem)}`", f"`{d.get('method')}`", f"`designs/{p.name}`", d.get("description", ""))
+            )
     if not rows:
         return "No reference design uses this method."
     return _md_table(["design", "method", "file", "description"], rows)
@@ -171,11 +181,11 @@ def data_values(name: str) -> str:
     if name not in files:
         raise PluginError(f"data-values: takes one of {sorted(files)}, got {name!r}")
     path = ROOT / "plants" / files[name]
-    tomllib.loads(path.read_text(encoding="utf-8"))   # the file must be valid, as the loader reads it
+    tomllib.loads(path.read_text(encoding="utf-8"))  # the file must be valid, as the loader reads it
     rows, table, pending, seen = [], "", [], {}
     for line in path.read_text(encoding="utf-8").splitlines():
         stripped = line.strip()
-        if stripped.startswith("[["):   # an array of tables: numbered from 1, as a reader counts them
+        if stripped.startswith("[["):  # an array of tables: numbered from 1, as a reader counts them
             name = stripped.strip("[]")
             seen[name] = seen.get(name, 0) + 1
             table, pending = f"{name}[{seen[name]}]", []
@@ -223,10 +233,27 @@ def open_loop(_arg: str = "") -> str:
         plunge = max(p.s.real for p in t.of_kind(PoleKind.PLUNGE))
         hz = [p.freq_rad_s / (2 * math.pi) for p in t.elastic]
         zeta = [100 * p.damping for p in t.elastic]
-        rows.append((f"{m.mach:g}", f"{m.alpha0:+g}", " / ".join(f"{x:+.3f}" for x in pitch), f"{plunge:+.5f}",
-                     f"{min(hz):.2f} .. {max(hz):.2f}", f"{min(zeta):.2f} .. {max(zeta):.2f}"))
-    return _md_table(["Mach", "alpha0 (deg)", "pitch roots (rad/s)", "largest plunge root (rad/s)",
-                      "elastic modes (Hz)", "elastic damping (%)"], rows)
+        rows.append(
+            (
+                f"{m.mach:g}",
+                f"{m.alpha0:+g}",
+                " / ".join(f"{x:+.3f}" for x in pitch),
+                f"{plunge:+.5f}",
+                f"{min(hz):.2f} .. {max(hz):.2f}",
+                f"{min(zeta):.2f} .. {max(zeta):.2f}",
+            )
+        )
+    return _md_table(
+        [
+            "Mach",
+            "alpha0 (deg)",
+            "pitch roots (rad/s)",
+            "largest plunge root (rad/s)",
+            "elastic modes (Hz)",
+            "elastic damping (%)",
+        ],
+        rows,
+    )
 
 
 def tuned_structure(what: str) -> str:
@@ -236,18 +263,27 @@ def tuned_structure(what: str) -> str:
     from robust_hsv.synthesis.tuned.spec import STAGE_KINDS, TARGETS
 
     if what == "stages":
-        return _md_table(["kind", "parameters"], [(f"`{k}`", ", ".join(f"`{p}`" for p in v))
-                                                  for k, v in STAGE_KINDS.items()])
+        return _md_table(
+            ["kind", "parameters"], [(f"`{k}`", ", ".join(f"`{p}`" for p in v)) for k, v in STAGE_KINDS.items()]
+        )
     if what == "targets":
         req = {f.name: _default(f) for f in dataclasses.fields(Requirements)}
-        return _md_table(["target", "default"], [(f"`{t}`", _literal(req[t]) if t in req else "see below")
-                                                 for t in TARGETS])
+        return _md_table(
+            ["target", "default"], [(f"`{t}`", _literal(req[t]) if t in req else "see below") for t in TARGETS]
+        )
     raise PluginError(f"tuned-structure: takes 'stages' or 'targets', got {what!r}")
 
 
-_GENERATORS = {"spec-keys": spec_keys, "reference-designs": reference_designs, "plant-files": plant_files,
-               "requirements": requirements, "open-loop": open_loop, "tuned-structure": tuned_structure,
-               "data-values": data_values, "spec-file": spec_file}
+_GENERATORS = {
+    "spec-keys": spec_keys,
+    "reference-designs": reference_designs,
+    "plant-files": plant_files,
+    "requirements": requirements,
+    "open-loop": open_loop,
+    "tuned-structure": tuned_structure,
+    "data-values": data_values,
+    "spec-file": spec_file,
+}
 _MARK = re.compile(r"^<!--[ \t]*generated:[ \t]*([\w-]+)[ \t]*([\w-]*)[ \t]*-->[ \t]*$", re.M)
 
 

@@ -58,7 +58,7 @@ def _atomic(path, write):
     mode = _plain_open_mode(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        os.fchmod(fd, mode)   # mkstemp makes 0600; the file gets the mode a plain open() would give
+        os.fchmod(fd, mode)  # mkstemp makes 0600; the file gets the mode a plain open() would give
         with os.fdopen(fd, "wb") as fh:
             write(fh)
             fh.flush()
@@ -91,8 +91,15 @@ def atomic_savefig(fig, path, **kwargs):
 
 #: What a report folder of ``robust-hsv compare`` may hold: a folder holding anything else is not
 #: replaced (it may be the user's own). Older reports without a manifest match these too.
-REPORT_PATTERNS = ("manifest.json", "comparison.csv", "comparison.md", "timings.csv", "findings.csv", "*.png",
-                   "index.html")
+REPORT_PATTERNS = (
+    "manifest.json",
+    "comparison.csv",
+    "comparison.md",
+    "timings.csv",
+    "findings.csv",
+    "*.png",
+    "index.html",
+)
 
 
 class RunFolder:
@@ -116,20 +123,24 @@ class RunFolder:
         if self.out.exists() and not self.out.is_dir():
             raise InputError(f"{flag} {self.out}: is a file, not a folder; name a folder for the report")
         if self.out.is_dir():
-            foreign = sorted(p.name for p in self.out.iterdir()
-                             if not p.is_file() or not any(fnmatch.fnmatch(p.name, pat) for pat in REPORT_PATTERNS))
+            foreign = sorted(
+                p.name
+                for p in self.out.iterdir()
+                if not p.is_file() or not any(fnmatch.fnmatch(p.name, pat) for pat in REPORT_PATTERNS)
+            )
             if foreign:
                 raise InputError(
                     f"{flag} {self.out}: holds {', '.join(foreign[:3])}{' ...' if len(foreign) > 3 else ''}, "
                     "which no report writes; the report replaces the folder whole, so name a new or empty folder "
-                    "(or a former report folder)")
+                    "(or a former report folder)"
+                )
         try:
             self.out.parent.mkdir(parents=True, exist_ok=True)
             self._lock = _lock(self.out.parent / f".{self.out.name}.lock", flag, self.out)
             self.stage = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.new-", dir=self.out.parent))
         except OSError as exc:
             raise InputError(f"{flag} {self.out}: cannot write there ({exc.strerror or exc})") from None
-        os.chmod(self.stage, 0o777 & ~_umask())   # mkdtemp makes 0700; a plain mkdir would not
+        os.chmod(self.stage, 0o777 & ~_umask())  # mkdtemp makes 0700; a plain mkdir would not
 
     def commit(self) -> Path:
         """Swap the staged run in for ``out``; returns ``out``."""
@@ -174,7 +185,7 @@ def _lock(path: Path, flag, out):
     """
     try:
         import fcntl  # POSIX only: imported where the lock is taken
-    except ImportError:   # not POSIX: no lock
+    except ImportError:  # not POSIX: no lock
         return None
     for _ in range(5):
         f = open(path, "a+")
@@ -184,8 +195,10 @@ def _lock(path: Path, flag, out):
             f.seek(0)
             who = f.read().strip()
             f.close()
-            raise InputError(f"{flag} {out}: another robust-hsv run is writing this report now (lock {path}"
-                             f"{', process ' + who if who else ''}); wait for it to end or name another folder") from None
+            raise InputError(
+                f"{flag} {out}: another robust-hsv run is writing this report now (lock {path}"
+                f"{', process ' + who if who else ''}); wait for it to end or name another folder"
+            ) from None
         try:
             same = os.fstat(f.fileno()).st_ino == os.stat(path).st_ino
         except FileNotFoundError:
@@ -206,7 +219,7 @@ class _Lock:
 
     def close(self):
         try:
-            os.unlink(self.path)   # while still holding it: a run that opens it now sees a removed file and retries
+            os.unlink(self.path)  # while still holding it: a run that opens it now sees a removed file and retries
         except FileNotFoundError:
             pass
         self.f.close()
@@ -214,7 +227,7 @@ class _Lock:
 
 def shipped_folder(name: str) -> Path:
     """A top-level data folder of the project (``plants`` or ``designs``): the checkout's, else the wheel's copy."""
-    package = Path(__file__).resolve().parent   # robust_hsv/
+    package = Path(__file__).resolve().parent  # robust_hsv/
     checkout = package.parent / name
     if checkout.is_dir() and (package.parent / "pyproject.toml").is_file():
         return checkout

@@ -1,7 +1,8 @@
 """The ``robust-hsv`` command line: ``plants``, ``design``, ``compare`` (the main job) and ``prove``.
 
 Exit codes: 0 when the command ran; 1 from ``compare --check`` when a design's
-verdict is not PASS (for a user's CI), and from ``prove`` when the box is not proven; 2 for bad input or a file-system error
+verdict is not PASS (for a user's CI), and from ``prove`` when the box is not proven; 2 for bad input or a
+file-system error
 (a one-line message on stderr naming the problem, no traceback); 130 when
 interrupted. Only the workbench's own errors (:class:`robust_hsv.errors.WorkbenchError`)
 and file-system errors become exit 2; any other exception is a bug and shows
@@ -24,9 +25,23 @@ from robust_hsv.reporting.runs import run_designs, write_figures
 from robust_hsv.reporting.html import write_html_report
 from robust_hsv.reporting.findings import findings_csv
 from robust_hsv.reporting.summary import format_summary, summary_rows
-from robust_hsv.reporting.tables import check_readme, comparison_rows, run_manifest, timings_csv, update_readme, write_tables
+from robust_hsv.reporting.tables import (
+    check_readme,
+    comparison_rows,
+    run_manifest,
+    timings_csv,
+    update_readme,
+    write_tables,
+)
 from robust_hsv.synthesis import save_design
-from robust_hsv.synthesis.specs import default_designs_dir, load_spec, reference_specs, SpecFileError, spec_stations, synthesize
+from robust_hsv.synthesis.specs import (
+    default_designs_dir,
+    load_spec,
+    reference_specs,
+    SpecFileError,
+    spec_stations,
+    synthesize,
+)
 import dataclasses
 import datetime
 import json
@@ -58,47 +73,93 @@ def _build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plants", help="print the open-loop mode table of every family member and draw the pole map")
     pl.add_argument("--data", metavar="DIR", help="plant data folder (default: the repository's plants/)")
     pl.add_argument("--machs", type=_floats, metavar="M,...", help="Mach numbers (default: all in the data)")
-    pl.add_argument("--alpha0s", type=_floats, metavar="A,...", help="alpha0 values in deg (default: the schedule grid)")
+    pl.add_argument(
+        "--alpha0s", type=_floats, metavar="A,...", help="alpha0 values in deg (default: the schedule grid)"
+    )
     pl.add_argument("--out", metavar="DIR", default="report", help="folder for the figure (default: ./report)")
     ds = sub.add_parser("design", help="synthesize design specs (designs/*.toml) and save the designs as JSON")
     ds.add_argument("specs", nargs="*", metavar="SPEC", help="spec files (default: every *.toml in --designs)")
     ds.add_argument("--designs", metavar="DIR", help="folder of spec files (default: the repository's designs/)")
     ds.add_argument("--data", metavar="DIR", help="plant data folder (default: the repository's plants/)")
     ds.add_argument("--out", metavar="DIR", default=None, help="where to write <name>.json (default: DESIGNS/built)")
-    cp = sub.add_parser("compare", help="synthesize the reference designs, validate them on every member, "
-                                         "print the comparison and write tables and figures")
+    cp = sub.add_parser(
+        "compare",
+        help="synthesize the reference designs, validate them on every member, "
+        "print the comparison and write tables and figures",
+    )
     cp.add_argument("--out", metavar="DIR", default="report", help="output folder (default: ./report)")
-    cp.add_argument("--designs", metavar="NAMES", help="comma-separated design names from the designs folder (default: all)")
+    cp.add_argument(
+        "--designs", metavar="NAMES", help="comma-separated design names from the designs folder (default: all)"
+    )
     cp.add_argument("--designs-dir", metavar="DIR", help="folder of design specs (default: the repository's designs/)")
     cp.add_argument("--machs", type=_floats, metavar="M,...", help="Mach numbers of the family (default: all)")
-    cp.add_argument("--alpha0s", type=_floats, metavar="A,...", help="alpha0 values in deg (default: the schedule grid)")
-    cp.add_argument("--station", type=float, metavar="X", help="sensor station (in) for the output-feedback designs "
-                                                               "(default: each spec's own)")
+    cp.add_argument(
+        "--alpha0s", type=_floats, metavar="A,...", help="alpha0 values in deg (default: the schedule grid)"
+    )
+    cp.add_argument(
+        "--station",
+        type=float,
+        metavar="X",
+        help="sensor station (in) for the output-feedback designs (default: each spec's own)",
+    )
     cp.add_argument("--data", metavar="DIR", help="plant data folder (default: the repository's plants/)")
     cp.add_argument("--no-robust", action="store_true", help="skip the robust stability margin")
     cp.add_argument("--no-figures", action="store_true", help="write the tables only")
-    cp.add_argument("--no-cache", action="store_true", help="compute every design again, reading and writing no "
-                    "run cache (default: a design whose spec, plant data, code and libraries match a stored run "
-                    "comes from the cache in ~/.cache/robust-hsv; ROBUST_HSV_CACHE=off does the same)")
-    cp.add_argument("--jobs", type=int, metavar="N", help="designs made and judged at once, in worker processes "
-                                                          "(default: the free cores; 1: in this process)")
-    cp.add_argument("--verbose", action="store_true", help="print every finding of every design in full "
-                                                            "(default: the three most binding, in short)")
-    cp.add_argument("--check", action="store_true", help="exit 1 unless every design's verdict is PASS "
-                                                          "(for use in CI)")
-    cp.add_argument("--update-readme", metavar="FILE", help="rewrite the results table between the "
-                                                             "'<!-- results:begin -->' and '<!-- results:end -->' "
-                                                             "markers of FILE (e.g. README.md) with this run's "
-                                                             "summary table")
-    pv = sub.add_parser("prove", help="prove a design stable on the structural set scaled by k (branch-and-bound), "
-                        "with a budget of your choosing")
+    cp.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="compute every design again, reading and writing no "
+        "run cache (default: a design whose spec, plant data, code and libraries match a stored run "
+        "comes from the cache in ~/.cache/robust-hsv; ROBUST_HSV_CACHE=off does the same)",
+    )
+    cp.add_argument(
+        "--jobs",
+        type=int,
+        metavar="N",
+        help="designs made and judged at once, in worker processes (default: the free cores; 1: in this process)",
+    )
+    cp.add_argument(
+        "--verbose",
+        action="store_true",
+        help="print every finding of every design in full (default: the three most binding, in short)",
+    )
+    cp.add_argument("--check", action="store_true", help="exit 1 unless every design's verdict is PASS (for use in CI)")
+    cp.add_argument(
+        "--update-readme",
+        metavar="FILE",
+        help="rewrite the results table between the "
+        "'<!-- results:begin -->' and '<!-- results:end -->' "
+        "markers of FILE (e.g. README.md) with this run's "
+        "summary table",
+    )
+    pv = sub.add_parser(
+        "prove",
+        help="prove a design stable on the structural set scaled by k (branch-and-bound), "
+        "with a budget of your choosing",
+    )
     pv.add_argument("design", metavar="DESIGN", help="a design name from the designs folder")
-    pv.add_argument("--mach", type=float, required=True, metavar="M", help="the Mach number whose controller and "
-                    "structural set are proven")
-    pv.add_argument("--k", type=float, required=True, metavar="K", help="the size of the box: 1 is the validation's "
-                    "structural set (elastic frequency +-10 %%, damping +-50 %%, the alpha0 spread)")
-    pv.add_argument("--max-steps", type=int, default=400, metavar="N", help="D-G minimizations allowed "
-                    "(default 400; the validation's own branch-and-bound has 40)")
+    pv.add_argument(
+        "--mach",
+        type=float,
+        required=True,
+        metavar="M",
+        help="the Mach number whose controller and structural set are proven",
+    )
+    pv.add_argument(
+        "--k",
+        type=float,
+        required=True,
+        metavar="K",
+        help="the size of the box: 1 is the validation's "
+        "structural set (elastic frequency +-10 %%, damping +-50 %%, the alpha0 spread)",
+    )
+    pv.add_argument(
+        "--max-steps",
+        type=int,
+        default=400,
+        metavar="N",
+        help="D-G minimizations allowed (default 400; the validation's own branch-and-bound has 40)",
+    )
     pv.add_argument("--designs-dir", metavar="DIR", help="folder of design specs (default: the repository's designs/)")
     pv.add_argument("--data", metavar="DIR", help="plant data folder (default: the repository's plants/)")
     return p
@@ -110,8 +171,10 @@ def _load_specs(args):
         names = [s.name for s in specs]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
-            raise SpecFileError(f"design name(s) used by more than one spec file: {dup} (each names its output "
-                                "file <name>.json; rename one)")
+            raise SpecFileError(
+                f"design name(s) used by more than one spec file: {dup} (each names its output "
+                "file <name>.json; rename one)"
+            )
         return specs
     return reference_specs(args.designs or default_designs_dir())
 
@@ -136,7 +199,9 @@ def _designs_wanted(text: str) -> list:
     """The names of ``--designs A,B``: at least one, none twice."""
     want = [n for n in (x.strip() for x in text.split(",")) if n]
     if not want:
-        raise InputError(f"--designs {text!r} names no design; give comma-separated names, e.g. --designs lqr_m6,lmi_all")
+        raise InputError(
+            f"--designs {text!r} names no design; give comma-separated names, e.g. --designs lqr_m6,lmi_all"
+        )
     twice = sorted({n for n in want if want.count(n) > 1})
     if twice:
         raise InputError(f"--designs names {', '.join(twice)} more than once; give each design once")
@@ -145,7 +210,7 @@ def _designs_wanted(text: str) -> list:
 
 def _cmd_compare(args, argv=()) -> int:
     t0 = time.perf_counter()
-    started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    started = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     # every output is checked before any work, not after it
     if args.update_readme:
         check_readme(args.update_readme)
@@ -161,8 +226,12 @@ def _cmd_compare(args, argv=()) -> int:
             raise SpecFileError(f"--designs: unknown design(s) {bad}; the designs folder holds {sorted(have)}")
         specs = [have[n] for n in want]
     if args.station is not None:
-        specs = [dataclasses.replace(s, station=float(args.station))
-                 if "station" in {f.name for f in dataclasses.fields(s)} else s for s in specs]
+        specs = [
+            dataclasses.replace(s, station=float(args.station))
+            if "station" in {f.name for f in dataclasses.fields(s)}
+            else s
+            for s in specs
+        ]
     stations = sorted({x for s in specs for x in spec_stations(s)}) or None
     # designs are made on the whole family (their design points may lie outside a narrowed run);
     # --machs / --alpha0s narrow what they are judged on
@@ -170,9 +239,12 @@ def _cmd_compare(args, argv=()) -> int:
     fam = family(args.machs, args.alpha0s, sensor_stations=stations, data=args.data)
     run = args._run = RunFolder(args.out)
     with run:
-        print(f"robust-hsv compare: {len(specs)} designs on {len(fam)} members "
-              f"(Mach {', '.join(f'{m:g}' for m in fam.machs)}; alpha0 {', '.join(f'{a:g}' for a in fam.alpha0s)} "
-              "deg)", file=sys.stderr)
+        print(
+            f"robust-hsv compare: {len(specs)} designs on {len(fam)} members "
+            f"(Mach {', '.join(f'{m:g}' for m in fam.machs)}; alpha0 {', '.join(f'{a:g}' for a in fam.alpha0s)} "
+            "deg)",
+            file=sys.stderr,
+        )
         cores = args.jobs if args.jobs is not None else free_cores()
         jobs = min(cores, len(specs))
         stage = run.stage
@@ -184,14 +256,26 @@ def _cmd_compare(args, argv=()) -> int:
             # side (run_designs; the same result)
             n = min(len(fam.machs), cores) - 1
             pool = process_pool(n, min_workers=1)
-            how = f"in this process; {n} worker process{'es' if n > 1 else ''} for its other Mach numbers' structural margins"
+            workers = f"{n} worker process{'es' if n > 1 else ''}"
+            how = f"in this process; {workers} for its other Mach numbers' structural margins"
         _progress(f"{len(specs)} designs, {how}")
-        _progress(f"run cache: {cache.folder} (--no-cache computes every design again)" if cache is not None
-                  else "run cache: off")
+        _progress(
+            f"run cache: {cache.folder} (--no-cache computes every design again)"
+            if cache is not None
+            else "run cache: off"
+        )
         try:
-            results = run_designs(specs, full, fam, robust=not args.no_robust, figures_dir=figdir, executor=pool,
-                                  progress=_progress, cache=cache)
-        except BaseException:   # Ctrl-C or an error: no worker goes on with a design nobody waits for
+            results = run_designs(
+                specs,
+                full,
+                fam,
+                robust=not args.no_robust,
+                figures_dir=figdir,
+                executor=pool,
+                progress=_progress,
+                cache=cache,
+            )
+        except BaseException:  # Ctrl-C or an error: no worker goes on with a design nobody waits for
             if pool is not None:
                 stop_pool(pool)
             raise
@@ -199,7 +283,7 @@ def _cmd_compare(args, argv=()) -> int:
             pool.shutdown(cancel_futures=True)
         done = {r.name: r for r in results}
         reports, failed, skipped, timings, fig_names = [], [], [], [], []
-        for spec in specs:   # in the specs' order, whatever order they finished in
+        for spec in specs:  # in the specs' order, whatever order they finished in
             r = done[spec.name]
             timings += r.timings
             fig_names += r.figures
@@ -241,20 +325,36 @@ def _cmd_compare(args, argv=()) -> int:
             timings.append({"design": "", "stage": "figures", "seconds": time.perf_counter() - ts})
         paths.append(atomic_write_text(stage / "timings.csv", timings_csv(timings)))
         names = [p.name for p in paths] + ["manifest.json", "index.html"]
-        manifest = run_manifest(argv=argv, family=fam, rows=rows, failed=failed, skipped=skipped, timings=timings,
-                                files=names, started=started)
+        manifest = run_manifest(
+            argv=argv,
+            family=fam,
+            rows=rows,
+            failed=failed,
+            skipped=skipped,
+            timings=timings,
+            files=names,
+            started=started,
+        )
         atomic_write_text(stage / "manifest.json", json.dumps(manifest, indent=2) + "\n")
         # the page for a reviewer: everything above in one self-contained file (figures inline)
-        write_html_report(stage / "index.html", reports, manifest=manifest, not_validated=failed, not_synthesized=skipped,
-                          design_figures={r.name: [stage / n for n in r.figures] for r in results if r.report is not None},
-                          family_figures=family_figs)
+        write_html_report(
+            stage / "index.html",
+            reports,
+            manifest=manifest,
+            not_validated=failed,
+            not_synthesized=skipped,
+            design_figures={r.name: [stage / n for n in r.figures] for r in results if r.report is not None},
+            family_figures=family_figs,
+        )
         out = run.commit()
     n = len(names)
     if args.update_readme:
         update_readme(args.update_readme, summary)
         n += 1
-    print(f"\nwrote {n} files to {out}/ in {time.perf_counter() - t0:.1f} s"
-          + (f" (and {args.update_readme})" if args.update_readme else ""))
+    print(
+        f"\nwrote {n} files to {out}/ in {time.perf_counter() - t0:.1f} s"
+        + (f" (and {args.update_readme})" if args.update_readme else "")
+    )
     if args.check:
         bad = [r.design.name for r in reports if not r.passed] + [d.name for d in failed]
         if bad:
@@ -303,14 +403,20 @@ def _cmd_prove(args) -> int:
         pr = prove_box(cl, args.k, max_steps=args.max_steps)
         how = "the middle of a sub-box"
     took = time.perf_counter() - t1
-    box = (f"elastic frequency +-{args.k * req.structural_frequency_pct:g} %, damping "
-           f"+-{args.k * req.structural_damping_pct:g} %, the alpha0 spread x{args.k:g}")
-    print(f"robust-hsv prove: {spec.name} at Mach {args.mach:g} (synthesized in {t1 - t0:.1f} s), the structural "
-          f"set scaled by k = {args.k:g} ({box})")
+    box = (
+        f"elastic frequency +-{args.k * req.structural_frequency_pct:g} %, damping "
+        f"+-{args.k * req.structural_damping_pct:g} %, the alpha0 spread x{args.k:g}"
+    )
+    print(
+        f"robust-hsv prove: {spec.name} at Mach {args.mach:g} (synthesized in {t1 - t0:.1f} s), the structural "
+        f"set scaled by k = {args.k:g} ({box})"
+    )
     work = f"{pr.steps} D-G minimizations, {pr.leaves} box{'es' if pr.leaves != 1 else ''}, {took:.1f} s"
     if pr.result is ProofResult.PROVEN:
-        print(f"PROVEN: stable on the whole box, every frequency certified on every sub-box ({work}); "
-              f"k_struct >= {args.k:g}")
+        print(
+            f"PROVEN: stable on the whole box, every frequency certified on every sub-box ({work}); "
+            f"k_struct >= {args.k:g}"
+        )
         return 0
     if pr.result is ProofResult.DESTABILIZED:
         at = ", ".join(f"{p.name} = {v:+.3g}" for p, v in zip(su.params, pr.delta) if v != 0) or "the box's centre"
@@ -322,15 +428,19 @@ def _cmd_prove(args) -> int:
 
 def _cmd_plants(args) -> int:
     out_dir = Path(args.out)
-    if out_dir.exists() and not out_dir.is_dir():   # said before the tables, not after them
+    if out_dir.exists() and not out_dir.is_dir():  # said before the tables, not after them
         raise InputError(f"--out {args.out}: is a file; a folder for the pole map is expected")
     fam = family(args.machs, args.alpha0s, data=args.data)
     print(f"robust-hsv plants: {len(fam)} members from {fam.data.folder} (data identity {fam.data.identity[:12]})")
     for m in fam:
         t = classify_poles(m.sys)
         print()
-        print(t.format(f"{m.name} deg: pitch root {t.pitch.s.real:+.4f} rad/s, "
-                       f"min elastic damping {100 * t.min_elastic_damping:.2f} %"))
+        print(
+            t.format(
+                f"{m.name} deg: pitch root {t.pitch.s.real:+.4f} rad/s, "
+                f"min elastic damping {100 * t.min_elastic_damping:.2f} %"
+            )
+        )
     out = out_dir / "pole_map.png"
     from robust_hsv.reporting.plots import pole_map  # matplotlib only when a figure is drawn (start-up time)
 

@@ -5,8 +5,14 @@ that is what the CLI turns into exit code 2 and one line. Anything else that
 escapes is a bug and keeps its traceback.
 """
 
-__all__ = ["WorkbenchError", "PlantDataError", "ScheduleError", "InputError", "MissingDependencyError",
-           "require_slycot"]
+__all__ = [
+    "WorkbenchError",
+    "PlantDataError",
+    "ScheduleError",
+    "InputError",
+    "MissingDependencyError",
+    "require_slycot",
+]
 
 
 class WorkbenchError(Exception):
@@ -44,7 +50,8 @@ def require_slycot(what: str):
     try:
         import slycot  # the check itself: slycot is imported where it is needed
     except ImportError as exc:
-        raise MissingDependencyError(f"{what} needs slycot, which is not importable here ({exc}); install it with "
-                                     f"'pip install slycot' (LQR, LMI, tuned designs and the other checks work without it)"
-                                     ) from None
+        raise MissingDependencyError(
+            f"{what} needs slycot, which is not importable here ({exc}); install it with "
+            f"'pip install slycot' (LQR, LMI, tuned designs and the other checks work without it)"
+        ) from None
     return slycot

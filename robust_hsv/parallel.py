@@ -31,8 +31,17 @@ import pickle
 import threading
 import time
 
-__all__ = ["side_by_side", "InProcessExecutor", "run_map", "chunks", "free_cores", "process_pool", "check_executor", "stop_pool",
-           "one_blas_thread"]
+__all__ = [
+    "side_by_side",
+    "InProcessExecutor",
+    "run_map",
+    "chunks",
+    "free_cores",
+    "process_pool",
+    "check_executor",
+    "stop_pool",
+    "one_blas_thread",
+]
 
 
 class InProcessExecutor(cf.Executor):
@@ -42,7 +51,7 @@ class InProcessExecutor(cf.Executor):
         f = cf.Future()
         try:
             f.set_result(fn(*args, **kwargs))
-        except BaseException as exc:   # the caller sees it through f.result(), as with any executor
+        except BaseException as exc:  # the caller sees it through f.result(), as with any executor
             f.set_exception(exc)
         return f
 
@@ -52,8 +61,10 @@ def check_executor(executor):
     if executor is None:
         return InProcessExecutor()
     if not callable(getattr(executor, "submit", None)):
-        raise TypeError(f"executor must be a concurrent.futures.Executor (something with submit()), e.g. "
-                        f"ProcessPoolExecutor() or a dask Client's get_executor(); got {type(executor).__name__}")
+        raise TypeError(
+            f"executor must be a concurrent.futures.Executor (something with submit()), e.g. "
+            f"ProcessPoolExecutor() or a dask Client's get_executor(); got {type(executor).__name__}"
+        )
     return executor
 
 
@@ -105,7 +116,7 @@ def free_cores() -> int:
     """Cores this process may use (its CPU affinity), at least 1."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:   # not on Linux
+    except AttributeError:  # not on Linux
         return max(1, os.cpu_count() or 1)
 
 
@@ -119,8 +130,12 @@ def process_pool(max_workers: int | None = None, *, min_workers: int = 2):
     n = free_cores() if max_workers is None else int(max_workers)
     if n < max(1, min_workers):
         return None
-    return cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
-                                  initializer=_worker_start, initargs=(os.getpid(),))
+    return cf.ProcessPoolExecutor(
+        max_workers=n,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_worker_start,
+        initargs=(os.getpid(),),
+    )
 
 
 def _worker_start(parent_pid: int):
@@ -137,6 +152,7 @@ def _watch_parent(parent_pid: int, period_s: float = 0.5):
 
     A daemon thread polls the parent's pid; an orphan is re-parented, so its parent pid changes.
     """
+
     def watch():
         while True:
             time.sleep(period_s)
@@ -167,7 +183,7 @@ def stop_pool(pool) -> None:
 # ----------------------------------------------------------------------------- BLAS threads in this process
 
 _blas_lock = threading.Lock()
-_blas_owner = None   # the thread whose outermost one_blas_thread block holds the limit (None: no block open)
+_blas_owner = None  # the thread whose outermost one_blas_thread block holds the limit (None: no block open)
 
 
 @contextlib.contextmanager
@@ -209,7 +225,7 @@ def one_blas_thread():
         owner = _blas_owner is None
         if owner:
             _blas_owner = me
-    if not owner:   # nested, or another thread's block holds the limit
+    if not owner:  # nested, or another thread's block holds the limit
         yield
         return
     try:
@@ -222,13 +238,23 @@ def one_blas_thread():
 
 # ----------------------------------------------------------------------------- pickling control.StateSpace
 
+
 def _rebuild_statespace(A, B, C, D, dt, states, inputs, outputs, name):
     return ct.ss(A, B, C, D, dt, states=states, inputs=inputs, outputs=outputs, name=name)
 
 
 def _reduce_statespace(sys):
-    return _rebuild_statespace, (sys.A, sys.B, sys.C, sys.D, sys.dt, list(sys.state_labels), list(sys.input_labels),
-                                 list(sys.output_labels), sys.name)
+    return _rebuild_statespace, (
+        sys.A,
+        sys.B,
+        sys.C,
+        sys.D,
+        sys.dt,
+        list(sys.state_labels),
+        list(sys.input_labels),
+        list(sys.output_labels),
+        sys.name,
+    )
 
 
 def register_statespace_pickling() -> bool:

@@ -20,8 +20,8 @@ from robust_hsv.errors import InputError
 
 __all__ = ["Requirements", "Limits", "Finding", "SENSES", "FAIL", "WARN", "Level", "Verdict", "elastic_mode_rule"]
 
-FAIL = "fail"   # the design does not stabilize every member
-WARN = "warn"   # stable, but a requirement is not met
+FAIL = "fail"  # the design does not stabilize every member
+WARN = "warn"  # stable, but a requirement is not met
 
 
 #: How a finding's value is held to its limit: '>=' a margin (at least the limit), '<=' a peak (at most).
@@ -117,7 +117,7 @@ class Verdict:
     passed_checks: tuple = ()
 
     @classmethod
-    def of(cls, findings, passed_checks=()) -> "Verdict":
+    def of(cls, findings, passed_checks=()) -> Verdict:
         fs = tuple(findings)
         level = Level.FAIL if any(f.severity == FAIL for f in fs) else Level.WARN if fs else Level.PASS
         return cls(level, fs, tuple(p for p in passed_checks if p) if level is Level.PASS else ())
@@ -220,9 +220,17 @@ class Requirements:
     structural_damping_pct: float | None = 50.0
 
     def __post_init__(self):
-        _positive(self, [f.name for f in fields(self)],
-                  allow_none=("disk_gain_margin_db", "delay_margin_s", "elastic_damping_ratio", "structural_frequency_pct",
-                              "structural_damping_pct"))
+        _positive(
+            self,
+            [f.name for f in fields(self)],
+            allow_none=(
+                "disk_gain_margin_db",
+                "delay_margin_s",
+                "elastic_damping_ratio",
+                "structural_frequency_pct",
+                "structural_damping_pct",
+            ),
+        )
         if not 0 < self.elastic_band < 1:
             raise InputError(f"Requirements.elastic_band must be in (0, 1), got {self.elastic_band!r}")
         for k in ("structural_frequency_pct", "structural_damping_pct"):
@@ -231,8 +239,15 @@ class Requirements:
                 raise InputError(f"Requirements.{k} must be a percentage in (0, 100) or None, got {v!r}")
 
 
-def elastic_mode_rule(peak_db: float, phase_margins_deg, gain_margins_db, *, gain_stabilization_db: float,
-                      phase_margin_deg: float, gain_margin_db: float) -> tuple:
+def elastic_mode_rule(
+    peak_db: float,
+    phase_margins_deg,
+    gain_margins_db,
+    *,
+    gain_stabilization_db: float,
+    phase_margin_deg: float,
+    gain_margin_db: float,
+) -> tuple:
     """How a loop treats one elastic mode, by the crossings in its band: the rule the judge and the tuner share.
 
     - ``'gain'``: |L| peaks at or below ``-gain_stabilization_db`` across the band;

@@ -61,8 +61,9 @@ class StateScaling:
     def system(self, sys: ct.StateSpace) -> ct.StateSpace:
         """A scaled copy of a StateSpace, signal names kept."""
         A, B, C, D = self.matrices(sys.A, sys.B, sys.C, sys.D)
-        return ct.ss(A, B, C, D, states=list(sys.state_labels), inputs=list(sys.input_labels),
-                     outputs=list(sys.output_labels))
+        return ct.ss(
+            A, B, C, D, states=list(sys.state_labels), inputs=list(sys.input_labels), outputs=list(sys.output_labels)
+        )
 
     def gain_to_physical(self, K_scaled: np.ndarray) -> np.ndarray:
         """State-feedback gain in physical states from one designed on scaled states."""

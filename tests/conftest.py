@@ -20,6 +20,7 @@ def pytest_collection_modifyitems(config, items):
     """With pytest-xdist (``-n``, ``--dist loadgroup``), every test that stands on the session's reference run goes
     to one worker, so that the run is made once; the other tests are shared out. Those tests come first, so
     the longest fixture starts at once while the other workers take the rest."""
+
     def uses(item):
         return "reference_run" in getattr(item, "fixturenames", ())
 
@@ -46,7 +47,7 @@ def _load_every_blas():
             pass
 
 
-if not os.environ.get("ROBUST_HSV_TEST_THREADS_FRESH"):   # that interpreter holds what a new user's script loads
+if not os.environ.get("ROBUST_HSV_TEST_THREADS_FRESH"):  # that interpreter holds what a new user's script loads
     _load_every_blas()
 
 
@@ -120,8 +121,12 @@ def reference_run():
     finally:
         if pool is not None:
             pool.shutdown()
-    return {"family": full, "specs": specs, "designs": {r.name: r.design for r in results if r.design is not None},
-            "reports": {r.name: r.report for r in results if r.report is not None}}
+    return {
+        "family": full,
+        "specs": specs,
+        "designs": {r.name: r.design for r in results if r.design is not None},
+        "reports": {r.name: r.report for r in results if r.report is not None},
+    }
 
 
 @pytest.fixture(scope="session")

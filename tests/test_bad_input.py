@@ -64,7 +64,9 @@ def test_nan(data_copy):
 
 def test_not_a_number(data_copy):
     _edit(data_copy / "mode_shapes.csv", "1.2792E-01", "1.2792E-O1")
-    with pytest.raises(PlantDataError, match=r"mode_shapes.csv \[mode_shapes\]: line \d+, column 2: '1.2792E-O1' is not a number"):
+    with pytest.raises(
+        PlantDataError, match=r"mode_shapes.csv \[mode_shapes\]: line \d+, column 2: '1.2792E-O1' is not a number"
+    ):
         rh.load_plant_data(data_copy)
 
 
@@ -137,12 +139,15 @@ def test_family_repeats_and_empty():
 from robust_hsv.uncertainty import RealParam, add_elastic_frequency  # noqa: E402
 
 
-@pytest.mark.parametrize("kw,needle", [
-    (dict(nominal=0.0, low=1.0, high=-1.0), "need low < high"),
-    (dict(nominal=5.0, low=-1.0, high=1.0), "outside its range"),
-    (dict(nominal=float("nan"), low=-1.0, high=1.0), "finite number"),
-    (dict(nominal=0.0, low=0.0, high=0.0), "need low < high"),
-])
+@pytest.mark.parametrize(
+    "kw,needle",
+    [
+        (dict(nominal=0.0, low=1.0, high=-1.0), "need low < high"),
+        (dict(nominal=5.0, low=-1.0, high=1.0), "outside its range"),
+        (dict(nominal=float("nan"), low=-1.0, high=1.0), "finite number"),
+        (dict(nominal=0.0, low=0.0, high=0.0), "need low < high"),
+    ],
+)
 def test_real_param_bad_ranges(kw, needle):
     with pytest.raises(ValueError, match=needle):
         RealParam("p", **kw)
@@ -164,9 +169,11 @@ def test_mixing_members_of_different_layouts():
         rh.fit_affine([a, b], [RealParam("alpha0", 2, 2, 3)], [[2], [3]])
     with pytest.raises(ValueError, match="state order"):
         import control as ct
+
         G = rh.plant(6)
-        H = ct.ss(G.A, G.B, G.C, G.D, states=list(reversed(G.state_labels)), inputs=G.input_labels,
-                  outputs=G.output_labels)
+        H = ct.ss(
+            G.A, G.B, G.C, G.D, states=list(reversed(G.state_labels)), inputs=G.input_labels, outputs=G.output_labels
+        )
         rh.fit_affine([G, H], [RealParam("x", 0, 0, 1)], [[0], [1]])
 
 
@@ -203,32 +210,35 @@ def test_a_spec_name_is_an_identifier(name):
     assert spec_from_dict({"method": "lqr", "name": "lqr_m6-b2"}, "t.toml").name == "lqr_m6-b2"
 
 
-@pytest.mark.parametrize("method, key, value, words", [
-    ("lqr", "design_point", [6.0], "design_point must be [mach, alpha0]"),
-    ("lqr", "design_point", [6.0, 2.0, 3.0], "design_point must be [mach, alpha0]"),
-    ("lqr", "design_point", ["6", 2.0], "design_point must be [mach, alpha0]"),
-    ("lqr", "elastic_modes", [1.5, 2], "elastic_modes must be distinct integers 1..7"),
-    ("lqr", "elastic_modes", [True, 2], "elastic_modes must be distinct integers 1..7"),
-    ("lqr", "elastic_modes", ["1", "2"], "elastic_modes must be distinct integers 1..7"),
-    ("lqr", "R", True, "R must be a positive number"),
-    ("lqr", "scaling", "magic", "scaling must be one of"),
-    ("hinf", "reduce_order", 4.7, "reduce_order must be an integer"),
-    ("hinf", "reduce_order", "x", "reduce_order must be an integer"),
-    ("hinf", "station", "735", "station must be a number of inches"),
-    ("hinf", "timeout_s", -1.0, "timeout_s must be a positive number"),
-    ("hinf_state", "gtol", -1e-3, "gtol must be a positive number"),
-    ("lmi", "members", [], "members must be a non-empty list"),
-    ("lmi", "members", [[6, -1], [6]], "each of members must be [mach, alpha0]"),
-    ("lmi", "time_limit_s", "soon", "time_limit_s must be a positive number"),
-    ("lmi", "time_limit_s", -1.0, "time_limit_s must be a positive number"),
-    ("lmi", "solver", 5, "solver must name a cvxpy solver"),
-    ("lmi", "solver", "NOPE", "solver must name a cvxpy solver"),
-    ("lmi", "hinf", {"w": "theta", "z": ["theta"], "u_weight": "x"}, "hinf must be {w = state"),
-    ("hinf", "noise", "x", "noise must be a table of sensor noise sizes >= 0"),
-    ("hinf", "noise", {"theta": -1.0}, "noise must be a table of sensor noise sizes >= 0"),
-    ("hinf", "gamma0", -1.0, "gamma0 must be a positive number"),
-    ("hinf_state", "gamma_factor", 1e300, "gamma_factor must be a number in (1, 1e12]"),
-])
+@pytest.mark.parametrize(
+    "method, key, value, words",
+    [
+        ("lqr", "design_point", [6.0], "design_point must be [mach, alpha0]"),
+        ("lqr", "design_point", [6.0, 2.0, 3.0], "design_point must be [mach, alpha0]"),
+        ("lqr", "design_point", ["6", 2.0], "design_point must be [mach, alpha0]"),
+        ("lqr", "elastic_modes", [1.5, 2], "elastic_modes must be distinct integers 1..7"),
+        ("lqr", "elastic_modes", [True, 2], "elastic_modes must be distinct integers 1..7"),
+        ("lqr", "elastic_modes", ["1", "2"], "elastic_modes must be distinct integers 1..7"),
+        ("lqr", "R", True, "R must be a positive number"),
+        ("lqr", "scaling", "magic", "scaling must be one of"),
+        ("hinf", "reduce_order", 4.7, "reduce_order must be an integer"),
+        ("hinf", "reduce_order", "x", "reduce_order must be an integer"),
+        ("hinf", "station", "735", "station must be a number of inches"),
+        ("hinf", "timeout_s", -1.0, "timeout_s must be a positive number"),
+        ("hinf_state", "gtol", -1e-3, "gtol must be a positive number"),
+        ("lmi", "members", [], "members must be a non-empty list"),
+        ("lmi", "members", [[6, -1], [6]], "each of members must be [mach, alpha0]"),
+        ("lmi", "time_limit_s", "soon", "time_limit_s must be a positive number"),
+        ("lmi", "time_limit_s", -1.0, "time_limit_s must be a positive number"),
+        ("lmi", "solver", 5, "solver must name a cvxpy solver"),
+        ("lmi", "solver", "NOPE", "solver must name a cvxpy solver"),
+        ("lmi", "hinf", {"w": "theta", "z": ["theta"], "u_weight": "x"}, "hinf must be {w = state"),
+        ("hinf", "noise", "x", "noise must be a table of sensor noise sizes >= 0"),
+        ("hinf", "noise", {"theta": -1.0}, "noise must be a table of sensor noise sizes >= 0"),
+        ("hinf", "gamma0", -1.0, "gamma0 must be a positive number"),
+        ("hinf_state", "gamma_factor", 1e300, "gamma_factor must be a number in (1, 1e12]"),
+    ],
+)
 def test_shared_spec_fields_are_checked_when_the_spec_is_built(tmp_path, method, key, value, words):
     """One check of the fields specs share (issue 12/14): refused with the file and the key, before any solver."""
     import json as _json
@@ -236,13 +246,15 @@ def test_shared_spec_fields_are_checked_when_the_spec_is_built(tmp_path, method,
 
     from robust_hsv.synthesis.specs import SpecFileError, load_spec
 
-    def toml(v):   # JSON scalars and arrays are TOML values; tables are written inline
-        return ("{" + ", ".join(f"{k} = {toml(x)}" for k, x in v.items()) + "}") if isinstance(v, dict) else _json.dumps(v)
+    def toml(v):  # JSON scalars and arrays are TOML values; tables are written inline
+        return (
+            ("{" + ", ".join(f"{k} = {toml(x)}" for k, x in v.items()) + "}") if isinstance(v, dict) else _json.dumps(v)
+        )
 
     body = f'name = "x"\nmethod = "{method}"\n{key} = {toml(value)}\n'
     p = tmp_path / "s.toml"
     p.write_text(body)
-    tomllib.loads(body)   # the file itself is valid TOML
+    tomllib.loads(body)  # the file itself is valid TOML
     with pytest.raises(SpecFileError, match=re.escape(words)) as e:
         load_spec(p)
     assert str(p) in str(e.value) and key in str(e.value)
@@ -250,13 +262,17 @@ def test_shared_spec_fields_are_checked_when_the_spec_is_built(tmp_path, method,
 
 # ---------------------------------------------------------------- issue 14: data plausibility, reading, files
 
+
 def test_a_block_whose_header_names_another_mach_is_refused(data_copy):
     """The Mach 10 table copied into mach6/ loads no more: its source header says Mach 10."""
     import shutil
 
     shutil.copy(data_copy / "mach10" / "A21.csv", data_copy / "mach6" / "A21.csv")
-    with pytest.raises(PlantDataError, match=r"mach6/A21.csv \[A21\]: header '# source: Table 7.*names Mach 10, but "
-                                             r"the manifest reads this file for Mach 6"):
+    with pytest.raises(
+        PlantDataError,
+        match=r"mach6/A21.csv \[A21\]: header '# source: Table 7.*names Mach 10, but "
+        r"the manifest reads this file for Mach 6",
+    ):
         rh.load_plant_data(data_copy)
 
 
@@ -307,12 +323,20 @@ def test_a_repeated_header_line_is_refused(data_copy):
         rh.load_plant_data(data_copy)
 
 
-@pytest.mark.parametrize("section, key, value, words", [
-    ("flight_condition", "dynamic_pressure_psf = 1840.0", "dynamic_pressure_psf = -1840.0", "'dynamic_pressure_psf' must be positive"),
-    ("flight_condition", "velocity_ft_s = 5845.0", "velocity_ft_s = 0.0", "'velocity_ft_s' must be positive"),
-    ("vehicle", "weight_lb = 315722.0", "weight_lb = -1.0", "'weight_lb' must be positive"),
-    ("actuator", "b19 = 30.619", "b19 = 0.0", "'b19' must be nonzero"),
-])
+@pytest.mark.parametrize(
+    "section, key, value, words",
+    [
+        (
+            "flight_condition",
+            "dynamic_pressure_psf = 1840.0",
+            "dynamic_pressure_psf = -1840.0",
+            "'dynamic_pressure_psf' must be positive",
+        ),
+        ("flight_condition", "velocity_ft_s = 5845.0", "velocity_ft_s = 0.0", "'velocity_ft_s' must be positive"),
+        ("vehicle", "weight_lb = 315722.0", "weight_lb = -1.0", "'weight_lb' must be positive"),
+        ("actuator", "b19 = 30.619", "b19 = 0.0", "'b19' must be nonzero"),
+    ],
+)
 def test_physical_constants(data_copy, section, key, value, words):
     _edit(data_copy / "plant.toml", key, value)
     with pytest.raises(PlantDataError, match=re.escape(words)):
@@ -321,7 +345,7 @@ def test_physical_constants(data_copy, section, key, value, words):
 
 def test_a_byte_order_mark_is_accepted_and_non_utf8_is_named(data_copy):
     p = data_copy / "mach6" / "A23.csv"
-    p.write_bytes(b"\xef\xbb\xbf" + p.read_bytes())   # what Excel writes
+    p.write_bytes(b"\xef\xbb\xbf" + p.read_bytes())  # what Excel writes
     ref = rh.load_plant_data()
     assert np.array_equal(rh.load_plant_data(data_copy).conditions[6.0].a23.values, ref.conditions[6.0].a23.values)
     p.write_bytes(p.read_bytes().replace(b"Mach 6", b"Mach\xe9 6"))
@@ -370,13 +394,18 @@ def test_the_central_path_solver_keeps_its_time_limit():
     from robust_hsv.synthesis.lmi import LMISpec, design_lmi
 
     m = rh.family(machs=[6], alpha0s=[2]).at(6, 2)
-    spec = LMISpec(name="quick", objective="guaranteed_cost", Q={"theta": 100.0, "thetadot": 1.0}, R=1.0,
-                   time_limit_s=1e-4)
+    spec = LMISpec(
+        name="quick", objective="guaranteed_cost", Q={"theta": 100.0, "thetadot": 1.0}, R=1.0, time_limit_s=1e-4
+    )
     d = design_lmi([m], spec)
     assert d.status.value == "failed" and "time limit (time_limit_s = 0.0001 s)" in d.message
     assert d.diagnostics["solver_status"] == "time_limit" and not storable(d)
-    assert design_lmi([m], LMISpec(name="ample", objective="guaranteed_cost", Q={"theta": 100.0, "thetadot": 1.0},
-                                   R=1.0, time_limit_s=600.0)).ok
+    assert design_lmi(
+        [m],
+        LMISpec(
+            name="ample", objective="guaranteed_cost", Q={"theta": 100.0, "thetadot": 1.0}, R=1.0, time_limit_s=600.0
+        ),
+    ).ok
 
 
 def test_close_stations_get_names_of_their_own():
@@ -390,8 +419,9 @@ def test_close_stations_get_names_of_their_own():
     i = sys.output_labels.index("az_x735p0004")
     j = sys.output_labels.index("az_x735")
     assert not np.array_equal(sys.C[i], sys.C[j])
-    assert np.allclose(acceleration_weights(rh.load_plant_data(), 735.0004)[:2],
-                       acceleration_weights(rh.load_plant_data(), 735.0)[:2])
+    assert np.allclose(
+        acceleration_weights(rh.load_plant_data(), 735.0004)[:2], acceleration_weights(rh.load_plant_data(), 735.0)[:2]
+    )
 
 
 def test_written_files_get_the_mode_a_plain_open_gives(tmp_path):
@@ -407,13 +437,14 @@ def test_written_files_get_the_mode_a_plain_open_gives(tmp_path):
             fh.write("x")
         assert stat.S_IMODE(p.stat().st_mode) == stat.S_IMODE((tmp_path / "plain.txt").stat().st_mode) == 0o640
         os.chmod(p, 0o604)
-        atomic_write_text(p, "y")   # an existing file keeps its mode, as with open(p, "w")
+        atomic_write_text(p, "y")  # an existing file keeps its mode, as with open(p, "w")
         assert stat.S_IMODE(p.stat().st_mode) == 0o604
     finally:
         os.umask(old)
 
 
 # ---------------------------------------------------------------- issue 14: the LMI's infeasible vs failed
+
 
 @pytest.mark.parametrize("region", [{"decay_rate": 2.0}, {"decay_rate": 1e4}, {"max_frequency": 1e-3}])
 def test_an_empty_lmi_region_is_infeasible_not_failed(region):
@@ -440,6 +471,7 @@ def test_an_empty_lmi_region_is_infeasible_not_failed(region):
 
 
 # ---------------------------------------------------------------- issue 14: compare's outputs
+
 
 def test_the_html_report_refuses_what_it_cannot_show(tmp_path):
     """render_html takes ValidationReports, one row per report in their order, figures that exist and are the
@@ -469,7 +501,7 @@ def test_the_html_report_refuses_what_it_cannot_show(tmp_path):
         render_html([], manifest={"when": object()})
     with pytest.raises(TypeError, match="manifest must be a dict"):
         write_html_report(tmp_path / "index.html", [], manifest=["not", "a", "dict"])
-    assert not (tmp_path / "index.html").exists()   # refused before anything is written
+    assert not (tmp_path / "index.html").exists()  # refused before anything is written
 
 
 def _cli(argv, capsys):
@@ -480,16 +512,19 @@ def _cli(argv, capsys):
     return rc, cap.out, cap.err
 
 
-@pytest.mark.parametrize("extra, words", [
-    (["--designs", ","], "--designs ',' names no design"),
-    (["--designs", "lqr_m6,lqr_m6"], "--designs names lqr_m6 more than once"),
-    (["--out", ""], "--out is empty: name a folder"),
-])
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--designs", ","], "--designs ',' names no design"),
+        (["--designs", "lqr_m6,lqr_m6"], "--designs names lqr_m6 more than once"),
+        (["--out", ""], "--out is empty: name a folder"),
+    ],
+)
 def test_compare_refuses_bad_selections_and_outputs_before_any_work(extra, words, capsys, tmp_path):
     argv = ["compare", "--no-figures", "--no-robust"] + (["--out", str(tmp_path / "r")] if "--out" not in extra else [])
     rc, out, err = _cli(argv + extra, capsys)
     assert rc == 2 and words in err and len(err.strip().splitlines()) == 1
-    assert "synthesizing" not in err   # refused before any work
+    assert "synthesizing" not in err  # refused before any work
 
 
 def test_compare_out_that_is_a_file_foreign_or_unwritable(capsys, tmp_path):
@@ -503,7 +538,7 @@ def test_compare_out_that_is_a_file_foreign_or_unwritable(capsys, tmp_path):
     rc, _, err = _cli(["compare", "--out", str(mine)], capsys)
     assert rc == 2 and "holds thesis.tex, which no report writes" in err
     assert (mine / "thesis.tex").read_text() == "mine"
-    rc, _, err = _cli(["compare", "--out", str(f / "sub")], capsys)   # below a file: cannot be made
+    rc, _, err = _cli(["compare", "--out", str(f / "sub")], capsys)  # below a file: cannot be made
     assert rc == 2 and "cannot write there" in err and "synthesizing" not in err
 
 
@@ -515,8 +550,22 @@ def test_compare_twice_gives_the_same_tables_byte_for_byte(capsys, tmp_path, mon
 
     monkeypatch.setenv("ROBUST_HSV_CACHE_DIR", str(tmp_path / "cache"))
     for out, extra in (("a", []), ("b", []), ("c", ["--no-cache"])):
-        rc, _, err = _cli(["compare", "--designs", "lqr_m6", "--machs", "6", "--alpha0s", "-1,3", "--no-figures",
-                           "--out", str(tmp_path / out), *extra], capsys)
+        rc, _, err = _cli(
+            [
+                "compare",
+                "--designs",
+                "lqr_m6",
+                "--machs",
+                "6",
+                "--alpha0s",
+                "-1,3",
+                "--no-figures",
+                "--out",
+                str(tmp_path / out),
+                *extra,
+            ],
+            capsys,
+        )
         assert rc == 0
         assert ("from the run cache" in err) == (out == "b"), err
     for name in ("comparison.csv", "comparison.md", "findings.csv"):
@@ -541,7 +590,7 @@ def test_a_report_folder_describes_one_run(monkeypatch, capsys, tmp_path):
     import robust_hsv.reporting.plots as plots
 
     out = tmp_path / "rep"
-    few = ["--machs", "10", "--alpha0s", "2", "--no-robust"]   # what is tested is the folder, not the verdicts
+    few = ["--machs", "10", "--alpha0s", "2", "--no-robust"]  # what is tested is the folder, not the verdicts
     rc, _, _ = _cli(["compare", "--designs", "lqr_m6", *few, "--out", str(out)], capsys)
     assert rc == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
@@ -553,8 +602,9 @@ def test_a_report_folder_describes_one_run(monkeypatch, capsys, tmp_path):
     monkeypatch.setattr(plots, "loop_bode_nichols", interrupt)
     rc, _, err = _cli(["compare", "--designs", "hinf_state_m6", *few, "--out", str(out)], capsys)
     assert rc == 130 and "Traceback" not in err
-    assert err.strip().splitlines()[-1] == (f"robust-hsv compare: interrupted; {out}/ is as it was before this run "
-                                            "(its partial output was discarded)")
+    assert err.strip().splitlines()[-1] == (
+        f"robust-hsv compare: interrupted; {out}/ is as it was before this run (its partial output was discarded)"
+    )
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     monkeypatch.undo()
     rc, _, _ = _cli(["compare", "--designs", "hinf_state_m6", *few, "--out", str(out)], capsys)
@@ -569,14 +619,26 @@ def test_a_report_folder_describes_one_run(monkeypatch, capsys, tmp_path):
 #: Every bad input and fault of issue 14, and the test that answers it (file::test). The test below keeps
 #: this list honest: every test it names exists.
 ISSUE_14_CASES = [
-    ("edited controller (signs, swapped inputs, A entry) loads as optimal", "test_synthesis_design.py::test_an_edited_design_file_is_refused"),
-    ("renamed / duplicated controller signals, edited metadata", "test_synthesis_design.py::test_an_edited_design_file_is_refused"),
+    (
+        "edited controller (signs, swapped inputs, A entry) loads as optimal",
+        "test_synthesis_design.py::test_an_edited_design_file_is_refused",
+    ),
+    (
+        "renamed / duplicated controller signals, edited metadata",
+        "test_synthesis_design.py::test_an_edited_design_file_is_refused",
+    ),
     ("compare without slycot: traceback", "test_cli.py::test_compare_without_slycot_names_it_and_goes_on"),
     ("spec name climbs out of --out, makes folders, is empty", "test_bad_input.py::test_a_spec_name_is_an_identifier"),
     ("two specs with the same name", "test_synthesis_registry.py::test_two_specs_with_one_name_are_refused"),
-    ("bad spec values: tracebacks, raw messages, silent coercions", "test_bad_input.py::test_shared_spec_fields_are_checked_when_the_spec_is_built"),
+    (
+        "bad spec values: tracebacks, raw messages, silent coercions",
+        "test_bad_input.py::test_shared_spec_fields_are_checked_when_the_spec_is_built",
+    ),
     ("plant(6, alpha0=True)", "test_bad_input.py::test_flags_where_numbers_belong"),
-    ("infeasible LMI region reported as failed, advice already set", "test_bad_input.py::test_an_empty_lmi_region_is_infeasible_not_failed"),
+    (
+        "infeasible LMI region reported as failed, advice already set",
+        "test_bad_input.py::test_an_empty_lmi_region_is_infeasible_not_failed",
+    ),
     ("1e300 in A21 or A33", "test_bad_input.py::test_an_implausible_magnitude_is_refused"),
     ("Mach 10 table in mach6/", "test_bad_input.py::test_a_block_whose_header_names_another_mach_is_refused"),
     ("Mach folders swapped", "test_bad_input.py::test_swapped_mach_folders_are_refused"),
@@ -584,14 +646,26 @@ ISSUE_14_CASES = [
     ("second [[mach]] schedule entry", "test_bad_input.py::test_a_second_schedule_entry_for_a_mach_is_refused"),
     ("physical constants not positive, B19 zero", "test_bad_input.py::test_physical_constants"),
     ("files written 0600", "test_bad_input.py::test_written_files_get_the_mode_a_plain_open_gives"),
-    ("Ctrl-C traceback; stale figures beside new tables; narrower rerun", "test_bad_input.py::test_a_report_folder_describes_one_run"),
+    (
+        "Ctrl-C traceback; stale figures beside new tables; narrower rerun",
+        "test_bad_input.py::test_a_report_folder_describes_one_run",
+    ),
     ("run manifest", "test_bad_input.py::test_compare_twice_gives_the_same_tables_byte_for_byte"),
     ("stations 735 and 735.0004 share a name", "test_bad_input.py::test_close_stations_get_names_of_their_own"),
-    ("--designs ',' and --designs lqr_m6,lqr_m6, --out ''", "test_bad_input.py::test_compare_refuses_bad_selections_and_outputs_before_any_work"),
-    ("--out a file or unwritable, found after the work", "test_bad_input.py::test_compare_out_that_is_a_file_foreign_or_unwritable"),
+    (
+        "--designs ',' and --designs lqr_m6,lqr_m6, --out ''",
+        "test_bad_input.py::test_compare_refuses_bad_selections_and_outputs_before_any_work",
+    ),
+    (
+        "--out a file or unwritable, found after the work",
+        "test_bad_input.py::test_compare_out_that_is_a_file_foreign_or_unwritable",
+    ),
     ("load_spec / load_design on a folder; non-UTF-8", "test_bad_input.py::test_folders_where_files_belong"),
     ("BOM'd or non-UTF-8 CSV", "test_bad_input.py::test_a_byte_order_mark_is_accepted_and_non_utf8_is_named"),
-    ("comparison files not byte-identical (timings)", "test_bad_input.py::test_compare_twice_gives_the_same_tables_byte_for_byte"),
+    (
+        "comparison files not byte-identical (timings)",
+        "test_bad_input.py::test_compare_twice_gives_the_same_tables_byte_for_byte",
+    ),
     ("H-infinity assumption error eight lines", "test_synthesis_hinf.py::test_checker_flags_h_in_the_model"),
 ]
 
@@ -609,6 +683,7 @@ def test_issue_14_cases_each_have_a_test():
 
 # ---------------------------------------------------------------- issue 21, item 6: the cases left open
 
+
 def test_an_edited_controller_is_refused_naming_what_changed(tmp_path):
     """A design file's controller gain edited by hand (x10) still stabilizes its design model, so the status it
     carries would pass the re-check; the digest of the controller the evidence was computed for catches it."""
@@ -621,7 +696,7 @@ def test_an_edited_controller_is_refused_naming_what_changed(tmp_path):
 
     d = synthesize(load_spec(DESIGNS / "lqr_m6.toml"), rh.family(machs=[6]))
     p = rh.save_design(d, tmp_path / "d.json")
-    assert rh.load_design(p).status is d.status            # untouched: loads as it was saved
+    assert rh.load_design(p).status is d.status  # untouched: loads as it was saved
     obj = json.loads(p.read_text())
     obj["controller"]["D"] = [[10.0 * x for x in obj["controller"]["D"][0]]]
     p.write_text(json.dumps(obj))
@@ -637,13 +712,13 @@ def test_a_second_compare_into_the_same_folder_is_refused_while_the_first_runs(t
     from robust_hsv._io import RunFolder
 
     out = tmp_path / "rep"
-    with RunFolder(out):   # the first run, still writing
+    with RunFolder(out):  # the first run, still writing
         rc, _, err = _cli(["compare", "--designs", "lqr_m6", "--no-robust", "--no-figures", "--out", str(out)], capsys)
         assert rc == 2 and "another robust-hsv run is writing this report now" in err and str(os.getpid()) in err
         assert len(err.strip().splitlines()) == 1
-    with RunFolder(out):   # released: the next run may write
+    with RunFolder(out):  # released: the next run may write
         pass
-    assert sorted(p.name for p in tmp_path.iterdir()) == []   # no lock file and no staging folder left
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no lock file and no staging folder left
 
 
 def _children(pid: int) -> set:
@@ -678,8 +753,19 @@ def test_no_worker_outlives_a_killed_or_interrupted_compare(tmp_path, how):
     import sys
     import time
 
-    cmd = [sys.executable, "-c", "import sys; from robust_hsv.cli import main; sys.exit(main(sys.argv[1:]))",
-           "compare", "--designs", "lqr_m6,hinf_state_m6", "--jobs", "2", "--no-figures", "--out", str(tmp_path / "r")]
+    cmd = [
+        sys.executable,
+        "-c",
+        "import sys; from robust_hsv.cli import main; sys.exit(main(sys.argv[1:]))",
+        "compare",
+        "--designs",
+        "lqr_m6,hinf_state_m6",
+        "--jobs",
+        "2",
+        "--no-figures",
+        "--out",
+        str(tmp_path / "r"),
+    ]
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         workers, t0 = set(), time.monotonic()
@@ -687,7 +773,7 @@ def test_no_worker_outlives_a_killed_or_interrupted_compare(tmp_path, how):
             workers = {c for c in _children(p.pid) if "spawn_main" in open(f"/proc/{c}/cmdline").read()}
             time.sleep(0.2)
         assert len(workers) >= 2, "the workers did not start"
-        time.sleep(1.0)   # inside their designs
+        time.sleep(1.0)  # inside their designs
         os.kill(p.pid, getattr(signal, how))
         t0 = time.monotonic()
         while time.monotonic() - t0 < 10 and any(_alive(w) for w in workers):
@@ -709,8 +795,11 @@ def test_wrong_types_give_one_line_errors():
     with pytest.raises(ValueError, match=r"alpha0s must hold finite numbers"):
         rh.family(alpha0s=[0, float("nan")])
     fam = rh.family(machs=[6], alpha0s=[2])
-    with pytest.raises(ValueError, match=r"Family\.at\(mach, alpha0\) takes a Mach number and an alpha0 in deg, "
-                                         r"got at\('x', None\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"Family\.at\(mach, alpha0\) takes a Mach number and an alpha0 in deg, "
+        r"got at\('x', None\)",
+    ):
         fam.at("x")
     with pytest.raises(ValueError, match=r"got at\(6, 'x'\)"):
         fam.at(6, "x")
@@ -765,12 +854,15 @@ def test_findings_and_summaries_refuse_what_they_cannot_read():
         findings_csv([twin, twin])
 
 
-@pytest.mark.parametrize("edit, field", [
-    (lambda o: o["spec"].update(R=123.0), "spec"),
-    (lambda o: o["model"].update(members=o["model"]["members"] + [[10.0, 2.0]]), "model"),
-    (lambda o: o["diagnostics"].update(riccati_residual=0.0), "diagnostics"),
-    (lambda o: o.update(status="inaccurate"), "status"),
-])
+@pytest.mark.parametrize(
+    "edit, field",
+    [
+        (lambda o: o["spec"].update(R=123.0), "spec"),
+        (lambda o: o["model"].update(members=o["model"]["members"] + [[10.0, 2.0]]), "model"),
+        (lambda o: o["diagnostics"].update(riccati_residual=0.0), "diagnostics"),
+        (lambda o: o.update(status="inaccurate"), "status"),
+    ],
+)
 def test_a_design_file_whose_record_was_edited_is_refused(tmp_path, edit, field):
     """The digest covers everything the status vouches for: an edited spec, member list, diagnostic or status
     loaded as optimal when the digest covered the controller alone."""

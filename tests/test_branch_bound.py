@@ -20,7 +20,7 @@ def _coupled_pair(seed=14):
     w2 = r.uniform(1.2, 2.0)
     A = np.zeros((4, 4))
     A[0, 1] = A[2, 3] = 1.0
-    A[1, 0], A[1, 1], A[3, 2], A[3, 3] = -1.0, -0.1, -w2 ** 2, -0.1 * w2
+    A[1, 0], A[1, 1], A[3, 2], A[3, 3] = -1.0, -0.1, -(w2**2), -0.1 * w2
     A[1, 2], A[3, 0] = 0.3 * r.normal(), 0.3 * r.normal()
     Bw, Cz = 0.5 * r.normal(size=(4, 3)), 0.5 * r.normal(size=(3, 4))
     return ClosedLFT(A, Bw, Cz, np.zeros((3, 3)), (1, 1, 1))
@@ -85,9 +85,10 @@ def test_a_sub_box_is_the_loop_recentred():
     c, r, d = np.array([0.1, -0.2, 0.05]), np.array([0.3, 0.1, 0.2]), np.array([[0.5, -1.0, 0.25]])
     cl = _coupled_pair()
     np.testing.assert_allclose(sub_box(cl, c, r).A_at(d), cl.A_at(c + r * d), rtol=0, atol=1e-12)
-    fl = _flutter()                                    # reps (1, 2): the damping scalar enters twice
-    np.testing.assert_allclose(sub_box(fl, c[:2], r[:2]).A_at(d[:, :2]), fl.A_at(c[:2] + r[:2] * d[:, :2]),
-                               rtol=0, atol=1e-12)
+    fl = _flutter()  # reps (1, 2): the damping scalar enters twice
+    np.testing.assert_allclose(
+        sub_box(fl, c[:2], r[:2]).A_at(d[:, :2]), fl.A_at(c[:2] + r[:2] * d[:, :2]), rtol=0, atol=1e-12
+    )
     bad = ClosedLFT(cl.A, cl.Bw, cl.Cz, 0.1 * np.eye(3), cl.reps)
     with pytest.raises(InputError, match="Dzw"):
         sub_box(bad, c, r)
@@ -151,6 +152,6 @@ def test_interior_search_finds_the_worst_case_inside_the_box():
     assert mb.margin <= k_grid
     t, d = interior_search(cl, mb.margin, 3.0 * k_grid, mb.peak_freq_rad_s)
     assert mb.margin <= t <= k_grid * 1.003 and cl.abscissa(d[None])[0] >= 0
-    assert abs(d[0]) < 0.8 * t                       # inside the box in delta_1: a frequency line-up
+    assert abs(d[0]) < 0.8 * t  # inside the box in delta_1: a frequency line-up
     t_v, _, _ = destabilizing_delta(cl)
     assert t_v > 1.5 * t

@@ -20,8 +20,6 @@ from robust_hsv.reporting.runs import design_job, run_designs
 from robust_hsv.reporting.findings import findings_csv
 from robust_hsv.reporting.tables import comparison_rows, to_csv
 
-from conftest import REPO
-
 
 @pytest.fixture(scope="module")
 def small():
@@ -37,11 +35,11 @@ def test_a_stored_job_is_the_computed_one(small, tmp_path):
     a = design_job(spec(), small, small, robust=True, cache=c)
     assert not a.cached and len(list((tmp_path / "c").glob("*.pkl"))) == 1
     b = design_job(spec(), small, small, robust=True, cache=c)
-    fresh = design_job(spec(), small, small, robust=True)   # no cache: computed again
+    fresh = design_job(spec(), small, small, robust=True)  # no cache: computed again
     assert b.cached and not fresh.cached
     assert [t["stage"] for t in b.timings] == ["cache"]
     for x in (b, fresh):
-        assert to_csv(comparison_rows([x.report])) == to_csv(comparison_rows([a.report]))   # NaN != NaN
+        assert to_csv(comparison_rows([x.report])) == to_csv(comparison_rows([a.report]))  # NaN != NaN
         assert findings_csv([x.report]) == findings_csv([a.report])
         assert x.report.verdict == a.report.verdict
         assert np.array_equal(x.design.controller.D, a.design.controller.D)
@@ -59,8 +57,9 @@ def test_every_input_is_in_the_key(small, monkeypatch):
         "spec name": job_key(dataclasses.replace(spec(), name="other"), small, small, robust=True),
         "robust flag": job_key(spec(), small, small, robust=False),
         "judged on": job_key(spec(), small, rh.family(machs=[10], alpha0s=[2]), robust=True),
-        "stations": job_key(spec(), small, rh.family(machs=[10], alpha0s=[-1, 2], sensor_stations=[690.0]),
-                            robust=True),
+        "stations": job_key(
+            spec(), small, rh.family(machs=[10], alpha0s=[-1, 2], sensor_stations=[690.0]), robust=True
+        ),
     }
     monkeypatch.setattr(cache_mod, "code_fingerprint", lambda: "another version of the code")
     others["code"] = job_key(spec(), small, small, robust=True)
@@ -72,15 +71,22 @@ def test_the_key_does_not_follow_the_hash_seed_or_what_else_is_loaded(small):
     same key (a key that moved with PYTHONHASHSEED would miss on every run). So does a process that has loaded
     cvxpy first, whose SCS brings an OpenBLAS of its own (the key names the BLAS numpy, scipy and slycot use,
     not every one loaded: a compare worker and a test process load different sets)."""
-    code = ("import sys; sys.argv[1] == 'cvxpy' and __import__('cvxpy'); "
-            "import robust_hsv as rh; from robust_hsv.reporting.cache import job_key; "
-            "f = rh.family(machs=[10], alpha0s=[-1, 2]); "
-            "s = rh.LQRSpec(name='lqr_cache', design_point=(10, 2), Q={'theta': 100.0, 'thetadot': 1}); "
-            "print(job_key(s, f, f, robust=True))")
+    code = (
+        "import sys; sys.argv[1] == 'cvxpy' and __import__('cvxpy'); "
+        "import robust_hsv as rh; from robust_hsv.reporting.cache import job_key; "
+        "f = rh.family(machs=[10], alpha0s=[-1, 2]); "
+        "s = rh.LQRSpec(name='lqr_cache', design_point=(10, 2), Q={'theta': 100.0, 'thetadot': 1}); "
+        "print(job_key(s, f, f, robust=True))"
+    )
     keys = set()
     for seed, first in (("1", "nothing"), ("2", "cvxpy")):
-        r = subprocess.run([sys.executable, "-c", code, first], capture_output=True, text=True,
-                           env={**os.environ, "PYTHONHASHSEED": seed}, check=True)
+        r = subprocess.run(
+            [sys.executable, "-c", code, first],
+            capture_output=True,
+            text=True,
+            env={**os.environ, "PYTHONHASHSEED": seed},
+            check=True,
+        )
         keys.add(r.stdout.strip())
     assert keys == {job_key(spec(), small, small, robust=True)}
 
@@ -93,7 +99,7 @@ def test_the_code_fingerprint_follows_every_file(tmp_path):
     h = tree_fingerprint(pkg)
     (pkg / "__pycache__").mkdir()
     (pkg / "__pycache__" / "a.cpython-312.pyc").write_bytes(b"\0")
-    assert tree_fingerprint(pkg) == h   # compiled bytecode is not code that changed
+    assert tree_fingerprint(pkg) == h  # compiled bytecode is not code that changed
     (pkg / "sub" / "t.html").write_text("<p> ")
     assert tree_fingerprint(pkg) != h
     assert tree_fingerprint(pkg, extra="numpy 2") != tree_fingerprint(pkg, extra="numpy 3")
@@ -106,15 +112,15 @@ def test_a_damaged_entry_is_computed_again_and_replaced(small, tmp_path):
     path.write_bytes(b"\x80\x05 not a whole pickle")
     r = design_job(spec(), small, small, robust=False, cache=c)
     assert not r.cached and r.report is not None
-    assert c.load(key)["report"].verdict == r.report.verdict   # replaced by a whole entry
-    path.write_bytes(path.read_bytes()[:100])                   # truncated
+    assert c.load(key)["report"].verdict == r.report.verdict  # replaced by a whole entry
+    path.write_bytes(path.read_bytes()[:100])  # truncated
     assert c.load(key) is None
 
 
 def test_a_failed_design_is_not_stored(small, tmp_path):
     """A failure may be a time limit that another run would not hit: it is computed every time."""
     c = RunCache(tmp_path)
-    bad = rh.LMISpec(name="lmi_nothing", region=rh.PoleRegion(decay_rate=0.3), max_gain=0.5)   # infeasible
+    bad = rh.LMISpec(name="lmi_nothing", region=rh.PoleRegion(decay_rate=0.3), max_gain=0.5)  # infeasible
     r = design_job(bad, small, small, robust=False, cache=c)
     assert not r.design.ok and not list(tmp_path.glob("*.pkl"))
 
@@ -167,10 +173,13 @@ def test_a_hit_writes_the_figures_the_job_drew(small, tmp_path, monkeypatch):
     import robust_hsv.reporting.runs as runs_mod
 
     c = RunCache(tmp_path / "c")
-    design_job(spec(), small, small, robust=False, cache=c)                       # no figures
+    design_job(spec(), small, small, robust=False, cache=c)  # no figures
     drawn = design_job(spec(), small, small, robust=False, cache=c, figures_dir=tmp_path / "a")
-    assert drawn.cached and sorted(drawn.figures) == ["loop_lqr_cache.png", "poles_lqr_cache.png",
-                                                      "response_lqr_cache.png"]
+    assert drawn.cached and sorted(drawn.figures) == [
+        "loop_lqr_cache.png",
+        "poles_lqr_cache.png",
+        "response_lqr_cache.png",
+    ]
     calls = []
     original = runs_mod.design_figures
     monkeypatch.setattr(runs_mod, "design_figures", lambda *a, **k: calls.append(a) or original(*a, **k))
@@ -201,7 +210,7 @@ def test_figures_drawn_with_other_matplotlib_settings_are_drawn_again(small, tmp
     calls = []
     original = runs_mod.design_figures
     monkeypatch.setattr(runs_mod, "design_figures", lambda *a, **k: calls.append(a) or original(*a, **k))
-    with matplotlib.rc_context({"lines.linewidth": 3.0}):   # a matplotlibrc or a style would do the same
+    with matplotlib.rc_context({"lines.linewidth": 3.0}):  # a matplotlibrc or a style would do the same
         r = design_job(spec(), small, small, robust=False, cache=c, figures_dir=tmp_path / "b")
     assert r.cached and len(calls) == 1
 
@@ -225,7 +234,7 @@ def test_what_the_key_cannot_name_is_not_cached(small, monkeypatch):
         assert job_key(OwnSpec(), small, small, robust=False) is None
     finally:
         unregister_method("own_cache_test")
-    monkeypatch.setattr(cache_mod, "_STAT_AT_IMPORT", ())   # as if a package file changed since import
+    monkeypatch.setattr(cache_mod, "_STAT_AT_IMPORT", ())  # as if a package file changed since import
     assert job_key(spec(), small, small, robust=False) is None
 
 
@@ -234,7 +243,7 @@ def test_a_result_a_time_limit_shaped_is_not_stored():
 
     from robust_hsv.reporting.cache import storable
 
-    ok = lambda diag: SimpleNamespace(ok=True, diagnostics=diag)   # noqa: E731
+    ok = lambda diag: SimpleNamespace(ok=True, diagnostics=diag)  # noqa: E731
     assert storable(ok({"gamma": 1.2, "gamma_verified": 1.2, "solver_status": "optimal"}))
     assert not storable(ok({"gamma_verified": None, "norm_check": "timed out after 30 s"}))
     assert not storable(ok({"mach_10": {"hinf": [{"norm_check": "crashed"}]}}))

@@ -17,7 +17,7 @@ def test_plants_prints_tables_and_writes_figure(tmp_path, capsys):
     rc = main(["plants", "--machs", "6", "--alpha0s", "2,3", "--out", str(tmp_path / "rep")])
     out = capsys.readouterr().out
     assert rc == 0
-    lam = np.linalg.eigvals(rh.plant(6, 2).A)   # the root printed is numpy's largest real eigenvalue
+    lam = np.linalg.eigvals(rh.plant(6, 2).A)  # the root printed is numpy's largest real eigenvalue
     assert f"M6 a0=+2 deg: pitch root {lam[lam.imag == 0].real.max():+.4f} rad/s" in out
     assert out.count("elastic 7") == 2
     png = tmp_path / "rep" / "pole_map.png"
@@ -25,13 +25,16 @@ def test_plants_prints_tables_and_writes_figure(tmp_path, capsys):
     assert not list((tmp_path / "rep").glob(".*tmp"))
 
 
-@pytest.mark.parametrize("argv,needle", [
-    (["plants", "--machs", "7"], "holds Mach 6, 10"),
-    (["plants", "--alpha0s", "4"], "outside the propulsion schedule"),
-    (["plants", "--data", "/no/such/dir"], "plant data folder not found"),
-    (["plants", "--machs", "six"], "expected numbers"),
-    (["nonsense"], "invalid choice"),
-])
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["plants", "--machs", "7"], "holds Mach 6, 10"),
+        (["plants", "--alpha0s", "4"], "outside the propulsion schedule"),
+        (["plants", "--data", "/no/such/dir"], "plant data folder not found"),
+        (["plants", "--machs", "six"], "expected numbers"),
+        (["nonsense"], "invalid choice"),
+    ],
+)
 def test_bad_input_exit_2_one_line(argv, needle, capsys, tmp_path):
     with pytest.raises(SystemExit) as e:
         rc = main(argv + ([] if argv[0] != "plants" else ["--out", str(tmp_path)]))
@@ -43,8 +46,11 @@ def test_bad_input_exit_2_one_line(argv, needle, capsys, tmp_path):
 
 def test_malformed_data_folder_from_the_console_script(data_copy, tmp_path):
     (data_copy / "mach6" / "A21.csv").write_text("# block: A21\n# source: Table 3\n1,2,3\n")
-    r = subprocess.run([sys.executable, "-m", "robust_hsv.cli", "plants", "--data", str(data_copy),
-                        "--out", str(tmp_path)], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "robust_hsv.cli", "plants", "--data", str(data_copy), "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2
     assert "A21.csv [A21]: expected 9 rows" in r.stderr and "Traceback" not in r.stderr
 
@@ -64,8 +70,21 @@ def cli_run(tmp_path_factory):
     shutil.copy(REPO / "README.md", readme)
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(["compare", "--designs", "lqr_m6,tuned_scheduled", "--alpha0s", "2", "--no-robust", "--verbose",
-                   "--out", str(tmp / "report"), "--update-readme", str(readme)])
+        rc = main(
+            [
+                "compare",
+                "--designs",
+                "lqr_m6,tuned_scheduled",
+                "--alpha0s",
+                "2",
+                "--no-robust",
+                "--verbose",
+                "--out",
+                str(tmp / "report"),
+                "--update-readme",
+                str(readme),
+            ]
+        )
     return {"rc": rc, "out": out.getvalue(), "err": err.getvalue(), "dir": tmp / "report", "readme": readme}
 
 
@@ -80,7 +99,7 @@ def test_compare_end_to_end(cli_run):
     out = cli_run["dir"]
     assert cli_run["rc"] == 0, cli_run["err"][-2000:]
     names = {"lqr_m6", "tuned_scheduled"}
-    assert "[2/2]" in cli_run["err"]   # progress, one line per design as it finishes
+    assert "[2/2]" in cli_run["err"]  # progress, one line per design as it finishes
     assert ("worker processes" in cli_run["err"]) == (free_cores() > 1)
     for name in sorted(names):
         assert name in cli_run["out"]
@@ -94,9 +113,9 @@ def test_compare_end_to_end(cli_run):
     for name in sorted(names):
         mine = [f for f in found if f["design"] == name]
         level = "FAIL" if any(f["severity"] == "fail" for f in mine) else "WARN" if mine else "PASS"
-        assert re.search(rf"^{name}\s+\S.*?\s{{2,}}{level}\s", cli_run["out"], re.M), name   # its summary row
+        assert re.search(rf"^{name}\s+\S.*?\s{{2,}}{level}\s", cli_run["out"], re.M), name  # its summary row
         assert f"{name}: {level}, {len(mine)} finding" in cli_run["out"]
-        for f in mine:   # --verbose: every finding in full
+        for f in mine:  # --verbose: every finding in full
             assert f"[{f['requirement']}] {f['text']}" in cli_run["out"]
     assert (out / "comparison.md").read_text().startswith("# Design comparison")
     assert (out / "pole_map_open_loop.png").exists()
@@ -116,7 +135,7 @@ def test_every_reference_row_carries_both_robust_margins(reference_run):
     for r in rows:
         assert r["stable_all"]
         assert r["structural_margin_lower"] <= r["structural_margin_upper"]
-        assert r["structural_margin_lower"] <= r["robust_margin_upper"]   # structural set holds the alpha0 one
+        assert r["structural_margin_lower"] <= r["robust_margin_upper"]  # structural set holds the alpha0 one
         # the root that crosses at the destabilizing delta, labelled by continuation from the open loop
         assert any(w in r["structural_limited_by"] for w in ("elastic", "pitch", "plunge", "controller")), r
 
@@ -128,13 +147,19 @@ def test_update_readme_writes_the_runs_table_into_the_block(cli_run):
 
     before, after = (REPO / "README.md").read_text(), cli_run["readme"].read_text()
     i, j = after.index(README_BEGIN), after.index(README_END)
-    assert after[:i] == before[:before.index(README_BEGIN)] and after[j:] == before[before.index(README_END):]
-    md_rows = {ln.split(" | ")[0][2:]: [c.strip() for c in ln.strip().strip("|").split("|")]
-               for ln in after[i:j].splitlines() if ln.startswith("| ") and not ln.startswith("| design ")}
+    assert after[:i] == before[: before.index(README_BEGIN)] and after[j:] == before[before.index(README_END) :]
+    md_rows = {
+        ln.split(" | ")[0][2:]: [c.strip() for c in ln.strip().strip("|").split("|")]
+        for ln in after[i:j].splitlines()
+        if ln.startswith("| ") and not ln.startswith("| design ")
+    }
     # the printed cells: numbers are one space apart, text cells may hold one ("states (ideal)", "[a, b]")
     cell = re.compile(r"states \(ideal\)|\[[^\]]*\]|\S+")
-    printed = {ln.split(" ", 1)[0]: cell.findall(ln) for ln in cli_run["out"].splitlines()
-               if ln.split(" ", 1)[0] in ("lqr_m6", "tuned_scheduled") and re.search(r"\s{2}(WARN|PASS|FAIL)\s", ln)}
+    printed = {
+        ln.split(" ", 1)[0]: cell.findall(ln)
+        for ln in cli_run["out"].splitlines()
+        if ln.split(" ", 1)[0] in ("lqr_m6", "tuned_scheduled") and re.search(r"\s{2}(WARN|PASS|FAIL)\s", ln)
+    }
     assert set(md_rows) == set(printed) == {"lqr_m6", "tuned_scheduled"}
     for name, cells in printed.items():
         assert md_rows[name] == cells
@@ -145,6 +170,7 @@ _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 def _printed_agree(a: str, b: str, rel: float = 0.01) -> bool:
     """Two printed numbers agree: within one unit of the last printed digit of the coarser, or within rel."""
+
     def unit(t):
         mant = t.lower().split("e")[0]
         exp = int(t.lower().split("e")[1]) if "e" in t.lower() else 0
@@ -194,10 +220,15 @@ def _block_mismatches(committed: str, produced: str, *, conventions=()) -> list:
         else:
             ia, ib = _INTERVAL.findall(a), _INTERVAL.findall(b)
             for x, y in zip(ia, ib):
-                bad += [("k interval", u, v) for u, v in zip(_NUMBER.findall(x), _NUMBER.findall(y))
-                        if not _printed_agree(u, v, BOUND_TOL)]
+                bad += [
+                    ("k interval", u, v)
+                    for u, v in zip(_NUMBER.findall(x), _NUMBER.findall(y))
+                    if not _printed_agree(u, v, BOUND_TOL)
+                ]
             rest_a, rest_b = _INTERVAL.sub("", a), _INTERVAL.sub("", b)
-            bad += [(u, v) for u, v in zip(_NUMBER.findall(rest_a), _NUMBER.findall(rest_b)) if not _printed_agree(u, v)]
+            bad += [
+                (u, v) for u, v in zip(_NUMBER.findall(rest_a), _NUMBER.findall(rest_b)) if not _printed_agree(u, v)
+            ]
         if bad:
             out.append(f"numbers differ {bad[:5]} in: {a[:120]}")
     return out
@@ -210,7 +241,7 @@ def test_printed_numbers_agree_within_their_last_digit_and_no_further():
     assert _block_mismatches("| a | 4.6 | optimal |", "| a | 4.6 | inaccurate |")
     assert _block_mismatches("| a | 23.0 |", "| a | 13.4 |")
     head = "| design | worst pitch Re (1/s) | k struct lower |\n"
-    assert _block_mismatches(head + "| d | -0.547 | 0.668 |", head + "| d | -0.547 | 0.647 |") == []   # a bound: 10 %
+    assert _block_mismatches(head + "| d | -0.547 | 0.668 |", head + "| d | -0.547 | 0.647 |") == []  # a bound: 10 %
     assert _block_mismatches(head + "| d | -0.547 | 0.668 |", head + "| d | -0.547 | 0.55 |")
     assert _block_mismatches(head + "| d | -0.547 | 0.6 |", head + "| d | -0.647 | 0.6 |")
     assert _block_mismatches(head + "| d | -0.547 | 0.6 |", head + "| d | -0.647 | 0.6 |", conventions={"d"}) == []
@@ -228,23 +259,39 @@ def test_the_readme_results_table_is_what_compare_produces(reference_run):
     from robust_hsv.reporting.tables import README_BEGIN, README_END, readme_table
 
     def block(text):
-        return text[text.index(README_BEGIN):text.index(README_END)]
+        return text[text.index(README_BEGIN) : text.index(README_END)]
 
     reports = [reference_run["reports"][s.name] for s in reference_run["specs"]]
     produced = block(readme_table(summary_rows(reports)) + "\n")
     committed = block((REPO / "README.md").read_text())
-    conventions = {r.design.name for r in reports for m in r.members if m.results.get("modes") is not None
-                   and any("pitch" in a.groups for a in m.results["modes"].ambiguous)}
+    conventions = {
+        r.design.name
+        for r in reports
+        for m in r.members
+        if m.results.get("modes") is not None and any("pitch" in a.groups for a in m.results["modes"].ambiguous)
+    }
     bad = _block_mismatches(committed, produced, conventions=conventions)
-    assert not bad, ("README results table is stale: run `robust-hsv compare --update-readme README.md`\n"
-                     + "\n".join(bad[:10]))
+    assert not bad, "README results table is stale: run `robust-hsv compare --update-readme README.md`\n" + "\n".join(
+        bad[:10]
+    )
 
 
 def test_check_exits_1_when_a_verdict_is_not_pass(tmp_path, capsys):
     """--check is for a user's CI: exit 1 unless every verdict is PASS (lqr_m6 is WARN: a mode-2 gain margin of
     3.4 dB, measured); without --check the same run exits 0."""
-    args = ["compare", "--out", str(tmp_path), "--designs", "lqr_m6", "--machs", "6", "--alpha0s", "-1",
-            "--no-figures", "--no-robust"]
+    args = [
+        "compare",
+        "--out",
+        str(tmp_path),
+        "--designs",
+        "lqr_m6",
+        "--machs",
+        "6",
+        "--alpha0s",
+        "-1",
+        "--no-figures",
+        "--no-robust",
+    ]
     assert main(args) == 0
     assert main(args + ["--check"]) == 1
     assert "not PASS: lqr_m6" in capsys.readouterr().err
@@ -280,8 +327,21 @@ def test_compare_narrowed(tmp_path, capsys):
     """Narrowing the family narrows what designs are judged on; they are still made at their own design points."""
     import csv
 
-    rc = main(["compare", "--out", str(tmp_path), "--designs", "lqr_m6", "--machs", "10", "--alpha0s", "-1,2",
-               "--no-figures", "--no-robust"])
+    rc = main(
+        [
+            "compare",
+            "--out",
+            str(tmp_path),
+            "--designs",
+            "lqr_m6",
+            "--machs",
+            "10",
+            "--alpha0s",
+            "-1,2",
+            "--no-figures",
+            "--no-robust",
+        ]
+    )
     assert rc == 0
     out = capsys.readouterr().out
     assert "lqr_m6" in out and "lmi_all" not in out
@@ -289,20 +349,23 @@ def test_compare_narrowed(tmp_path, capsys):
     row = next(ln for ln in lines if ln.startswith("lqr_m6 ") and "WARN" in ln)
     assert re.split(r"\s{2,}", row.strip())[:3] == ["lqr_m6", "states (ideal)", "WARN"]
     # under the table: at most three short lines of findings (the full verdicts only with --verbose)
-    under = lines[lines.index("", lines.index(row)) + 1:]
-    mine = under[:next(i for i, ln in enumerate(under) if not ln.strip())]
+    under = lines[lines.index("", lines.index(row)) + 1 :]
+    mine = under[: next(i for i, ln in enumerate(under) if not ln.strip())]
     assert mine[0].startswith("lqr_m6 ") and 1 <= len(mine) <= 3 and all(len(ln) <= 120 for ln in lines)
     assert "stable on all members, but" not in out
     rows = list(csv.DictReader((tmp_path / "comparison.csv").open()))
     assert len(rows) == 1 and rows[0]["n_members"] == "2"
 
 
-@pytest.mark.parametrize("argv,needle", [
-    (["compare", "--designs", "nope"], "unknown design(s) ['nope']"),
-    (["compare", "--machs", "7"], "holds Mach 6, 10"),
-    (["compare", "--station", "5000"], "outside the mode-shape data"),
-    (["compare", "--bogus"], "unrecognized arguments"),
-])
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["compare", "--designs", "nope"], "unknown design(s) ['nope']"),
+        (["compare", "--machs", "7"], "holds Mach 6, 10"),
+        (["compare", "--station", "5000"], "outside the mode-shape data"),
+        (["compare", "--bogus"], "unrecognized arguments"),
+    ],
+)
 def test_compare_bad_flags(argv, needle, tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         raise SystemExit(main(argv + ["--out", str(tmp_path)]))
@@ -338,9 +401,12 @@ def test_design_command_bad_spec(tmp_path, capsys):
 def test_compare_without_slycot_names_it_and_goes_on(tmp_path):
     """slycot missing (issue 14): the H-infinity design is skipped with a line naming slycot, the LQR is
     synthesized and judged, robust margins included (the mu bound does not need slycot); exit 0, no traceback."""
-    code = ("import sys; sys.modules['slycot'] = None\n"
-            "from robust_hsv.cli import main\n"
-            f"sys.exit(main(['compare', '--designs', 'lqr_m6,hinf_m10_x735', '--machs', '10', '--alpha0s', '-1,3', '--no-figures', '--jobs', '1', '--out', {str(tmp_path)!r}]))")   # in this process: a worker would import slycot afresh
+    code = (
+        "import sys; sys.modules['slycot'] = None\n"
+        "from robust_hsv.cli import main\n"
+        "sys.exit(main(['compare', '--designs', 'lqr_m6,hinf_m10_x735', '--machs', '10', '--alpha0s', '-1,3', "
+        f"'--no-figures', '--jobs', '1', '--out', {str(tmp_path)!r}]))"
+    )  # in this process: a worker would import slycot afresh
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "Traceback" not in r.stderr
@@ -354,6 +420,7 @@ def test_compare_without_slycot_names_it_and_goes_on(tmp_path):
 
 
 # ---------------------------------------------------------------- robust-hsv prove
+
 
 def _lqr_m6_loop(mach):
     from robust_hsv.analysis.closed_lft import lft_closed_loop
@@ -390,14 +457,17 @@ def test_prove_names_a_destabilizing_point_and_an_exhausted_budget(capsys):
     assert rc == 1 and "UNDECIDED" in out and "give --max-steps more" in out, out
 
 
-@pytest.mark.parametrize("argv,needle", [
-    (["prove", "nope", "--mach", "6", "--k", "1"], "unknown design 'nope'"),
-    (["prove", "lqr_m6", "--mach", "7", "--k", "1"], "--mach 7: the family holds Mach 6, 10"),
-    (["prove", "lqr_m6", "--mach", "6", "--k", "0"], "--k must be a positive finite box size"),
-    (["prove", "lqr_m6", "--mach", "6", "--k", "inf"], "--k must be a positive finite box size"),
-    (["prove", "lqr_m6", "--mach", "6", "--k", "1", "--max-steps", "0"], "--max-steps must be at least 1"),
-    (["prove", "lqr_m6", "--k", "1"], "the following arguments are required: --mach"),
-])
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["prove", "nope", "--mach", "6", "--k", "1"], "unknown design 'nope'"),
+        (["prove", "lqr_m6", "--mach", "7", "--k", "1"], "--mach 7: the family holds Mach 6, 10"),
+        (["prove", "lqr_m6", "--mach", "6", "--k", "0"], "--k must be a positive finite box size"),
+        (["prove", "lqr_m6", "--mach", "6", "--k", "inf"], "--k must be a positive finite box size"),
+        (["prove", "lqr_m6", "--mach", "6", "--k", "1", "--max-steps", "0"], "--max-steps must be at least 1"),
+        (["prove", "lqr_m6", "--k", "1"], "the following arguments are required: --mach"),
+    ],
+)
 def test_prove_bad_input(argv, needle, capsys):
     with pytest.raises(SystemExit) as e:
         raise SystemExit(main(argv))

@@ -119,8 +119,11 @@ def _seed_tables():
     return {t: grab(f"Table {t}", n) for t, n in [(1, 13), (3, 9), (4, 9), (5, 9), (6, 3), (7, 9), (8, 9), (9, 9)]}
 
 
-@pytest.mark.skipif(not SEED.is_file(), reason="the paper's text (shared/seed) is not beside this clone; "
-                    "the printed-entry tests above still check the transcription")
+@pytest.mark.skipif(
+    not SEED.is_file(),
+    reason="the paper's text (shared/seed) is not beside this clone; "
+    "the printed-entry tests above still check the transcription",
+)
 def test_every_entry_against_the_paper_text(data):
     """Parse the paper's text independently and compare every transcribed number."""
     t = _seed_tables()

@@ -27,14 +27,14 @@ def test_every_reference_finding_is_a_miss_by_its_own_numbers(reports):
             assert f.requirement in requirement_texts(), f
             assert f.member is None or f.member in names, f
             assert math.isfinite(f.value) and math.isfinite(f.limit), f
-            assert f.shortfall > 0, f   # value < limit for '>=', value > limit for '<='
+            assert f.shortfall > 0, f  # value < limit for '>=', value > limit for '<='
             assert f.severity in (WARN, FAIL)
 
 
 def test_the_verdict_is_made_from_the_records(reports):
     for rep in reports:
         fs = rep.findings()
-        v = Verdict.of(fs, rep.judgement.passed_checks)   # what a PASS passed is listed, not found
+        v = Verdict.of(fs, rep.judgement.passed_checks)  # what a PASS passed is listed, not found
         assert rep.judgement == v and rep.verdict == str(v)
         assert rep.verdict.endswith("; ".join(f.text for f in fs) if fs else ", ".join(v.passed_checks))
 
@@ -47,15 +47,16 @@ def test_findings_csv_holds_every_finding_of_every_design_once(reports):
     for row, f in zip(rows, want):
         assert row["design"] == f.design and row["requirement"] == f.requirement and row["text"] == f.text
         assert row["member"] == (f.member or "") and row["mode"] == (f.mode or "") and row["units"] == f.units
-        assert float(row["value"]) == f.value and float(row["limit"]) == f.limit   # written unrounded
+        assert float(row["value"]) == f.value and float(row["limit"]) == f.limit  # written unrounded
         assert row["severity"] == f.severity and row["sense"] == f.sense and row["metric"] == f.metric
 
 
 def test_binding_order_and_shortfall():
     """Hand cases: FAIL first, then the larger relative shortfall; a finding without a number last."""
     gm = Finding("margins", WARN, "gm", requirement="gain_margin", value=3.0, limit=6.0, units="dB")
-    peak = Finding("margins", WARN, "peak", requirement="elastic_stabilization", value=-2.0, limit=-8.0,
-                   units="dB", sense="<=")
+    peak = Finding(
+        "margins", WARN, "peak", requirement="elastic_stabilization", value=-2.0, limit=-8.0, units="dB", sense="<="
+    )
     bare = Finding("x", WARN, "no number")
     unstable = Finding("modes", FAIL, "unstable", requirement="stability", value=0.1, limit=0.0, sense="<=")
     assert gm.shortfall == 0.5 and peak.shortfall == 0.75 and math.isnan(bare.shortfall)
@@ -64,4 +65,4 @@ def test_binding_order_and_shortfall():
     # one edge computed two ways (crossings and eigenvalues) agrees to its last digits: a tie, in the given order
     exact = Finding("margins", WARN, "exact", requirement="exact_phase", value=3.0 - 1e-6, limit=6.0, units="dB")
     assert exact.shortfall > gm.shortfall and binding_order([gm, exact]) == [gm, exact]
-    assert bare.requirement == "x"   # a finding without its own id is named by its metric
+    assert bare.requirement == "x"  # a finding without its own id is named by its metric

@@ -28,13 +28,26 @@ RUN_DESIGNS = ("lqr_m6", "tuned_notch")
 
 #: Chromium's flags: headless, and nothing that reaches for the network on its own (on a closed network the
 #: background services' connections are refused, and the browser waits on them)
-CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                  "--disable-extensions", "--disable-default-apps", "--mute-audio", "--hide-scrollbars")
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-extensions",
+    "--disable-default-apps",
+    "--mute-audio",
+    "--hide-scrollbars",
+)
 
 
-_TRAMPOLINE = ("import os, sys; r, w = int(sys.argv[1]), int(sys.argv[2]); os.dup2(r, 3); os.dup2(w, 4); "
-               "os.close(r); os.close(w); os.execv(sys.argv[3], sys.argv[3:])")
+_TRAMPOLINE = (
+    "import os, sys; r, w = int(sys.argv[1]), int(sys.argv[2]); os.dup2(r, 3); os.dup2(w, 4); "
+    "os.close(r); os.close(w); os.execv(sys.argv[3], sys.argv[3:])"
+)
 
 
 def chromium_path():
@@ -59,11 +72,23 @@ class Chromium:
         to_child_r, from_child_w = (self._above_4(fd) for fd in (to_child_r, from_child_w))
         # the protocol pipe is the child's fds 3 (it reads) and 4 (it writes): a Python trampoline puts them there
         # and execs Chromium (no preexec_fn, which is unsafe in a process with threads; sh takes one-digit fds only)
-        cmd = [sys.executable, "-c", _TRAMPOLINE, str(to_child_r), str(from_child_w), exe, *CHROMIUM_FLAGS, f"--user-data-dir={self.profile}", f"--window-size={width},{height}",
-               "--remote-debugging-pipe", "about:blank"]
-        self._log = tempfile.TemporaryFile()   # a file, not a pipe: a chatty browser never blocks on it
-        self.proc = subprocess.Popen(cmd, pass_fds=(to_child_r, from_child_w), stdin=subprocess.DEVNULL,
-                                     stdout=self._log, stderr=self._log)
+        cmd = [
+            sys.executable,
+            "-c",
+            _TRAMPOLINE,
+            str(to_child_r),
+            str(from_child_w),
+            exe,
+            *CHROMIUM_FLAGS,
+            f"--user-data-dir={self.profile}",
+            f"--window-size={width},{height}",
+            "--remote-debugging-pipe",
+            "about:blank",
+        ]
+        self._log = tempfile.TemporaryFile()  # a file, not a pipe: a chatty browser never blocks on it
+        self.proc = subprocess.Popen(
+            cmd, pass_fds=(to_child_r, from_child_w), stdin=subprocess.DEVNULL, stdout=self._log, stderr=self._log
+        )
         os.close(to_child_r)
         os.close(from_child_w)
         self._buf = b""
@@ -72,8 +97,9 @@ class Chromium:
         self.session = None
         targets = self.call("Target.getTargets", _session=False)["targetInfos"]
         page = next(t for t in targets if t["type"] == "page")
-        self.session = self.call("Target.attachToTarget", targetId=page["targetId"], flatten=True,
-                                 _session=False)["sessionId"]
+        self.session = self.call("Target.attachToTarget", targetId=page["targetId"], flatten=True, _session=False)[
+            "sessionId"
+        ]
 
     @staticmethod
     def _above_4(fd):
@@ -134,7 +160,7 @@ class Chromium:
     def open(self, url):
         for domain in ("Page", "Runtime", "Network"):
             self.call(f"{domain}.enable")
-        w, h = self.size   # the viewport itself (the window size includes the browser's frame)
+        w, h = self.size  # the viewport itself (the window size includes the browser's frame)
         self.call("Emulation.setDeviceMetricsOverride", width=w, height=h, deviceScaleFactor=1, mobile=False)
         self.call("Page.navigate", url=url)
         self.wait_for("Page.loadEventFired")
@@ -144,8 +170,10 @@ class Chromium:
         params = {"format": "png"}
         if full_page:
             size = self.call("Page.getLayoutMetrics")["cssContentSize"]
-            params.update(captureBeyondViewport=True,
-                          clip={"x": 0, "y": 0, "width": size["width"], "height": size["height"], "scale": 1})
+            params.update(
+                captureBeyondViewport=True,
+                clip={"x": 0, "y": 0, "width": size["width"], "height": size["height"], "scale": 1},
+            )
         import base64
 
         Path(path).write_bytes(base64.b64decode(self.call("Page.captureScreenshot", **params)["data"]))
@@ -174,8 +202,20 @@ def compare_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("html") / "report"
     so, se = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
-        rc = main(["compare", "--designs", ",".join(RUN_DESIGNS), "--machs", "10", "--alpha0s", "-1,3", "--no-robust",
-                   "--out", str(out)])
+        rc = main(
+            [
+                "compare",
+                "--designs",
+                ",".join(RUN_DESIGNS),
+                "--machs",
+                "10",
+                "--alpha0s",
+                "-1,3",
+                "--no-robust",
+                "--out",
+                str(out),
+            ]
+        )
     assert rc == 0, se.getvalue()[-2000:]
     return out
 
@@ -224,13 +264,15 @@ def test_compare_writes_one_self_contained_page(compare_run):
     assert all(v.startswith(("data:", "#")) for v in refs), [v[:60] for v in refs if not v.startswith(("data:", "#"))]
     assert [a["data-design"] for t, a in tags if t == "section" and "data-design" in a] == list(RUN_DESIGNS)
     assert [a["data-design"] for t, a in tags if t == "tr" and "data-design" in a] == list(RUN_DESIGNS)
-    for d in manifest["designs"]:   # each section wears the level its verdict has
+    for d in manifest["designs"]:  # each section wears the level its verdict has
         section = next(a for t, a in tags if t == "section" and a.get("data-design") == d["name"])
         assert d["verdict"].split(":")[0].lower() in section["class"].split()
 
 
-@pytest.mark.skipif(chromium_path() is None, reason="no Chromium on PATH (Debian: apt-get install chromium; "
-                                                    ".ci/run installs it where apt-get is there)")
+@pytest.mark.skipif(
+    chromium_path() is None,
+    reason="no Chromium on PATH (Debian: apt-get install chromium; .ci/run installs it where apt-get is there)",
+)
 def test_the_page_in_headless_chromium(compare_run, tmp_path):
     """Loaded from the folder (file://) in headless Chromium: every image decoded (naturalWidth > 0), every
     design's section and summary row there, no script error, no request but the file and its data: URIs,
@@ -246,11 +288,15 @@ def test_the_page_in_headless_chromium(compare_run, tmp_path):
             rows: Array.from(document.querySelectorAll("#summary-table tbody tr")).map(r => r.dataset.design),
             height: document.documentElement.scrollHeight})""")
         # the delay margin column, clicked twice: ascending, then descending
-        col = b.evaluate("Array.from(document.querySelectorAll('#summary-table thead th'))"
-                         ".findIndex(th => th.textContent.trim().startsWith('delay'))")
+        col = b.evaluate(
+            "Array.from(document.querySelectorAll('#summary-table thead th'))"
+            ".findIndex(th => th.textContent.trim().startsWith('delay'))"
+        )
         assert col > 1
-        order = "Array.from(document.querySelectorAll('#summary-table tbody tr')).map(r => " \
-                f"parseFloat(r.cells[{col}].textContent))"
+        order = (
+            "Array.from(document.querySelectorAll('#summary-table tbody tr')).map(r => "
+            f"parseFloat(r.cells[{col}].textContent))"
+        )
         b.evaluate(f"document.querySelectorAll('#summary-table thead th')[{col}].click()")
         up = b.evaluate(order)
         b.evaluate(f"document.querySelectorAll('#summary-table thead th')[{col}].click()")
@@ -264,7 +310,7 @@ def test_the_page_in_headless_chromium(compare_run, tmp_path):
     bad = [i for i in got["images"] if not (i["complete"] and i["w"] > 0 and i["h"] > 0)]
     assert not bad, bad
     assert got["sections"] == list(RUN_DESIGNS) and got["rows"] == list(RUN_DESIGNS)
-    assert got["height"] > 3000   # the figures laid out at their size, not collapsed
+    assert got["height"] > 3000  # the figures laid out at their size, not collapsed
     assert up == sorted(up) and down == sorted(up, reverse=True) and len(set(up)) == len(RUN_DESIGNS)
     errors = [p for e, p in events if e in ("Runtime.exceptionThrown",)]
     errors += [p for e, p in events if e == "Runtime.consoleAPICalled" and p.get("type") == "error"]
@@ -273,7 +319,7 @@ def test_the_page_in_headless_chromium(compare_run, tmp_path):
     assert urls and all(u.startswith(("file:", "data:")) for u in urls), [u[:80] for u in urls]
     import matplotlib.image
 
-    img = matplotlib.image.imread(shot)   # RGBA floats in [0, 1]
+    img = matplotlib.image.imread(shot)  # RGBA floats in [0, 1]
     assert img.shape[:2] == (900, 1280)
     grey = img[..., :3].mean(axis=2)
     # not blank: the pixels vary, and a good share of them is not the page's background
@@ -285,15 +331,28 @@ def test_without_figures_the_page_has_no_image_and_every_section(tmp_path):
     out = tmp_path / "report"
     so, se = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
-        rc = main(["compare", "--designs", "lqr_m6", "--machs", "6", "--alpha0s", "-1", "--no-robust",
-                   "--no-figures", "--out", str(out)])
+        rc = main(
+            [
+                "compare",
+                "--designs",
+                "lqr_m6",
+                "--machs",
+                "6",
+                "--alpha0s",
+                "-1",
+                "--no-robust",
+                "--no-figures",
+                "--out",
+                str(out),
+            ]
+        )
     assert rc == 0, se.getvalue()[-2000:]
     page = (out / "index.html").read_text(encoding="utf-8")
     tags = _parse(page)
     assert not [a for t, a in tags if t == "img"] and not list(out.glob("*.png"))
     assert [a["data-design"] for t, a in tags if t == "section" and "data-design" in a] == ["lqr_m6"]
     assert [a["data-design"] for t, a in tags if t == "tr" and "data-design" in a] == ["lqr_m6"]
-    assert "no figures in this run" in page and 'class="kbars"' not in page   # no robust margins asked for: no bars
+    assert "no figures in this run" in page and 'class="kbars"' not in page  # no robust margins asked for: no bars
 
 
 @pytest.fixture(scope="module")
@@ -328,7 +387,11 @@ def test_every_finding_is_listed_with_its_fields_most_binding_first(lqr_report):
         item = page[start:end]
         for fld in dataclasses.fields(f):
             v = getattr(f, fld.name)
-            if fld.name in ("text", "severity", "design") or v in (None, "") or (isinstance(v, float) and math.isnan(v)):
+            if (
+                fld.name in ("text", "severity", "design")
+                or v in (None, "")
+                or (isinstance(v, float) and math.isnan(v))
+            ):
                 continue
             shown = f"{v:.6g}" if isinstance(v, float) else str(v)
             assert f"<i>{fld.name}</i> {html.escape(shown)}</span>" in item, (fld.name, item)
@@ -360,7 +423,7 @@ def test_text_is_escaped_not_markup(tmp_path):
     assert "<script>alert(1)" not in page and "&lt;script&gt;alert(1)&lt;/script&gt;" in page
     assert "a &amp; b" in page
     tags = _parse(page)
-    assert [t for t, _ in tags].count("script") == 1   # the page's own sort script, nothing else
+    assert [t for t, _ in tags].count("script") == 1  # the page's own sort script, nothing else
 
 
 def test_robust_margin_bars_follow_the_intervals(ref_reports, reference_run):
@@ -376,10 +439,12 @@ def test_robust_margin_bars_follow_the_intervals(ref_reports, reference_run):
     bars = [a for t, a in tags if t == "div" and "krow" in a.get("class", "").split() and "axis" not in a["class"]]
     want = []
     for r in reports:
-        for margins, need in ((r.robust, r.requirements.robust_margin),
-                              (r.structural, r.requirements.structural_margin)):
+        for margins, need in (
+            (r.robust, r.requirements.robust_margin),
+            (r.structural, r.requirements.structural_margin),
+        ):
             for mach in sorted(margins):
                 m = margins[mach]
                 want.append("met" if m.lower >= need else "missed" if m.upper < need else "undecided")
-    assert len(want) == 4 * len(reports)   # two Mach numbers, two uncertainty sets
+    assert len(want) == 4 * len(reports)  # two Mach numbers, two uncertainty sets
     assert [a["class"].split()[1] for a in bars] == want

@@ -26,8 +26,9 @@ def _imports(path: Path) -> set:
             if target.startswith("robust_hsv"):
                 out.add(target)
                 for a in node.names:  # "from . import analysis" names a module
-                    if (PKG.parent / (target.replace(".", "/") + "/" + a.name)).exists() or \
-                            (PKG.parent / (target.replace(".", "/") + "/" + a.name + ".py")).exists():
+                    if (PKG.parent / (target.replace(".", "/") + "/" + a.name)).exists() or (
+                        PKG.parent / (target.replace(".", "/") + "/" + a.name + ".py")
+                    ).exists():
                         out.add(f"{target}.{a.name}")
         elif isinstance(node, ast.Import):
             out |= {a.name for a in node.names if a.name.startswith("robust_hsv")}
@@ -39,7 +40,17 @@ def test_no_two_modules_import_each_other():
     for p in PKG.rglob("*.py"):
         mod = ".".join(p.relative_to(PKG.parent).with_suffix("").parts).removesuffix(".__init__")
         graph[mod] = _imports(p)
-    pairs = sorted({tuple(sorted((a, b))) for a, deps in graph.items() for b in deps
-                    if b in graph and a in graph.get(b, ()) and a != "robust_hsv" and b != "robust_hsv"
-                    and not a.startswith(b + ".") and not b.startswith(a + ".")})
+    pairs = sorted(
+        {
+            tuple(sorted((a, b)))
+            for a, deps in graph.items()
+            for b in deps
+            if b in graph
+            and a in graph.get(b, ())
+            and a != "robust_hsv"
+            and b != "robust_hsv"
+            and not a.startswith(b + ".")
+            and not b.startswith(a + ".")
+        }
+    )
     assert pairs == [], pairs

@@ -26,42 +26,99 @@ def test_lower_lft_is_python_controls_lft(seed):
     P = _rand(rng, 5, nw + nu, nz + ny)
     K = _rand(rng, 3, ny, nu)
     A, B, C, D = P.A, P.B, P.C, P.D
-    Acl, Bcl, Ccl, Dcl = lower_lft(A, B[:, :nw], B[:, nw:], C[:nz], C[nz:], D[:nz, :nw], D[:nz, nw:], D[nz:, :nw],
-                                   D[nz:, nw:], K.A, K.B, K.C, K.D)
-    ref = P.lft(K, nu=nu, ny=ny)   # python-control: lower LFT, u = K y
+    Acl, Bcl, Ccl, Dcl = lower_lft(
+        A, B[:, :nw], B[:, nw:], C[:nz], C[nz:], D[:nz, :nw], D[:nz, nw:], D[nz:, :nw], D[nz:, nw:], K.A, K.B, K.C, K.D
+    )
+    ref = P.lft(K, nu=nu, ny=ny)  # python-control: lower LFT, u = K y
     for s in (0.3j, 2.0j, 1 + 5j):
         assert np.allclose(_tf_at(ct.ss(Acl, Bcl, Ccl, Dcl), s), _tf_at(ref, s), rtol=1e-9, atol=1e-11)
-    assert np.allclose(np.sort_complex(np.linalg.eigvals(Acl)), np.sort_complex(np.linalg.eigvals(ref.A)),
-                       rtol=1e-8, atol=1e-10)
+    assert np.allclose(
+        np.sort_complex(np.linalg.eigvals(Acl)), np.sort_complex(np.linalg.eigvals(ref.A)), rtol=1e-8, atol=1e-10
+    )
 
 
 def test_positive_feedback_is_python_controls_feedback():
     rng = np.random.default_rng(5)
     G, K = _rand(rng, 4, 1, 2), _rand(rng, 2, 2, 1)
-    Acl = lower_lft(G.A, np.zeros((4, 0)), G.B, np.zeros((0, 4)), G.C, np.zeros((0, 0)), np.zeros((0, 1)),
-                    np.zeros((2, 0)), G.D, K.A, K.B, K.C, K.D, a_only=True)
+    Acl = lower_lft(
+        G.A,
+        np.zeros((4, 0)),
+        G.B,
+        np.zeros((0, 4)),
+        G.C,
+        np.zeros((0, 0)),
+        np.zeros((0, 1)),
+        np.zeros((2, 0)),
+        G.D,
+        K.A,
+        K.B,
+        K.C,
+        K.D,
+        a_only=True,
+    )
     ref = ct.feedback(G, K, sign=+1)
-    assert np.allclose(np.sort_complex(np.linalg.eigvals(Acl)), np.sort_complex(np.linalg.eigvals(ref.A)),
-                       rtol=1e-8, atol=1e-10)
+    assert np.allclose(
+        np.sort_complex(np.linalg.eigvals(Acl)), np.sort_complex(np.linalg.eigvals(ref.A)), rtol=1e-8, atol=1e-10
+    )
 
 
 def test_batched_and_complex_equal_one_at_a_time():
     rng = np.random.default_rng(7)
     G, K = _rand(rng, 4, 1, 2), _rand(rng, 2, 2, 1)
     cs = np.array([0.5, 2.0, np.exp(0.4j)])
-    batch = lower_lft(G.A, np.zeros((4, 0)), G.B, np.zeros((0, 4)), G.C, np.zeros((0, 0)), np.zeros((0, 1)),
-                      np.zeros((2, 0)), G.D, K.A, K.B, cs[:, None, None] * K.C, cs[:, None, None] * K.D, a_only=True)
+    batch = lower_lft(
+        G.A,
+        np.zeros((4, 0)),
+        G.B,
+        np.zeros((0, 4)),
+        G.C,
+        np.zeros((0, 0)),
+        np.zeros((0, 1)),
+        np.zeros((2, 0)),
+        G.D,
+        K.A,
+        K.B,
+        cs[:, None, None] * K.C,
+        cs[:, None, None] * K.D,
+        a_only=True,
+    )
     for c, Ab in zip(cs, batch):
-        one = lower_lft(G.A, np.zeros((4, 0)), G.B, np.zeros((0, 4)), G.C, np.zeros((0, 0)), np.zeros((0, 1)),
-                        np.zeros((2, 0)), G.D, K.A, K.B, c * K.C, c * K.D, a_only=True)
+        one = lower_lft(
+            G.A,
+            np.zeros((4, 0)),
+            G.B,
+            np.zeros((0, 4)),
+            G.C,
+            np.zeros((0, 0)),
+            np.zeros((0, 1)),
+            np.zeros((2, 0)),
+            G.D,
+            K.A,
+            K.B,
+            c * K.C,
+            c * K.D,
+            a_only=True,
+        )
         assert np.allclose(Ab, one)
 
 
 def test_ill_posed_loop_is_named():
     with pytest.raises(IllPosedLoopError, match="I - Dk D22 is singular"):
-        lower_lft(np.eye(1), np.zeros((1, 0)), np.ones((1, 1)), np.zeros((0, 1)), np.ones((1, 1)), np.zeros((0, 0)),
-                  np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1)), np.zeros((0, 0)), np.zeros((0, 1)),
-                  np.zeros((1, 0)), np.ones((1, 1)))
+        lower_lft(
+            np.eye(1),
+            np.zeros((1, 0)),
+            np.ones((1, 1)),
+            np.zeros((0, 1)),
+            np.ones((1, 1)),
+            np.zeros((0, 0)),
+            np.zeros((0, 1)),
+            np.zeros((1, 0)),
+            np.ones((1, 1)),
+            np.zeros((0, 0)),
+            np.zeros((0, 1)),
+            np.zeros((1, 0)),
+            np.ones((1, 1)),
+        )
 
 
 def test_every_caller_closes_the_same_loop():
@@ -83,9 +140,14 @@ def test_every_caller_closes_the_same_loop():
     assert np.allclose(eig(closed_loop_A_stack(m.A[None], m.B[None], Cy[None], Dy[None], K)[0]), ref, rtol=1e-6)
     assert np.allclose(eig(broken_loop(m.sys, K).closed_loop_A(1.0)), ref, rtol=1e-6)
     # generalized plant: w = input disturbance, z = theta; against python-control's lower LFT
-    P = ct.ss(m.A, np.hstack([m.B, m.B]), np.vstack([Cy[:1], Cy]),
-              np.vstack([np.hstack([Dy[:1], Dy[:1]]), np.hstack([Dy, Dy])]),
-              inputs=["d", "delta_cmd"], outputs=["theta", "theta_x735", "q_x735"])
+    P = ct.ss(
+        m.A,
+        np.hstack([m.B, m.B]),
+        np.vstack([Cy[:1], Cy]),
+        np.vstack([np.hstack([Dy[:1], Dy[:1]]), np.hstack([Dy, Dy])]),
+        inputs=["d", "delta_cmd"],
+        outputs=["theta", "theta_x735", "q_x735"],
+    )
     gp = GeneralizedPlant(P, w=("d",), u=("delta_cmd",), z=("theta",), y=("theta_x735", "q_x735"))
     cl = gp.close(K)
     lf = P.lft(K, nu=1, ny=2)
@@ -93,7 +155,14 @@ def test_every_caller_closes_the_same_loop():
     # the alpha0 LFT at delta = 0 is its nominal plant (the affine model's centre), closed with K
     unc = affine_from_family(fam, 6).lft()
     M, nw, sig = unc.M, unc.nw, unc.signals
-    nominal = ct.ss(M.A, M.B[:, nw:], M.C[nw:], M.D[nw:, nw:], states=list(sig.states), inputs=list(sig.inputs),
-                    outputs=list(sig.outputs))
+    nominal = ct.ss(
+        M.A,
+        M.B[:, nw:],
+        M.C[nw:],
+        M.D[nw:, nw:],
+        states=list(sig.states),
+        inputs=list(sig.inputs),
+        outputs=list(sig.outputs),
+    )
     A0 = lft_closed_loop(unc, K).A_at(np.zeros((1, nw)))[0]
     assert np.allclose(eig(A0), eig(closed_loop(nominal, K).A), rtol=1e-6, atol=1e-8)

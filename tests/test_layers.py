@@ -14,11 +14,21 @@ PKG = REPO / "robust_hsv"
 
 #: lowest first; a module may import from its own layer and the ones before it
 LAYERS = [
-    ("base", ["robust_hsv.errors", "robust_hsv._io", "robust_hsv._subprocess", "robust_hsv.parallel",
-              "robust_hsv.scaling"]),
+    (
+        "base",
+        ["robust_hsv.errors", "robust_hsv._io", "robust_hsv._subprocess", "robust_hsv.parallel", "robust_hsv.scaling"],
+    ),
     ("plant data", ["robust_hsv.model.data", "robust_hsv.model.layout"]),
-    ("model", ["robust_hsv.model", "robust_hsv.model.sensors", "robust_hsv.model.modes", "robust_hsv.model.plant",
-               "robust_hsv.model.gust"]),
+    (
+        "model",
+        [
+            "robust_hsv.model",
+            "robust_hsv.model.sensors",
+            "robust_hsv.model.modes",
+            "robust_hsv.model.plant",
+            "robust_hsv.model.gust",
+        ],
+    ),
     ("uncertainty", ["robust_hsv.uncertainty*"]),
     ("analysis", ["robust_hsv.analysis*"]),
     ("requirements", ["robust_hsv.requirements"]),
@@ -35,8 +45,12 @@ def module_name(path: Path) -> str:
 
 
 def layer_of(mod: str) -> int:
-    hits = [i for i, (_, pats) in enumerate(LAYERS) for p in pats
-            if mod == p or (p.endswith("*") and (mod == p[:-1] or mod.startswith(p[:-1] + ".")))]
+    hits = [
+        i
+        for i, (_, pats) in enumerate(LAYERS)
+        for p in pats
+        if mod == p or (p.endswith("*") and (mod == p[:-1] or mod.startswith(p[:-1] + ".")))
+    ]
     assert len(hits) == 1, f"{mod} is in {len(hits)} layers; give it one in tests/test_layers.py"
     return hits[0]
 
@@ -49,7 +63,7 @@ def imports(path: Path) -> set:
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.ImportFrom):
             if node.level:
-                base = pkg.split(".")[:len(pkg.split(".")) - (node.level - 1)]
+                base = pkg.split(".")[: len(pkg.split(".")) - (node.level - 1)]
                 target = ".".join(base + ([node.module] if node.module else []))
             else:
                 target = node.module or ""
@@ -83,5 +97,5 @@ def test_the_walker_sees_imports_inside_functions_and_relative_ones(tmp_path):
     p = PKG / "synthesis" / "lqr.py"
     assert "robust_hsv.scaling" in imports(p) and "robust_hsv.synthesis.common" in imports(p)
     tuned = imports(PKG / "synthesis" / "tuned" / "objective.py")
-    assert "robust_hsv.requirements" in tuned          # imported inside a function there
+    assert "robust_hsv.requirements" in tuned  # imported inside a function there
     assert layer_of("robust_hsv.validation.margins") > layer_of("robust_hsv.synthesis.tuned")

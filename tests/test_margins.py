@@ -77,7 +77,7 @@ def test_gain_margin_inside_a_resonance_and_windows_around_lightly_damped_poles(
     """A rigid loop 4/(s (s/2 + 1)) plus a 1 %-damped mode at 25 rad/s whose peak reaches about -3 dB: the phase
     crossing inside the resonance is found (it fixes the exact gain rise), and the peak is refined by the search."""
     wr, z = 25.0, 0.01
-    res = 0.02 * wr ** 2 / (S ** 2 + 2 * z * wr * S + wr ** 2)
+    res = 0.02 * wr**2 / (S**2 + 2 * z * wr * S + wr**2)
     tf = 4 / (S * (S / 2 + 1)) * (1 + res * 35)
     lp = _loop(tf)
     cr = crossings(lp)

@@ -24,11 +24,15 @@ OVERRIDES = {
     "04_lmi": EXTREMES,
     "05_compare": f"DESIGNS = ['lqr_m6', 'tuned_blend']\n{EXTREMES}\nSTRUCTURAL = False",
     "06_turbulence": f"DESIGNS = ['lqr_m6', 'tuned_blend']\n{EXTREMES}\nRECORD_S = 5.0",
-    "07_sensor_tuning": (f"MAX_EVALUATIONS = 40\n{EXTREMES}\nPHASE_TARGETS = [20, 45]\nTRADE_OFF_BUDGET = 80\n"
-                         "STATION_BUDGET = 60\nSWEEP_STATIONS = [500.0, 1100.0]"),
-    "08_robust_tuning": ("ROUNDS = 1\nMAX_EVALUATIONS = 20\nMACHS = [10.0]\nMU_BUDGETS = [8]\n"
-                         "VALIDATE_ROBUST = False\nBNB_LEVELS = 1\nBNB_STEPS = 20\nTRADE_OFF_K = [1.25]\nTRADE_OFF_BUDGET = 20\n"
-                         "TRADE_OFF_ROUNDS = 1"),
+    "07_sensor_tuning": (
+        f"MAX_EVALUATIONS = 40\n{EXTREMES}\nPHASE_TARGETS = [20, 45]\nTRADE_OFF_BUDGET = 80\n"
+        "STATION_BUDGET = 60\nSWEEP_STATIONS = [500.0, 1100.0]"
+    ),
+    "08_robust_tuning": (
+        "ROUNDS = 1\nMAX_EVALUATIONS = 20\nMACHS = [10.0]\nMU_BUDGETS = [8]\n"
+        "VALIDATE_ROBUST = False\nBNB_LEVELS = 1\nBNB_STEPS = 20\nTRADE_OFF_K = [1.25]\nTRADE_OFF_BUDGET = 20\n"
+        "TRADE_OFF_ROUNDS = 1"
+    ),
 }
 
 
@@ -63,7 +67,9 @@ def test_notebook_runs(path, tmp_path):
     nb = with_overrides(nb, OVERRIDES[path.stem])
     client = NotebookClient(nb, timeout=240, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}})
     client.execute()
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"]
+    errors = [
+        o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"
+    ]
     assert not errors
 
 

@@ -9,8 +9,14 @@ from robust_hsv.synthesis import Status, SynthesisInputError
 from robust_hsv.synthesis.models import design_model
 from robust_hsv.synthesis.observer import LQGSpec, design_lqg
 
-REG = {"method": "lqr", "design_point": [6.0, 2.0], "R": 1.0, "elastic_modes": [1, 2], "h": "drop",
-       "Q": {"theta": 100.0, "thetadot": 1.0}}
+REG = {
+    "method": "lqr",
+    "design_point": [6.0, 2.0],
+    "R": 1.0,
+    "elastic_modes": [1, 2],
+    "h": "drop",
+    "Q": {"theta": 100.0, "thetadot": 1.0},
+}
 
 
 @pytest.fixture(scope="module")
@@ -23,11 +29,14 @@ def lqg():
 def test_separation_principle_on_the_design_model(lqg):
     """Closed on its design model, the LQG's poles are the regulator's and the estimator's (separation)."""
     fam, spec, d = lqg
-    assert d.status is Status.OPTIMAL and d.implementable and not rh.design_lqr(fam, rh.LQRSpec(
-        design_point=(6, 2), elastic_modes=(1, 2))).implementable
+    assert (
+        d.status is Status.OPTIMAL
+        and d.implementable
+        and not rh.design_lqr(fam, rh.LQRSpec(design_point=(6, 2), elastic_modes=(1, 2))).implementable
+    )
     dm = design_model(fam[0], elastic_modes=(1, 2), h="drop", outputs=list(spec.signals()))
     K = d.controller
-    F = K.C                       # delta_cmd = F xhat
+    F = K.C  # delta_cmd = F xhat
     L = K.B
     A, B, C = dm.sys.A, dm.sys.B, dm.sys.C
     cl = np.block([[A, B @ F], [L @ C, K.A]])
@@ -44,22 +53,26 @@ def test_kalman_gain_agrees_with_python_control(lqg):
     A, B, C = dm.sys.A, dm.sys.B, dm.sys.C
     n = A.shape[0]
     e = np.zeros(n)
-    e[dm.states.index("thetadot")] = abs(fam[0].A[rh.state_index("thetadot"), rh.state_index("theta")]) \
-        * np.radians(spec.moment_noise)
+    e[dm.states.index("thetadot")] = abs(fam[0].A[rh.state_index("thetadot"), rh.state_index("theta")]) * np.radians(
+        spec.moment_noise
+    )
     G = np.column_stack([B[:, 0] * spec.input_noise, e])
     L_ref, _, _ = ct.lqe(A, G, C, np.eye(2), np.diag([1e-4, 1e-4]))  # python-control; 1e-4 = (1e-2)^2, the sensor_noise
     assert np.allclose(d.controller.B, L_ref, rtol=1e-5, atol=1e-8 * np.abs(L_ref).max())
 
 
-@pytest.mark.parametrize("bad, words", [
-    ({"regulator": {"method": "hinf"}}, "state-feedback method"),
-    ({"regulator": 5}, "spec table"),
-    ({"measure": ("theta", "theta")}, "distinct"),
-    ({"sensor_noise": {"theta": 1e-2}}, "one intensity per measured signal"),
-    ({"sensor_noise": {"theta": 0.0, "q": 1e-2}}, "> 0"),
-    ({"input_noise": 0.0, "moment_noise": 0.0}, "no process noise"),
-    ({"station": "735"}, "number of inches"),
-])
+@pytest.mark.parametrize(
+    "bad, words",
+    [
+        ({"regulator": {"method": "hinf"}}, "state-feedback method"),
+        ({"regulator": 5}, "spec table"),
+        ({"measure": ("theta", "theta")}, "distinct"),
+        ({"sensor_noise": {"theta": 1e-2}}, "one intensity per measured signal"),
+        ({"sensor_noise": {"theta": 0.0, "q": 1e-2}}, "> 0"),
+        ({"input_noise": 0.0, "moment_noise": 0.0}, "no process noise"),
+        ({"station": "735"}, "number of inches"),
+    ],
+)
 def test_bad_lqg_specs(bad, words):
     with pytest.raises(SynthesisInputError, match=words):
         LQGSpec(**{"regulator": REG, **bad})
@@ -87,8 +100,8 @@ def test_hinf_filter_hand_case():
     assert _hinf_filter(A, C, F, W, V, 0.99 * f / math.sqrt(1 + a * a)) is None
     for g in (1.05 * gmin, 1.5 * gmin, 10 * gmin):
         P = _hinf_filter(A, C, F, W, V, g)[0, 0]
-        assert 2 * a * P + 1 - P * P * (1 - f * f / g ** 2) == pytest.approx(0, abs=1e-9)
-        L = P   # L = P C' V^-1
+        assert 2 * a * P + 1 - P * P * (1 - f * f / g**2) == pytest.approx(0, abs=1e-9)
+        L = P  # L = P C' V^-1
         assert f * math.sqrt(1 + L * L) / abs(a - L) <= g * (1 + 1e-9)
 
 

@@ -28,6 +28,7 @@ def venv(tmp_path_factory):
     try:
         import setuptools  # noqa: F401
         import wheel  # noqa: F401
+
         isolation = ["--no-build-isolation"]
     except ImportError:  # pip builds it in an isolated environment instead (needs the package index)
         isolation = []
@@ -54,9 +55,16 @@ def venv(tmp_path_factory):
 def test_the_wheel_finds_its_data_and_designs_outside_the_repository(venv):
     tmp, py = venv
     env = {k: v for k, v in os.environ.items() if k not in ("ROBUST_HSV_DATA", "PYTHONPATH")}
-    where = _run([str(py), "-c", "import robust_hsv, robust_hsv.model.data as d, robust_hsv.synthesis.specs as s; "
-                                 "print(robust_hsv.__file__); print(d.default_data_dir()); print(s.default_designs_dir())"],
-                 cwd=tmp, env=env).stdout.split()
+    where = _run(
+        [
+            str(py),
+            "-c",
+            "import robust_hsv, robust_hsv.model.data as d, robust_hsv.synthesis.specs as s; "
+            "print(robust_hsv.__file__); print(d.default_data_dir()); print(s.default_designs_dir())",
+        ],
+        cwd=tmp,
+        env=env,
+    ).stdout.split()
     site = Path(where[0]).parent
     assert REPO not in Path(where[0]).parents and (tmp / "venv") in site.parents  # the wheel's copy, not the checkout
     assert Path(where[1]) == site / "_plants" and Path(where[2]) == site / "_designs"
@@ -66,11 +74,26 @@ def test_the_wheel_finds_its_data_and_designs_outside_the_repository(venv):
 
     import robust_hsv as rh
 
-    lam = np.linalg.eigvals(rh.plant(6, 2).A)   # the checkout's plant: the wheel's data must give the same root
+    lam = np.linalg.eigvals(rh.plant(6, 2).A)  # the checkout's plant: the wheel's data must give the same root
     assert f"pitch root {lam[lam.imag == 0].real.max():+.4f} rad/s" in r.stdout and str(site / "_plants") in r.stdout
     # the main job on one reference design (judged on one member, robust margins left out: the point is finding
     # the files)
-    r = _run([str(exe), "compare", "--designs", "lqr_m6", "--machs", "10", "--alpha0s", "2", "--no-robust", "--out",
-              str(tmp / "rep")], cwd=tmp, env=env)
+    r = _run(
+        [
+            str(exe),
+            "compare",
+            "--designs",
+            "lqr_m6",
+            "--machs",
+            "10",
+            "--alpha0s",
+            "2",
+            "--no-robust",
+            "--out",
+            str(tmp / "rep"),
+        ],
+        cwd=tmp,
+        env=env,
+    )
     assert "lqr_m6" in r.stdout and (tmp / "rep" / "comparison.csv").is_file()
-    assert "lqr_m6" in (tmp / "rep" / "index.html").read_text()   # the page's templates ship in the wheel
+    assert "lqr_m6" in (tmp / "rep" / "index.html").read_text()  # the page's templates ship in the wheel

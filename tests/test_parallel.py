@@ -15,7 +15,9 @@ from robust_hsv.analysis.montecarlo import monte_carlo
 @pytest.fixture(scope="module")
 def case():
     fam = rh.family(machs=[10])
-    d = rh.design_lqr(rh.family(machs=[6], alpha0s=[2]), rh.LQRSpec(design_point=(6, 2), Q={"theta": 100, "thetadot": 1}))
+    d = rh.design_lqr(
+        rh.family(machs=[6], alpha0s=[2]), rh.LQRSpec(design_point=(6, 2), Q={"theta": 100, "thetadot": 1})
+    )
     unc = rh.uncertain_plant(fam, elastic_frequency_pct=5, propulsive_gain_pct=20).lft()
     w = [abs(e.s) for e in rh.classify_poles(fam.select(alpha0s=[1])[0].sys).elastic]
     return unc, d.controller, w
@@ -47,8 +49,12 @@ def test_streaming_monte_carlo_is_the_per_sample_reference(case):
     r = monte_carlo(unc, K, n, seed=seed, chunk=chunk, elastic_rad_s=w)
     cl = lft_closed_loop(unc, K)
     seeds = np.random.SeedSequence(seed).spawn(len(chunks(n, chunk)))
-    deltas = np.vstack([np.random.default_rng(s).uniform(-1, 1, size=(b - a, len(cl.reps)))
-                        for (a, b), s in zip(chunks(n, chunk), seeds)])
+    deltas = np.vstack(
+        [
+            np.random.default_rng(s).uniform(-1, 1, size=(b - a, len(cl.reps)))
+            for (a, b), s in zip(chunks(n, chunk), seeds)
+        ]
+    )
     ab = np.array([np.linalg.eigvals(cl.A_at(d[None])[0]).real.max() for d in deltas])
     i = int(np.argmax(ab))
     assert r.n == n and r.n_unstable == int(np.sum(ab >= 0))
@@ -80,12 +86,15 @@ def test_the_same_answer_on_every_executor(case):
 
 def test_a_dask_local_cluster_is_an_executor_like_any_other(case):
     """dask.distributed's Client.get_executor() runs the sweep on a LocalCluster that this test starts."""
-    distributed = pytest.importorskip("distributed", reason="dask[distributed] is not installed "
-                                                             "(pip install 'robust_hsv[dask]')")
+    distributed = pytest.importorskip(
+        "distributed", reason="dask[distributed] is not installed (pip install 'robust_hsv[dask]')"
+    )
     unc, K, w = case
     ref = monte_carlo(unc, K, 400, seed=3, chunk=100, elastic_rad_s=w)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as lc, \
-            distributed.Client(lc) as client:
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as lc,
+        distributed.Client(lc) as client,
+    ):
         r = monte_carlo(unc, K, 400, seed=3, chunk=100, elastic_rad_s=w, executor=client.get_executor())
     assert r.worst_abscissa == ref.worst_abscissa and r.n_unstable == ref.n_unstable
     assert np.array_equal(r.worst_abscissa_delta, ref.worst_abscissa_delta)
@@ -107,8 +116,12 @@ def test_tuner_multistarts_and_station_sweep_on_an_executor():
     from robust_hsv.synthesis.specs import default_designs_dir
     from robust_hsv.synthesis.tuned import design_tuned, station_sweep
 
-    spec = dataclasses.replace(rh.load_spec(default_designs_dir() / "tuned_blend.toml"), starts=3,
-                               max_evaluations=40, members=((6.0, 2.0), (10.0, 2.0)))
+    spec = dataclasses.replace(
+        rh.load_spec(default_designs_dir() / "tuned_blend.toml"),
+        starts=3,
+        max_evaluations=40,
+        members=((6.0, 2.0), (10.0, 2.0)),
+    )
     fam = rh.family(sensor_stations=spec.sensor_stations())
     a = design_tuned(fam, spec)
     with cf.ThreadPoolExecutor(2) as ex:
@@ -149,10 +162,10 @@ def test_a_validation_with_a_pool_is_the_one_in_process(ref_designs, ref_reports
 
     import pickle
 
-    name = "lmi_all"   # the reference design whose structural margins are quickest
+    name = "lmi_all"  # the reference design whose structural margins are quickest
     with process_pool(1, min_workers=1) as pool:
         rep = rh.validate(ref_designs[name], ref_family, executor=pool)
-    rep = pickle.loads(pickle.dumps(rep))   # the run cache stores it: the pool it ran on is not part of it
+    rep = pickle.loads(pickle.dumps(rep))  # the run cache stores it: the pool it ran on is not part of it
     ref = ref_reports[name]
     assert sorted(rep.structural) == sorted(ref.structural) == [6.0, 10.0]
     for mach, rm in rep.structural.items():
@@ -183,7 +196,7 @@ def test_side_by_side_keeps_the_order_and_the_first_error():
     assert side_by_side(f, [1, 2, 3]) == [2, 4, 6] and here == [1, 2, 3]
     with cf.ThreadPoolExecutor(2) as ex:
         assert side_by_side(f, [5, 6, 7], executor=ex) == [10, 12, 14]
-        assert where[5] == threading.get_ident() and where[6] != threading.get_ident()   # the first here
+        assert where[5] == threading.get_ident() and where[6] != threading.get_ident()  # the first here
         with pytest.raises(ValueError, match="bad item"):
             side_by_side(f, [1, "bad"], executor=ex)
         with pytest.raises(ValueError, match="bad item"):
@@ -205,7 +218,7 @@ def test_a_scheduled_tuned_design_tunes_its_mach_numbers_side_by_side():
     from robust_hsv.parallel import process_pool
 
     a = design_tuned(fam, spec)
-    with process_pool(1, min_workers=1) as ex:   # a worker process: the second Mach number's group pickled
+    with process_pool(1, min_workers=1) as ex:  # a worker process: the second Mach number's group pickled
         b = design_tuned(fam, spec, executor=ex)
     machs = [k for k in a.diagnostics if k.startswith("mach_")]
     assert len(machs) == 2

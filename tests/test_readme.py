@@ -17,16 +17,23 @@ README = (REPO / "README.md").read_text()
 def test_the_readme_is_short_and_starts_with_the_two_commands():
     assert len(README.splitlines()) <= 250
     start = README.index("## Start here")
-    for cmd in ('pip install -e . && robust-hsv compare', 'pip install -e ".[test]" && pytest'):
-        assert cmd in README[start:start + 400], cmd
+    for cmd in ("pip install -e . && robust-hsv compare", 'pip install -e ".[test]" && pytest'):
+        assert cmd in README[start : start + 400], cmd
 
 
 def test_the_readme_holds_no_development_history():
     """How the work went belongs in NOTES.md: no issue or round numbers, no "before", no "how it was found", no
     measured times of a particular machine."""
-    prose = README[:README.index("<!-- results:begin -->")] + README[README.index("<!-- results:end -->"):]
-    for pattern in (r"\bissue \d+", r"\bround \d+", r"\bbefore (this|these|that|the last)\b", r"[Hh]ow it was found",
-                    r"\bmeasured\b", r"\b\d+(\.\d+)? s\b", r"\bsession\b"):
+    prose = README[: README.index("<!-- results:begin -->")] + README[README.index("<!-- results:end -->") :]
+    for pattern in (
+        r"\bissue \d+",
+        r"\bround \d+",
+        r"\bbefore (this|these|that|the last)\b",
+        r"[Hh]ow it was found",
+        r"\bmeasured\b",
+        r"\b\d+(\.\d+)? s\b",
+        r"\bsession\b",
+    ):
         hits = [ln for ln in prose.splitlines() if re.search(pattern, ln)]
         assert not hits, (pattern, hits)
 
@@ -50,7 +57,7 @@ def test_the_layout_names_files_that_exist():
     checked = 0
     for line in tree.splitlines():
         m = re.match(r"( *)(\S+(?: \S+)*)", line)
-        if m is None or len(m.group(1)) > 2:   # a description's continuation line
+        if m is None or len(m.group(1)) > 2:  # a description's continuation line
             continue
         names = m.group(2).split()
         base = REPO if not m.group(1) else pkg

@@ -11,9 +11,22 @@ from robust_hsv.reporting.tables import comparison_rows, format_table, to_csv, t
 from robust_hsv.synthesis import LQRSpec, design_lqr
 from robust_hsv.validation import validate
 
-REQUIRED = ["design", "method", "stable_all", "min_elastic_damping", "robust_margin_lower", "robust_margin_upper",
-            "gain_margin_db", "phase_margin_deg", "peak_rate_deg_s", "exact_gain_margin_db", "exact_phase_margin_deg",
-            "structural_margin_lower", "structural_margin_upper", "structural_limited_by"]
+REQUIRED = [
+    "design",
+    "method",
+    "stable_all",
+    "min_elastic_damping",
+    "robust_margin_lower",
+    "robust_margin_upper",
+    "gain_margin_db",
+    "phase_margin_deg",
+    "peak_rate_deg_s",
+    "exact_gain_margin_db",
+    "exact_phase_margin_deg",
+    "structural_margin_lower",
+    "structural_margin_upper",
+    "structural_limited_by",
+]
 
 
 @pytest.fixture(scope="module")

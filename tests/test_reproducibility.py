@@ -5,7 +5,8 @@ workers with one BLAS thread) and by ``robust-hsv design`` in a child process wi
 frequency responses are compared: within 1e-6 (relative), 1e-3 for an LMI design (the issue's bounds). The two
 robust-tuned designs are left to benchmarks/bench_reproducibility.py (which builds every design): their
 synthesis is most of the child's minute, and it runs inside the same one-thread limit as every other method's
-(robust_hsv.parallel.one_blas_thread around synthesize), which the other nine check end to end. Another BLAS kernel (OPENBLAS_CORETYPE) is not tried here: the machines set it where older OpenBLAS
+(robust_hsv.parallel.one_blas_thread around synthesize), which the other nine check end to end. Another BLAS
+kernel (OPENBLAS_CORETYPE) is not tried here: the machines set it where older OpenBLAS
 builds compute wrong results, and tests leave it alone; benchmarks/bench_reproducibility.py tries it.
 """
 
@@ -22,7 +23,7 @@ from robust_hsv.synthesis.specs import reference_specs
 
 from conftest import DESIGNS
 
-OMEGA = np.logspace(-2, 3.5, 300)   # rad/s: below the pitch mode to above the actuator
+OMEGA = np.logspace(-2, 3.5, 300)  # rad/s: below the pitch mode to above the actuator
 
 
 def checked_specs() -> list:
@@ -36,8 +37,13 @@ def build_in_child(out, **env):
     e = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
     e.update({k: str(v) for k, v in env.items()})
     files = [str(DESIGNS / f"{s.name}.toml") for s in checked_specs()]
-    return subprocess.Popen([sys.executable, "-m", "robust_hsv.cli", "design", "--out", str(out), *files], env=e,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "robust_hsv.cli", "design", "--out", str(out), *files],
+        env=e,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def differences(designs, dir_b) -> dict:
@@ -47,8 +53,10 @@ def differences(designs, dir_b) -> dict:
         a = designs[spec.name]
         b = rh.load_design(dir_b / f"{spec.name}.json")
         assert a.ok and b.ok, spec.name
-        out[spec.name] = (a.method, max(response_difference(Ka, Kb, OMEGA)
-                                        for (_, Ka), (_, Kb) in zip(a.controllers, b.controllers)))
+        out[spec.name] = (
+            a.method,
+            max(response_difference(Ka, Kb, OMEGA) for (_, Ka), (_, Kb) in zip(a.controllers, b.controllers)),
+        )
     return out
 
 

@@ -65,6 +65,7 @@ def test_reference_lqr_covers_the_alpha0_spread():
         # the destabilizing delta really destabilizes
         am = rh.affine_from_family(fam, mach=mach)
         from robust_hsv.analysis.loops import closed_loop
+
         G = am.at(r.delta * 1.001, extrapolate=True)
         assert np.linalg.eigvals(closed_loop(G, d.controller).A).real.max() >= 0
 
@@ -98,7 +99,8 @@ def _rank_one_mu(a, b, real):
     dc = cp.Variable(int((~real).sum()), complex=True)
     s = c[real] @ dr + c[~real] @ dc
     cp.Problem(cp.Minimize(t), [cp.real(s) == 1, cp.imag(s) == 0, cp.abs(dr) <= t, cp.abs(dc) <= t]).solve(
-        solver="CLARABEL")
+        solver="CLARABEL"
+    )
     return 1.0 / t.value
 
 
@@ -114,13 +116,20 @@ def test_dg_bound_is_exact_on_rank_one_matrices():
         real = rng.random(m) < 0.6
         mu = _rank_one_mu(a, b, real)
         beta = dg_bound(np.outer(a, np.conj(b)), real, maxiter=300)[0]
-        assert mu * (1 - 1e-6) <= beta <= mu * (1 + 1e-3)   # never below mu (it is a bound), and tight
+        assert mu * (1 - 1e-6) <= beta <= mu * (1 + 1e-3)  # never below mu (it is a bound), and tight
 
 
 def test_dg_bound_certificate_and_ab13md_on_the_structural_loop():
     """On the structural LFT of a reference design: every certificate checks in the unscaled form
     Z^H D^2 Z + j (G Z - Z^H G) <= beta^2 D^2, and the bound is as tight as slycot's ab13md (within 1.5 %)."""
-    from robust_hsv.analysis.mu import ab13md_bound, complex_companion, mu_grid, scaled_norm_bound, mu_structure, dg_bound
+    from robust_hsv.analysis.mu import (
+        ab13md_bound,
+        complex_companion,
+        mu_grid,
+        scaled_norm_bound,
+        mu_structure,
+        dg_bound,
+    )
     from robust_hsv.synthesis.specs import default_designs_dir, load_spec, synthesize
     from robust_hsv.uncertainty import uncertain_plant
 
@@ -134,14 +143,14 @@ def test_dg_bound_certificate_and_ab13md_on_the_structural_loop():
     nblock, itype = mu_structure(N.shape[1], 0.05)
     real = itype == 1
     cheap, d_osb = scaled_norm_bound(Z)
-    for i in np.argsort(-cheap)[[0, 5]]:   # the highest cheap bound, and one a little way down
+    for i in np.argsort(-cheap)[[0, 5]]:  # the highest cheap bound, and one a little way down
         beta, dd, gh = dg_bound(Z[i], real, d_osb[i])
-        D2, G = np.diag(dd ** 2), np.diag(gh * dd ** 2)
+        D2, G = np.diag(dd**2), np.diag(gh * dd**2)
         Zh = Z[i].conj().T
         L = Zh @ D2 @ Z[i] + 1j * (G @ Z[i] - Zh @ G) - (beta * (1 + 1e-9)) ** 2 * D2
         assert np.linalg.eigvalsh(0.5 * (L + L.conj().T)).max() <= 1e-9 * np.abs(D2).max()
         assert beta <= cheap[i] + 1e-12
-        assert beta <= ab13md_bound(Z[i], nblock, itype)[0] * 1.015   # measured: within 1.1 %, often below
+        assert beta <= ab13md_bound(Z[i], nblock, itype)[0] * 1.015  # measured: within 1.1 %, often below
 
 
 def _random_closed_lft(seed=3, n=8, reps=(1, 2, 1)):
@@ -183,16 +192,16 @@ def test_eigenvalue_gradients_agree_with_finite_differences(which, fam, monkeypa
         X = np.random.default_rng(0).uniform(-0.5, 0.5, (5, len(cl.reps)))
     lam, G = cl.eig_gradients(X)
     osc = np.where(np.abs(lam.imag) > 1e-3, lam.real, -np.inf)
-    j = np.argmax(osc, axis=1)   # the least damped oscillatory mode of each row (simple, away from others)
+    j = np.argmax(osc, axis=1)  # the least damped oscillatory mode of each row (simple, away from others)
     rows = np.arange(len(X))
     near = lam[rows, j] + 1e-9
-    with monkeypatch.context() as m:   # inverse iteration on every row here: no row may fall back
+    with monkeypatch.context() as m:  # inverse iteration on every row here: no row may fall back
         m.setattr(type(cl), "eig_gradients", lambda *a, **k: pytest.fail("a row fell back to eig_gradients"))
         lam2, j2, g2 = cl.followed_gradients(X, near)
     tol = 1e-9 * np.abs(lam).max()
-    assert np.abs(lam2[rows, j2] - lam[rows, j]).max() <= tol   # the same eigenvalue followed (by value:
+    assert np.abs(lam2[rows, j2] - lam[rows, j]).max() <= tol  # the same eigenvalue followed (by value:
     # the balanced and unbalanced eigenvalue problems need not list them in the same order)
-    assert np.abs(lam2[:, :, None] - lam[:, None, :]).min(axis=2).max() <= tol   # the same spectra
+    assert np.abs(lam2[:, :, None] - lam[:, None, :]).min(axis=2).max() <= tol  # the same spectra
     for r in rows:
         fd = _followed_fd(cl, X[r], lam[r, j[r]])
         scale = np.abs(fd).max()
@@ -210,7 +219,7 @@ def test_followed_gradient_of_a_near_repeated_eigenvalue_comes_from_the_eigendec
     Q = np.linalg.qr(g.normal(size=(6, 6)))[0]
     A = Q @ np.diag([-1.0, -1.0 + 1e-10, -2.0, -3.0, -4.0, -5.0]) @ Q.T
     cl = ClosedLFT(A, g.normal(size=(6, 2)), g.normal(size=(2, 6)), np.zeros((2, 2)), (1, 1))
-    X = np.zeros((2, 2))   # the centre twice: the first row follows -4, the second the near pair at -1
+    X = np.zeros((2, 2))  # the centre twice: the first row follows -4, the second the near pair at -1
     calls = []
     real = ClosedLFT.eig_gradients
 
@@ -222,7 +231,7 @@ def test_followed_gradient_of_a_near_repeated_eigenvalue_comes_from_the_eigendec
 
     with um.patch.object(ClosedLFT, "eig_gradients", spy):
         lam, j, grad = cl.followed_gradients(X, np.array([-4.0 + 0j, -1.0 + 0j]))
-    assert len(calls) == 1 and np.array_equal(calls[0], X[1:]), calls   # the near pair's row only
+    assert len(calls) == 1 and np.array_equal(calls[0], X[1:]), calls  # the near pair's row only
     lam_ref, g_ref = real(cl, X[1:])
     jr = np.argmin(np.abs(lam_ref[0] + 1.0))
     assert np.allclose(grad[1], g_ref[0, jr]) and abs(lam[1, j[1]] - lam_ref[0, jr]) < 1e-12
@@ -233,22 +242,31 @@ def test_followed_gradient_of_a_near_repeated_eigenvalue_comes_from_the_eigendec
 
 # ----------------------------------------------------------------------------- decisive margins (issue 22)
 
+
 def _oscillators(w, zeta=0.02, wn=(3.0, 7.0), coupling=0.4):
     """Two coupled, lightly damped oscillators (4 states) under real parameters: delta_i scales mode i's
     stiffness by 1 + 0.2 delta_i and its damping by 1 + 0.5 delta_{i+2}, and a fifth moves the coupling; the
     output feedback u = -K y closes the loop. Frequency-dependent, with crossings near both modes: small enough
     to grid the parameter box finely, which a test then does from the definition."""
     w1, w2 = wn
-    A0 = np.array([[0, 1, 0, 0], [-w1 ** 2, -2 * zeta * w1, coupling, 0], [0, 0, 0, 1],
-                   [-coupling, 0, -w2 ** 2, -2 * zeta * w2]], dtype=float)
+    A0 = np.array(
+        [[0, 1, 0, 0], [-(w1**2), -2 * zeta * w1, coupling, 0], [0, 0, 0, 1], [-coupling, 0, -(w2**2), -2 * zeta * w2]],
+        dtype=float,
+    )
     B = np.array([[0.0], [1.0], [0.0], [0.5]])
     C = np.array([[0.0, 1.0, 0.0, 0.8]])
     dirs = []
     for i, wi in enumerate((w1, w2)):
-        M = np.zeros((5, 5)); M[2 * i + 1, 2 * i] = -0.2 * wi ** 2 * w[0]; dirs.append(M)
+        M = np.zeros((5, 5))
+        M[2 * i + 1, 2 * i] = -0.2 * wi**2 * w[0]
+        dirs.append(M)
     for i, wi in enumerate((w1, w2)):
-        M = np.zeros((5, 5)); M[2 * i + 1, 2 * i + 1] = -0.5 * 2 * zeta * wi * w[1]; dirs.append(M)
-    M = np.zeros((5, 5)); M[1, 2] = 0.5 * coupling * w[2]; dirs.append(M)
+        M = np.zeros((5, 5))
+        M[2 * i + 1, 2 * i + 1] = -0.5 * 2 * zeta * wi * w[1]
+        dirs.append(M)
+    M = np.zeros((5, 5))
+    M[1, 2] = 0.5 * coupling * w[2]
+    dirs.append(M)
     M0 = np.block([[A0, B], [C, np.zeros((1, 1))]])
     params = tuple(RealParam(n, 0.0, -1.0, 1.0) for n in ("w1", "w2", "z1", "z2", "c"))
     return AffineModel(params, M0, tuple(dirs), Signals(("x1", "v1", "x2", "v2"), ("u",), ("y",)))
@@ -274,8 +292,10 @@ def test_small_problem_interval_is_decided_and_brackets_k_max_from_the_definitio
     pts = np.concatenate([_box_grid(5), np.random.default_rng(7).uniform(-1, 1, (20000, 5))])
     assert np.max(np.linalg.eigvals(cl.A_at(0.999 * r.lower * pts)).real) < 0
     grid = _box_grid(5)
-    k_grid = next((k for k in r.lower * 1.01 ** np.arange(1, 40)
-                   if np.max(np.linalg.eigvals(cl.A_at(k * grid)).real) >= 0), np.inf)
+    k_grid = next(
+        (k for k in r.lower * 1.01 ** np.arange(1, 40) if np.max(np.linalg.eigvals(cl.A_at(k * grid)).real) >= 0),
+        np.inf,
+    )
     assert r.upper <= k_grid * 1.01
     assert np.max(np.linalg.eigvals(cl.A_at(r.delta[None])[0]).real) >= 0
 
@@ -291,7 +311,7 @@ def test_each_certificate_holds_over_its_whole_interval():
     mb = mu_lower_margin(cl)
     assert mb.certified and mb.intervals[0].low == 0.0 and mb.intervals[-1].high == np.inf
     for a, b in zip(mb.intervals, mb.intervals[1:]):
-        assert b.low < a.high < b.high and b.low <= b.at_rad_s < b.high   # each holds the last one's end inside
+        assert b.low < a.high < b.high and b.low <= b.at_rad_s < b.high  # each holds the last one's end inside
     for c in mb.intervals:
         hi = min(c.high, 1e3)
         ws = np.linspace(c.low, hi, 4000)[1:-1]
@@ -328,7 +348,7 @@ def test_one_parameter_margin_is_exact_against_a_dense_scan(fam):
     for mach in (6.0, 10.0):
         unc = rh.affine_from_family(fam, mach=mach).lft()
         cl = lft_closed_loop(unc, d.controller_for(mach))
-        assert len(cl.reps) == 1   # rank 1 at Mach 6, 2 at Mach 10
+        assert len(cl.reps) == 1  # rank 1 at Mach 6, 2 at Mach 10
         k, _ = one_parameter_margin(cl)
         ds = np.linspace(-2 * k, 2 * k, 20001)
         ab = cl.abscissa(ds[:, None])
@@ -336,7 +356,7 @@ def test_one_parameter_margin_is_exact_against_a_dense_scan(fam):
         # the scan's own first point past the crossing (linspace rounds its points: k + step is not one of them);
         # a scan point within 1e-9 of k may fall either way (the abscissa's slope there is about 0.3, its rounding
         # near the axis about 1e-10)
-        side = np.sign(ds[(ab >= 0) & (np.abs(ds) == first)][0])   # the side that crosses first
+        side = np.sign(ds[(ab >= 0) & (np.abs(ds) == first)][0])  # the side that crosses first
         beyond = np.min(side * ds[side * ds > k * (1 + 1e-9)])
         assert k * (1 - 1e-9) <= first <= beyond
         # and k is the crossing itself: bisected from the definition (the sign of the abscissa) on the scan's
@@ -356,11 +376,17 @@ def _shared_stiffness(wn=(1.0, 1.6), zeta=0.05, coupling=0.3):
     real scalar entering twice: a rank-two direction, a repeated block delta_1 I_2 of the LFT), delta_2 the
     coupling by 1 + 0.5 delta_2. Two parameters: the box can be gridded finely from the definition."""
     w1, w2 = wn
-    A0 = np.array([[0, 1, 0, 0], [-w1 ** 2, -2 * zeta * w1, coupling, 0], [0, 0, 0, 1],
-                   [-coupling, 0, -w2 ** 2, -2 * zeta * w2]], dtype=float)
+    A0 = np.array(
+        [[0, 1, 0, 0], [-(w1**2), -2 * zeta * w1, coupling, 0], [0, 0, 0, 1], [-coupling, 0, -(w2**2), -2 * zeta * w2]],
+        dtype=float,
+    )
     M0 = np.block([[A0, np.array([[0.0], [1.0], [0.0], [0.5]])], [np.array([[0.0, 1.0, 0.0, 0.8]]), np.zeros((1, 1))]])
-    M1 = np.zeros((5, 5)); M1[1, 0] = -0.2 * w1 ** 2; M1[3, 2] = -0.2 * w2 ** 2
-    M2 = np.zeros((5, 5)); M2[1, 2] = 0.5 * coupling; M2[3, 0] = -0.5 * coupling
+    M1 = np.zeros((5, 5))
+    M1[1, 0] = -0.2 * w1**2
+    M1[3, 2] = -0.2 * w2**2
+    M2 = np.zeros((5, 5))
+    M2[1, 2] = 0.5 * coupling
+    M2[3, 0] = -0.5 * coupling
     params = (RealParam("stiffness", 0.0, -1.0, 1.0), RealParam("coupling", 0.0, -1.0, 1.0))
     return AffineModel(params, M0, (M1, M2), Signals(("x1", "v1", "x2", "v2"), ("u",), ("y",)))
 
@@ -371,15 +397,16 @@ def test_repeated_scalar_margin_brackets_the_gridded_k_max():
     and every grid point of the box at 0.999 lower is stable. (Bounding each repeated block as two
     independent scalars gives [1.64, 2.13] here: undecided.)"""
     unc = _shared_stiffness().lft()
-    assert unc.reps == (2, 2)   # each direction has rank two: both are repeated scalars
+    assert unc.reps == (2, 2)  # each direction has rank two: both are repeated scalars
     Kg = ct.ss([], [], [], [[-0.8]], inputs=["y"], outputs=["u"])
     r = robust_margin(unc, Kg, k_search=20.0)
     cl = lft_closed_loop(unc, Kg)
     g = np.linspace(-1, 1, 161)
     pts = np.array(np.meshgrid(g, g)).reshape(2, -1).T
     assert np.max(np.linalg.eigvals(cl.A_at(0.999 * r.lower * pts)).real) < 0
-    k_grid = next(k for k in r.lower * 1.005 ** np.arange(1, 200)
-                  if np.max(np.linalg.eigvals(cl.A_at(k * pts)).real) >= 0)
+    k_grid = next(
+        k for k in r.lower * 1.005 ** np.arange(1, 200) if np.max(np.linalg.eigvals(cl.A_at(k * pts)).real) >= 0
+    )
     assert r.lower <= k_grid and r.upper <= k_grid * 1.005
     # 1.05: issue 22's "decided" criterion (robust_hsv/analysis/robust_margin.py, DECIDED_RATIO)
     assert r.certified and r.ratio <= 1.05, (r.lower, r.upper)

@@ -37,8 +37,10 @@ def test_a_row_holds_the_reports_own_worst_cases(reports, rows):
         assert row["min_elastic_damping_pct"] == pytest.approx(100 * min(cl), rel=1e-15)
         assert row["ol_min_elastic_damping_pct"] == pytest.approx(100 * min(ol), rel=1e-15)
         assert row["k_alpha0_lower"] == min(r.lower for r in rep.robust.values())
-        assert row["k_structural"] == (min(r.lower for r in rep.structural.values()),
-                                       min(r.upper for r in rep.structural.values()))
+        assert row["k_structural"] == (
+            min(r.lower for r in rep.structural.values()),
+            min(r.upper for r in rep.structural.values()),
+        )
         assert row["verdict"] == rep.judgement.level.value
         assert sorted(row["findings"], key=repr) == sorted(rep.findings(), key=repr)
         assert row["binding"] == (row["findings"][0].requirement if row["findings"] else None)
@@ -60,9 +62,10 @@ def test_the_summary_fits_in_120_columns_with_three_lines_a_design(rows):
     lines = format_summary(rows).splitlines()
     assert max(len(ln) for ln in lines) <= 120, max(lines, key=len)
     blank = lines.index("")
-    table, under = lines[3:blank], lines[blank + 1:]   # header, units and rule come first
-    assert [re.split(r"\s{2,}", ln.strip())[:3] for ln in table] == [[r["design"], r["feeds_back"], r["verdict"]]
-                                                                    for r in rows]
+    table, under = lines[3:blank], lines[blank + 1 :]  # header, units and rule come first
+    assert [re.split(r"\s{2,}", ln.strip())[:3] for ln in table] == [
+        [r["design"], r["feeds_back"], r["verdict"]] for r in rows
+    ]
     groups = {}
     for ln in under:
         if not ln.startswith(" "):
@@ -74,7 +77,7 @@ def test_the_summary_fits_in_120_columns_with_three_lines_a_design(rows):
         got, fs = groups[row["design"]], row["findings"]
         assert len(got) == max(1, min(3, len(fs)))
         for ln, f in zip(got, fs):
-            assert short_finding(f)[:50] in ln   # a line is clipped to the width: its start is the finding's
+            assert short_finding(f)[:50] in ln  # a line is clipped to the width: its start is the finding's
         if len(fs) > 3:
             assert got[-1].endswith(f"; {len(fs) - 3} more")
 

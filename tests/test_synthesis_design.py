@@ -8,7 +8,13 @@ import pytest
 
 import robust_hsv as rh
 from robust_hsv.synthesis import (
-    Design, DesignFileError, LQRSpec, Status, design_lqr, load_design, save_design,
+    Design,
+    DesignFileError,
+    LQRSpec,
+    Status,
+    design_lqr,
+    load_design,
+    save_design,
 )
 from robust_hsv.synthesis.specs import SpecFileError, load_spec, spec_from_dict, spec_stations
 
@@ -44,13 +50,16 @@ def test_refuses_other_plant_data(designs, tmp_path, data_copy):
         load_design(p, data=data_copy)
 
 
-@pytest.mark.parametrize("edit,needle", [
-    (lambda o: o.update(schema=99), "schema 99"),
-    (lambda o: o.update(status="great"), "status 'great' is not one of"),
-    (lambda o: o["controller"].update(D=[[1.0, "x"]]), "controller.D"),
-    (lambda o: o["controller"].update(D=[[1.0]]), r"controller.D must be a finite 1x"),
-    (lambda o: o.pop("model"), "field 'model'"),
-])
+@pytest.mark.parametrize(
+    "edit,needle",
+    [
+        (lambda o: o.update(schema=99), "schema 99"),
+        (lambda o: o.update(status="great"), "status 'great' is not one of"),
+        (lambda o: o["controller"].update(D=[[1.0, "x"]]), "controller.D"),
+        (lambda o: o["controller"].update(D=[[1.0]]), r"controller.D must be a finite 1x"),
+        (lambda o: o.pop("model"), "field 'model'"),
+    ],
+)
 def test_bad_fields(designs, tmp_path, edit, needle):
     p = save_design(designs[0], tmp_path / "d.json")
     o = json.loads(p.read_text())
@@ -69,19 +78,22 @@ def _swap01(o):
     ins[0], ins[1] = ins[1], ins[0]
 
 
-@pytest.mark.parametrize("which, edit, needle", [
-    ("lqr_m6", lambda o: o["controller"].update(D=_neg(o["controller"]["D"])), "is unstable"),
-    ("lqr_m6", _swap01, "is unstable"),
-    ("hinf_m10_x735", lambda o: o["controller"]["A"][0].__setitem__(0, 1e3), "is unstable"),
-    ("lqr_m6", lambda o: o["controller"]["inputs"].__setitem__(1, o["controller"]["inputs"][0]), "twice"),
-    ("lqr_m6", lambda o: o["controller"].update(outputs=["delta"]), "one output 'delta_cmd'"),
-    ("lqr_m6", lambda o: o["controller"]["inputs"].__setitem__(0, "thrust"), "neither plant states nor sensor"),
-    ("lqr_m6", lambda o: o.update(method="magic"), "method 'magic' is not a synthesis method"),
-    ("lqr_m6", lambda o: o["model"].update(members=[[6.0]]), "pairs"),
-    ("lqr_m6", lambda o: o["model"].update(elastic_modes=[9]), "modes 1..7"),
-    ("lqr_m6", lambda o: o["model"].update(h="maybe"), "model.h must be one of"),
-    ("tuned_scheduled", lambda o: o["schedule"][1]["controller"].update(D=[[5.0, 5.0, 5.0, 5.0]]), "Mach 10"),
-])
+@pytest.mark.parametrize(
+    "which, edit, needle",
+    [
+        ("lqr_m6", lambda o: o["controller"].update(D=_neg(o["controller"]["D"])), "is unstable"),
+        ("lqr_m6", _swap01, "is unstable"),
+        ("hinf_m10_x735", lambda o: o["controller"]["A"][0].__setitem__(0, 1e3), "is unstable"),
+        ("lqr_m6", lambda o: o["controller"]["inputs"].__setitem__(1, o["controller"]["inputs"][0]), "twice"),
+        ("lqr_m6", lambda o: o["controller"].update(outputs=["delta"]), "one output 'delta_cmd'"),
+        ("lqr_m6", lambda o: o["controller"]["inputs"].__setitem__(0, "thrust"), "neither plant states nor sensor"),
+        ("lqr_m6", lambda o: o.update(method="magic"), "method 'magic' is not a synthesis method"),
+        ("lqr_m6", lambda o: o["model"].update(members=[[6.0]]), "pairs"),
+        ("lqr_m6", lambda o: o["model"].update(elastic_modes=[9]), "modes 1..7"),
+        ("lqr_m6", lambda o: o["model"].update(h="maybe"), "model.h must be one of"),
+        ("tuned_scheduled", lambda o: o["schedule"][1]["controller"].update(D=[[5.0, 5.0, 5.0, 5.0]]), "Mach 10"),
+    ],
+)
 def test_an_edited_design_file_is_refused(ref_designs, tmp_path, which, edit, needle):
     """A file whose controller or metadata was edited does not load as what its status says (issue 14). An edited
     controller is caught by its digest (issue 21); with the digest forged to match, the checks behind it (signals,
@@ -89,7 +101,7 @@ def test_an_edited_design_file_is_refused(ref_designs, tmp_path, which, edit, ne
     from robust_hsv.synthesis.design import _digests
 
     p = save_design(ref_designs[which], tmp_path / "d.json")
-    assert load_design(p).ok   # as saved: loads, its recorded checks hold
+    assert load_design(p).ok  # as saved: loads, its recorded checks hold
     o = json.loads(p.read_text())
     before = _digests(o)
     edit(o)
@@ -98,7 +110,7 @@ def test_an_edited_design_file_is_refused(ref_designs, tmp_path, which, edit, ne
         # the digest, unless the edit is caught first by a check of the controller's form (a repeated input)
         with pytest.raises(DesignFileError, match=f"edited after the design was made|{needle}"):
             load_design(p)
-        o["digest"] = _digests(o)   # a forger who also rewrites the digest
+        o["digest"] = _digests(o)  # a forger who also rewrites the digest
     p.write_text(json.dumps(o))
     with pytest.raises(DesignFileError, match=needle) as e:
         load_design(p)
@@ -130,7 +142,7 @@ def test_spec_file_errors(tmp_path):
     p.write_text('name = "x"\nmethod = "pid"\n')
     from robust_hsv.synthesis import methods
 
-    allowed = re.escape(str(sorted(methods())))   # the registry's methods, listed in the message
+    allowed = re.escape(str(sorted(methods())))  # the registry's methods, listed in the message
     with pytest.raises(SpecFileError, match=r"'method' must be one of " + allowed):
         load_spec(p)
     p.write_text('name = "x"\nmethod = "lmi"\n[region]\nmin_damping = 2.0\n')

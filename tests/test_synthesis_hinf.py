@@ -9,8 +9,16 @@ import pytest
 import robust_hsv as rh
 from robust_hsv.analysis.loops import closed_loop
 from robust_hsv.synthesis import (
-    HinfAssumptionError, HinfSpec, Status, check_hinf_assumptions, design_hinf, design_model, hinf_norm,
-    mixed_sensitivity, performance_weight, rolloff_weight,
+    HinfAssumptionError,
+    HinfSpec,
+    Status,
+    check_hinf_assumptions,
+    design_hinf,
+    design_model,
+    hinf_norm,
+    mixed_sensitivity,
+    performance_weight,
+    rolloff_weight,
 )
 from robust_hsv.synthesis._slycot import SlycotTimeout, run_with_timeout
 from robust_hsv.synthesis.specs import load_spec, default_designs_dir
@@ -20,8 +28,9 @@ FAM = rh.family(sensor_stations=(735.0,))
 
 def _gp(mach=6, h="drop", noise=None, W2=None):
     dm = design_model(FAM.at(mach, 2), elastic_modes=range(1, 8), h=h, outputs=["theta_x735", "q_x735"])
-    return mixed_sensitivity(dm.sys, station=735, W1=performance_weight(2, 1, 1e-3),
-                             W2=W2 or rolloff_weight(0.2, 1, 100, 2), noise=noise)
+    return mixed_sensitivity(
+        dm.sys, station=735, W1=performance_weight(2, 1, 1e-3), W2=W2 or rolloff_weight(0.2, 1, 100, 2), noise=noise
+    )
 
 
 def test_generalized_plant_partitions_are_named():
@@ -38,12 +47,12 @@ def test_checker_flags_h_in_the_model(mach):
     assert any(name.startswith("(A0)") for name, _ in r.violated)
     with pytest.raises(HinfAssumptionError, match=r"assumption\(s\) violated: \(A0\) the plunge state h") as e:
         design_hinf(FAM, HinfSpec(design_point=(mach, 2), h="keep"))
-    assert "\n" not in str(e.value)   # one line, as the README promises
+    assert "\n" not in str(e.value)  # one line, as the README promises
 
 
 def test_checker_flags_missing_noise_and_unweighted_control():
     r = check_hinf_assumptions(_gp(noise={"theta": 0.0, "q": 0.0}))
-    assert ("(A2) D21 full row rank" in [n for n, _ in r.violated])
+    assert "(A2) D21 full row rank" in [n for n, _ in r.violated]
     # a strictly proper KS weight: D12 = 0
     strictly_proper = ct.tf([1.0], [1.0, 10.0])
     r = check_hinf_assumptions(_gp(W2=strictly_proper))
@@ -52,9 +61,16 @@ def test_checker_flags_missing_noise_and_unweighted_control():
 
 def test_checker_flags_an_imaginary_axis_zero():
     """A toy plant with a zero at s = 0 in P12: z = s/(s+1) u."""
-    P = ct.ss([[-1.0]], [[1.0, 0.0, 1.0]], [[-1.0], [1.0]], [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]],
-              inputs=["w", "n", "u"], outputs=["z", "y"])
+    P = ct.ss(
+        [[-1.0]],
+        [[1.0, 0.0, 1.0]],
+        [[-1.0], [1.0]],
+        [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]],
+        inputs=["w", "n", "u"],
+        outputs=["z", "y"],
+    )
     from robust_hsv.synthesis import GeneralizedPlant
+
     r = check_hinf_assumptions(GeneralizedPlant(P, ("w", "n"), ("u",), ("z",), ("y",)))
     assert "(A3) P12 has no imaginary-axis zeros" in [n for n, _ in r.violated]
 
@@ -75,8 +91,15 @@ def test_reference_design_stabilizes_all_members():
 def test_first_order_rolloff_at_mach6_fails_on_mach10():
     """Why the reference design is what it is (measured): the Mach 6 design with a first-order KS
     roll-off inverts the elastic modes and drives mode 2 unstable at Mach 10."""
-    d = design_hinf(FAM, HinfSpec(design_point=(6, 2), W1={"M": 2, "wb": 3, "A": 1e-3},
-                                  W2={"k_lo": 0.05, "w_a": 2, "k_hf": 5}, noise={"theta": 1e-2, "q": 1e-2}))
+    d = design_hinf(
+        FAM,
+        HinfSpec(
+            design_point=(6, 2),
+            W1={"M": 2, "wb": 3, "A": 1e-3},
+            W2={"k_lo": 0.05, "w_a": 2, "k_hf": 5},
+            noise={"theta": 1e-2, "q": 1e-2},
+        ),
+    )
     assert d.ok
     m = FAM.at(10, 2)
     t = rh.classify_poles(closed_loop(m.sys, d.controller).A, reference=m.sys)
@@ -84,9 +107,16 @@ def test_first_order_rolloff_at_mach6_fails_on_mach10():
 
 
 def test_reduced_order_controller_is_checked():
-    d = design_hinf(FAM, HinfSpec(design_point=(6, 2), W1={"M": 2, "wb": 3, "A": 1e-3},
-                                  W2={"k_lo": 0.05, "w_a": 2, "k_hf": 5}, noise={"theta": 1e-2, "q": 1e-2},
-                                  reduce_order=5))
+    d = design_hinf(
+        FAM,
+        HinfSpec(
+            design_point=(6, 2),
+            W1={"M": 2, "wb": 3, "A": 1e-3},
+            W2={"k_lo": 0.05, "w_a": 2, "k_hf": 5},
+            noise={"theta": 1e-2, "q": 1e-2},
+            reduce_order=5,
+        ),
+    )
     assert d.ok and d.controller.nstates == 5  # the spec's reduce_order=5 above
     assert d.diagnostics["closed_loop_abscissa_reduced"] < 0
     assert d.diagnostics["gamma_reduced"] >= d.diagnostics["gamma"] * 0.99
@@ -113,12 +143,17 @@ def test_time_limit_stops_a_hung_call():
 
 def test_input_sensitivity_channel_bounds_si():
     """With z_Si = w_si (u + d_u), gamma bounds w_si |S_i|: check |S_i| <= gamma / w_si on the design model."""
-    spec = HinfSpec(design_point=(10, 2), W2={"k_lo": 0.2, "w_a": 1, "k_hf": 100, "order": 2},
-                    noise={"theta": 1e-2, "q": 1e-2}, input_sensitivity=0.5)
+    spec = HinfSpec(
+        design_point=(10, 2),
+        W2={"k_lo": 0.2, "w_a": 1, "k_hf": 100, "order": 2},
+        noise={"theta": 1e-2, "q": 1e-2},
+        input_sensitivity=0.5,
+    )
     d = design_hinf(FAM, spec)
     assert d.ok
     dm = design_model(FAM.at(10, 2), elastic_modes=range(1, 8), outputs=["theta_x735", "q_x735"])
     from robust_hsv.analysis.loops import loop_transfer
+
     L = loop_transfer(dm.sys, d.controller)
     w = np.geomspace(1e-2, 1e3, 3000)
     Lw = np.squeeze(L(1j * w))
@@ -128,9 +163,15 @@ def test_input_sensitivity_channel_bounds_si():
 
 def test_wing_position_can_be_measured():
     """An actuator position transducer: the controller then also reads wing_pos (a2)."""
-    d = design_hinf(FAM, HinfSpec(design_point=(10, 2), measure=("theta", "q", "wing_pos"),
-                                  W2={"k_lo": 0.2, "w_a": 1, "k_hf": 100, "order": 2},
-                                  noise={"theta": 1e-2, "q": 1e-2, "wing_pos": 1e-3}))
+    d = design_hinf(
+        FAM,
+        HinfSpec(
+            design_point=(10, 2),
+            measure=("theta", "q", "wing_pos"),
+            W2={"k_lo": 0.2, "w_a": 1, "k_hf": 100, "order": 2},
+            noise={"theta": 1e-2, "q": 1e-2, "wing_pos": 1e-3},
+        ),
+    )
     assert d.ok and d.measures == ("theta_x735", "q_x735", "wing_pos")
     A = closed_loop(FAM.at(10, 2).sys, d.controller).A
     assert np.linalg.eigvals(A).real.max() < 0

@@ -1,4 +1,5 @@
-"""H-infinity state feedback: gamma_min by bisection, the achieved norm, the LQR limit, the reference design, bad specs."""
+"""H-infinity state feedback: gamma_min by bisection, the achieved norm, the LQR limit, the reference design,
+bad specs."""
 
 import dataclasses
 import math
@@ -117,13 +118,16 @@ def test_infeasible_gamma_range_is_a_status_not_an_exception():
     assert "no gamma up to gamma_max = 0.01" in d.message
 
 
-@pytest.mark.parametrize("kw,needle", [
-    (dict(gamma_factor=1.0), "gamma_factor must be a number in \\(1, 1e12\\]"),
-    (dict(moment_deg=0.0, input_rad=0.0), "both 0"),
-    (dict(moment_deg=-1.0), "moment_deg must be a number >= 0"),
-    (dict(gamma0=10.0, gamma_max=1.0), "must not exceed gamma_max"),
-    (dict(timeout_s=0), "timeout_s must be a positive number"),
-])
+@pytest.mark.parametrize(
+    "kw,needle",
+    [
+        (dict(gamma_factor=1.0), "gamma_factor must be a number in \\(1, 1e12\\]"),
+        (dict(moment_deg=0.0, input_rad=0.0), "both 0"),
+        (dict(moment_deg=-1.0), "moment_deg must be a number >= 0"),
+        (dict(gamma0=10.0, gamma_max=1.0), "must not exceed gamma_max"),
+        (dict(timeout_s=0), "timeout_s must be a positive number"),
+    ],
+)
 def test_bad_spec_values(kw, needle):
     with pytest.raises(SynthesisInputError, match=needle):
         HinfStateSpec(**kw)
@@ -167,7 +171,8 @@ def test_keeping_h_is_said():
     assert d.ok and "h" in d.measures
     assert "h is in the design model" in d.message and "Q does not weight h" in d.message
     assert "h is in the design model" in d.summary()
-    w = design_hinf_state(FAM, HinfStateSpec(name="t", h="keep", input_rad=0.0,
-                                             Q={"theta": 100.0, "thetadot": 1.0, "h": 1e-6}))
+    w = design_hinf_state(
+        FAM, HinfStateSpec(name="t", h="keep", input_rad=0.0, Q={"theta": 100.0, "thetadot": 1.0, "h": 1e-6})
+    )
     assert "Q does not weight h" not in w.message
     assert design_hinf_state(FAM, HinfStateSpec(name="t", input_rad=0.0)).message == ""

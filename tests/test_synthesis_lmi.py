@@ -53,17 +53,26 @@ def test_gain_bound_too_tight_is_infeasible():
 
 
 def test_hinf_channel():
-    d = design_lmi(FAM.select(machs=[6]), LMISpec(name="t", region=PoleRegion(decay_rate=0.1), objective="min_gamma",
-                                                   hinf={"w": "thetadot", "z": ["theta"], "u_weight": 1.0, "gamma": None}))
+    d = design_lmi(
+        FAM.select(machs=[6]),
+        LMISpec(
+            name="t",
+            region=PoleRegion(decay_rate=0.1),
+            objective="min_gamma",
+            hinf={"w": "thetadot", "z": ["theta"], "u_weight": 1.0, "gamma": None},
+        ),
+    )
     assert d.ok and d.diagnostics["gamma"] > 0
     # the achieved norm on each vertex is below the bound
     from robust_hsv.synthesis import hinf_norm
     import control as ct
+
     for m in FAM.select(machs=[6]):
         dm = design_model(m, elastic_modes=(1, 2), outputs=[])
         A = dm.sys.A + dm.sys.B @ d.controller.D
         n = A.shape[0]
-        Bw = np.zeros((n, 1)); Bw[dm.states.index("thetadot"), 0] = 1.0
+        Bw = np.zeros((n, 1))
+        Bw[dm.states.index("thetadot"), 0] = 1.0
         Cz = np.vstack([np.eye(n)[dm.states.index("theta")], d.controller.D])
         assert hinf_norm(ct.ss(A, Bw, Cz, np.zeros((2, 1)))) <= d.diagnostics["gamma"] * 1.06  # backoff 5 %
 
@@ -104,14 +113,15 @@ def test_guaranteed_cost_bounds_the_lqr_cost():
 
     Q = {"theta": 100.0, "thetadot": 1.0}
     m = FAM.at(6, 2)
-    lmi = design_lmi([m], LMISpec(name="gc", objective="guaranteed_cost", Q=Q, R=1.0, backoff=0.0,
-                                  region=PoleRegion(decay_rate=0.0)))
+    lmi = design_lmi(
+        [m], LMISpec(name="gc", objective="guaranteed_cost", Q=Q, R=1.0, backoff=0.0, region=PoleRegion(decay_rate=0.0))
+    )
     assert lmi.ok
     dm = design_model(m, elastic_modes=(1, 2), outputs=[])
     d = np.array(lmi.diagnostics["scaling_d"])
     As = dm.sys.A * (d[None, :] / d[:, None])
     Bs = dm.sys.B / d[:, None]
-    q = np.array([Q.get(s, 0.0) for s in dm.states]) * d ** 2
+    q = np.array([Q.get(s, 0.0) for s in dm.states]) * d**2
     P = scipy.linalg.solve_continuous_are(As, Bs, np.diag(q), np.eye(1))
     X = np.array(lmi.diagnostics["lyapunov_X_scaled"])
     gap = np.linalg.inv(X) - P
@@ -120,7 +130,7 @@ def test_guaranteed_cost_bounds_the_lqr_cost():
 
 
 def test_reference_lmi_meets_the_rigid_margins(ref_reports):
-    r = ref_reports["lmi_all"]   # the session's compare run: designed on and judged on every member
+    r = ref_reports["lmi_all"]  # the session's compare run: designed on and judged on every member
     assert r.stable_all and len(r.members) == 10
     # the rigid-body crossings proper (below the first elastic band) meet 6 dB / 45 deg on every member; what the
     # verdict holds against this gain lies higher up (the actuator resonance near 330 rad/s, wing modes 3-4)
@@ -142,7 +152,7 @@ def test_a_failed_backoff_resolve_does_not_leave_its_iterate(monkeypatch):
     # the problem of test_one_gain_for_all_members_in_the_region, which Clarabel solves on every machine tried
     spec = dict(name="b", region=PoleRegion(decay_rate=0.3), objective="min_gain")
     ref = design_lmi(FAM, LMISpec(**spec, backoff=0.0))
-    assert ref.ok, ref.message   # the first solve must give a gain for the test to mean anything
+    assert ref.ok, ref.message  # the first solve must give a gain for the test to mean anything
     real = lmi_mod.solve
     calls = []
 
@@ -151,7 +161,9 @@ def test_a_failed_backoff_resolve_does_not_leave_its_iterate(monkeypatch):
         if len(calls) == 1:
             return real(problem, **kw)
         for v in problem.variables():  # what a failed solve leaves behind
-            v.value = np.full(v.shape, 3.0) + (np.eye(v.shape[0]) if len(v.shape) == 2 and v.shape[0] == v.shape[1] else 0)
+            v.value = np.full(v.shape, 3.0) + (
+                np.eye(v.shape[0]) if len(v.shape) == 2 and v.shape[0] == v.shape[1] else 0
+            )
         return SolveResult(Status.FAILED, "user_limit", "CLARABEL", 0.0, 0.0, "iteration limit")
 
     monkeypatch.setattr(lmi_mod, "solve", failing_second)
@@ -184,10 +196,11 @@ def test_whole_model_reference_passes_validation_on_every_member(ref_designs, re
     assert len(d.diagnostics["member_margins"]) == len(FAM)
     r = ref_reports["lmi_full"]
     judged = [f for f in r.findings() if f.metric != "robust"]
-    assert r.stable_all and sorted(f.requirement for f in judged) == ["delay_margin", "elastic_damping"], \
-        [f.text for f in judged]
+    assert r.stable_all and sorted(f.requirement for f in judged) == ["delay_margin", "elastic_damping"], [
+        f.text for f in judged
+    ]
     delay = next(f for f in judged if f.requirement == "delay_margin")
-    assert delay.value < 20.0   # ms: the 0 dB crossing above the modes (Requirements.delay_margin_s: 50 ms)
+    assert delay.value < 20.0  # ms: the 0 dB crossing above the modes (Requirements.delay_margin_s: 50 ms)
     # the one thing it misses: the structural-mode robust margin (README, "What the reference designs show")
     assert [f.text for f in r.findings() if f.metric == "robust"][0].startswith("structural robust margin < 1")
     assert r.verdict.startswith("WARN: stable on all members, but ") and "structural robust margin" in r.verdict
@@ -208,6 +221,7 @@ def test_every_region_is_inside_the_left_half_plane():
 
 # --- the guaranteed cost on the central path (issue 21: well-posed, reproducible LMI designs) -------------------
 
+
 def _design_model_scaled(m, elastic_modes, d):
     dm = design_model(m, elastic_modes=elastic_modes, outputs=[])
     return dm, dm.sys.A * (d[None, :] / d[:, None]), dm.sys.B / d[:, None]
@@ -224,19 +238,29 @@ def test_guaranteed_cost_on_one_vertex_is_the_lqr_cost_within_its_gap():
     Q = {s: 1.0 for s in dm.states} | {"theta": 100.0}
     errs = []
     for gap in (0.05, 0.005):
-        d = design_lmi([m], LMISpec(name="gc", objective="guaranteed_cost", Q=Q, R=1.0, elastic_modes=(1,),
-                                    region=PoleRegion(decay_rate=0.0), cost_gap=gap))
+        d = design_lmi(
+            [m],
+            LMISpec(
+                name="gc",
+                objective="guaranteed_cost",
+                Q=Q,
+                R=1.0,
+                elastic_modes=(1,),
+                region=PoleRegion(decay_rate=0.0),
+                cost_gap=gap,
+            ),
+        )
         assert d.status is Status.OPTIMAL, d.message
         sd = np.array(d.diagnostics["scaling_d"])
         _, As, Bs = _design_model_scaled(m, (1,), sd)
-        q = np.array([Q[s] for s in dm.states]) * sd ** 2
+        q = np.array([Q[s] for s in dm.states]) * sd**2
         P = scipy.linalg.solve_continuous_are(As, Bs, np.diag(q), np.eye(1))
         f = d.diagnostics["cost_bound"]
         assert np.trace(P) * (1 - 1e-9) <= f <= np.trace(P) / (1 - gap)
         assert d.diagnostics["cost_lower_bound"] <= np.trace(P) * (1 + 1e-9)
-        K_lqr = -(Bs.T @ P) / sd[None, :]          # u = -R^-1 B' P x_s, in physical states
+        K_lqr = -(Bs.T @ P) / sd[None, :]  # u = -R^-1 B' P x_s, in physical states
         errs.append(np.linalg.norm(d.controller.D - K_lqr) / np.linalg.norm(K_lqr))
-    assert errs[1] < errs[0] / 2, errs   # slowly: the cost is flat along the weakly controllable directions
+    assert errs[1] < errs[0] / 2, errs  # slowly: the cost is flat along the weakly controllable directions
 
 
 def test_central_cost_agrees_with_clarabel_on_the_same_problem():
@@ -245,9 +269,15 @@ def test_central_cost_agrees_with_clarabel_on_the_same_problem():
     lies between the central point's proven lower bound (1 - cost_gap) f and f itself."""
     import cvxpy as cp
 
-    bound = 1e4   # Mach 6's two vertices: with both Mach numbers, or a bound of 100, Clarabel fails (SolverError)
-    spec = LMISpec(name="x", objective="guaranteed_cost", Q={"theta": 100.0, "thetadot": 30.0}, R=1.0,
-                   region=PoleRegion(decay_rate=0.1), lyapunov_bound=bound)
+    bound = 1e4  # Mach 6's two vertices: with both Mach numbers, or a bound of 100, Clarabel fails (SolverError)
+    spec = LMISpec(
+        name="x",
+        objective="guaranteed_cost",
+        Q={"theta": 100.0, "thetadot": 30.0},
+        R=1.0,
+        region=PoleRegion(decay_rate=0.1),
+        lyapunov_bound=bound,
+    )
     d = design_lmi(FAM.select(machs=[6]), spec)
     assert d.status is Status.OPTIMAL, d.message
     f, lb = d.diagnostics["cost_bound"], d.diagnostics["cost_lower_bound"]
@@ -266,8 +296,9 @@ def test_central_cost_agrees_with_clarabel_on_the_same_problem():
         _, A, B = _design_model_scaled(v, (1, 2), sd)
         M = A @ X + B @ Y
         cons.append(M + M.T + 0.2 * X << 0)
-        cost = cp.bmat([[M + M.T, X @ qh.T, Y.T], [qh @ X, -np.eye(2), np.zeros((2, 1))],
-                        [Y, np.zeros((1, 2)), -np.eye(1)]])
+        cost = cp.bmat(
+            [[M + M.T, X @ qh.T, Y.T], [qh @ X, -np.eye(2), np.zeros((2, 1))], [Y, np.zeros((1, 2)), -np.eye(1)]]
+        )
         cons.append((cost + cost.T) / 2 << 0)
     prob = cp.Problem(cp.Minimize(cp.trace(W)), cons)
     prob.solve(solver="CLARABEL")
@@ -286,6 +317,6 @@ def test_reference_lmi_gain_does_not_move_with_the_newton_tolerance(name, ref_de
     from robust_hsv.synthesis.specs import default_designs_dir, load_spec
 
     spec = load_spec(default_designs_dir() / f"{name}.toml")
-    ref = ref_designs[name].controller.D      # the session's reference run: the default tolerance
+    ref = ref_designs[name].controller.D  # the session's reference run: the default tolerance
     K = design_lmi(FAM, dataclasses.replace(spec, solver_options={"tol": 1e-9})).controller.D
     assert np.linalg.norm(K - ref) <= 1e-3 * np.linalg.norm(ref)

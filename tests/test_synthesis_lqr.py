@@ -30,8 +30,9 @@ def test_rigid_only_design_destabilizes_wing_mode_2():
 
 
 def test_mach10_gain_destabilizes_mach6():
-    d = design_lqr(FAM, LQRSpec(name="t", design_point=(10, 2), Q={"theta": 10, "thetadot": 1},
-                                elastic_modes=range(1, 8)))
+    d = design_lqr(
+        FAM, LQRSpec(name="t", design_point=(10, 2), Q={"theta": 10, "thetadot": 1}, elastic_modes=range(1, 8))
+    )
     worst6 = max(np.linalg.eigvals(closed_loop(m.sys, d.controller).A).real.max() for m in FAM.select(machs=[6]))
     assert worst6 > 0.5
 
@@ -48,8 +49,16 @@ def test_closed_loop_does_not_depend_on_scaling():
 
 
 def test_full_state_lqr():
-    d = design_lqr(FAM, LQRSpec(name="f", design_point=(6, 2), elastic_modes=range(1, 8), h="keep",
-                                Q={"theta": 100, "thetadot": 1, "h": 1e-6}))
+    d = design_lqr(
+        FAM,
+        LQRSpec(
+            name="f",
+            design_point=(6, 2),
+            elastic_modes=range(1, 8),
+            h="keep",
+            Q={"theta": 100, "thetadot": 1, "h": 1e-6},
+        ),
+    )
     assert d.ok and d.measures == rh.STATE_NAMES
     assert d.diagnostics["closed_loop_abscissa"] < 0
 

@@ -33,10 +33,12 @@ def design_pitch_gain(members, spec):
     th, q = f"theta_x{spec.station:g}", f"q_x{spec.station:g}"
     K = ct.ss([], [], [], [[spec.k_theta, spec.k_q]], inputs=[th, q], outputs=["delta_cmd"])
     m = list(members)[0]
-    info = DesignModelInfo(members=((m.mach, m.alpha0),), states=(), h="drop", elastic_modes=(), unmodelled="none",
-                           scaling="none")
-    return Design(spec.name, "pitch_gain_test", K, info, spec.to_dict(), Status.OPTIMAL, {},
-                  data_identity=m.data_identity)
+    info = DesignModelInfo(
+        members=((m.mach, m.alpha0),), states=(), h="drop", elastic_modes=(), unmodelled="none", scaling="none"
+    )
+    return Design(
+        spec.name, "pitch_gain_test", K, info, spec.to_dict(), Status.OPTIMAL, {}, data_identity=m.data_identity
+    )
 
 
 @pytest.fixture

@@ -38,9 +38,25 @@ def in_fresh_process(request) -> bool:
         return False
     env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
     env[FRESH] = "1"
-    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:xdist", "-p", "no:cacheprovider",
-                        "-o", "addopts=-ra", f"{__file__}::{request.node.name}"], env=env, capture_output=True,
-                       text=True, timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:xdist",
+            "-p",
+            "no:cacheprovider",
+            "-o",
+            "addopts=-ra",
+            f"{__file__}::{request.node.name}",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0 and "1 passed" in r.stdout and "skipped" not in r.stdout, r.stdout[-3000:]
     return True
 
@@ -92,7 +108,7 @@ def test_validate_runs_with_one_blas_thread_and_restores_the_callers(request, mo
     member, two_threads = request.getfixturevalue("member"), request.getfixturevalue("two_threads")
     d = rh.design_lqr(member, SPEC)
     seen = []
-    spy(monkeypatch, validation_module, "broken_loop", seen)   # called once per member, inside validate
+    spy(monkeypatch, validation_module, "broken_loop", seen)  # called once per member, inside validate
     rep = rh.validate(d, member, robust=False)
     assert rep.stable_all
     assert seen == [{1}]
@@ -104,9 +120,9 @@ def test_synthesis_runs_with_one_blas_thread_and_restores_the_callers(request, m
         return
     member, two_threads = request.getfixturevalue("member"), request.getfixturevalue("two_threads")
     seen = []
-    spy(monkeypatch, lqr_module, "design_model", seen)   # the designer builds its design model first
-    assert rh.synthesize(SPEC, member).ok      # through the registry (spec files, the CLI)
-    assert rh.design_lqr(member, SPEC).ok      # the designer called directly (notebooks, the API)
+    spy(monkeypatch, lqr_module, "design_model", seen)  # the designer builds its design model first
+    assert rh.synthesize(SPEC, member).ok  # through the registry (spec files, the CLI)
+    assert rh.design_lqr(member, SPEC).ok  # the designer called directly (notebooks, the API)
     assert seen == [{1}, {1}]
     assert blas_threads() == {two_threads}
 
@@ -127,7 +143,7 @@ def test_the_robust_analysis_runs_with_one_blas_thread_and_restores_the_callers(
     two_threads = request.getfixturevalue("two_threads")
     member = request.getfixturevalue("member")
     seen = []
-    spy(monkeypatch, mu_module, "dg_bound", seen)   # every bound goes through it
+    spy(monkeypatch, mu_module, "dg_bound", seen)  # every bound goes through it
     spy(monkeypatch, bb_module, "cover_band", seen)
     cl = ClosedLFT(np.array([[-1.0, 2.0], [-2.0, -1.0]]), np.eye(2), 0.5 * np.eye(2), np.zeros((2, 2)), (1, 1))
     mu_lower_margin(cl, max_calls=1, max_steps=2)
@@ -135,9 +151,14 @@ def test_the_robust_analysis_runs_with_one_blas_thread_and_restores_the_callers(
     from robust_hsv.uncertainty import structural_set
 
     K = rh.design_lqr(member, SPEC).controller
-    two = rh.family(machs=[6], alpha0s=[1, 2])   # the alpha0 spread needs two members
-    robust_margin(structural_set(two, 6, frequency_pct=10, damping_pct=50).with_outputs(K.input_labels).lft(),
-                  K, max_mu_calls=1, max_cover_steps=2, bnb_steps=1)
+    two = rh.family(machs=[6], alpha0s=[1, 2])  # the alpha0 spread needs two members
+    robust_margin(
+        structural_set(two, 6, frequency_pct=10, damping_pct=50).with_outputs(K.input_labels).lft(),
+        K,
+        max_mu_calls=1,
+        max_cover_steps=2,
+        bnb_steps=1,
+    )
     assert seen and all(s == {1} for s in seen), seen
     assert blas_threads() == {two_threads}
 
@@ -146,7 +167,7 @@ def test_an_error_inside_restores_the_callers_threads(request):
     if in_fresh_process(request):
         return
     member, two_threads = request.getfixturevalue("member"), request.getfixturevalue("two_threads")
-    with pytest.raises(InputError, match="no controller"):   # refused inside the limited call
+    with pytest.raises(InputError, match="no controller"):  # refused inside the limited call
         rh.validate(SimpleNamespace(name="none", ok=False, controller=None), member)
     with pytest.raises(RuntimeError):
         with one_blas_thread():
@@ -167,8 +188,8 @@ def test_blocks_in_two_threads_leave_the_callers_threads(default_threads):
     t = threading.Thread(target=first_block)
     t.start()
     assert entered.wait(10)
-    with one_blas_thread():                     # opened second, ends last
-        with one_blas_thread():                 # nested in the same thread
+    with one_blas_thread():  # opened second, ends last
+        with one_blas_thread():  # nested in the same thread
             seen["nested"] = blas_threads()
         release.set()
         t.join(10)

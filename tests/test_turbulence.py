@@ -28,6 +28,7 @@ def lqr():
 
 # ---------------------------------------------------------------- the gust column
 
+
 @pytest.mark.parametrize("mach", [6, 10])
 def test_the_gust_enters_as_the_relative_plunge_rate_does(mach):
     """Finite difference on the model's alpha dependence through hdot: the acceleration rows with the vehicle sinking
@@ -38,7 +39,7 @@ def test_the_gust_enters_as_the_relative_plunge_rate_does(mach):
         x = np.zeros(21)
         x[state_index("hdot")] = -12.0 * eps
         assert np.allclose((A @ x)[RATES], eps * bg[RATES], rtol=1e-13, atol=0)
-    assert np.all(bg[:RATES.start] == 0) and np.all(bg[RATES.stop:] == 0)   # kinematic and actuator rows
+    assert np.all(bg[: RATES.start] == 0) and np.all(bg[RATES.stop :] == 0)  # kinematic and actuator rows
     # an upward gust raises alpha: up force and (statically unstable) nose-up moment
     assert bg[state_index("hdot")] > 0 and bg[state_index("thetadot")] > 0
 
@@ -50,7 +51,7 @@ def test_the_gust_against_the_alpha_derivative_of_the_theta_column():
         fc = rh.load_plant_data().condition(mach)
         A = rh.plant(mach).A
         bg = gust_column(A)
-        via_theta = A[RATES, state_index("theta")] / fc.velocity_ft_s   # per ft/s of w_g
+        via_theta = A[RATES, state_index("theta")] / fc.velocity_ft_s  # per ft/s of w_g
         r = bg[RATES][:2] / via_theta[:2]
         assert np.all((lo < r) & (r < hi)), (mach, r)
 
@@ -75,6 +76,7 @@ def test_gust_plant_outputs():
 
 # ---------------------------------------------------------------- Dryden
 
+
 def test_dryden_filter_variance_and_spectrum():
     # sigma_w 6.2 ft/s: MIL-F-8785C Fig. 7, 1e-5 curve at 75,000 ft (plants/turbulence.toml, JSBSim's POE_Table);
     # L_w 1750 ft: MIL-F-8785C above 2000 ft; V 5845 ft/s: the paper's Mach 6 condition (section "Configuration").
@@ -82,13 +84,13 @@ def test_dryden_filter_variance_and_spectrum():
     d = Dryden(6.2, 1750.0, 5845.0)
     F = d.filter()
     P, res = lyapunov_covariance(F.A, F.B)
-    assert (F.C @ P @ F.C.T).item() == pytest.approx(6.2 ** 2, rel=1e-12) and res < 1e-12
+    assert (F.C @ P @ F.C.T).item() == pytest.approx(6.2**2, rel=1e-12) and res < 1e-12
     # the filter's |H|^2 is pi times the one-sided MIL-F-8785C spectrum, whose integral is sigma^2
     w = np.array([0.1, 1.0, 3.34, 10.0, 100.0])
     H = np.array([complex(np.squeeze(F(1j * wk))) for wk in w])
     assert np.allclose(np.abs(H) ** 2, math.pi * d.psd(w), rtol=1e-12)
     total, _ = scipy.integrate.quad(lambda om: float(d.psd(om)), 0, np.inf, limit=200)
-    assert total == pytest.approx(6.2 ** 2, rel=1e-6)
+    assert total == pytest.approx(6.2**2, rel=1e-6)
 
 
 def test_dryden_defaults_from_the_data():
@@ -96,8 +98,8 @@ def test_dryden_defaults_from_the_data():
     # MIL-F-8785C Fig. 7 as tabulated in JSBSim's POE_Table (plants/turbulence.toml): 1e-5 curve 6.2 ft/s at
     # 75,000 ft and 5.1 ft/s at its last altitude 80,000 ft; 1e-4 curve 3.2 ft/s at 75,000 ft. L_w = 1750 ft:
     # MIL-F-8785C above 2000 ft. V = 5845 ft/s: paper, section "Configuration"
-    assert (d6.sigma_ft_s, d6.scale_length_ft, d6.velocity_ft_s) == (6.2, 1750.0, 5845.0)   # 1e-5 at 75,000 ft
-    assert d10.sigma_ft_s == 5.1 and "held at its last altitude" in d10.description      # 95,000 ft > 80,000 ft
+    assert (d6.sigma_ft_s, d6.scale_length_ft, d6.velocity_ft_s) == (6.2, 1750.0, 5845.0)  # 1e-5 at 75,000 ft
+    assert d10.sigma_ft_s == 5.1 and "held at its last altitude" in d10.description  # 95,000 ft > 80,000 ft
     assert dryden(6, probability=1e-4).sigma_ft_s == 3.2
     assert dryden(6, sigma_ft_s=1.0).sigma_ft_s == 1.0
     with pytest.raises(ValueError, match="probability of exceedance 0.5 is not a curve"):
@@ -113,6 +115,7 @@ def test_turbulence_data_errors(data_copy):
 
 
 # ---------------------------------------------------------------- Lyapunov RMS
+
 
 def test_first_order_hand_case_and_python_control():
     """x' = -x/T + n: variance 1/(2T); and the closed loop's covariance is python-control's lyap's."""
@@ -166,7 +169,7 @@ def test_rms_against_a_long_simulated_time_series(lqr):
     r = rms_response(m.sys, lqr.controller, turbulence=dryden(6), outputs=names)
     A, B, C = cl.A, cl.B, cl.C
     n, dt = A.shape[0], 0.002
-    M = scipy.linalg.expm(np.block([[-A, B @ B.T], [np.zeros((n, n)), A.T]]) * dt)   # Van Loan
+    M = scipy.linalg.expm(np.block([[-A, B @ B.T], [np.zeros((n, n)), A.T]]) * dt)  # Van Loan
     Phi = M[n:, n:].T
     Qd = Phi @ M[:n, n:]
     Qd = (Qd + Qd.T) / 2
@@ -184,7 +187,7 @@ def test_rms_against_a_long_simulated_time_series(lqr):
             y = x @ CT
             acc += y
             acc2 += y * y
-    var_c = acc2 / keep - (acc / keep) ** 2          # per chain
+    var_c = acc2 / keep - (acc / keep) ** 2  # per chain
     est, se = var_c.mean(axis=0), var_c.std(axis=0, ddof=1) / np.sqrt(chains)
     lyap = np.array([r.rms[k] ** 2 for k in names])
     assert np.all(np.abs(est - lyap) < 4 * se), (est / lyap, se / lyap)
@@ -198,7 +201,7 @@ def test_rms_response_open_and_closed(lqr):
     assert cl.stable and cl.residual < 1e-10
     # 13 deflection outputs: the stations of Eq. (4) / the rows of Table 1
     assert len(cl.deflections) == 13 and cl.worst_deflection[1] in set(cl.stations_in)
-    assert ol.rms["wing_rate"] < 1e-12 < cl.rms["wing_rate"]          # no command, no wing motion open loop
+    assert ol.rms["wing_rate"] < 1e-12 < cl.rms["wing_rate"]  # no command, no wing motion open loop
     assert cl.open_loop == ol.rms
     # linear in sigma: by hand, 6.2 / 3.1 = 2 (dryden(6) has sigma_w 6.2 ft/s, see above)
     half = rms_response(m.sys, lqr.controller, turbulence=Dryden(3.1, 1750.0, 5845.0))
@@ -210,6 +213,7 @@ def test_rms_response_open_and_closed(lqr):
 
 
 # ---------------------------------------------------------------- the metric and its figure
+
 
 def test_the_metric_in_validation_and_the_figure(lqr):
     from robust_hsv.reporting.plots import rms_deflection_plot

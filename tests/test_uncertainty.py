@@ -8,8 +8,13 @@ import robust_hsv as rh
 
 FAM = rh.family()
 MODELS = {m: rh.affine_from_family(FAM, mach=m) for m in (6.0, 10.0)}
-FULL = rh.uncertain_plant(FAM.select(machs=[10]), elastic_frequency_pct={1: 5, 2: 5}, elastic_damping_pct={2: 20},
-                          actuator_bandwidth_pct=10, propulsive_gain_pct=25)
+FULL = rh.uncertain_plant(
+    FAM.select(machs=[10]),
+    elastic_frequency_pct={1: 5, 2: 5},
+    elastic_damping_pct={2: 20},
+    actuator_bandwidth_pct=10,
+    propulsive_gain_pct=25,
+)
 FULL_LFT = FULL.lft()
 
 
@@ -23,6 +28,7 @@ def same_model(S, T, tol=1e-9):
 
 
 # ---------------------------------------------------------------- polytope
+
 
 def test_polytope_vertices_are_the_family_members_exactly():
     P = rh.polytope(FAM)
@@ -55,6 +61,7 @@ def test_polytope_hull_check():
 
 # ---------------------------------------------------------------- affine
 
+
 @pytest.mark.parametrize("mach", [6.0, 10.0])
 def test_affine_fit_is_exact(mach):
     am = MODELS[mach]
@@ -74,7 +81,7 @@ def test_alpha0_direction_has_minimal_rank():
 def test_added_uncertainties_do_what_they_say():
     G = rh.plant(10)
     ol2 = rh.classify_poles(G).elastic_mode(2)
-    hi = rh.classify_poles(FULL.at_values(stiffness_eta2=1.05 ** 2)).elastic_mode(2)
+    hi = rh.classify_poles(FULL.at_values(stiffness_eta2=1.05**2)).elastic_mode(2)
     # by hand: stiffness x 1.05^2 -> frequency x sqrt(1.05^2) = 1.05 (to first order; the mode is coupled)
     assert hi.freq_rad_s / ol2.freq_rad_s == pytest.approx(1.05, abs=0.005)
     d = FULL.at_values(damping_eta2=1.2)
@@ -84,10 +91,12 @@ def test_added_uncertainties_do_what_they_say():
     assert bw.B[18, 0] == pytest.approx(0.9 * 30.619, rel=1e-12)  # B19 = 30.619, the text after Eq. (5)
     pg = FULL.at_values(propulsive_gain=0.75)
     from robust_hsv.model.plant import propulsive_contribution
+
     # by hand: gain 0.75 on the propulsive part -> change (0.75 - 1) = -0.25 times it
     np.testing.assert_allclose(pg.A - G.A, -0.25 * propulsive_contribution(10), rtol=0, atol=1e-9)
     # the acceleration outputs follow A: az = w @ A for the perturbed model too
     from robust_hsv.model.plant import output_acceleration_map
+
     J = output_acceleration_map(d)
     i = d.output_index["az_x735"]
     np.testing.assert_allclose(d.C[i], J[i] @ d.A, rtol=1e-12, atol=1e-9)
@@ -118,12 +127,13 @@ def test_scaled_widens_about_the_middle():
 
 # ---------------------------------------------------------------- LFT
 
+
 def test_lft_structure_and_names():
     L = FULL_LFT
     assert L.nw == sum(L.reps) and L.M.ninputs == L.nw + 1 and L.M.noutputs == L.nw + 18
     assert L.M.input_labels[0] == "w_alpha0[0]" and L.M.input_labels[-1] == "delta_cmd"
     assert L.M.output_labels[0] == "z_alpha0[0]"
-    assert np.all(L.M.D[:L.nw, :L.nw] == 0)
+    assert np.all(L.M.D[: L.nw, : L.nw] == 0)
     Dl = L.Delta(np.linspace(-1, 1, len(L.params)))
     assert Dl.shape == (L.nw, L.nw) and np.allclose(Dl, np.diag(np.diag(Dl)))
 

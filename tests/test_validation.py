@@ -33,7 +33,7 @@ def test_a_crossing_between_or_above_the_elastic_modes_is_held_to_the_rigid_body
 
     Mode = namedtuple("Mode", "mode freq_rad_s")
     wr, z = 300.0, 0.05
-    tf = 2 / (S * (S / 2 + 1)) - 0.6 * (2 * z * wr * S) / (S ** 2 + 2 * z * wr * S + wr ** 2)
+    tf = 2 / (S * (S / 2 + 1)) - 0.6 * (2 * z * wr * S) / (S**2 + 2 * z * wr * S + wr**2)
     lp = _loop(tf)
     wc = math.sqrt(2 * (math.sqrt(5) - 1))
     m = judge_loop(lp, ol_elastic=[Mode(1, 30.0)])
@@ -58,7 +58,7 @@ def test_a_gain_margin_inside_an_elastic_band_is_judged():
 
     Mode = namedtuple("Mode", "mode freq_rad_s")
     wr, z = 25.0, 0.01
-    tf = 4 / (S * (S / 2 + 1) * (S / 300 + 1)) * (1 + 52 * 2 * z * wr * S / (S ** 2 + 2 * z * wr * S + wr ** 2))
+    tf = 4 / (S * (S / 2 + 1) * (S / 300 + 1)) * (1 + 52 * 2 * z * wr * S / (S**2 + 2 * z * wr * S + wr**2))
     m = judge_loop(_loop(tf), ol_elastic=[Mode(2, wr)])
     gm, _, _, wpc, _, _ = ct.stability_margins(tf)
     st = m.modes[0]
@@ -68,7 +68,8 @@ def test_a_gain_margin_inside_an_elastic_band_is_judged():
     inband = [c for c in m.crossings if c.kind == "phase" and 0.85 * wr <= c.w <= 1.15 * wr]
     assert inband and m.exact.gain_up.value == pytest.approx(min(c.gain_margin_db for c in inband), abs=1e-4)
     assert inband[0].w == pytest.approx(wpc, rel=1e-6) and inband[0].gain_margin_db == pytest.approx(
-        20 * math.log10(gm), abs=1e-6)
+        20 * math.log10(gm), abs=1e-6
+    )
     assert any(f.startswith("exact: a gain rise of 3.4 dB") for f in m.failures)
 
 
@@ -135,6 +136,7 @@ def test_attitude_disturbance_is_harsher_for_static_gains():
 def test_stacked_sweep_matches_one_at_a_time():
     d = design_lqr(FAM, LQRSpec(design_point=(6, -1)))
     from robust_hsv.analysis.loops import measurement_matrices
+
     Cy, Dy = zip(*(measurement_matrices(m.sys, list(d.controller.input_labels)) for m in FAM))
     ab = stability_sweep(d.controller, FAM.stack("A"), FAM.stack("B"), np.stack(Cy), np.stack(Dy))
     one = [np.linalg.eigvals(closed_loop(m.sys, d.controller).A).real.max() for m in FAM]
@@ -156,6 +158,7 @@ def test_bad_input():
     with pytest.raises(ValueError, match="positive number"):
         Limits(max_rate_deg_s=-1)
     from robust_hsv.synthesis import LMISpec, design_lmi, PoleRegion
+
     bad = design_lmi(FAM, LMISpec(region=PoleRegion(decay_rate=0.1, min_damping=0.3, max_frequency=300)))
     with pytest.raises(ValueError, match="has no controller"):
         validate(bad, FAM)
@@ -173,9 +176,11 @@ def test_exact_margins_agree_with_the_crossings_on_every_reference_design(ref_re
                 continue
             lm = m.margins
             assert not [f for f in lm.failures if "disagrees" in f], (name, m.name)
-            for ex, cr, tol in ((lm.exact.gain_up.value, lm.crossing_gain_up_db, 0.05),
-                                (lm.exact.gain_down.value, lm.crossing_gain_down_db, 0.05),
-                                (lm.exact.phase.value, lm.crossing_phase_deg, 0.1)):
+            for ex, cr, tol in (
+                (lm.exact.gain_up.value, lm.crossing_gain_up_db, 0.05),
+                (lm.exact.gain_down.value, lm.crossing_gain_down_db, 0.05),
+                (lm.exact.phase.value, lm.crossing_phase_deg, 0.1),
+            ):
                 assert (math.isinf(ex) and math.isinf(cr)) or ex == pytest.approx(cr, abs=tol), (name, m.name)
             n += 1
     assert n >= 40
@@ -189,7 +194,9 @@ def test_lqr_m6_gain_margin_inside_the_mode2_band(ref_reports, ref_family):
     m = next(x for x in r.members if x.name == "M6 a0=-1")
     lm = m.margins
     assert lm.exact.gain_up.value == pytest.approx(3.44, abs=0.01)  # pin: python-control agrees (below)
-    assert lm.exact_roots["gain_up"].label == "elastic 2" and abs(lm.exact.gain_up.root.imag) == pytest.approx(24.53, abs=0.01)
+    assert lm.exact_roots["gain_up"].label == "elastic 2" and abs(lm.exact.gain_up.root.imag) == pytest.approx(
+        24.53, abs=0.01
+    )
     assert next(s for s in lm.modes if s.mode == 2).how == "insufficient"
     L = loop_transfer(ref_family.at(6, -1).sys, ref_designs_controller(r))
     gms, _, _, wpcs, _, _ = ct.stability_margins(L, returnall=True)
@@ -251,17 +258,20 @@ def test_a_new_metric_is_one_class_and_no_other_edit():
     assert "fastest pole (rad/s)" in to_markdown([row]) and "fastest_pole_rad_s" in to_csv([row]).splitlines()[0]
 
 
-@pytest.mark.parametrize("peak, pms, gms, how, short, short_of", [
-    # thresholds 8 dB / 60 deg / 6 dB (MIL-F-9490D's, Requirements' defaults); shortfalls by hand
-    (-9.0, [], [], "gain", (-9 + 8) / 8, ""),
-    (-6.0, [], [], "insufficient", (-6 + 8) / 8, "gain_peak"),
-    (3.0, [], [7.0], "bandwidth", min((3 + 8) / 8, (6 - 7) / 6), ""),
-    (3.0, [], [4.5], "insufficient", (6 - 4.5) / 6, "bandwidth_gm"),
-    (2.0, [70.0, 65.0], [9.0], "phase", max((60 - 65) / 60, (6 - 9) / 6), ""),
-    (2.0, [70.0, 50.0], [9.0], "insufficient", (60 - 50) / 60, "phase_pm"),
-    (2.0, [70.0], [5.0], "insufficient", (6 - 5) / 6, "phase_gm"),
-    (-8.5, [40.0], [], "gain", (-8.5 + 8) / 8, ""),   # gain-stabilized whatever its crossings
-])
+@pytest.mark.parametrize(
+    "peak, pms, gms, how, short, short_of",
+    [
+        # thresholds 8 dB / 60 deg / 6 dB (MIL-F-9490D's, Requirements' defaults); shortfalls by hand
+        (-9.0, [], [], "gain", (-9 + 8) / 8, ""),
+        (-6.0, [], [], "insufficient", (-6 + 8) / 8, "gain_peak"),
+        (3.0, [], [7.0], "bandwidth", min((3 + 8) / 8, (6 - 7) / 6), ""),
+        (3.0, [], [4.5], "insufficient", (6 - 4.5) / 6, "bandwidth_gm"),
+        (2.0, [70.0, 65.0], [9.0], "phase", max((60 - 65) / 60, (6 - 9) / 6), ""),
+        (2.0, [70.0, 50.0], [9.0], "insufficient", (60 - 50) / 60, "phase_pm"),
+        (2.0, [70.0], [5.0], "insufficient", (6 - 5) / 6, "phase_gm"),
+        (-8.5, [40.0], [], "gain", (-8.5 + 8) / 8, ""),  # gain-stabilized whatever its crossings
+    ],
+)
 def test_elastic_mode_rule_by_hand(peak, pms, gms, how, short, short_of):
     from robust_hsv.requirements import elastic_mode_rule
 

@@ -6,10 +6,34 @@ validation. Judging these numbers against requirements is
 :mod:`robust_hsv.validation`'s job.
 """
 
-from robust_hsv.analysis.margins import (BrokenLoop, Crossing, DiskMargin, ExactMargin, ExactMargins, crossings, delay_margin,
-                      disk_margin, exact_margins, frequency_grid, peak_gain)
+from robust_hsv.analysis.margins import (
+    BrokenLoop,
+    Crossing,
+    DiskMargin,
+    ExactMargin,
+    ExactMargins,
+    crossings,
+    delay_margin,
+    disk_margin,
+    exact_margins,
+    frequency_grid,
+    peak_gain,
+)
 
 from robust_hsv.analysis.norms import hinf_norm, response_difference
 
-__all__ = ["hinf_norm", "response_difference", "BrokenLoop", "Crossing", "DiskMargin", "ExactMargin", "ExactMargins", "crossings", "delay_margin",
-           "disk_margin", "exact_margins", "frequency_grid", "peak_gain"]
+__all__ = [
+    "hinf_norm",
+    "response_difference",
+    "BrokenLoop",
+    "Crossing",
+    "DiskMargin",
+    "ExactMargin",
+    "ExactMargins",
+    "crossings",
+    "delay_margin",
+    "disk_margin",
+    "exact_margins",
+    "frequency_grid",
+    "peak_gain",
+]

@@ -41,9 +41,9 @@ def sub_box(cl: ClosedLFT, centre: np.ndarray, radius: np.ndarray) -> ClosedLFT:
 class ProofResult(str, Enum):
     """What a branch-and-bound proof of a box came to (a closed set: decisions compare members, not text)."""
 
-    PROVEN = "proven"              # stable on the whole box: every frequency certified on every leaf
+    PROVEN = "proven"  # stable on the whole box: every frequency certified on every leaf
     DESTABILIZED = "destabilized"  # a sub-box's middle (or the centre) is unstable
-    UNDECIDED = "undecided"        # the budget ran out
+    UNDECIDED = "undecided"  # the budget ran out
 
 
 @dataclass(frozen=True)
@@ -94,7 +94,7 @@ def _split_parameter(cl: ClosedLFT, w: float, candidates: int = 2):
             try:
                 Z = half.N_at(w)
                 v = dg_bound(Z, real, scaled_norm_bound(Z[None])[1][0], maxiter=40, reps=cl.reps)[0]
-            except np.linalg.LinAlgError:   # a half's middle with an eigenvalue at j w: no bound there
+            except np.linalg.LinAlgError:  # a half's middle with an eigenvalue at j w: no bound there
                 v = np.inf
             worst = max(worst, v if np.isfinite(v) else np.inf)
         if worst < best:
@@ -106,20 +106,23 @@ def _width(gaps) -> float:
     return float(sum(min(b, 1e6) - a for a, b in gaps))
 
 
-@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25); a no-op when nested
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25); a no-op when nested
 def prove_box(cl: ClosedLFT, k: float, *, max_steps: int = 60, slack: float = 0.005) -> BoxProof:
     """Prove the loop stable on the whole box |delta_i| <= k by branch-and-bound, or find it unstable there.
 
     The whole box first: certificates of mu < 1 chained over [0, inf) (:func:`cover_band`). Then, as long as
     a leaf leaves a frequency band uncertified, it is halved along the parameter that moves the closed-loop
     modes nearest that band most and whose halves bound lowest there (:func:`_split_parameter`), and each half
-    covers only its parent's open bands. Leaves with the most bandwidth left open go first. ``max_steps`` is a budget of certificate
+    covers only its parent's open bands. Leaves with the most bandwidth left open go first. ``max_steps`` is a
+    budget of certificate
     attempts (each one or two D-G minimizations), checked before each split: the last split's bands finish,
     so it can be passed by a few.
     """
     if any(np.iscomplexobj(m) for m in (cl.A, cl.Bw, cl.Cz)):
-        raise InputError("prove_box: the loop's matrices must be real (the frequencies w < 0 are then those of "
-                         "w > 0, conjugated); got complex ones")
+        raise InputError(
+            "prove_box: the loop's matrices must be real (the frequencies w < 0 are then those of "
+            "w > 0, conjugated); got complex ones"
+        )
     if np.max(np.linalg.eigvals(cl.A).real) >= 0:
         return BoxProof(k, ProofResult.DESTABILIZED, np.zeros(len(cl.reps)))
     p = len(cl.reps)

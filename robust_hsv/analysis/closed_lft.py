@@ -21,7 +21,10 @@ __all__ = ["ClosedLFT", "lft_closed_loop"]
 
 @dataclass(frozen=True)
 class ClosedLFT:
-    """The closed loop seen by Delta: states x (plant, controller), w -> z; A(delta) = A + Bw Delta (I - Dzw Delta)^-1 Cz."""
+    """The closed loop seen by Delta: states x (plant, controller), w -> z.
+
+    A(delta) = A + Bw Delta (I - Dzw Delta)^-1 Cz.
+    """
 
     A: np.ndarray
     Bw: np.ndarray
@@ -53,10 +56,10 @@ class ClosedLFT:
         ``lam`` (N, n) and ``grad`` (N, n, p), complex. Valid where the eigenvalues are simple.
         """
         D = self._Delta(deltas)
-        L, R = self._loop_factors(D)                                            # (N, n, nw), (N, nw, n)
+        L, R = self._loop_factors(D)  # (N, n, nw), (N, nw, n)
         A = self.A[None] + L @ D @ self.Cz[None]
         lam, V = np.linalg.eig(A)
-        per_channel = (np.linalg.inv(V) @ L) * np.swapaxes(R @ V, -1, -2)      # (N, n, nw): w_j^H L_c * R_c v_j
+        per_channel = (np.linalg.inv(V) @ L) * np.swapaxes(R @ V, -1, -2)  # (N, n, nw): w_j^H L_c * R_c v_j
         owner = np.repeat(np.arange(len(self.reps)), self.reps)
         grad = np.zeros(per_channel.shape[:2] + (len(self.reps),), dtype=complex)
         np.add.at(grad, (slice(None), slice(None), owner), per_channel)
@@ -171,14 +174,22 @@ def lft_closed_loop(unc, K: ct.StateSpace) -> ClosedLFT:
     M = unc.M
     nw = unc.nw
     sig = unc.signals
-    plant_like = ct.ss(M.A, M.B[:, nw:], M.C[nw:], M.D[nw:, nw:], states=list(sig.states), inputs=list(sig.inputs),
-                       outputs=list(sig.outputs))
+    plant_like = ct.ss(
+        M.A,
+        M.B[:, nw:],
+        M.C[nw:],
+        M.D[nw:, nw:],
+        states=list(sig.states),
+        inputs=list(sig.inputs),
+        outputs=list(sig.outputs),
+    )
     Cm, Dmu = measurement_matrices(plant_like, list(K.input_labels))
     # rows of the measured signals in the w columns (an output that depends on an uncertain parameter)
     Dmw = np.zeros((len(K.input_labels), nw))
     for i, name in enumerate(K.input_labels):
         if name in plant_like.output_index:
             Dmw[i] = M.D[nw + plant_like.output_index[name], :nw]
-    Acl, Bcl, Ccl, Dcl = lower_lft(M.A, M.B[:, :nw], M.B[:, nw:], M.C[:nw], Cm, M.D[:nw, :nw], M.D[:nw, nw:], Dmw,
-                                   Dmu, K.A, K.B, K.C, K.D)
+    Acl, Bcl, Ccl, Dcl = lower_lft(
+        M.A, M.B[:, :nw], M.B[:, nw:], M.C[:nw], Cm, M.D[:nw, :nw], M.D[:nw, nw:], Dmw, Dmu, K.A, K.B, K.C, K.D
+    )
     return ClosedLFT(Acl, Bcl, Ccl, Dcl, tuple(unc.reps))

@@ -51,11 +51,13 @@ def lower_lft(A, B1, B2, C1, C2, D11, D12, D21, D22, Ak, Bk, Ck, Dk, *, a_only: 
     try:
         E = np.linalg.inv(np.eye(nu) - Dk @ D22)
     except np.linalg.LinAlgError:
-        raise IllPosedLoopError("the loop is ill-posed: I - Dk D22 is singular (an algebraic loop through "
-                                "the direct feedthroughs of the plant and the controller)") from None
-    Fx = E @ Dk @ C2          # u = Fx x + Fk xk + Fw w
+        raise IllPosedLoopError(
+            "the loop is ill-posed: I - Dk D22 is singular (an algebraic loop through "
+            "the direct feedthroughs of the plant and the controller)"
+        ) from None
+    Fx = E @ Dk @ C2  # u = Fx x + Fk xk + Fw w
     Fk = E @ Ck
-    Cy = C2 + D22 @ Fx        # y = Cy x + Dyk xk + Dyw w
+    Cy = C2 + D22 @ Fx  # y = Cy x + Dyk xk + Dyw w
     Dyk = D22 @ Fk
     Acl = _block([[A + B2 @ Fx, B2 @ Fk], [Bk @ Cy, Ak + Bk @ Dyk]])
     if a_only:
@@ -72,5 +74,6 @@ def lower_lft(A, B1, B2, C1, C2, D11, D12, D21, D22, Ak, Bk, Ck, Dk, *, a_only: 
 def _block(rows):
     """np.block over the last two axes, the leading (batch) axes broadcast."""
     lead = np.broadcast_shapes(*(b.shape[:-2] for r in rows for b in r))
-    return np.concatenate([np.concatenate([np.broadcast_to(b, lead + b.shape[-2:]) for b in r], axis=-1)
-                           for r in rows], axis=-2)
+    return np.concatenate(
+        [np.concatenate([np.broadcast_to(b, lead + b.shape[-2:]) for b in r], axis=-1) for r in rows], axis=-2
+    )

@@ -37,8 +37,10 @@ def measurement_matrices(G: ct.StateSpace, names) -> tuple:
         elif name in states:
             Cy[i, states.index(name)] = 1.0
         else:
-            raise InputError(f"the controller measures {name!r}, which the plant neither has as a state nor as an output; "
-                             f"build the family with the sensor station it needs (sensor_stations=...)")
+            raise InputError(
+                f"the controller measures {name!r}, which the plant neither has as a state nor as an output; "
+                f"build the family with the sensor station it needs (sensor_stations=...)"
+            )
     return Cy, Dy
 
 
@@ -46,8 +48,10 @@ def _check_K(G, K):
     if not isinstance(K, ct.StateSpace):
         raise TypeError(f"controller must be a control.StateSpace, got {type(K).__name__}")
     if list(K.output_labels) != [INPUT_NAME] or list(G.input_labels) != [INPUT_NAME]:
-        raise InputError(f"controller output must be [{INPUT_NAME!r}] and the plant's input the same; "
-                         f"got {list(K.output_labels)} and {list(G.input_labels)}")
+        raise InputError(
+            f"controller output must be [{INPUT_NAME!r}] and the plant's input the same; "
+            f"got {list(K.output_labels)} and {list(G.input_labels)}"
+        )
 
 
 def closed_loop(G: ct.StateSpace, K: ct.StateSpace) -> ct.StateSpace:
@@ -64,8 +68,9 @@ def closed_loop(G: ct.StateSpace, K: ct.StateSpace) -> ct.StateSpace:
     A, B, C, D = G.A, G.B, G.C, G.D
     # w = d, u = K y: the plant input is d + u, and delta_cmd (d + u) is an output too
     I1, Z = np.eye(1), np.zeros((1, A.shape[0]))
-    Acl, Bcl, Ccl, Dcl = lower_lft(A, B, B, np.vstack([C, Z]), Cy, np.vstack([D, I1]), np.vstack([D, I1]), Dy, Dy,
-                                   K.A, K.B, K.C, K.D)
+    Acl, Bcl, Ccl, Dcl = lower_lft(
+        A, B, B, np.vstack([C, Z]), Cy, np.vstack([D, I1]), np.vstack([D, I1]), Dy, Dy, K.A, K.B, K.C, K.D
+    )
     states = list(G.state_labels) + [f"K_{s}" for s in K.state_labels] if K.nstates else list(G.state_labels)
     return ct.ss(Acl, Bcl, Ccl, Dcl, states=states, inputs=["d_cmd"], outputs=list(G.output_labels) + [INPUT_NAME])
 
@@ -110,5 +115,6 @@ def closed_loop_A_stack(As, Bs, Cy_list, Dy_list, K: ct.StateSpace) -> np.ndarra
     As, Bs = np.asarray(As), np.asarray(Bs)
     Cy, Dy = np.asarray(Cy_list), np.asarray(Dy_list)
     N, n = As.shape[0], As.shape[1]
-    return lower_lft(As, np.zeros((N, n, 0)), Bs, np.zeros((N, 0, n)), Cy, None, None, None, Dy,
-                     K.A, K.B, K.C, K.D, a_only=True)
+    return lower_lft(
+        As, np.zeros((N, n, 0)), Bs, np.zeros((N, 0, n)), Cy, None, None, None, Dy, K.A, K.B, K.C, K.D, a_only=True
+    )

@@ -51,8 +51,20 @@ from robust_hsv.analysis.interconnection import lower_lft
 from robust_hsv.errors import InputError
 import scipy.linalg
 
-__all__ = ["BrokenLoop", "Crossing", "DiskMargin", "ExactMargin", "ExactMargins", "crossings", "crossing_brackets", "frequency_grid",
-           "peak_gain", "disk_margin", "delay_margin", "exact_margins"]
+__all__ = [
+    "BrokenLoop",
+    "Crossing",
+    "DiskMargin",
+    "ExactMargin",
+    "ExactMargins",
+    "crossings",
+    "crossing_brackets",
+    "frequency_grid",
+    "peak_gain",
+    "disk_margin",
+    "delay_margin",
+    "exact_margins",
+]
 
 
 @dataclass(frozen=True)
@@ -73,12 +85,12 @@ class BrokenLoop:
     D: float = 0.0
 
     @classmethod
-    def from_system(cls, sys, *, balance: bool = True) -> "BrokenLoop":
+    def from_system(cls, sys, *, balance: bool = True) -> BrokenLoop:
         """From a SISO ``control.StateSpace`` (or anything with A, B, C, D); see :meth:`from_matrices`."""
         return cls.from_matrices(*(getattr(sys, k) for k in "ABCD"), balance=balance)
 
     @classmethod
-    def from_matrices(cls, A, B, C, D, *, balance: bool = True) -> "BrokenLoop":
+    def from_matrices(cls, A, B, C, D, *, balance: bool = True) -> BrokenLoop:
         """From the matrices of a SISO realization.
 
         With ``balance`` (default) the realization is diagonally balanced
@@ -120,12 +132,12 @@ class BrokenLoop:
             lam, r, e_res, e_pole = modal
             out = np.empty(flat.shape, dtype=complex)
             for k in range(0, flat.size, 2048):
-                Rc = 1.0 / (1j * flat[k:k + 2048, None] - lam[None, :])
-                out[k:k + 2048] = Rc @ r + self.D
+                Rc = 1.0 / (1j * flat[k : k + 2048, None] - lam[None, :])
+                out[k : k + 2048] = Rc @ r + self.D
                 # first-order error of the modal sum: in each residue and each pole (eigenvalue condition numbers)
                 R = np.abs(Rc)
-                bound = R @ e_res + R ** 2 @ e_pole
-                bad = np.nonzero(bound > 1e-6 * np.abs(out[k:k + 2048]))[0]
+                bound = R @ e_res + R**2 @ e_pole
+                bad = np.nonzero(bound > 1e-6 * np.abs(out[k : k + 2048]))[0]
                 if bad.size:
                     out[k + bad] = self._direct(flat[k + bad])
         return out.reshape(w.shape) if w.ndim else complex(out[0])
@@ -136,10 +148,10 @@ class BrokenLoop:
         I = np.eye(n)
         b = self.B[:, 0]
         for k in range(0, flat.size, 512):
-            ws = flat[k:k + 512]
+            ws = flat[k : k + 512]
             M = 1j * ws[:, None, None] * I[None] - self.A[None]
             x = np.linalg.solve(M, np.broadcast_to(b, (ws.size, n))[..., None])[..., 0]
-            out[k:k + 512] = x @ self.C[0] + self.D
+            out[k : k + 512] = x @ self.C[0] + self.D
         return out
 
     def _modal(self):
@@ -154,7 +166,7 @@ class BrokenLoop:
             V = V / np.linalg.norm(V, axis=0)
             if np.linalg.cond(V) < 1e8:
                 W = np.linalg.inv(V)
-                kappa = np.linalg.norm(W, axis=1)          # each eigenvalue's condition number
+                kappa = np.linalg.norm(W, axis=1)  # each eigenvalue's condition number
                 r = (self.C[0] @ V) * (W @ self.B[:, 0])
                 eps = np.finfo(float).eps * self.nstates
                 e_res = eps * kappa * np.abs(r)
@@ -186,11 +198,26 @@ class BrokenLoop:
     def closed_loop_A_many(self, cs) -> np.ndarray:
         """``closed_loop_A`` for every loop gain in ``cs``, stacked: shape (len(cs), n, n)."""
         cs = np.asarray(cs).reshape(-1)
-        return lower_lft(self.A, None, self.B, None, self.C, None, None, None, np.array([[self.D]]),
-                         np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), -cs[:, None, None], a_only=True)
+        return lower_lft(
+            self.A,
+            None,
+            self.B,
+            None,
+            self.C,
+            None,
+            None,
+            None,
+            np.array([[self.D]]),
+            np.zeros((0, 0)),
+            np.zeros((0, 1)),
+            np.zeros((1, 0)),
+            -cs[:, None, None],
+            a_only=True,
+        )
 
 
 # ----------------------------------------------------------------------------- crossings
+
 
 @dataclass(frozen=True)
 class Crossing:
@@ -235,8 +262,9 @@ def _dynamics(loop: BrokenLoop):
     return np.concatenate([loop.poles(), loop.zeros()])
 
 
-def frequency_grid(loop: BrokenLoop, *, per_decade: int = 80, window_points: int = 121,
-                   lightly_damped: float = 0.5, extra=()) -> np.ndarray:
+def frequency_grid(
+    loop: BrokenLoop, *, per_decade: int = 80, window_points: int = 121, lightly_damped: float = 0.5, extra=()
+) -> np.ndarray:
     """A frequency grid (rad/s) that resolves the loop: two decades past its slowest and fastest dynamics.
 
     Around every pole and zero with damping below ``lightly_damped`` it adds a
@@ -401,6 +429,7 @@ def delay_margin(gain_crossings) -> tuple:
 
 # ----------------------------------------------------------------------------- exact margins
 
+
 @dataclass(frozen=True)
 class ExactMargin:
     """One edge of a stability interval in a loop gain.
@@ -461,7 +490,7 @@ def _edge(loop: BrokenLoop, c_of, ts, tol: float) -> tuple:
     # the grid in chunks, up to the first unstable sample (the samples beyond it are never looked at)
     parts, first = [], None
     for k in range(0, len(ts), 48):
-        parts.append(_abscissa(loop, c_of(ts[k:k + 48])))
+        parts.append(_abscissa(loop, c_of(ts[k : k + 48])))
         bad = np.nonzero(parts[-1] >= 0)[0]
         if bad.size:
             first = k + int(bad[0])
@@ -496,8 +525,14 @@ def _edge(loop: BrokenLoop, c_of, ts, tol: float) -> tuple:
     return lo, hi
 
 
-def exact_margins(loop: BrokenLoop, *, max_gain_db: float = 40.0, gain_step_db: float = 0.2,
-                  phase_step_deg: float = 0.5, tol: float = 1e-7) -> ExactMargins:
+def exact_margins(
+    loop: BrokenLoop,
+    *,
+    max_gain_db: float = 40.0,
+    gain_step_db: float = 0.2,
+    phase_step_deg: float = 0.5,
+    tol: float = 1e-7,
+) -> ExactMargins:
     """Exact margins of a loop that is stable at c = 1, from the closed-loop eigenvalues.
 
     The loop gain ``c`` multiplies L: ``c = 10^(g/20)`` for g in (0,

@@ -35,7 +35,7 @@ def sampled_abscissa(unc, K: ct.StateSpace, n: int, *, k: float = 1.0, rng=None,
     cl = lft_closed_loop(unc, K)
     g = np.random.default_rng(rng)
     deltas = g.uniform(-k, k, size=(int(n), len(cl.reps)))
-    out = np.concatenate([cl.abscissa(deltas[i:i + chunk]) for i in range(0, len(deltas), chunk)])
+    out = np.concatenate([cl.abscissa(deltas[i : i + chunk]) for i in range(0, len(deltas), chunk)])
     return deltas, out
 
 
@@ -74,11 +74,18 @@ def _mc_chunk(cl: ClosedLFT, k: float, seed, n: int, bands) -> dict:
     """One chunk of a Monte Carlo sweep (a top-level function: it travels to other processes and machines)."""
     g = np.random.default_rng(seed)
     deltas = g.uniform(-k, k, size=(n, len(cl.reps)))
-    lam = np.linalg.eigvals(cl.A_at(deltas))                       # (n, nx)
+    lam = np.linalg.eigvals(cl.A_at(deltas))  # (n, nx)
     ab = lam.real.max(axis=1)
     i = int(np.argmax(ab))
-    out = {"n": n, "n_unstable": int(np.sum(ab >= 0)), "worst": float(ab[i]), "worst_delta": deltas[i],
-           "sum": float(ab.sum()), "min_damp": float("nan"), "min_damp_delta": np.full(len(cl.reps), np.nan)}
+    out = {
+        "n": n,
+        "n_unstable": int(np.sum(ab >= 0)),
+        "worst": float(ab[i]),
+        "worst_delta": deltas[i],
+        "sum": float(ab.sum()),
+        "min_damp": float("nan"),
+        "min_damp_delta": np.full(len(cl.reps), np.nan),
+    }
     if bands is not None and len(bands):
         mag = np.abs(lam)
         inband = np.zeros(lam.shape, dtype=bool)
@@ -95,8 +102,18 @@ def _mc_chunk_args(args):
     return _mc_chunk(*args)
 
 
-def monte_carlo(unc, K: ct.StateSpace, n: int, *, k: float = 1.0, seed: int = 0, chunk: int = 2000,
-                elastic_rad_s=None, band: float = 0.15, executor=None) -> MonteCarloResult:
+def monte_carlo(
+    unc,
+    K: ct.StateSpace,
+    n: int,
+    *,
+    k: float = 1.0,
+    seed: int = 0,
+    chunk: int = 2000,
+    elastic_rad_s=None,
+    band: float = 0.15,
+    executor=None,
+) -> MonteCarloResult:
     """Monte Carlo stability over ``n`` deltas drawn uniformly from scaled(k), streamed in chunks.
 
     Memory stays bounded whatever ``n``: each chunk of ``chunk`` samples is drawn, closed, reduced to its
@@ -127,11 +144,19 @@ def monte_carlo(unc, K: ct.StateSpace, n: int, *, k: float = 1.0, seed: int = 0,
     bands = None if elastic_rad_s is None else [((1 - band) * w, (1 + band) * w) for w in elastic_rad_s]
     parts = chunks(int(n), int(chunk))
     seeds = np.random.SeedSequence(seed).spawn(len(parts))
-    res = run_map(_mc_chunk_args, [(cl, float(k), s, b - a, bands) for (a, b), s in zip(parts, seeds)],
-                  executor=executor)
+    res = run_map(
+        _mc_chunk_args, [(cl, float(k), s, b - a, bands) for (a, b), s in zip(parts, seeds)], executor=executor
+    )
     w = max(res, key=lambda r: r["worst"])
     damp = [r for r in res if np.isfinite(r["min_damp"])]
     d = min(damp, key=lambda r: r["min_damp"]) if damp else res[0]
-    return MonteCarloResult(int(n), sum(r["n_unstable"] for r in res), w["worst"], w["worst_delta"],
-                            d["min_damp"] if damp else float("nan"), d["min_damp_delta"],
-                            sum(r["sum"] for r in res) / n, tuple(p.name for p in unc.params))
+    return MonteCarloResult(
+        int(n),
+        sum(r["n_unstable"] for r in res),
+        w["worst"],
+        w["worst_delta"],
+        d["min_damp"] if damp else float("nan"),
+        d["min_damp_delta"],
+        sum(r["sum"] for r in res) / n,
+        tuple(p.name for p in unc.params),
+    )

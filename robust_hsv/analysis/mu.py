@@ -11,7 +11,8 @@ to infinity, each proving a whole frequency interval through the Hamiltonian of 
 inequality (:func:`certificate_crossings`). That is what lets the bound work on the real set as it is: real
 mu is discontinuous in frequency, and a gridded real bound can miss its peak, which is why a small complex
 companion per real channel (``complex_eps``, still available) used to be needed -- at the price of a set 5 %
-larger and a margin about 20 % low on the reference designs' structural loops (NOTES.md). Why not ab13md by default: on the
+larger and a margin about 20 % low on the reference designs' structural loops (NOTES.md). Why not ab13md by
+default: on the
 structural matrices it takes 0.4-1 s a call; the bound minimized here is faster and as tight within about 1 %
 (exact on rank-one matrices, where ab13md was seen 0.3 % loose; see tests/test_robustness.py).
 """
@@ -28,8 +29,20 @@ from robust_hsv.analysis.closed_lft import ClosedLFT
 from robust_hsv.errors import InputError, require_slycot
 from robust_hsv.parallel import one_blas_thread
 
-__all__ = ["MuBound", "Coverage", "certificate_crossings", "cover_band", "dg_bound", "mu_lower_margin", "certificate_bound", "scaled_norm_bound", "ab13md_bound", "complex_companion",
-           "mu_structure", "mu_grid"]
+__all__ = [
+    "MuBound",
+    "Coverage",
+    "certificate_crossings",
+    "cover_band",
+    "dg_bound",
+    "mu_lower_margin",
+    "certificate_bound",
+    "scaled_norm_bound",
+    "ab13md_bound",
+    "complex_companion",
+    "mu_structure",
+    "mu_grid",
+]
 
 
 def mu_grid(cl: ClosedLFT, extra=()) -> np.ndarray:
@@ -45,8 +58,9 @@ def complex_companion(N: np.ndarray, complex_eps: float) -> np.ndarray:
     """Each real channel with a small complex companion: Z = [[N, N], [eps N, eps N]] (stacked over the first axis)."""
     if complex_eps <= 0:
         return N
-    return np.concatenate([np.concatenate([N, N], axis=-1),
-                           np.concatenate([complex_eps * N, complex_eps * N], axis=-1)], axis=-2)
+    return np.concatenate(
+        [np.concatenate([N, N], axis=-1), np.concatenate([complex_eps * N, complex_eps * N], axis=-1)], axis=-2
+    )
 
 
 def mu_structure(nw: int, complex_eps: float):
@@ -62,7 +76,7 @@ def ab13md_bound(Z, nblock, itype):
     mu, d, g, _ = slycot.ab13md(np.asarray(Z, dtype=complex), nblock, itype)
     d = np.asarray(d, dtype=float)
     g = np.asarray(g, dtype=float)
-    return float(mu), d, (g / d ** 2 if np.all(d > 0) else np.zeros_like(g))
+    return float(mu), d, (g / d**2 if np.all(d > 0) else np.zeros_like(g))
 
 
 def scaled_norm_bound(Z: np.ndarray, iters: int = 30):
@@ -133,11 +147,11 @@ class _Blocks:
 
     m: int
     real: np.ndarray
-    lo: tuple        # (rows, cols) of T's free strictly lower entries
-    up: tuple        # (rows, cols) of Ghat's free strictly upper entries (real blocks)
+    lo: tuple  # (rows, cols) of T's free strictly lower entries
+    up: tuple  # (rows, cols) of Ghat's free strictly upper entries (real blocks)
 
     @classmethod
-    def of(cls, real, reps=None) -> "_Blocks":
+    def of(cls, real, reps=None) -> _Blocks:
         real = np.asarray(real, dtype=bool)
         m = real.size
         reps = (1,) * m if reps is None else tuple(int(r) for r in reps)
@@ -164,11 +178,11 @@ class _Blocks:
         m, nl, nr, nu = self.m, self.lo[0].size, int(self.real.sum()), self.up[0].size
         logd = p[:m]
         T = np.diag(np.exp(logd)).astype(complex)
-        T[self.lo] = p[m:m + nl] + 1j * p[m + nl:m + 2 * nl]
+        T[self.lo] = p[m : m + nl] + 1j * p[m + nl : m + 2 * nl]
         G = np.zeros((m, m), dtype=complex)
         o = m + 2 * nl
-        G[np.flatnonzero(self.real), np.flatnonzero(self.real)] = p[o:o + nr]
-        g = p[o + nr:o + nr + nu] + 1j * p[o + nr + nu:o + nr + 2 * nu]
+        G[np.flatnonzero(self.real), np.flatnonzero(self.real)] = p[o : o + nr]
+        g = p[o + nr : o + nr + nu] + 1j * p[o + nr + nu : o + nr + 2 * nu]
         G[self.up] = g
         G[self.up[1], self.up[0]] = np.conj(g)
         return T, G
@@ -176,8 +190,16 @@ class _Blocks:
     def pack(self, d, ghat):
         T, G = _scaling_matrices(d, ghat)
         dd = np.real(np.diag(T))
-        return np.concatenate([np.log(dd), T[self.lo].real, T[self.lo].imag, np.real(np.diag(G))[self.real],
-                               G[self.up].real, G[self.up].imag])
+        return np.concatenate(
+            [
+                np.log(dd),
+                T[self.lo].real,
+                T[self.lo].imag,
+                np.real(np.diag(G))[self.real],
+                G[self.up].real,
+                G[self.up].imag,
+            ]
+        )
 
     def grad(self, T, Y, G, V, w):
         """The gradient in p of sum_i w_i lambda_i (eigenvectors V of M, weights w): see :func:`_dg_value_grad`."""
@@ -185,8 +207,8 @@ class _Blocks:
         q = a - 1j * (G @ V)
         s = Y.conj().T @ q
         W = (a * w) @ q.conj().T - (V * w) @ s.conj().T
-        P = np.linalg.solve(T, W)                     # d f = 2 Re tr(dT P)
-        Hm = (np.conj(V) * w) @ a.T                   # Hm_kl = sum_i w_i conj(v_ki) a_li
+        P = np.linalg.solve(T, W)  # d f = 2 Re tr(dT P)
+        Hm = (np.conj(V) * w) @ a.T  # Hm_kl = sum_i w_i conj(v_ki) a_li
         gd = 2.0 * np.real(np.diag(T) * np.diag(P))
         pl = P[self.lo[1], self.lo[0]]
         gl_re, gl_im = 2.0 * pl.real, -2.0 * pl.imag
@@ -195,7 +217,7 @@ class _Blocks:
         return np.concatenate([gd, gl_re, gl_im, gg, -2.0 * np.imag(hu + hl), -2.0 * np.real(hu - hl)])
 
 
-def _dg_value_grad(p: np.ndarray, Z: np.ndarray, blocks: "_Blocks", smooth: float = 0.0):
+def _dg_value_grad(p: np.ndarray, Z: np.ndarray, blocks: _Blocks, smooth: float = 0.0):
     """beta^2 of :func:`certificate_bound` at p (the layout of :class:`_Blocks`), and its gradient.
 
     With ``smooth`` > 0, the log-sum-exp ``smooth * log sum exp(lambda_i / smooth)`` of all eigenvalues
@@ -205,7 +227,7 @@ def _dg_value_grad(p: np.ndarray, Z: np.ndarray, blocks: "_Blocks", smooth: floa
     = diag(d): d/d(log d_i) = 2 Re(conj(q_i) a_i - conj(s_i) v_i), d/d(ghat_i) = -2 Im(conj(v_i) a_i)).
     """
     T, G = blocks.unpack(p)
-    if blocks.scalar:   # diagonal T and Ghat: elementwise
+    if blocks.scalar:  # diagonal T and Ghat: elementwise
         d, gh = np.real(np.diag(T)), np.real(np.diag(G))
         Y = d[:, None] * Z / d[None, :]
         Yh = Y.conj().T
@@ -274,15 +296,16 @@ def dg_bound(Z: np.ndarray, real, d0=None, ghat0=None, *, maxiter: int = 100, re
         best_f, best_p = _dg_value_grad(p, Z, blocks)[0], p
         for level in (1e-2, 1e-3, 1e-4, 0.0):
             try:
-                r = minimize(_dg_value_grad, best_p, args=(Z, blocks, level * best_f), jac=True, method="BFGS",
-                             options=opts)
+                r = minimize(
+                    _dg_value_grad, best_p, args=(Z, blocks, level * best_f), jac=True, method="BFGS", options=opts
+                )
                 f = _dg_value_grad(r.x, Z, blocks)[0] if level else r.fun
-            except np.linalg.LinAlgError:   # a trial step so far out that eigh fails: keep the best so far
+            except np.linalg.LinAlgError:  # a trial step so far out that eigh fails: keep the best so far
                 continue
             if np.isfinite(f) and f < best_f:
                 best_f, best_p = f, r.x
     T, G = blocks.unpack(best_p)
-    T = T / np.exp(np.mean(best_p[:m]))   # a common factor in T changes nothing (nor Ghat)
+    T = T / np.exp(np.mean(best_p[:m]))  # a common factor in T changes nothing (nor Ghat)
     if blocks.scalar:
         d, gh = np.real(np.diag(T)), np.real(np.diag(G))
         return float(certificate_bound(Z[None], d, gh)[0]), d, gh
@@ -369,12 +392,14 @@ def certificate_crossings(sys_z, d, ghat, beta, *, rtol: float = 1e-5, max_ratio
     Dy = T @ D @ Ti
     P = Cy.conj().T @ Cy
     S = Cy.conj().T @ (Dy - 1j * G)
-    R = Dy.conj().T @ Dy - 1j * Dy.conj().T @ G + 1j * G @ Dy - beta ** 2 * np.eye(m)
-    with np.errstate(over="ignore", invalid="ignore"):   # out-of-range scalings are refused just below
+    R = Dy.conj().T @ Dy - 1j * Dy.conj().T @ G + 1j * G @ Dy - beta**2 * np.eye(m)
+    with np.errstate(over="ignore", invalid="ignore"):  # out-of-range scalings are refused just below
         Ri = np.linalg.inv(R)
         F = A - By @ Ri @ S.conj().T
         H = np.block([[F, -By @ Ri @ By.conj().T], [-(P - S @ Ri @ S.conj().T), -F.conj().T]])
-    if not np.all(np.isfinite(H)) or (max_ratio is not None and np.max(np.abs(H)) > max_ratio * (1.0 + np.max(np.abs(A)))):
+    if not np.all(np.isfinite(H)) or (
+        max_ratio is not None and np.max(np.abs(H)) > max_ratio * (1.0 + np.max(np.abs(A)))
+    ):
         # scalings out of floating-point range, or (with max_ratio) so far out that the Hamiltonian's
         # eigenvalues can lose crossings to rounding (a real channel that mu does not see drives G towards
         # infinity): no answer (the caller takes another certificate)
@@ -418,10 +443,10 @@ def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None):
                 if not _valid_scaling(d, gh):
                     continue
                 if warm is not None and k == 0 and mu * (1.0 + slack) > beta:
-                    continue   # the warm start does not prove w with room: minimize properly
+                    continue  # the warm start does not prove w with room: minimize properly
                 b = max(beta, mu * (1.0 + slack))
                 x = certificate_crossings(sys_z, d, gh, b, max_ratio=max_ratio)
-            except np.linalg.LinAlgError:   # scalings too far out for LAPACK: the next attempt
+            except np.linalg.LinAlgError:  # scalings too far out for LAPACK: the next attempt
                 continue
             if x is not None:
                 return mu, d, gh, b, x
@@ -449,12 +474,12 @@ def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, m
         if got is None:
             return beta, tuple(out), False, steps, top, w_top
         mu, d, gh, beta, x = got
-        eps_w = 1e-9 * (1.0 + w)    # Phi(w) < 0 here, with room (slack): no crossing can sit at w itself
+        eps_w = 1e-9 * (1.0 + w)  # Phi(w) < 0 here, with room (slack): no crossing can sit at w itself
         above, below = x[x > w + eps_w], x[(x < w - eps_w) & (x >= 0)]
         high = float(above.min()) if above.size else float("inf")
         low = float(below.max()) if below.size else 0.0
         if w > reach and low >= reach:
-            jump = 0.0            # a gap between reach and this interval: certify at reach itself next
+            jump = 0.0  # a gap between reach and this interval: certify at reach itself next
             continue
         if mu > top:
             top, w_top = mu, w
@@ -467,8 +492,7 @@ def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, m
     return beta, tuple(out), False, steps, top, w_top
 
 
-def cover_band(cl: ClosedLFT, lo: float, hi: float, *, beta: float = 1.0, slack: float = 0.005,
-               max_steps: int = 40):
+def cover_band(cl: ClosedLFT, lo: float, hi: float, *, beta: float = 1.0, slack: float = 0.005, max_steps: int = 40):
     """Certificates of mu < ``beta`` chained over the band [lo, hi] at a fixed beta, and what they leave open.
 
     As in :func:`mu_lower_margin`'s coverage, each D-G certificate proves the whole frequency interval around
@@ -489,12 +513,12 @@ def cover_band(cl: ClosedLFT, lo: float, hi: float, *, beta: float = 1.0, slack:
     while steps < max_steps:
         try:
             got = _certify_at(cl, sys_z, w, beta, real, 0.0, slack, warm, reps)
-        except np.linalg.LinAlgError:    # N(jw) out of LAPACK's reach (w at a pole of a sub-box's middle)
+        except np.linalg.LinAlgError:  # N(jw) out of LAPACK's reach (w at a pole of a sub-box's middle)
             got = None
         steps += 1
         if got is not None and got[0] > top:
             top, w_top = got[0], w
-        if got is None or got[3] > beta:          # no certificate of mu < beta at w
+        if got is None or got[3] > beta:  # no certificate of mu < beta at w
             gap_from = reach if gap_from is None else gap_from
             w_fail = w
             w, warm, fail_step = max(w * (1.0 + fail_step), w + 1e-3), None, min(1.5 * fail_step, 0.5)
@@ -515,10 +539,10 @@ def cover_band(cl: ClosedLFT, lo: float, hi: float, *, beta: float = 1.0, slack:
             gaps.append((gap_from, max(low, w_fail)))
             gap_from, fail_step = None, first
         elif w > reach and low >= reach - 1e-9 * (1.0 + reach):
-            w, jump = reach, 0.0            # a stretch between reach and this interval: certify at reach next
+            w, jump = reach, 0.0  # a stretch between reach and this interval: certify at reach next
             continue
         warm = (d, gh)
-        if high > hi or high == float("inf"):     # past the band's end (open intervals), or to infinity
+        if high > hi or high == float("inf"):  # past the band's end (open intervals), or to infinity
             return gaps, steps, top, w_top
         jump = 0.5 * (high - max(low, reach)) / max(high, 1e-12)
         reach = high
@@ -527,10 +551,19 @@ def cover_band(cl: ClosedLFT, lo: float, hi: float, *, beta: float = 1.0, slack:
     return gaps, steps, top, w_top
 
 
-@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25); a no-op when nested
-def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.0, extra_freqs=(), floor: float = 0.0,
-                    max_calls: int | None = None, solver: str = "dg", slack: float = 0.005,
-                    max_steps: int = 200, beta_min: float = 1e-3) -> MuBound:
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25); a no-op when nested
+def mu_lower_margin(
+    cl: ClosedLFT,
+    *,
+    complex_eps: float = 0.0,
+    extra_freqs=(),
+    floor: float = 0.0,
+    max_calls: int | None = None,
+    solver: str = "dg",
+    slack: float = 0.005,
+    max_steps: int = 200,
+    beta_min: float = 1e-3,
+) -> MuBound:
     """A certified mu upper bound over every frequency w >= 0: its peak, and the margin 1 / peak it proves.
 
     Two passes.
@@ -559,12 +592,17 @@ def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.0, extra_freqs=(), 
     if not (0 < slack < 1):
         raise InputError(f"slack={slack!r}: expected a number in (0, 1), the relative room a certificate needs")
     if np.max(np.linalg.eigvals(cl.A).real) >= 0:
-        return MuBound(float("inf"), float("nan"), True)   # unstable at the centre: k_max = 0
+        return MuBound(float("inf"), float("nan"), True)  # unstable at the centre: k_max = 0
     grid = mu_grid(cl, extra_freqs)
     n = cl.A.shape[0]
     I = np.eye(n)
-    N = cl.Cz[None] @ np.linalg.solve(1j * grid[:, None, None] * I[None] - cl.A[None],
-                                      np.broadcast_to(cl.Bw, (grid.size,) + cl.Bw.shape)) + cl.Dzw[None]
+    N = (
+        cl.Cz[None]
+        @ np.linalg.solve(
+            1j * grid[:, None, None] * I[None] - cl.A[None], np.broadcast_to(cl.Bw, (grid.size,) + cl.Bw.shape)
+        )
+        + cl.Dzw[None]
+    )
     Z = complex_companion(N, complex_eps)
     nblock, itype = mu_structure(N.shape[1], complex_eps)
     real = itype == 1
@@ -581,13 +619,13 @@ def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.0, extra_freqs=(), 
         if solver == "ab13md":
             mu, d, gh = ab13md_bound(Z[i], nblock, itype)
             if _valid_scaling(d, gh):
-                mu = max(mu, float(certificate_bound(Z[i:i + 1], d, gh)[0]))  # never below what it proves
+                mu = max(mu, float(certificate_bound(Z[i : i + 1], d, gh)[0]))  # never below what it proves
         else:
             # from this point's own Osborne balancing: measured tighter at the peak than a start from the
             # certificate of another frequency (which can sit where the largest eigenvalue is multiple)
             mu, d, gh = dg_bound(Z[i], real, d_osb[i], reps=reps)
         calls += 1
-        mu = min(mu, bound[i])   # both are proven bounds
+        mu = min(mu, bound[i])  # both are proven bounds
         done[i] = True
         bound[i] = mu
         if mu > peak:
@@ -597,8 +635,9 @@ def mu_lower_margin(cl: ClosedLFT, *, complex_eps: float = 0.0, extra_freqs=(), 
             live = np.flatnonzero(~done & (bound > peak))
             if live.size:
                 bound[live] = np.minimum(bound[live], certificate_bound(Z[live], d, gh))
-    beta, intervals, complete, steps, top, w_top = _cover(cl, max(peak, floor, beta_min) * (1.0 + slack), real,
-                                                          complex_eps, slack, max_steps, reps)
+    beta, intervals, complete, steps, top, w_top = _cover(
+        cl, max(peak, floor, beta_min) * (1.0 + slack), real, complex_eps, slack, max_steps, reps
+    )
     if top > peak:
         w_peak = w_top
     return MuBound(float(beta), w_peak, complete, intervals, int(grid.size), calls + steps)

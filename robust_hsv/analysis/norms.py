@@ -40,8 +40,10 @@ def response_difference(K1: ct.StateSpace, K2: ct.StateSpace, omega) -> float:
         The two systems have other input or output signals.
     """
     if (list(K1.input_labels), list(K1.output_labels)) != (list(K2.input_labels), list(K2.output_labels)):
-        raise InputError(f"the systems differ in their signals: {K1.input_labels} -> {K1.output_labels} against "
-                         f"{K2.input_labels} -> {K2.output_labels}")
+        raise InputError(
+            f"the systems differ in their signals: {K1.input_labels} -> {K1.output_labels} against "
+            f"{K2.input_labels} -> {K2.output_labels}"
+        )
     w = np.atleast_1d(np.asarray(omega, dtype=float))
     R1 = np.moveaxis(np.asarray(K1.frequency_response(w).complex).reshape(K1.noutputs, K1.ninputs, -1), -1, 0)
     R2 = np.moveaxis(np.asarray(K2.frequency_response(w).complex).reshape(K2.noutputs, K2.ninputs, -1), -1, 0)

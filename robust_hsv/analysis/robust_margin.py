@@ -29,8 +29,16 @@ from robust_hsv.analysis.closed_lft import ClosedLFT, lft_closed_loop, nearest
 from robust_hsv.analysis.mu import mu_lower_margin
 from robust_hsv.parallel import one_blas_thread
 
-__all__ = ["RobustMargin", "robust_margin", "destabilizing_delta", "interior_search", "one_parameter_margin", "DECIDED_RATIO",
-           "EXACT_RTOL", "MarginMethod"]
+__all__ = [
+    "RobustMargin",
+    "robust_margin",
+    "destabilizing_delta",
+    "interior_search",
+    "one_parameter_margin",
+    "DECIDED_RATIO",
+    "EXACT_RTOL",
+    "MarginMethod",
+]
 
 
 def _directions(p: int, n_random: int, rng) -> np.ndarray:
@@ -71,8 +79,7 @@ def _ray_search(cl: ClosedLFT, dirs: np.ndarray, k_max: float, tol: float):
     return best_t, best_d
 
 
-def _worst_vertices(cl: ClosedLFT, t: float, modes: np.ndarray, start: np.ndarray, iters: int = 6,
-                    climbers: int = 4):
+def _worst_vertices(cl: ClosedLFT, t: float, modes: np.ndarray, start: np.ndarray, iters: int = 6, climbers: int = 4):
     """For each mode followed (its eigenvalue ``start`` at delta = 0): the vertex of the box |delta_i| <= t where
     the first-order gain of Re(lambda) is largest, by sign iteration (delta = t sign(dRe lambda / d delta) at
     the current vertex, until the signs stop changing). Returns (deltas (m, p), the spectral abscissa there)."""
@@ -107,7 +114,7 @@ def _climb(cl: ClosedLFT, deltas: np.ndarray, climbers: int = 4, iters: int = 10
     deltas = deltas.copy()
     p = deltas.shape[1]
     cur = _oscillatory_abscissa(np.linalg.eigvals(cl.A_at(deltas)))
-    _, first = np.unique(deltas, axis=0, return_index=True)        # modes often share their vertex
+    _, first = np.unique(deltas, axis=0, return_index=True)  # modes often share their vertex
     active = first[np.argsort(-cur[first], kind="stable")[:climbers]]
     flip = np.ones((p, p)) - 2.0 * np.eye(p)
     for _ in range(iters):
@@ -125,8 +132,7 @@ def _climb(cl: ClosedLFT, deltas: np.ndarray, climbers: int = 4, iters: int = 10
     return deltas
 
 
-def _coordinate_ascent(cl: ClosedLFT, delta: np.ndarray, t: float, near: complex, sweeps: int = 2,
-                       points: int = 9):
+def _coordinate_ascent(cl: ClosedLFT, delta: np.ndarray, t: float, near: complex, sweeps: int = 2, points: int = 9):
     """Inside the box |delta_i| <= t: raise the followed mode's Re(lambda) one coordinate at a time, each over
     ``points`` values in [-t, t] (one stacked eigenvalue call per coordinate). Reaches maxima inside the box,
     which a vertex search cannot (a mode frequency moving through a notch). Returns (delta, abscissa)."""
@@ -140,7 +146,7 @@ def _coordinate_ascent(cl: ClosedLFT, delta: np.ndarray, t: float, near: complex
             re = lam[np.arange(len(trial)), nearest(lam, np.full(len(trial), near))].real
             k = int(np.argmax(re))
             delta = trial[k]
-            near = lam[k, nearest(lam[k:k + 1], np.array([near]))[0]]
+            near = lam[k, nearest(lam[k : k + 1], np.array([near]))[0]]
     return delta, float(np.max(np.linalg.eigvals(cl.A_at(delta[None]))[0].real))
 
 
@@ -153,15 +159,16 @@ def _ascend(cl: ClosedLFT, X: np.ndarray, t: float, near: np.ndarray, iters: int
     for it in range(iters):
         lam, j, G = cl.followed_gradients(X, near)
         near = lam[rows, j]
-        g = np.nan_to_num(G.real, nan=0.0, posinf=0.0, neginf=0.0)   # a defective pair: no step
+        g = np.nan_to_num(G.real, nan=0.0, posinf=0.0, neginf=0.0)  # a defective pair: no step
         s = step * t * (1.0 - 0.9 * it / iters)
         X = np.clip(X + s * g / (np.max(np.abs(g), axis=1, keepdims=True) + 1e-300), -t, t)
     lam = np.linalg.eigvals(cl.A_at(X))
     return X, lam[rows, nearest(lam, near)]
 
 
-def interior_search(cl: ClosedLFT, lo: float, hi: float, w_peak, *, starts: int = 48, levels: int = 6,
-                    rng=0, tol: float = 2e-3):
+def interior_search(
+    cl: ClosedLFT, lo: float, hi: float, w_peak, *, starts: int = 48, levels: int = 6, rng=0, tol: float = 2e-3
+):
     """The smallest size t in [lo, hi] at which a destabilizing delta was found by gradient ascent inside the
     box, and that delta: (inf, None) if none.
 
@@ -169,7 +176,8 @@ def interior_search(cl: ClosedLFT, lo: float, hi: float, w_peak, *, starts: int 
     of 0.96 and -0.72 of their ranges on a reference design, the others at a vertex), lie where neither the
     vertex search nor a coordinate-wise ascent looks. From ``starts`` seeded random points of the box and its
     sign vertices, half following the closed-loop mode nearest j ``w_peak`` (where the mu bound peaks; several
-    frequencies share those starts in turn) and half the least damped oscillatory mode, the followed mode's Re(lambda) is raised by projected gradient ascent
+    frequencies share those starts in turn) and half the least damped oscillatory mode, the followed mode's
+    Re(lambda) is raised by projected gradient ascent
     (:meth:`ClosedLFT.followed_gradients`) on ``levels`` sizes from ``lo`` to ``hi``; the first size where a point
     is unstable is bisected (to ``tol`` relative) from the best points of the level. Every delta returned is
     verified unstable.
@@ -210,8 +218,9 @@ def interior_search(cl: ClosedLFT, lo: float, hi: float, w_peak, *, starts: int 
     return float(np.max(np.abs(best_d))), best_d
 
 
-def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8, rng=0, tol: float = 1e-4,
-                        levels: int = 12):
+def destabilizing_delta(
+    cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8, rng=0, tol: float = 1e-4, levels: int = 12
+):
     """The smallest destabilizing delta found (inf-norm) and how it was found, or (inf, None, '') if none up to
     ``k_max``.
 
@@ -222,7 +231,8 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8
        seeded random directions, each scanned and bisected (``tol`` relative);
     2. **worst vertices**: for every closed-loop mode, the vertex of the box of size t that raises its
        Re(lambda) most to first order (sign iteration on the eigenvalue gradients,
-       :meth:`ClosedLFT.followed_gradients`), then improved one sign flip at a time while a flip raises the largest real part of a complex
+       :meth:`ClosedLFT.followed_gradients`), then improved one sign flip at a time while a flip raises the
+       largest real part of a complex
        eigenvalue, on
        ``levels`` sizes t up to ``k_max``; the first size where one is unstable is bisected;
     3. **inside the box**: from that vertex, coordinate-wise ascent of the mode's Re(lambda) at sizes below it
@@ -254,7 +264,7 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8
         d_hi = deltas[m]
         while hi - lo > tol * hi:
             mid = 0.5 * (lo + hi)
-            dm, abm = _worst_vertices(cl, mid, modes[m:m + 1], start[m:m + 1])
+            dm, abm = _worst_vertices(cl, mid, modes[m : m + 1], start[m : m + 1])
             if abm[0] >= 0:
                 hi, d_hi = mid, dm[0]
             else:
@@ -279,7 +289,7 @@ def destabilizing_delta(cl: ClosedLFT, *, k_max: float = 10.0, n_random: int = 8
         size = float(np.max(np.abs(d2)))
         if size < best_t and cl.abscissa(d2[None])[0] >= 0:
             best_t, best_d, how = size, d2, "inside the box"
-    if best_d is not None and cl.abscissa(best_d[None])[0] < 0:   # the bisection keeps the unstable end
+    if best_d is not None and cl.abscissa(best_d[None])[0] < 0:  # the bisection keeps the unstable end
         raise RuntimeError("destabilizing_delta: the point found is stable (a bug)")
     return best_t, best_d, how
 
@@ -296,8 +306,8 @@ EXACT_RTOL = 1e-6
 class MarginMethod(str, Enum):
     """How a margin's lower end was proven (a closed set: decisions compare members, not text)."""
 
-    ONE_PARAMETER = "one parameter, exact"       # :func:`one_parameter_margin`
-    MU_BOUND = "mu bound, certified over frequency"   # :func:`~robust_hsv.analysis.mu.mu_lower_margin`, and
+    ONE_PARAMETER = "one parameter, exact"  # :func:`one_parameter_margin`
+    MU_BOUND = "mu bound, certified over frequency"  # :func:`~robust_hsv.analysis.mu.mu_lower_margin`, and
     #                                                   branch-and-bound where that left the interval undecided
 
 
@@ -364,10 +374,22 @@ class RobustMargin:
         return f"k in [{self.lower:.3g}, {self.upper:.3g}] (lower: {how}; upper: destabilizing delta {d})"
 
 
-@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25); a no-op when nested
-def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps: float = 0.0, n_random: int = 8,
-                  rng=0, extra_freqs=(), max_mu_calls: int | None = None, mu_solver: str = "dg",
-                  slack: float = 0.005, max_cover_steps: int = 200, bnb_steps: int = 40) -> RobustMargin:
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25); a no-op when nested
+def robust_margin(
+    unc,
+    K: ct.StateSpace,
+    *,
+    k_search: float = 10.0,
+    complex_eps: float = 0.0,
+    n_random: int = 8,
+    rng=0,
+    extra_freqs=(),
+    max_mu_calls: int | None = None,
+    mu_solver: str = "dg",
+    slack: float = 0.005,
+    max_cover_steps: int = 200,
+    bnb_steps: int = 40,
+) -> RobustMargin:
     """The robust stability margin interval of controller K over the uncertain system ``unc`` (an UncertainLFT).
 
     Parameters
@@ -403,12 +425,28 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
         # EXACT_RTOL or a crossing was missed (never seen), and then the mu bound below answers instead
         if exact <= upper * (1.0 + EXACT_RTOL):
             # the crossing itself, to rounding: stable strictly below it (and below the verified point)
-            return RobustMargin(min(float(exact), float(upper)) * (1 - 1e-9), float(upper), delta,
-                                tuple(p.name for p in unc.params), float("nan"),
-                                {"method": MarginMethod.ONE_PARAMETER, "k_search": k_search}, how, True)
+            return RobustMargin(
+                min(float(exact), float(upper)) * (1 - 1e-9),
+                float(upper),
+                delta,
+                tuple(p.name for p in unc.params),
+                float("nan"),
+                {"method": MarginMethod.ONE_PARAMETER, "k_search": k_search},
+                how,
+                True,
+            )
     floor = 1.0 / upper if np.isfinite(upper) and upper > 0 else 0.0
-    mb = mu_lower_margin(cl, complex_eps=complex_eps, extra_freqs=extra_freqs, floor=floor, max_calls=max_mu_calls,
-                         solver=mu_solver, slack=slack, max_steps=max_cover_steps, beta_min=1.0 / k_search)
+    mb = mu_lower_margin(
+        cl,
+        complex_eps=complex_eps,
+        extra_freqs=extra_freqs,
+        floor=floor,
+        max_calls=max_mu_calls,
+        solver=mu_solver,
+        slack=slack,
+        max_steps=max_cover_steps,
+        beta_min=1.0 / k_search,
+    )
     lower = mb.margin
     if mb.certified and lower > 0 and upper > DECIDED_RATIO * lower and np.isfinite(mb.peak_freq_rad_s):
         # undecided: look inside the box, following the mode where the bound peaks (interior_search)
@@ -416,9 +454,14 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
         if t_in < upper:
             upper, delta, how = t_in, d_in, "gradient ascent"
     proof = None
-    for _ in range(2):   # still undecided: prove the box upper / DECIDED_RATIO by branch-and-bound
-        if not (mb.certified and bnb_steps > 0 and np.isfinite(upper) and upper > DECIDED_RATIO * lower > 0
-                and not np.any(cl.Dzw)):
+    for _ in range(2):  # still undecided: prove the box upper / DECIDED_RATIO by branch-and-bound
+        if not (
+            mb.certified
+            and bnb_steps > 0
+            and np.isfinite(upper)
+            and upper > DECIDED_RATIO * lower > 0
+            and not np.any(cl.Dzw)
+        ):
             break
         proof = prove_box(cl, upper / DECIDED_RATIO * (1.0 + 1e-9), max_steps=bnb_steps, slack=slack)
         if proof.result is ProofResult.PROVEN:
@@ -427,17 +470,39 @@ def robust_margin(unc, K: ct.StateSpace, *, k_search: float = 10.0, complex_eps:
             upper, delta, how = float(np.max(np.abs(proof.delta))), proof.delta, "branch-and-bound"
             continue
         break
-    notes = {"method": MarginMethod.MU_BOUND, "grid_points": mb.grid_points, "mu_refinements": mb.refinements, "mu_solver": mu_solver,
-             "complex_eps": complex_eps, "k_search": k_search, "certified_intervals": len(mb.intervals),
-             "slack": slack}
+    notes = {
+        "method": MarginMethod.MU_BOUND,
+        "grid_points": mb.grid_points,
+        "mu_refinements": mb.refinements,
+        "mu_solver": mu_solver,
+        "complex_eps": complex_eps,
+        "k_search": k_search,
+        "certified_intervals": len(mb.intervals),
+        "slack": slack,
+    }
     if proof is not None:
-        notes["branch_and_bound"] = {"k": proof.k, "result": proof.result, "steps": proof.steps,
-                                     "leaves": proof.leaves, "trace": proof.trace}
-    if lower > upper:   # cannot happen with a certified bound and a verified unstable point: say so loudly
-        raise RuntimeError(f"robust_margin: proven lower bound {lower:.6g} above a destabilizing delta of size "
-                           f"{upper:.6g} (a bug in the certificate or the search)")
-    return RobustMargin(float(lower), float(upper), delta, tuple(p.name for p in unc.params), mb.peak_freq_rad_s,
-                        notes, how, mb.certified)
+        notes["branch_and_bound"] = {
+            "k": proof.k,
+            "result": proof.result,
+            "steps": proof.steps,
+            "leaves": proof.leaves,
+            "trace": proof.trace,
+        }
+    if lower > upper:  # cannot happen with a certified bound and a verified unstable point: say so loudly
+        raise RuntimeError(
+            f"robust_margin: proven lower bound {lower:.6g} above a destabilizing delta of size "
+            f"{upper:.6g} (a bug in the certificate or the search)"
+        )
+    return RobustMargin(
+        float(lower),
+        float(upper),
+        delta,
+        tuple(p.name for p in unc.params),
+        mb.peak_freq_rad_s,
+        notes,
+        how,
+        mb.certified,
+    )
 
 
 def _is_crossing(cl: ClosedLFT, delta: float, h: float = 1e-2) -> bool:
@@ -445,8 +510,10 @@ def _is_crossing(cl: ClosedLFT, delta: float, h: float = 1e-2) -> bool:
     lam = np.linalg.eigvals(cl.A_at(np.array([[delta]]))[0])
     if np.any(np.abs(lam.real) <= 1e-3 * np.maximum(np.abs(lam), 1e-300)):
         return True
-    lo, hi = (np.linalg.eigvals(cl.A_at(np.array([[delta * (1 - h)]]))[0]),
-              np.linalg.eigvals(cl.A_at(np.array([[delta * (1 + h)]]))[0]))
+    lo, hi = (
+        np.linalg.eigvals(cl.A_at(np.array([[delta * (1 - h)]]))[0]),
+        np.linalg.eigvals(cl.A_at(np.array([[delta * (1 + h)]]))[0]),
+    )
     match = hi[np.argmin(np.abs(hi[None, :] - lo[:, None]), axis=1)]
     return bool(np.any(np.sign(lo.real) != np.sign(match.real)))
 
@@ -484,8 +551,9 @@ def one_parameter_margin(cl: ClosedLFT, *, real_rtol: float = 1e-2):
     # E (+) E = E x I + I x E = [B x I, I x B] [C x I; I x C] (row-major vec: vec(A X B^T) = (A x B) vec(X))
     U = np.hstack([np.kron(B, I), np.kron(I, B)])
     Vt = np.vstack([np.kron(C, I), np.kron(I, C)])
-    W = np.column_stack([scipy.linalg.solve_sylvester(A, A.T, U[:, k].reshape(n, n)).reshape(-1)
-                         for k in range(U.shape[1])])
+    W = np.column_stack(
+        [scipy.linalg.solve_sylvester(A, A.T, U[:, k].reshape(n, n)).reshape(-1) for k in range(U.shape[1])]
+    )
     mu = np.linalg.eigvals(Vt @ W)
     mu = mu[(np.abs(mu.imag) <= real_rtol * np.abs(mu)) & (np.abs(mu) > 0)]
     for d in np.unique(np.round(-1.0 / mu.real, 12)):
@@ -497,8 +565,11 @@ def one_parameter_margin(cl: ClosedLFT, *, real_rtol: float = 1e-2):
     # the candidates are exact only to about sqrt(eps) (a crossing pair is a double eigenvalue of V^T K0^-1 U,
     # which rounding splits): the nearest one on each side is refined on the spectral abscissa itself, which
     # is negative from delta = 0 up to the crossing
-    refined = [_refine_crossing(cl, float(d)) for d in
-               [next((c for c in cands if c > 0), None), next((c for c in cands if c < 0), None)] if d is not None]
+    refined = [
+        _refine_crossing(cl, float(d))
+        for d in [next((c for c in cands if c > 0), None), next((c for c in cands if c < 0), None)]
+        if d is not None
+    ]
     return float(min(abs(r) for r in refined)), cands
 
 
@@ -508,6 +579,7 @@ def _refine_crossing(cl: ClosedLFT, d: float, rtol: float = 1e-13) -> float:
     Brackets it by widening d (1 -+ h) from h = 1e-5 until the abscissa is negative below and non-negative
     above (the loop is stable from delta = 0 up to the crossing), then brentq. Where no bracket is found by
     h = 1e-2, the candidate itself is returned."""
+
     def ab(x):
         return float(cl.abscissa(np.array([[x]]))[0])
 

@@ -32,8 +32,15 @@ from robust_hsv.model.plant import output_groups
 from robust_hsv.model.sensors import sensor_rows
 from robust_hsv.scaling import balancing_scaling
 
-__all__ = ["lyapunov_covariance", "stable_part", "RMSResult", "rms_response", "rms_outputs", "gust_open_loop",
-           "gust_closed_loop"]
+__all__ = [
+    "lyapunov_covariance",
+    "stable_part",
+    "RMSResult",
+    "rms_response",
+    "rms_outputs",
+    "gust_open_loop",
+    "gust_closed_loop",
+]
 
 
 def lyapunov_covariance(A, B) -> tuple:
@@ -51,8 +58,10 @@ def lyapunov_covariance(A, B) -> tuple:
     B = np.asarray(B, dtype=float)
     absc = float(np.linalg.eigvals(A).real.max())
     if not absc < 0:
-        raise InputError(f"the system is not stable (spectral abscissa {absc:+.3g} 1/s): no steady-state RMS; "
-                         "close the loop first, or take the open loop's stable part (stable_part)")
+        raise InputError(
+            f"the system is not stable (spectral abscissa {absc:+.3g} 1/s): no steady-state RMS; "
+            "close the loop first, or take the open loop's stable part (stable_part)"
+        )
     S = balancing_scaling([A])
     d = S.d
     As, Bs = S.state_matrices(A, B)
@@ -78,13 +87,14 @@ def stable_part(A, B, C) -> tuple:
     if k == A.shape[0]:
         return A, np.asarray(B, dtype=float), np.asarray(C, dtype=float)
     T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
-    X = scipy.linalg.solve_sylvester(T11, -T22, -T12)   # T11 X - X T22 = -T12
+    X = scipy.linalg.solve_sylvester(T11, -T22, -T12)  # T11 X - X T22 = -T12
     Bt = U.T @ B
     Ct = C @ U
     return T11, Bt[:k] - X @ Bt[k:], Ct[:, :k]
 
 
 # ----------------------------------------------------------------------------- RMS
+
 
 def rms_outputs(sys: ct.StateSpace, *, data=None) -> list:
     """The outputs whose RMS is reported: the 13 deflections, wing position and rate, theta and az at every sensor
@@ -186,8 +196,9 @@ def gust_open_loop(sys: ct.StateSpace, turbulence: Dryden, *, outputs=None, data
     return ct.ss(A, Bw, Cz, np.zeros((Cz.shape[0], 1)), inputs=[NOISE_INPUT], outputs=names)
 
 
-def gust_closed_loop(sys: ct.StateSpace, controller: ct.StateSpace, turbulence: Dryden, *, outputs=None,
-                     data=None) -> ct.StateSpace:
+def gust_closed_loop(
+    sys: ct.StateSpace, controller: ct.StateSpace, turbulence: Dryden, *, outputs=None, data=None
+) -> ct.StateSpace:
     """The closed loop driven by the Dryden filter's white noise: input ``n_w``, the named outputs.
 
     States: the plant's 21, the filter's 2, then the controller's. The measurements see the gust as the plant's
@@ -202,23 +213,50 @@ def gust_closed_loop(sys: ct.StateSpace, controller: ct.StateSpace, turbulence: 
 def _close(sys, controller, gen, names) -> ct.StateSpace:
     """Close the generalized plant ``gen`` (from :func:`_generalized`) with the controller."""
     G, F, A, Bw, Bu, Cz, Dzu = gen
-    Cy, Dy = measurement_matrices(sys, list(controller.input_labels))   # the measured signals on (x, delta_cmd)
+    Cy, Dy = measurement_matrices(sys, list(controller.input_labels))  # the measured signals on (x, delta_cmd)
     Jy = np.array([[G.D[G.output_index[s], 1] if s in G.output_index else 0.0] for s in controller.input_labels])
     Cy_ = np.hstack([Cy, Jy @ F.C])
-    Acl, Bcl, Ccl, Dcl = lower_lft(A, Bw, Bu, Cz, Cy_, np.zeros((len(names), 1)), Dzu,
-                                   np.zeros((Cy_.shape[0], 1)), Dy, controller.A, controller.B, controller.C,
-                                   controller.D)
+    Acl, Bcl, Ccl, Dcl = lower_lft(
+        A,
+        Bw,
+        Bu,
+        Cz,
+        Cy_,
+        np.zeros((len(names), 1)),
+        Dzu,
+        np.zeros((Cy_.shape[0], 1)),
+        Dy,
+        controller.A,
+        controller.B,
+        controller.C,
+        controller.D,
+    )
     states = list(sys.state_labels) + list(F.state_labels) + [f"K_{k}" for k in controller.state_labels]
-    return ct.ss(Acl, Bcl, Ccl, Dcl, states=states[:Acl.shape[0]], inputs=[NOISE_INPUT], outputs=names,
-                 name=f"{sys.name}_gust_cl")
+    return ct.ss(
+        Acl,
+        Bcl,
+        Ccl,
+        Dcl,
+        states=states[: Acl.shape[0]],
+        inputs=[NOISE_INPUT],
+        outputs=names,
+        name=f"{sys.name}_gust_cl",
+    )
 
 
 def _rms(C, P):
     return np.sqrt(np.maximum(np.diag(C @ P @ C.T), 0.0))
 
 
-def rms_response(sys: ct.StateSpace, controller: ct.StateSpace | None = None, *, turbulence: Dryden | None = None,
-                 mach=None, outputs=None, data=None) -> RMSResult:
+def rms_response(
+    sys: ct.StateSpace,
+    controller: ct.StateSpace | None = None,
+    *,
+    turbulence: Dryden | None = None,
+    mach=None,
+    outputs=None,
+    data=None,
+) -> RMSResult:
     """RMS responses of a plant (open loop: its stable part) or its closed loop to Dryden vertical turbulence.
 
     Parameters
@@ -243,7 +281,7 @@ def rms_response(sys: ct.StateSpace, controller: ct.StateSpace | None = None, *,
             raise InputError("rms_response needs turbulence=Dryden(...) or the flight condition's mach=")
         turbulence = dryden(mach, data=pd)
     names = list(outputs) if outputs is not None else rms_outputs(sys, data=pd)
-    gen = _generalized(sys, turbulence, names, pd)   # built once, for the open and the closed loop
+    gen = _generalized(sys, turbulence, names, pd)  # built once, for the open and the closed loop
     _, _, A, Bw, _, Cz, _ = gen
     As, Bs, Cs = stable_part(A, Bw, Cz)
     P, _ = lyapunov_covariance(As, Bs)

@@ -194,7 +194,9 @@ class PlantData:
                 raise TypeError
             m = float(mach)
         except (TypeError, ValueError):
-            raise ScheduleError(f"mach must be a number, got {mach!r}; the data holds Mach {_fmt(self.machs)}") from None
+            raise ScheduleError(
+                f"mach must be a number, got {mach!r}; the data holds Mach {_fmt(self.machs)}"
+            ) from None
         if m not in self.conditions:
             raise ScheduleError(
                 f"mach={mach!r} is not in the plant data ({self.folder}); it holds Mach {_fmt(self.machs)} "
@@ -221,6 +223,7 @@ def default_data_dir() -> Path:
 
 
 # ----------------------------------------------------------------------------- reading
+
 
 def _read_text(path: Path, block: str) -> str:
     """A data file's text: UTF-8 (a leading byte-order mark is accepted), any failure naming the file."""
@@ -284,7 +287,8 @@ def _read_csv(path: Path, block: str, shape: tuple, *, first_col_label: str | No
             i, j = np.unravel_index(np.argmax(np.abs(vals)), vals.shape)
             lineno = rows[i][0]
             raise PlantDataError(
-                path, block,
+                path,
+                block,
                 f"line {lineno}: {vals[i, j]:.4g} is outside the plausible range |x| <= {bound:.0e} for {block} "
                 "(about 100x the paper's largest entry there): a typing or unit error?",
             )
@@ -346,7 +350,8 @@ def _check_elastic_symmetry(block: Block):
             tol = 1.0001 * max(_print_ulp(a), _print_ulp(b))
             if abs(a - b) > tol:
                 raise PlantDataError(
-                    block.path, block.name,
+                    block.path,
+                    block.name,
                     f"elastic block not symmetric: row {i + 3} column {j + 3} = {a:.4E} but row {j + 3} "
                     f"column {i + 3} = {b:.4E} (the paper's block is symmetric to the last printed digit)",
                 )
@@ -357,7 +362,8 @@ def _check_source_mach(block: Block, mach: float):
     named = {float(x) for x in re.findall(r"\bMach\s+(\d+(?:\.\d*)?)", block.source)}
     if named and named != {float(mach)}:
         raise PlantDataError(
-            block.path, block.name,
+            block.path,
+            block.name,
             f"header '# source: {block.source}' names Mach {', '.join(f'{x:g}' for x in sorted(named))}, "
             f"but the manifest reads this file for Mach {mach:g}: is this the right table?",
         )
@@ -385,11 +391,15 @@ def _read_sensitivities(folder: Path, rel: str, machs) -> dict:
         for l in lines[1:]:
             toks = [t.strip() for t in l.split(",")]
             if len(toks) != len(cols):
-                raise PlantDataError(path, "sensitivities", f"row {l!r}: expected {len(cols)} fields, found {len(toks)}")
+                raise PlantDataError(
+                    path, "sensitivities", f"row {l!r}: expected {len(cols)} fields, found {len(toks)}"
+                )
             try:
                 v = float(toks[k])
             except ValueError:
-                raise PlantDataError(path, "sensitivities", f"{toks[0]} at {col}: {toks[k]!r} is not a number") from None
+                raise PlantDataError(
+                    path, "sensitivities", f"{toks[0]} at {col}: {toks[k]!r} is not a number"
+                ) from None
             if not math.isfinite(v):
                 raise PlantDataError(path, "sensitivities", f"{toks[0]} at {col}: {toks[k]!r} is not finite")
             if toks[0] in vals:
@@ -410,13 +420,21 @@ def _read_schedule(folder: Path, rel: str, machs) -> Alpha0Schedule:
     lo = table_number(t, "alpha0_min_deg", path, sec)
     hi = table_number(t, "alpha0_max_deg", path, sec)
     if not lo <= nominal <= hi:
-        raise PlantDataError(path, sec, f"need alpha0_min_deg <= alpha0_nominal_deg <= alpha0_max_deg, got {lo}, {nominal}, {hi}")
+        raise PlantDataError(
+            path, sec, f"need alpha0_min_deg <= alpha0_nominal_deg <= alpha0_max_deg, got {lo}, {nominal}, {hi}"
+        )
     grid = t.get("alpha0_grid_deg")
-    if not isinstance(grid, list) or not grid or not all(isinstance(g, (int, float)) and not isinstance(g, bool) for g in grid):
+    if (
+        not isinstance(grid, list)
+        or not grid
+        or not all(isinstance(g, (int, float)) and not isinstance(g, bool) for g in grid)
+    ):
         raise PlantDataError(path, sec, f"'alpha0_grid_deg' must be a list of numbers, got {grid!r}")
     grid = tuple(float(g) for g in grid)
     if any(not lo <= g <= hi for g in grid) or nominal not in grid:
-        raise PlantDataError(path, sec, f"alpha0_grid_deg {list(grid)} must lie in [{lo}, {hi}] and contain the nominal {nominal}")
+        raise PlantDataError(
+            path, sec, f"alpha0_grid_deg {list(grid)} must lie in [{lo}, {hi}] and contain the nominal {nominal}"
+        )
     kz, km = {}, {}
     entries = t.get("mach")
     if not isinstance(entries, list):
@@ -466,7 +484,9 @@ def load_plant_data(data=None) -> PlantData:
     folder = Path(data) if data is not None else default_data_dir()
     manifest = folder / "plant.toml"
     if not folder.is_dir():
-        raise PlantDataError(folder, None, "plant data folder not found (pass data=DIR with a plant.toml, or set ROBUST_HSV_DATA)")
+        raise PlantDataError(
+            folder, None, "plant data folder not found (pass data=DIR with a plant.toml, or set ROBUST_HSV_DATA)"
+        )
     if not manifest.is_file():
         raise PlantDataError(manifest, None, "manifest not found: a plant data folder holds plant.toml")
     stamp = tuple(sorted((str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in folder.rglob("*") if p.is_file()))

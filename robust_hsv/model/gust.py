@@ -52,12 +52,20 @@ from robust_hsv.model.data import load_plant_data, read_toml, table_number
 from robust_hsv.model.layout import N_STATES, RATES, state_index
 from robust_hsv.model.plant import output_acceleration_map
 
-__all__ = ["GUST_INPUT", "NOISE_INPUT", "gust_column", "gust_plant", "Dryden", "dryden", "TurbulenceData",
-           "load_turbulence_data"]
+__all__ = [
+    "GUST_INPUT",
+    "NOISE_INPUT",
+    "gust_column",
+    "gust_plant",
+    "Dryden",
+    "dryden",
+    "TurbulenceData",
+    "load_turbulence_data",
+]
 
 
-GUST_INPUT = "w_g"        # vertical gust velocity, ft/s, up positive
-NOISE_INPUT = "n_w"       # unit-intensity white noise driving the Dryden filter
+GUST_INPUT = "w_g"  # vertical gust velocity, ft/s, up positive
+NOISE_INPUT = "n_w"  # unit-intensity white noise driving the Dryden filter
 FT_TO_IN = 12.0
 
 
@@ -82,13 +90,22 @@ def gust_plant(sys: ct.StateSpace, *, data=None) -> ct.StateSpace:
     weights times ``b_g``); every other output only through the states.
     """
     if not isinstance(sys, ct.StateSpace) or sys.nstates != N_STATES or sys.ninputs != 1:
-        raise InputError("gust_plant needs one of the workbench's 21-state plants (robust_hsv.plant(...)), "
-                         f"got {type(sys).__name__} with {getattr(sys, 'nstates', '?')} states")
+        raise InputError(
+            "gust_plant needs one of the workbench's 21-state plants (robust_hsv.plant(...)), "
+            f"got {type(sys).__name__} with {getattr(sys, 'nstates', '?')} states"
+        )
     bg = gust_column(sys.A)
     J = output_acceleration_map(sys, data=data)
-    return ct.ss(sys.A, np.column_stack([sys.B, bg]), sys.C, np.column_stack([sys.D, J @ bg]),
-                 states=list(sys.state_labels), inputs=list(sys.input_labels) + [GUST_INPUT],
-                 outputs=list(sys.output_labels), name=f"{sys.name}_gust")
+    return ct.ss(
+        sys.A,
+        np.column_stack([sys.B, bg]),
+        sys.C,
+        np.column_stack([sys.D, J @ bg]),
+        states=list(sys.state_labels),
+        inputs=list(sys.input_labels) + [GUST_INPUT],
+        outputs=list(sys.output_labels),
+        name=f"{sys.name}_gust",
+    )
 
 
 @dataclass(frozen=True)
@@ -115,10 +132,16 @@ class Dryden:
     def __post_init__(self):
         for k in ("sigma_ft_s", "scale_length_ft", "velocity_ft_s"):
             v = getattr(self, k)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 \
-                    or (v == 0 and k != "sigma_ft_s"):
-                raise InputError(f"Dryden {k} must be a {'non-negative' if k == 'sigma_ft_s' else 'positive'} "
-                                 f"number, got {v!r}")
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float))
+                or not math.isfinite(v)
+                or v < 0
+                or (v == 0 and k != "sigma_ft_s")
+            ):
+                raise InputError(
+                    f"Dryden {k} must be a {'non-negative' if k == 'sigma_ft_s' else 'positive'} number, got {v!r}"
+                )
 
     @property
     def time_constant_s(self) -> float:
@@ -130,18 +153,26 @@ class Dryden:
         T = self.time_constant_s
         k = self.sigma_ft_s * math.sqrt(T)
         # (1 + sqrt3 T s) / (1 + T s)^2 = (sqrt3/T s + 1/T^2) / (s^2 + 2/T s + 1/T^2), controllable form
-        A = np.array([[0.0, 1.0], [-1.0 / T ** 2, -2.0 / T]])
+        A = np.array([[0.0, 1.0], [-1.0 / T**2, -2.0 / T]])
         B = np.array([[0.0], [1.0]])
-        C = k * np.array([[1.0 / T ** 2, math.sqrt(3.0) / T]])
-        return ct.ss(A, B, C, np.zeros((1, 1)), states=["dryden_1", "dryden_2"], inputs=[NOISE_INPUT],
-                     outputs=[GUST_INPUT], name="dryden_w")
+        C = k * np.array([[1.0 / T**2, math.sqrt(3.0) / T]])
+        return ct.ss(
+            A,
+            B,
+            C,
+            np.zeros((1, 1)),
+            states=["dryden_1", "dryden_2"],
+            inputs=[NOISE_INPUT],
+            outputs=[GUST_INPUT],
+            name="dryden_w",
+        )
 
     def psd(self, omega) -> np.ndarray:
         """MIL-F-8785C's one-sided vertical PSD (ft^2/s^2 per rad/s) at ``omega`` (rad/s)."""
         om = np.asarray(omega, dtype=float)
         L, V = self.scale_length_ft, self.velocity_ft_s
         x = (L * om / V) ** 2
-        return self.sigma_ft_s ** 2 * L / (math.pi * V) * (1 + 3 * x) / (1 + x) ** 2
+        return self.sigma_ft_s**2 * L / (math.pi * V) * (1 + 3 * x) / (1 + x) ** 2
 
 
 @dataclass(frozen=True)
@@ -152,20 +183,23 @@ class TurbulenceData:
     scale_length_ft: float
     probability: float
     altitude_ft: tuple
-    curves: dict            # probability -> tuple of sigma (ft/s) at altitude_ft
+    curves: dict  # probability -> tuple of sigma (ft/s) at altitude_ft
 
     def sigma(self, altitude_ft: float, probability: float | None = None) -> tuple:
         """(sigma_w in ft/s, how it was read) at ``altitude_ft`` for a probability of exceedance."""
         p = self.probability if probability is None else probability
         match = [q for q in self.curves if math.isclose(q, p, rel_tol=1e-9)]
         if not match:
-            raise InputError(f"probability of exceedance {p!r} is not a curve of {self.path}; it has "
-                             f"{sorted(self.curves)}")
+            raise InputError(
+                f"probability of exceedance {p!r} is not a curve of {self.path}; it has {sorted(self.curves)}"
+            )
         s = self.curves[match[0]]
         alt = np.array(self.altitude_ft)
         if altitude_ft > alt[-1]:
-            return float(s[-1]), (f"{self.path.name}: {p:g} curve held at its last altitude "
-                                  f"{alt[-1]:,.0f} ft (asked {altitude_ft:,.0f} ft)")
+            return float(s[-1]), (
+                f"{self.path.name}: {p:g} curve held at its last altitude "
+                f"{alt[-1]:,.0f} ft (asked {altitude_ft:,.0f} ft)"
+            )
         return float(np.interp(altitude_ft, alt, s)), f"{self.path.name}: {p:g} curve at {altitude_ft:,.0f} ft"
 
 
@@ -185,23 +219,36 @@ def load_turbulence_data(data=None) -> TurbulenceData:
     if not isinstance(it, dict):
         raise PlantDataError(path, "intensity", "section [intensity] is missing")
     alt = it.get("altitude_ft")
-    if (not isinstance(alt, list) or len(alt) < 2 or not all(isinstance(a, (int, float)) for a in alt)
-            or any(b <= a for a, b in zip(alt, alt[1:]))):
+    if (
+        not isinstance(alt, list)
+        or len(alt) < 2
+        or not all(isinstance(a, (int, float)) for a in alt)
+        or any(b <= a for a, b in zip(alt, alt[1:]))
+    ):
         raise PlantDataError(path, "intensity", f"altitude_ft must be increasing numbers, got {alt!r}")
     curves = {}
     for c in it.get("curve", []):
         q = table_number(c, "probability", path, "intensity.curve")
         s = c.get("sigma_ft_s")
-        if (not isinstance(s, list) or len(s) != len(alt) or not all(isinstance(v, (int, float)) for v in s)
-                or any(v < 0 for v in s)):
-            raise PlantDataError(path, "intensity.curve", f"probability {q:g}: sigma_ft_s must be {len(alt)} numbers "
-                                                          f">= 0, got {s!r}")
+        if (
+            not isinstance(s, list)
+            or len(s) != len(alt)
+            or not all(isinstance(v, (int, float)) for v in s)
+            or any(v < 0 for v in s)
+        ):
+            raise PlantDataError(
+                path, "intensity.curve", f"probability {q:g}: sigma_ft_s must be {len(alt)} numbers >= 0, got {s!r}"
+            )
         if q in curves:
             raise PlantDataError(path, "intensity.curve", f"probability {q:g} is given twice")
         curves[q] = tuple(float(v) for v in s)
     if L <= 0 or not any(math.isclose(q, p) for q in curves):
-        raise PlantDataError(path, "dryden", f"scale_length_ft must be positive and probability_of_exceedance one of "
-                                             f"the curves {sorted(curves)}, got {L}, {p}")
+        raise PlantDataError(
+            path,
+            "dryden",
+            f"scale_length_ft must be positive and probability_of_exceedance one of "
+            f"the curves {sorted(curves)}, got {L}, {p}",
+        )
     return TurbulenceData(path, L, p, tuple(float(a) for a in alt), curves)
 
 
@@ -222,8 +269,12 @@ def dryden(mach, *, sigma_ft_s=None, scale_length_ft=None, probability=None, dat
         if scale_length_ft is None:
             scale_length_ft = td.scale_length_ft
             why.append(f"L_w {scale_length_ft:g} ft (MIL-F-8785C, above 2000 ft)")
-    return Dryden(float(sigma_ft_s), float(scale_length_ft), float(fc.velocity_ft_s),
-                  f"Mach {fc.mach:g}, {fc.altitude_ft:,.0f} ft, V {fc.velocity_ft_s:g} ft/s; " + "; ".join(why))
+    return Dryden(
+        float(sigma_ft_s),
+        float(scale_length_ft),
+        float(fc.velocity_ft_s),
+        f"Mach {fc.mach:g}, {fc.altitude_ft:,.0f} ft, V {fc.velocity_ft_s:g} ft/s; " + "; ".join(why),
+    )
 
 
 # ----------------------------------------------------------------------------- Lyapunov

@@ -129,8 +129,10 @@ class BranchMeeting:
         return any(g.startswith("elastic ") for g in self.groups)
 
     def __str__(self) -> str:
-        return (f"{' / '.join(self.groups)} branches meet near {self.s.real:.4g}{self.s.imag:+.4g}j "
-                f"(loop gain fraction {self.fraction:.3g})")
+        return (
+            f"{' / '.join(self.groups)} branches meet near {self.s.real:.4g}{self.s.imag:+.4g}j "
+            f"(loop gain fraction {self.fraction:.3g})"
+        )
 
 
 @dataclass(frozen=True)
@@ -179,8 +181,10 @@ class ModeTable:
         """Plain rows for tables: dicts with label, re, im, rad_s, hz, damping."""
         order = {k: i for i, k in enumerate(PoleKind)}
         ps = sorted(self.poles, key=lambda p: (order[p.kind], p.mode or 0, abs(p.s)))
-        return [dict(label=p.label, re=p.s.real, im=p.s.imag, rad_s=p.freq_rad_s, hz=p.freq_hz,
-                     damping=p.damping) for p in ps]
+        return [
+            dict(label=p.label, re=p.s.real, im=p.s.imag, rad_s=p.freq_rad_s, hz=p.freq_hz, damping=p.damping)
+            for p in ps
+        ]
 
     def format(self, title: str = "") -> str:
         """A readable fixed-width table of the poles."""
@@ -223,7 +227,7 @@ class ModalBasis:
     modes: tuple
     A: np.ndarray = None
 
-    def table(self) -> "ModeTable":
+    def table(self) -> ModeTable:
         """The open-loop poles of this plant, labelled."""
         return _table(self.eigenvalues, self.kinds, self.modes, self.eigenvalues)
 
@@ -232,19 +236,21 @@ class ModalBasis:
         return self.inverse @ (x / self.scale[:, None] if x.ndim == 2 else x / self.scale)
 
 
-
 def _as_A(sys_or_A) -> np.ndarray:
     A = getattr(sys_or_A, "A", sys_or_A)
     try:
         A = np.asarray(A, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(f"expected a StateSpace or a square matrix of numbers, got {type(sys_or_A).__name__}") from None
+        raise InputError(
+            f"expected a StateSpace or a square matrix of numbers, got {type(sys_or_A).__name__}"
+        ) from None
     if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] < N_PLANT:
         raise InputError(f"expected a square A of at least {N_PLANT} states (the plant's first), got shape {A.shape}")
     if not np.all(np.isfinite(A)):
         bad = np.argwhere(~np.isfinite(A))[0]
-        raise InputError(f"A holds a non-finite entry ({A[tuple(bad)]} at row {bad[0]}, column {bad[1]}); "
-                         f"poles need a finite matrix")
+        raise InputError(
+            f"A holds a non-finite entry ({A[tuple(bad)]} at row {bad[0]}, column {bad[1]}); poles need a finite matrix"
+        )
     return A
 
 
@@ -344,8 +350,7 @@ def track_branches(A0: np.ndarray, A1: np.ndarray, lam0: np.ndarray, max_depth: 
             depth += 1
             continue
         if not ok:
-            c = _match_by_vectors(A0 + tau * dA, A0 + t1 * dA, cur, nxt, c, np.nonzero(bad)[0], groups, tau,
-                                  ambiguous)
+            c = _match_by_vectors(A0 + tau * dA, A0 + t1 * dA, cur, nxt, c, np.nonzero(bad)[0], groups, tau, ambiguous)
         vel = (nxt[c] - cur) / (t1 - tau)
         cur = nxt[c]
         tau = t1

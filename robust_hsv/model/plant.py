@@ -37,15 +37,24 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Iterator, Sequence
+from collections.abc import Iterator, Sequence
 
 import control as ct
 import numpy as np
 
 from robust_hsv.model.data import N_MODES, PlantData, load_plant_data
 from robust_hsv.errors import InputError, ScheduleError
-from robust_hsv.model.layout import (ACTUATOR, I_HDDOT, I_THETADDOT, INPUT_NAME, N_STATES, POSITIONS, RATES, STATE_NAMES,
-                     state_index)
+from robust_hsv.model.layout import (
+    ACTUATOR,
+    I_HDDOT,
+    I_THETADDOT,
+    INPUT_NAME,
+    N_STATES,
+    POSITIONS,
+    RATES,
+    STATE_NAMES,
+    state_index,
+)
 from robust_hsv.model.sensors import acceleration_weights, check_station, sensor_names, sensor_rows
 
 __all__ = [
@@ -70,7 +79,7 @@ def _check_alpha0(data: PlantData, alpha0) -> float:
     s = data.schedule
     try:
         if isinstance(alpha0, (bool, np.bool_)):
-            raise TypeError   # float(True) is 1.0: a flag where a number of degrees belongs
+            raise TypeError  # float(True) is 1.0: a flag where a number of degrees belongs
         a = float(alpha0)
     except (TypeError, ValueError):
         raise ScheduleError(f"alpha0 must be a number of degrees, got {alpha0!r}") from None
@@ -105,8 +114,9 @@ def propulsive_increment(mach, alpha0, *, data=None) -> np.ndarray:
     if a == pd.schedule.nominal_deg:
         return np.zeros((N_STATES, N_STATES))
     # dD = D_Table2 * (factor - 1): the change of each derivative from its Table 2 value
-    return _propulsive_rows(pd, fc, pd.schedule.factor(fc.mach, a, "Z") - 1.0,
-                            pd.schedule.factor(fc.mach, a, "M") - 1.0)
+    return _propulsive_rows(
+        pd, fc, pd.schedule.factor(fc.mach, a, "Z") - 1.0, pd.schedule.factor(fc.mach, a, "M") - 1.0
+    )
 
 
 def propulsive_contribution(mach, *, data=None) -> np.ndarray:
@@ -168,8 +178,11 @@ def _values(name: str, v, *, numbers: bool = True) -> tuple:
     out = tuple(v)
     if not numbers:
         return out
-    bad = [x for x in out if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating))
-           or not np.isfinite(x)]
+    bad = [
+        x
+        for x in out
+        if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)) or not np.isfinite(x)
+    ]
     if bad:
         raise InputError(f"{name} must hold finite numbers, got {list(out)!r}")
     return out
@@ -183,7 +196,7 @@ def _normalize_stations(pd: PlantData, sensor_stations):
     elif np.isscalar(sensor_stations):
         sensor_stations = (sensor_stations,)
     else:
-        sensor_stations = _values("sensor_stations", sensor_stations, numbers=False)   # check_station: each
+        sensor_stations = _values("sensor_stations", sensor_stations, numbers=False)  # check_station: each
     out = []
     for x in sensor_stations:
         x = check_station(pd, x)
@@ -241,7 +254,7 @@ def plant(mach, alpha0=2.0, *, sensor_stations=None, data=None) -> ct.StateSpace
     stations = _normalize_stations(pd, sensor_stations)
     n_defl = len(pd.stations_in)
     C_defl = np.zeros((n_defl, N_STATES))
-    C_defl[:, 2:2 + N_MODES] = pd.mode_shapes.values
+    C_defl[:, 2 : 2 + N_MODES] = pd.mode_shapes.values
     C_surf = np.zeros((2, N_STATES))
     C_surf[0, state_index("a2")] = 1.0
     C_surf[1, state_index("a3")] = 1.0
@@ -254,8 +267,13 @@ def plant(mach, alpha0=2.0, *, sensor_stations=None, data=None) -> ct.StateSpace
         names += list(sensor_names(x))
     fc = pd.condition(mach)
     return ct.ss(
-        A, B, np.vstack(Cs), np.vstack(Ds),
-        states=list(STATE_NAMES), inputs=[INPUT_NAME], outputs=names,
+        A,
+        B,
+        np.vstack(Cs),
+        np.vstack(Ds),
+        states=list(STATE_NAMES),
+        inputs=[INPUT_NAME],
+        outputs=names,
         name=f"hsv_M{fc.mach:g}_a{float(alpha0):g}".replace(".", "p").replace("-", "m"),
     )
 
@@ -360,20 +378,29 @@ class Family(Sequence):
 
     def at(self, mach, alpha0=None) -> Member:
         """The member at (mach, alpha0); a ValueError lists the members held."""
-        ok = all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) for v in (mach, alpha0))
+        ok = all(
+            isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) for v in (mach, alpha0)
+        )
         if not ok:
-            raise InputError(f"Family.at(mach, alpha0) takes a Mach number and an alpha0 in deg, got "
-                             f"at({mach!r}, {alpha0!r}); the family holds {[x.name for x in self.members]}")
+            raise InputError(
+                f"Family.at(mach, alpha0) takes a Mach number and an alpha0 in deg, got "
+                f"at({mach!r}, {alpha0!r}); the family holds {[x.name for x in self.members]}"
+            )
         for m in self.members:
             if m.mach == float(mach) and m.alpha0 == float(alpha0):
                 return m
-        raise InputError(f"no member at Mach {mach}, alpha0 {alpha0}; the family holds {[x.name for x in self.members]}")
+        raise InputError(
+            f"no member at Mach {mach}, alpha0 {alpha0}; the family holds {[x.name for x in self.members]}"
+        )
 
-    def select(self, machs=None, alpha0s=None) -> "Family":
+    def select(self, machs=None, alpha0s=None) -> Family:
         """The sub-family at the given Mach numbers and/or alpha0 values."""
-        keep = [m for m in self.members
-                if (machs is None or m.mach in {float(x) for x in machs})
-                and (alpha0s is None or m.alpha0 in {float(x) for x in alpha0s})]
+        keep = [
+            m
+            for m in self.members
+            if (machs is None or m.mach in {float(x) for x in machs})
+            and (alpha0s is None or m.alpha0 in {float(x) for x in alpha0s})
+        ]
         if not keep:
             raise InputError(f"no member matches machs={machs}, alpha0s={alpha0s}; the family is {self!r}")
         return Family(keep, self.data, self.sensor_stations)
@@ -416,6 +443,7 @@ def family(machs=None, alpha0s=None, *, sensor_stations=None, data=None) -> Fami
     stations = _normalize_stations(pd, sensor_stations)
     members = [
         Member(float(m), float(a), plant(m, a, sensor_stations=stations, data=pd), pd.identity)
-        for m in sorted(map(float, machs)) for a in sorted(map(float, alpha0s))
+        for m in sorted(map(float, machs))
+        for a in sorted(map(float, alpha0s))
     ]
     return Family(members, pd, stations)

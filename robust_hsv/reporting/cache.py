@@ -13,7 +13,8 @@ under a key (SHA-256) over
 - whether the robust margins are judged;
 - the code: the bytes of every file of the installed ``robust_hsv`` package;
 - the environment: Python, the machine, the versions of numpy, scipy, python-control, slycot (and whether it
-  imports), cvxpy, Clarabel, SCS, OSQP, ECOS and threadpoolctl, and the BLAS library threadpoolctl reports (its kind, version and CPU kernel, since an
+  imports), cvxpy, Clarabel, SCS, OSQP, ECOS and threadpoolctl, and the BLAS library threadpoolctl reports (its
+  kind, version and CPU kernel, since an
   LMI's digits can follow the kernel: issue 16).
 
 Any change to any of these is another key, so an entry is never stale: it is just not found. What is found was
@@ -51,8 +52,17 @@ import numpy as np
 from robust_hsv._io import atomic_write_bytes
 from robust_hsv.errors import InputError
 
-__all__ = ["RunCache", "default_cache", "job_key", "storable", "code_fingerprint", "figure_fingerprint",
-           "tree_fingerprint", "MAX_ENTRIES", "FORMAT"]
+__all__ = [
+    "RunCache",
+    "default_cache",
+    "job_key",
+    "storable",
+    "code_fingerprint",
+    "figure_fingerprint",
+    "tree_fingerprint",
+    "MAX_ENTRIES",
+    "FORMAT",
+]
 
 #: entries kept in the folder, the least recently used go first (one is 1-3 MB)
 MAX_ENTRIES = 120
@@ -77,9 +87,11 @@ class RunCache:
 
     def __init__(self, folder):
         self.folder = Path(folder)
-        if self.folder.is_file():   # is_file: False (no error) where a parent cannot be searched
-            raise InputError(f"run cache {self.folder}: is a file, not a folder; set ROBUST_HSV_CACHE_DIR to a "
-                             "folder, or ROBUST_HSV_CACHE=off")
+        if self.folder.is_file():  # is_file: False (no error) where a parent cannot be searched
+            raise InputError(
+                f"run cache {self.folder}: is a file, not a folder; set ROBUST_HSV_CACHE_DIR to a "
+                "folder, or ROBUST_HSV_CACHE=off"
+            )
 
     def __repr__(self) -> str:
         return f"RunCache({str(self.folder)!r})"
@@ -93,12 +105,12 @@ class RunCache:
         try:
             with open(path, "rb") as fh:
                 fmt, stored_key, value = pickle.load(fh)
-        except Exception:   # not stored, or a truncated or foreign file (any unpickling error): a miss
+        except Exception:  # not stored, or a truncated or foreign file (any unpickling error): a miss
             return None
         if fmt != FORMAT or stored_key != key:
             return None
         try:
-            os.utime(path)   # recently used: kept longest
+            os.utime(path)  # recently used: kept longest
         except OSError:
             pass
         return value
@@ -110,7 +122,7 @@ class RunCache:
         try:
             pickle.dump((FORMAT, key, value), buf, protocol=pickle.HIGHEST_PROTOCOL)
             path = atomic_write_bytes(self._path(key), buf.getvalue())
-        except (OSError, pickle.PicklingError, TypeError, AttributeError):   # not writable, or not picklable
+        except (OSError, pickle.PicklingError, TypeError, AttributeError):  # not writable, or not picklable
             return None
         self._prune()
         return path
@@ -121,7 +133,7 @@ class RunCache:
             for p in entries[MAX_ENTRIES:]:
                 p.unlink(missing_ok=True)
             now = time.time()
-            for p in self.folder.glob(".*.pkl.*.tmp"):   # a write whose process was killed (older than an hour)
+            for p in self.folder.glob(".*.pkl.*.tmp"):  # a write whose process was killed (older than an hour)
                 if now - p.stat().st_mtime > 3600:
                     p.unlink(missing_ok=True)
         except OSError:
@@ -136,7 +148,7 @@ def default_cache() -> RunCache | None:
     if not folder:
         try:
             base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-        except RuntimeError:   # no HOME and no passwd entry (a container's arbitrary uid): no cache
+        except RuntimeError:  # no HOME and no passwd entry (a container's arbitrary uid): no cache
             return None
         folder = Path(base) / "robust-hsv" / "runs"
     return RunCache(folder)
@@ -161,8 +173,11 @@ def tree_fingerprint(folder, *, extra: str = "") -> str:
 
 
 def _files(folder: Path) -> list:
-    return [p for p in sorted(Path(folder).rglob("*"))
-            if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".pyo")]
+    return [
+        p
+        for p in sorted(Path(folder).rglob("*"))
+        if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".pyo")
+    ]
 
 
 def _package_stat() -> tuple:
@@ -208,8 +223,9 @@ def _versions(names) -> tuple:
 
 def _environment() -> tuple:
     versions = _versions(_LIBRARIES)
-    try:   # installed is not importable (a broken build): the designs that use it degrade
+    try:  # installed is not importable (a broken build): the designs that use it degrade
         import slycot  # noqa: F401
+
         slycot_imports = True
     except ImportError:
         slycot_imports = False
@@ -227,11 +243,14 @@ def _blas() -> tuple:
         from threadpoolctl import threadpool_info
 
         libs = [d for d in threadpool_info() if d.get("user_api") == "blas"]
-    except Exception:   # threadpoolctl missing or failing: the key names that instead
+    except Exception:  # threadpoolctl missing or failing: the key names that instead
         return ("unknown",)
     ours = [d for d in libs if Path(str(d.get("filepath", ""))).parent.name.startswith(("numpy", "scipy", "slycot"))]
-    return tuple(sorted({(d.get("internal_api", ""), d.get("version") or "", d.get("architecture") or "")
-                         for d in (ours or libs)}))
+    return tuple(
+        sorted(
+            {(d.get("internal_api", ""), d.get("version") or "", d.get("architecture") or "") for d in (ours or libs)}
+        )
+    )
 
 
 def storable(design) -> bool:
@@ -264,20 +283,31 @@ def job_key(spec, full, fam, *, robust: bool) -> str | None:
     from robust_hsv.synthesis.registry import method_of
 
     if any(getattr(f, "data", None) is None for f in (full, fam)):
-        return None   # a plain list of members: the validation would read the default data folder, not keyed
+        return None  # a plain list of members: the validation would read the default data folder, not keyed
     try:
         designer = method_of(spec).designer
     except TypeError:
         return None
     where = getattr(designer, "__module__", "") or ""
     if where.split(".")[0] != "robust_hsv":
-        return None   # a user's own designer: its code is not in the package's fingerprint
+        return None  # a user's own designer: its code is not in the package's fingerprint
     if _package_stat() != _STAT_AT_IMPORT:
-        return None   # the code on disk changed since import: what runs need not be what the key would name
+        return None  # the code on disk changed since import: what runs need not be what the key would name
     h = hashlib.sha256()
     try:
-        h.update(repr(("spec", type(spec).__module__, type(spec).__qualname__, _canon(spec),
-                       "designer", where, getattr(designer, "__qualname__", ""))).encode())
+        h.update(
+            repr(
+                (
+                    "spec",
+                    type(spec).__module__,
+                    type(spec).__qualname__,
+                    _canon(spec),
+                    "designer",
+                    where,
+                    getattr(designer, "__qualname__", ""),
+                )
+            ).encode()
+        )
     except TypeError:
         return None
     for tag, f in (("full", full), ("fam", fam)):
@@ -291,11 +321,21 @@ def job_key(spec, full, fam, *, robust: bool) -> str | None:
 def _family_digest(h, fam):
     h.update(repr(tuple(float(x) for x in getattr(fam, "sensor_stations", ()))).encode())
     data = getattr(fam, "data", None)
-    if data is not None:   # every file of the data folder: the validation reads turbulence.toml too, which the
-        h.update(tree_fingerprint(data.folder).encode())   # data identity (the plant tables') does not cover
+    if data is not None:  # every file of the data folder: the validation reads turbulence.toml too, which the
+        h.update(tree_fingerprint(data.folder).encode())  # data identity (the plant tables') does not cover
     for m in fam:
-        h.update(repr((float(m.mach), float(m.alpha0), m.data_identity, tuple(m.sys.state_labels),
-                       tuple(m.sys.input_labels), tuple(m.sys.output_labels))).encode())
+        h.update(
+            repr(
+                (
+                    float(m.mach),
+                    float(m.alpha0),
+                    m.data_identity,
+                    tuple(m.sys.state_labels),
+                    tuple(m.sys.input_labels),
+                    tuple(m.sys.output_labels),
+                )
+            ).encode()
+        )
         for M in (m.sys.A, m.sys.B, m.sys.C, m.sys.D):
             a = np.ascontiguousarray(M, dtype=float)
             h.update(repr(a.shape).encode())

@@ -12,8 +12,19 @@ from robust_hsv.requirements import FAIL, Finding
 __all__ = ["FINDING_FIELDS", "TIE", "binding_order", "findings_rows", "findings_csv"]
 
 #: The columns of ``findings.csv``, in order (the fields of :class:`~robust_hsv.requirements.Finding`).
-FINDING_FIELDS = ("design", "requirement", "severity", "member", "mode", "value", "limit", "units", "sense", "metric",
-                  "text")
+FINDING_FIELDS = (
+    "design",
+    "requirement",
+    "severity",
+    "member",
+    "mode",
+    "value",
+    "limit",
+    "units",
+    "sense",
+    "metric",
+    "text",
+)
 
 
 #: Shortfalls that agree to this (a thousandth of the limit) are a tie, kept in the verdict's order: the crossing

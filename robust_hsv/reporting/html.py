@@ -40,8 +40,12 @@ FIGURE_CAPTIONS = {
 }
 
 #: Image types the page embeds: file suffix -> MIME type, and the bytes such a file starts with.
-_IMAGE_TYPES = {".png": ("image/png", b"\x89PNG\r\n\x1a\n"), ".jpg": ("image/jpeg", b"\xff\xd8\xff"),
-                ".jpeg": ("image/jpeg", b"\xff\xd8\xff"), ".svg": ("image/svg+xml", b"")}
+_IMAGE_TYPES = {
+    ".png": ("image/png", b"\x89PNG\r\n\x1a\n"),
+    ".jpg": ("image/jpeg", b"\xff\xd8\xff"),
+    ".jpeg": ("image/jpeg", b"\xff\xd8\xff"),
+    ".svg": ("image/svg+xml", b""),
+}
 
 #: The k axis of the robust-margin bars (log scale), around the requirement k = 1.
 _K_AXIS = (0.1, 10.0)
@@ -57,9 +61,14 @@ def _markdown_inline(text: str) -> markupsafe.Markup:
 
 
 def _environment() -> jinja2.Environment:
-    env = jinja2.Environment(loader=jinja2.PackageLoader("robust_hsv.reporting", "templates"),
-                             autoescape=True, undefined=jinja2.StrictUndefined, trim_blocks=True,
-                             lstrip_blocks=True, keep_trailing_newline=True)
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("robust_hsv.reporting", "templates"),
+        autoescape=True,
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+    )
     env.filters["markdown_inline"] = _markdown_inline
     return env
 
@@ -83,12 +92,14 @@ def _check_rows(rows, names) -> list:
     rows = list(rows)
     bad = [i for i, r in enumerate(rows) if not isinstance(r, Mapping) or "design" not in r]
     if bad:
-        raise TypeError(f"rows[{bad[0]}] must be a dict with a 'design' key (one row per report), "
-                        f"got {type(rows[bad[0]]).__name__}")
+        raise TypeError(
+            f"rows[{bad[0]}] must be a dict with a 'design' key (one row per report), got {type(rows[bad[0]]).__name__}"
+        )
     got = [r["design"] for r in rows]
     if got != names:
-        raise InputError(f"rows are for designs {got}, the reports for {names}; give one row per report, "
-                         "in the reports' order")
+        raise InputError(
+            f"rows are for designs {got}, the reports for {names}; give one row per report, in the reports' order"
+        )
     return rows
 
 
@@ -188,17 +199,29 @@ def _margin_bars(report) -> list:
     destabilizing delta found (``upper``), with the verdict's reading of it against the requirement."""
     req = report.requirements
     out = []
-    for which, margins, need in (("alpha0", report.robust, req.robust_margin),
-                                 ("structural", report.structural, req.structural_margin)):
+    for which, margins, need in (
+        ("alpha0", report.robust, req.robust_margin),
+        ("structural", report.structural, req.structural_margin),
+    ):
         for mach in sorted(margins):
             rm = margins[mach]
             state = "met" if rm.lower >= need else "missed" if rm.upper < need else "undecided"
             lo, up = _k_position(rm.lower), _k_position(rm.upper)
-            out.append({"mach": f"{mach:g}", "which": which, "lower": _number(rm.lower, 3),
-                        "upper": _number(rm.upper, 3), "state": state, "proven_pct": f"{lo:.2f}",
-                        "need": _number(need), "need_pct": f"{_k_position(need):.2f}",
-                        "gap_left_pct": f"{lo:.2f}", "gap_pct": f"{max(0.0, up - lo):.2f}",
-                        "open": not math.isfinite(rm.upper)})
+            out.append(
+                {
+                    "mach": f"{mach:g}",
+                    "which": which,
+                    "lower": _number(rm.lower, 3),
+                    "upper": _number(rm.upper, 3),
+                    "state": state,
+                    "proven_pct": f"{lo:.2f}",
+                    "need": _number(need),
+                    "need_pct": f"{_k_position(need):.2f}",
+                    "gap_left_pct": f"{lo:.2f}",
+                    "gap_pct": f"{max(0.0, up - lo):.2f}",
+                    "open": not math.isfinite(rm.upper),
+                }
+            )
     return out
 
 
@@ -215,8 +238,14 @@ def _summary_table(rows) -> dict:
 
 def _structural_set(req) -> str:
     """The structural uncertainty of the robust margin in words, from the requirements."""
-    parts = [f"{what} +-{pct:g} %" for what, pct in (("every elastic frequency", req.structural_frequency_pct),
-                                                     ("damping", req.structural_damping_pct)) if pct is not None]
+    parts = [
+        f"{what} +-{pct:g} %"
+        for what, pct in (
+            ("every elastic frequency", req.structural_frequency_pct),
+            ("damping", req.structural_damping_pct),
+        )
+        if pct is not None
+    ]
     return ", ".join(parts) or "no structural-mode uncertainty"
 
 
@@ -224,13 +253,23 @@ def _design_section(report, row, figures) -> dict:
     d = report.design
     j = report.judgement
     return {
-        "name": d.name, "anchor": f"design-{d.name}", "method": d.method, "feeds_back": d.feeds_back,
-        "measures": list(d.measures), "controller_states": d.controller.nstates if d.controller is not None else 0,
-        "status": d.status.value, "n_members": len(report.members), "level": j.level.value,
-        "findings": [_finding(f, d.name) for f in row.get("findings", j.findings)], "passed": list(j.passed_checks),
-        "notes": list(report.notes), "spec": _spec_items(d), "bars": _margin_bars(report),
+        "name": d.name,
+        "anchor": f"design-{d.name}",
+        "method": d.method,
+        "feeds_back": d.feeds_back,
+        "measures": list(d.measures),
+        "controller_states": d.controller.nstates if d.controller is not None else 0,
+        "status": d.status.value,
+        "n_members": len(report.members),
+        "level": j.level.value,
+        "findings": [_finding(f, d.name) for f in row.get("findings", j.findings)],
+        "passed": list(j.passed_checks),
+        "notes": list(report.notes),
+        "spec": _spec_items(d),
+        "bars": _margin_bars(report),
         "k_required": _number(report.requirements.robust_margin),
-        "k_struct_required": _number(report.requirements.structural_margin), "structural_set": _structural_set(report.requirements),
+        "k_struct_required": _number(report.requirements.structural_margin),
+        "structural_set": _structural_set(report.requirements),
         "figures": [_figure(p) for p in figures],
     }
 
@@ -249,8 +288,17 @@ def _manifest_items(manifest) -> list:
     return out
 
 
-def render_html(reports, rows=None, *, design_figures=None, family_figures=(), manifest=None, not_validated=(),
-                not_synthesized=(), title="robust-hsv: design comparison") -> str:
+def render_html(
+    reports,
+    rows=None,
+    *,
+    design_figures=None,
+    family_figures=(),
+    manifest=None,
+    not_validated=(),
+    not_synthesized=(),
+    title="robust-hsv: design comparison",
+) -> str:
     """The report page as HTML text: one self-contained document (CSS, script and figures inline).
 
     Parameters
@@ -312,18 +360,23 @@ def render_html(reports, rows=None, *, design_figures=None, family_figures=(), m
     except (TypeError, ValueError) as exc:
         raise TypeError(f"manifest must hold plain JSON data (as manifest.json does): {exc}") from None
     levels = [row["verdict"] for row in rows]
-    page = _environment().get_template("report.html.j2").render(
-        title=title,
-        counts={lv: levels.count(lv) for lv in ("PASS", "WARN", "FAIL")},
-        table=_summary_table(rows),
-        designs=[_design_section(r, row, figs[r.design.name]) for r, row in zip(reports, rows)],
-        family_figures=[_figure(p) for p in _paths("family_figures", family_figures)],
-        not_validated=[{"name": d.name, "status": d.status.value, "message": d.message} for d in not_validated],
-        not_synthesized=[{"name": n, "why": why} for n, why in not_synthesized],
-        manifest=manifest, manifest_items=_manifest_items(manifest) if manifest is not None else [],
-        manifest_json=manifest_json,
-        legend=legend(*((reports[0].requirements, reports[0].limits) if reports else ())),
-        k_ticks=[{"text": f"{k:g}", "pct": f"{_k_position(k):.2f}"} for k in _K_TICKS],
+    page = (
+        _environment()
+        .get_template("report.html.j2")
+        .render(
+            title=title,
+            counts={lv: levels.count(lv) for lv in ("PASS", "WARN", "FAIL")},
+            table=_summary_table(rows),
+            designs=[_design_section(r, row, figs[r.design.name]) for r, row in zip(reports, rows)],
+            family_figures=[_figure(p) for p in _paths("family_figures", family_figures)],
+            not_validated=[{"name": d.name, "status": d.status.value, "message": d.message} for d in not_validated],
+            not_synthesized=[{"name": n, "why": why} for n, why in not_synthesized],
+            manifest=manifest,
+            manifest_items=_manifest_items(manifest) if manifest is not None else [],
+            manifest_json=manifest_json,
+            legend=legend(*((reports[0].requirements, reports[0].limits) if reports else ())),
+            k_ticks=[{"text": f"{k:g}", "pct": f"{_k_position(k):.2f}"} for k in _K_TICKS],
+        )
     )
     return page
 

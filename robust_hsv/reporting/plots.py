@@ -13,8 +13,17 @@ import numpy as np
 from robust_hsv.errors import InputError
 from robust_hsv.model.modes import PoleKind, classify_poles
 
-__all__ = ["pole_map", "closed_loop_pole_map", "loop_bode_nichols", "disturbance_responses", "robust_margin_bars",
-           "station_sweep_plot", "rms_deflection_plot", "robust_rounds_plot", "robust_tradeoff_plot"]
+__all__ = [
+    "pole_map",
+    "closed_loop_pole_map",
+    "loop_bode_nichols",
+    "disturbance_responses",
+    "robust_margin_bars",
+    "station_sweep_plot",
+    "rms_deflection_plot",
+    "robust_rounds_plot",
+    "robust_tradeoff_plot",
+]
 
 
 def pole_map(fam, *, nominal_alpha0=None, title="Open-loop poles (paper Fig. 8)"):
@@ -36,8 +45,9 @@ def pole_map(fam, *, nominal_alpha0=None, title="Open-loop poles (paper Fig. 8)"
     """
     nominal = fam.data.schedule.nominal_deg if nominal_alpha0 is None else float(nominal_alpha0)
     machs = fam.machs
-    fig, axes = plt.subplots(2, len(machs), figsize=(6.2 * len(machs), 8.4),
-                             gridspec_kw={"height_ratios": [2.2, 1.0]}, squeeze=False)
+    fig, axes = plt.subplots(
+        2, len(machs), figsize=(6.2 * len(machs), 8.4), gridspec_kw={"height_ratios": [2.2, 1.0]}, squeeze=False
+    )
     alphas = fam.alpha0s
     cmap = plt.get_cmap("viridis")
     colors = {a: cmap(i / max(1, len(alphas) - 1)) for i, a in enumerate(alphas)}
@@ -51,9 +61,12 @@ def pole_map(fam, *, nominal_alpha0=None, title="Open-loop poles (paper Fig. 8)"
             for p in t.poles:
                 if p.kind is PoleKind.ACTUATOR:
                     continue
-                for s in ({p.s, p.s.conjugate()} if p.s.imag else {p.s}):
-                    kw = dict(marker="s", ms=7, mfc="none", mec="k", mew=1.4, zorder=3) if is_nom else \
-                        dict(marker="+", ms=9, color=colors[a], mew=1.3, zorder=2)
+                for s in {p.s, p.s.conjugate()} if p.s.imag else {p.s}:
+                    kw = (
+                        dict(marker="s", ms=7, mfc="none", mec="k", mew=1.4, zorder=3)
+                        if is_nom
+                        else dict(marker="+", ms=9, color=colors[a], mew=1.3, zorder=2)
+                    )
                     if p.kind is PoleKind.ELASTIC and not is_nom:
                         continue  # the elastic poles do not move with alpha0 (see the plant docs)
                     top.plot(s.real, s.imag, ls="none", **kw)
@@ -63,13 +76,26 @@ def pole_map(fam, *, nominal_alpha0=None, title="Open-loop poles (paper Fig. 8)"
                 dy = 6 if prev is not None and abs(p.s.imag - prev) < 3.0 else -3
                 dy = -12 if prev is not None and abs(p.s.imag - prev) < 3.0 and p.s.imag < prev else dy
                 prev = p.s.imag
-                top.annotate(f"{p.mode}: {p.freq_hz:.2f} Hz, ζ={100 * p.damping:.1f}%",
-                             (p.s.real, p.s.imag), xytext=(8, dy), textcoords="offset points", fontsize=8)
+                top.annotate(
+                    f"{p.mode}: {p.freq_hz:.2f} Hz, ζ={100 * p.damping:.1f}%",
+                    (p.s.real, p.s.imag),
+                    xytext=(8, dy),
+                    textcoords="offset points",
+                    fontsize=8,
+                )
             act = nom.of_kind(PoleKind.ACTUATOR)
             txt = "actuator (off scale):\n" + "\n".join(
-                f"  {p.s.real:.1f}" + (f" ± {p.s.imag:.1f}j" if p.s.imag else "") + " rad/s" for p in act)
-            top.text(0.02, 0.98, txt, transform=top.transAxes, va="top", fontsize=8,
-                     bbox=dict(boxstyle="round", fc="white", ec="0.7"))
+                f"  {p.s.real:.1f}" + (f" ± {p.s.imag:.1f}j" if p.s.imag else "") + " rad/s" for p in act
+            )
+            top.text(
+                0.02,
+                0.98,
+                txt,
+                transform=top.transAxes,
+                va="top",
+                fontsize=8,
+                bbox=dict(boxstyle="round", fc="white", ec="0.7"),
+            )
         top.axhline(0, color="0.6", lw=0.8)
         top.axvline(0, color="0.6", lw=0.8)
         elastic_im = [p.s.imag for t in tables.values() for p in t.elastic]
@@ -89,26 +115,55 @@ def pole_map(fam, *, nominal_alpha0=None, title="Open-loop poles (paper Fig. 8)"
         lo, hi = pitch.min(), pitch.max()
         pad = max(0.25 * (hi - lo), 0.01)
         for a, x in zip(al, pitch):
-            kw = dict(marker="s", ms=8, mfc="none", mec="k", mew=1.4) if a == nominal else \
-                dict(marker="+", ms=11, color=colors[a], mew=1.6)
+            kw = (
+                dict(marker="s", ms=8, mfc="none", mec="k", mew=1.4)
+                if a == nominal
+                else dict(marker="+", ms=11, color=colors[a], mew=1.6)
+            )
             bot.plot(x, a, ls="none", **kw)
         bot.plot(pitch, al, color="0.5", lw=0.8, zorder=1)
         ybar = al.min() - 0.6
         bot.plot([lo, hi], [ybar, ybar], color="k", lw=5, solid_capstyle="butt")
-        bot.annotate(f"range {hi - lo:.3f} rad/s ({lo:.3f} to {hi:.3f})", ((lo + hi) / 2, ybar),
-                     xytext=(0, 7), textcoords="offset points", ha="center", fontsize=9)
-        bot.text(0.02, 0.96, f"stable partner: {partner.min():.3f} to {partner.max():.3f} rad/s",
-                 transform=bot.transAxes, va="top", fontsize=8)
+        bot.annotate(
+            f"range {hi - lo:.3f} rad/s ({lo:.3f} to {hi:.3f})",
+            ((lo + hi) / 2, ybar),
+            xytext=(0, 7),
+            textcoords="offset points",
+            ha="center",
+            fontsize=9,
+        )
+        bot.text(
+            0.02,
+            0.96,
+            f"stable partner: {partner.min():.3f} to {partner.max():.3f} rad/s",
+            transform=bot.transAxes,
+            va="top",
+            fontsize=8,
+        )
         bot.set_xlim(lo - pad, hi + pad)
         bot.set_ylim(ybar - 0.5, al.max() + 0.5)
         bot.set_title(f"Mach {mach:g}: unstable pitch root vs alpha0 (zoom)")
         bot.set_xlabel("real part (rad/s)")
         bot.set_ylabel("alpha0 (deg)")
         bot.grid(alpha=0.3)
-    handles = [plt.Line2D([], [], ls="none", marker="s", mfc="none", mec="k", mew=1.4, ms=7,
-                          label=f"alpha0 = {nominal:g} deg (paper's tables)")]
-    handles += [plt.Line2D([], [], ls="none", marker="+", color=colors[a], ms=9, mew=1.3,
-                           label=f"alpha0 = {a:g} deg") for a in alphas if a != nominal]
+    handles = [
+        plt.Line2D(
+            [],
+            [],
+            ls="none",
+            marker="s",
+            mfc="none",
+            mec="k",
+            mew=1.4,
+            ms=7,
+            label=f"alpha0 = {nominal:g} deg (paper's tables)",
+        )
+    ]
+    handles += [
+        plt.Line2D([], [], ls="none", marker="+", color=colors[a], ms=9, mew=1.3, label=f"alpha0 = {a:g} deg")
+        for a in alphas
+        if a != nominal
+    ]
     fig.legend(handles=handles, loc="lower center", ncol=min(6, len(handles)), fontsize=9, frameon=False)
     fig.suptitle(title, fontsize=13)
     fig.tight_layout(rect=(0, 0.05, 1, 0.96))
@@ -116,6 +171,7 @@ def pole_map(fam, *, nominal_alpha0=None, title="Open-loop poles (paper Fig. 8)"
 
 
 # ----------------------------------------------------------------------------- closed-loop views
+
 
 def _finish(fig, handles, title, *, fontsize=13, bottom=0.05, ncol=None):
     """Legend under the axes, a title, and the layout that keeps them apart."""
@@ -154,8 +210,14 @@ def closed_loop_pole_map(report):
     first = {m.mach: m for m in report.members}
     for mach, m in first.items():
         for e in m.poles.elastic:
-            ax.annotate(f"{e.mode}", (e.s.real, e.s.imag), xytext=(6, 2), textcoords="offset points", fontsize=8,
-                        color=col[mach])
+            ax.annotate(
+                f"{e.mode}",
+                (e.s.real, e.s.imag),
+                xytext=(6, 2),
+                textcoords="offset points",
+                fontsize=8,
+                color=col[mach],
+            )
     for a in (ax, az):
         a.axvline(0, color="0.5", lw=0.8)
         a.axhline(0, color="0.5", lw=0.8)
@@ -171,8 +233,10 @@ def closed_loop_pole_map(report):
     sec = ax.secondary_yaxis("right", functions=(lambda w: w / (2 * np.pi), lambda f: f * 2 * np.pi))
     sec.set_ylabel("Hz")
     handles = [plt.Line2D([], [], ls="none", marker="s", color=col[mm], label=f"Mach {mm:g}") for mm in machs]
-    handles += [plt.Line2D([], [], ls="none", marker=k, color="k", label=l)
-                for k, l in (("s", "elastic"), ("x", "pitch"), ("^", "plunge"), ("d", "controller"))]
+    handles += [
+        plt.Line2D([], [], ls="none", marker=k, color="k", label=l)
+        for k, l in (("s", "elastic"), ("x", "pitch"), ("^", "plunge"), ("d", "controller"))
+    ]
     handles.append(plt.Line2D([], [], ls="none", marker="o", mfc="none", mec="0.6", label="open loop"))
     return _finish(fig, handles, f"{report.design.name}: closed-loop poles on the full 21-state model", bottom=0.06)
 
@@ -248,12 +312,16 @@ def disturbance_responses(report):
     axs[2].set_xlabel("time (s)")
     for a in axs:
         a.grid(alpha=0.3)
-    what = (f"step pitching moment = M_alpha x {lim.disturbance_deg:g} deg" if lim.disturbance == "moment"
-            else f"initial attitude {lim.disturbance_deg:g} deg")
+    what = (
+        f"step pitching moment = M_alpha x {lim.disturbance_deg:g} deg"
+        if lim.disturbance == "moment"
+        else f"initial attitude {lim.disturbance_deg:g} deg"
+    )
     handles = [plt.Line2D([], [], color=col[mm], label=f"Mach {mm:g}") for mm in machs]
     handles.append(plt.Line2D([], [], color="tab:red", ls="--", label="limits"))
-    return _finish(fig, handles, f"{report.design.name}: response to a pitch disturbance ({what})", fontsize=12,
-                   bottom=0.04)
+    return _finish(
+        fig, handles, f"{report.design.name}: response to a pitch disturbance ({what})", fontsize=12, bottom=0.04
+    )
 
 
 def robust_margin_bars(reports):
@@ -264,8 +332,13 @@ def robust_margin_bars(reports):
     """
     machs = sorted({m for r in reports for m in list(r.robust) + list(r.structural)})
     col = _mach_colors(machs)
-    rows = [(r, mach, which) for r in reports for mach in machs for which in ("alpha0", "structural")
-            if (r.robust if which == "alpha0" else r.structural).get(mach) is not None]
+    rows = [
+        (r, mach, which)
+        for r in reports
+        for mach in machs
+        for which in ("alpha0", "structural")
+        if (r.robust if which == "alpha0" else r.structural).get(mach) is not None
+    ]
     fig, ax = plt.subplots(figsize=(10, 1.2 + 0.32 * max(1, len(rows))))
     labels, ticks, y = [], [], 0.0
     for r in reports:
@@ -278,8 +351,15 @@ def robust_margin_bars(reports):
                 up = rm.upper if np.isfinite(rm.upper) else max(rm.lower * 1.5, 10)
                 hatch = "xx" if which == "structural" else None
                 ax.barh(y, rm.lower, height=0.26, color=col[mach], alpha=0.85, hatch=hatch, edgecolor="white")
-                ax.barh(y, up - rm.lower, left=rm.lower, height=0.26, color=col[mach], alpha=0.3,
-                        hatch="//" if not np.isfinite(rm.upper) else None)
+                ax.barh(
+                    y,
+                    up - rm.lower,
+                    left=rm.lower,
+                    height=0.26,
+                    color=col[mach],
+                    alpha=0.3,
+                    hatch="//" if not np.isfinite(rm.upper) else None,
+                )
                 ax.text(up, y, f"  [{rm.lower:.2g}, {rm.upper:.2g}] {which}", va="center", fontsize=7)
                 y += 0.3
         if y > start:
@@ -292,10 +372,21 @@ def robust_margin_bars(reports):
     ax.set_xscale("log")
     ax.invert_yaxis()
     ax.set_xlabel("robust stability margin k (every range about its middle, times k)")
-    handles = [plt.Rectangle((0, 0), 1, 1, color=col[m], alpha=0.85, label=f"Mach {m:g}: proven (mu bound)") for m in machs]
-    handles += [plt.Rectangle((0, 0), 1, 1, color="0.5", alpha=0.3, label="up to the destabilizing delta found"),
-                plt.Rectangle((0, 0), 1, 1, facecolor="0.5", hatch="xx", edgecolor="white",
-                              label="structural: elastic freq. +-10 %, damping +-50 %, with alpha0")]
+    handles = [
+        plt.Rectangle((0, 0), 1, 1, color=col[m], alpha=0.85, label=f"Mach {m:g}: proven (mu bound)") for m in machs
+    ]
+    handles += [
+        plt.Rectangle((0, 0), 1, 1, color="0.5", alpha=0.3, label="up to the destabilizing delta found"),
+        plt.Rectangle(
+            (0, 0),
+            1,
+            1,
+            facecolor="0.5",
+            hatch="xx",
+            edgecolor="white",
+            label="structural: elastic freq. +-10 %, damping +-50 %, with alpha0",
+        ),
+    ]
     ax.legend(handles=handles, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2, frameon=False)
     ax.set_title("robust stability margin: solid = guaranteed, light = up to the smallest destabilizing delta")
     ax.grid(alpha=0.3, axis="x", which="both")
@@ -341,8 +432,10 @@ def rms_deflection_plot(reports, *, title=None):
     """
     reps = [r for r in reports if r.results.get("turbulence") is not None]
     if not reps:
-        raise InputError("no report holds turbulence results; validate with the default metrics "
-                         "(or add robust_hsv.validation.TurbulenceMetric())")
+        raise InputError(
+            "no report holds turbulence results; validate with the default metrics "
+            "(or add robust_hsv.validation.TurbulenceMetric())"
+        )
     machs = sorted({m.mach for r in reps for m in r.members})
     fig, axes = plt.subplots(1, len(machs), figsize=(6.4 * len(machs), 4.8), sharey=True, squeeze=False)
     cmap = plt.get_cmap("tab10")
@@ -357,14 +450,24 @@ def rms_deflection_plot(reports, *, title=None):
             cl = np.max([q.deflections for q in res], axis=0)
             ols += [q.open_loop_deflections for q in res]
             i = int(np.argmax(cl))
-            ax.plot(x, cl, "o-", ms=3.5, lw=1.6, color=cmap(k % 10),
-                    label=f"{r.design.name}: {cl[i]:.4f} in at {x[i]:.0f} in")
+            ax.plot(
+                x,
+                cl,
+                "o-",
+                ms=3.5,
+                lw=1.6,
+                color=cmap(k % 10),
+                label=f"{r.design.name}: {cl[i]:.4f} in at {x[i]:.0f} in",
+            )
         if ols:
             ol = np.array(ols)
             ax.fill_between(x, ol.min(axis=0), ol.max(axis=0), color="0.6", alpha=0.3, lw=0)
             ax.plot(x, ol.max(axis=0), "k--", lw=1.2, label=f"open loop, stable part: {ol.max():.4f} in")
-        sub = f": sigma_w {dr.sigma_ft_s:g} ft/s, L_w {dr.scale_length_ft:g} ft, V {dr.velocity_ft_s:g} ft/s" \
-            if dr is not None else ""
+        sub = (
+            f": sigma_w {dr.sigma_ft_s:g} ft/s, L_w {dr.scale_length_ft:g} ft, V {dr.velocity_ft_s:g} ft/s"
+            if dr is not None
+            else ""
+        )
         ax.set_title(f"Mach {mach:g}{sub}", fontsize=10)
         ax.set_xlabel("station x (in from the nose)")
         ax.legend(fontsize=8, loc="upper right", frameon=False)
@@ -386,8 +489,9 @@ def robust_rounds_plot(robust: dict, *, title=None):
     rounds = robust["iterations"]
     pts = robust["points"]
     names = sorted({n for p in pts for n in p["delta"]}, key=lambda n: (n != "alpha0", n.split("_")[-1], n))
-    fig, (ax, hx) = plt.subplots(1, 2, figsize=(12, 1.8 + 0.35 * max(4, len(pts))),
-                                 gridspec_kw={"width_ratios": [1, 2.2]})
+    fig, (ax, hx) = plt.subplots(
+        1, 2, figsize=(12, 1.8 + 0.35 * max(4, len(pts))), gridspec_kw={"width_ratios": [1, 2.2]}
+    )
     r = [it["round"] for it in rounds]
     ax.plot(r, [100 * it["worst_shortfall"] for it in rounds], "o-", color="C0", label="worst shortfall (%)")
     ax.bar(r, [len(it["found"]) for it in rounds], color="C3", alpha=0.35, label="destabilizing points found")
@@ -400,8 +504,13 @@ def robust_rounds_plot(robust: dict, *, title=None):
     if pts:
         M = np.array([[p["delta"].get(n, 0.0) for n in names] for p in pts])
         im = hx.imshow(M, cmap="coolwarm", vmin=-k, vmax=k, aspect="auto")
-        hx.set_xticks(range(len(names)), [n.replace("stiffness_", "freq ").replace("damping_", "damp ")
-                                          for n in names], rotation=60, ha="right", fontsize=7)
+        hx.set_xticks(
+            range(len(names)),
+            [n.replace("stiffness_", "freq ").replace("damping_", "damp ") for n in names],
+            rotation=60,
+            ha="right",
+            fontsize=7,
+        )
         hx.set_yticks(range(len(pts)), [f"{p['name']} ({p['origin']})" for p in pts], fontsize=8)
         fig.colorbar(im, ax=hx, label=f"normalized delta (+-{k:g}: the k box's faces)")
     else:
@@ -423,17 +532,25 @@ def robust_tradeoff_plot(points, *, requirement=None, title=None):
     pts = sorted(points, key=lambda p: p["k_target"])
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
     x = [p["k_struct"] for p in pts]
-    for ax, key, unit, lim in ((a1, "gm_db", "dB", None if requirement is None else requirement.exact_gain_margin_db),
-                               (a2, "pm_deg", "deg", None if requirement is None else requirement.exact_phase_margin_deg)):
+    for ax, key, unit, lim in (
+        (a1, "gm_db", "dB", None if requirement is None else requirement.exact_gain_margin_db),
+        (a2, "pm_deg", "deg", None if requirement is None else requirement.exact_phase_margin_deg),
+    ):
         ax.plot(x, [p[key] for p in pts], "o-", color="C0")
         for p in pts:
-            ax.annotate(f"k = {p['k_target']:g}", (p["k_struct"], p[key]), textcoords="offset points",
-                        xytext=(4, 5), fontsize=8)
+            ax.annotate(
+                f"k = {p['k_target']:g}", (p["k_struct"], p[key]), textcoords="offset points", xytext=(4, 5), fontsize=8
+            )
         if lim is not None:
             ax.axhline(lim, color="C3", ls="--", lw=1, label=f"required {lim:g} {unit}")
         if requirement is not None:
-            ax.axvline(requirement.structural_margin, color="0.3", ls=":", lw=1,
-                       label=f"required k struct {requirement.structural_margin:g}")
+            ax.axvline(
+                requirement.structural_margin,
+                color="0.3",
+                ls=":",
+                lw=1,
+                label=f"required k struct {requirement.structural_margin:g}",
+            )
         ax.set_xlabel("proven structural margin k (lower end, worst Mach)")
         ax.set_ylabel(f"worst exact {'gain' if unit == 'dB' else 'phase'} margin ({unit})")
         ax.grid(alpha=0.3)

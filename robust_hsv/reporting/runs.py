@@ -31,10 +31,10 @@ class JobResult:
     name: str
     design: object = None
     report: object = None
-    skipped: str = ""                       # a missing dependency (the design could not be made here)
+    skipped: str = ""  # a missing dependency (the design could not be made here)
     timings: list = field(default_factory=list)
-    figures: list = field(default_factory=list)   # file names written into the job's figure folder
-    cached: bool = False                    # design and report came from the run cache (robust_hsv.reporting.cache)
+    figures: list = field(default_factory=list)  # file names written into the job's figure folder
+    cached: bool = False  # design and report came from the run cache (robust_hsv.reporting.cache)
 
 
 def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None, cache=None, executor=None) -> JobResult:
@@ -52,16 +52,21 @@ def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None, cache=
     key = job_key(spec, full, fam, robust=robust) if cache is not None else None
     hit = cache.load(key) if key is not None else None
     if hit is not None:
-        out = JobResult(spec.name, design=hit["design"], report=hit["report"], cached=True,
-                        timings=[{"design": spec.name, "stage": "cache", "seconds": time.perf_counter() - t}])
+        out = JobResult(
+            spec.name,
+            design=hit["design"],
+            report=hit["report"],
+            cached=True,
+            timings=[{"design": spec.name, "stage": "cache", "seconds": time.perf_counter() - t}],
+        )
         if figures_dir is None:
             return out
         fkey = figure_fingerprint()
-        if hit.get("figures") and hit.get("figure_key") == fkey:   # the PNG files it drew, with these settings
+        if hit.get("figures") and hit.get("figure_key") == fkey:  # the PNG files it drew, with these settings
             t = time.perf_counter()
             out.figures = [atomic_write_bytes(Path(figures_dir) / n, b).name for n, b in hit["figures"].items()]
             out.timings.append({"design": out.name, "stage": "figures", "seconds": time.perf_counter() - t})
-        else:   # stored without figures (a run with none), or drawn with other settings: drawn, and stored
+        else:  # stored without figures (a run with none), or drawn with other settings: drawn, and stored
             _figures(out, figures_dir)
             cache.store(key, {**hit, "figures": _figure_bytes(out, figures_dir), "figure_key": fkey})
         return out
@@ -69,9 +74,15 @@ def design_job(spec, full, fam, *, robust: bool = True, figures_dir=None, cache=
     _figures(out, figures_dir)
     # only what succeeded, untouched by a time limit (cache.storable): another run need not hit it
     if key is not None and storable(out.design) and out.report is not None:
-        cache.store(key, {"design": out.design, "report": out.report,
-                          "figures": _figure_bytes(out, figures_dir) if figures_dir is not None else None,
-                          "figure_key": figure_fingerprint() if figures_dir is not None else None})
+        cache.store(
+            key,
+            {
+                "design": out.design,
+                "report": out.report,
+                "figures": _figure_bytes(out, figures_dir) if figures_dir is not None else None,
+                "figure_key": figure_fingerprint() if figures_dir is not None else None,
+            },
+        )
     return out
 
 
@@ -104,8 +115,9 @@ def _compute(spec, full, fam, robust, executor=None) -> JobResult:
     return out
 
 
-def run_designs(specs, full, fam=None, *, robust: bool = True, figures_dir=None, executor=None,
-                progress=None, cache=None) -> list:
+def run_designs(
+    specs, full, fam=None, *, robust: bool = True, figures_dir=None, executor=None, progress=None, cache=None
+) -> list:
     """Every spec's :func:`design_job` through ``executor``; the results in the specs' order.
 
     The way to run a sweep of designs (weights, stations, structures written as specs): independent jobs, so
@@ -135,10 +147,13 @@ def run_designs(specs, full, fam=None, *, robust: bool = True, figures_dir=None,
     inner = None
     if len(specs) == 1 and executor is not None and not isinstance(ex, InProcessExecutor):
         inner, ex = ex, InProcessExecutor()
-    with single_threaded_blas():   # a process pool starts its workers at the first submit: one BLAS thread each
-        futs = {ex.submit(design_job, s, full, fam, robust=robust, figures_dir=figures_dir, cache=cache,
-                          executor=inner): s.name
-                for s in specs}
+    with single_threaded_blas():  # a process pool starts its workers at the first submit: one BLAS thread each
+        futs = {
+            ex.submit(
+                design_job, s, full, fam, robust=robust, figures_dir=figures_dir, cache=cache, executor=inner
+            ): s.name
+            for s in specs
+        }
     done = {}
     try:
         for f in cf.as_completed(futs):
@@ -146,11 +161,14 @@ def run_designs(specs, full, fam=None, *, robust: bool = True, figures_dir=None,
             done[r.name] = r
             if progress is not None:
                 d = r.design
-                what = ("not synthesized" if r.skipped else d.status.value if not d.ok
-                        else r.report.judgement.level.value)
-                took = sum(t['seconds'] for t in r.timings)
-                progress(f"[{len(done)}/{len(specs)}] {r.name}: {what} "
-                         f"({'from the run cache, ' if r.cached else ''}{took:.1f} s)")
+                what = (
+                    "not synthesized" if r.skipped else d.status.value if not d.ok else r.report.judgement.level.value
+                )
+                took = sum(t["seconds"] for t in r.timings)
+                progress(
+                    f"[{len(done)}/{len(specs)}] {r.name}: {what} "
+                    f"({'from the run cache, ' if r.cached else ''}{took:.1f} s)"
+                )
     except BaseException:
         for f in futs:
             f.cancel()
@@ -165,9 +183,11 @@ def design_figures(report, folder: Path) -> list:
     from robust_hsv.reporting.plots import closed_loop_pole_map, disturbance_responses, loop_bode_nichols
 
     name = report.design.name
-    figs = [(f"poles_{name}.png", lambda: closed_loop_pole_map(report)),
-            (f"loop_{name}.png", lambda: loop_bode_nichols(report)),
-            (f"response_{name}.png", lambda: disturbance_responses(report))]
+    figs = [
+        (f"poles_{name}.png", lambda: closed_loop_pole_map(report)),
+        (f"loop_{name}.png", lambda: loop_bode_nichols(report)),
+        (f"response_{name}.png", lambda: disturbance_responses(report)),
+    ]
     return [p.name for p in write_figures(figs, folder)]
 
 

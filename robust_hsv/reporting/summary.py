@@ -13,15 +13,36 @@ from robust_hsv.errors import InputError
 from robust_hsv.reporting.findings import binding_order
 from robust_hsv.requirements import Limits, Requirements
 
-__all__ = ["SUMMARY_KEYS", "SUMMARY_COLUMNS", "summary_rows", "format_summary", "short_finding", "summary_markdown", "requirement_texts",
-           "legend"]
+__all__ = [
+    "SUMMARY_KEYS",
+    "SUMMARY_COLUMNS",
+    "summary_rows",
+    "format_summary",
+    "short_finding",
+    "summary_markdown",
+    "requirement_texts",
+    "legend",
+]
 
 _NAN = float("nan")
 
 #: The keys of a summary row, in order (see :func:`summary_rows`).
-SUMMARY_KEYS = ("design", "feeds_back", "verdict", "exact_gain_rise_db", "exact_gain_reduction_db",
-                "exact_phase_margin_deg", "min_elastic_damping_pct", "ol_min_elastic_damping_pct", "delay_margin_ms",
-                "k_alpha0_lower", "k_structural", "binding", "findings", "notes")
+SUMMARY_KEYS = (
+    "design",
+    "feeds_back",
+    "verdict",
+    "exact_gain_rise_db",
+    "exact_gain_reduction_db",
+    "exact_phase_margin_deg",
+    "min_elastic_damping_pct",
+    "ol_min_elastic_damping_pct",
+    "delay_margin_ms",
+    "k_alpha0_lower",
+    "k_structural",
+    "binding",
+    "findings",
+    "notes",
+)
 
 
 def summary_rows(reports) -> list:
@@ -65,22 +86,24 @@ def summary_rows(reports) -> list:
             raise TypeError(f"summary_rows takes ValidationReports, got {type(r).__name__}")
         s = r.summary()
         ranked = tuple(binding_order(r.judgement.findings))
-        rows.append({
-            "design": r.design.name,
-            "feeds_back": r.design.feeds_back,
-            "verdict": r.judgement.level.value,
-            "exact_gain_rise_db": r.worst_margin("exact_gain_rise_db"),
-            "exact_gain_reduction_db": r.worst_margin("exact_gain_reduction_db"),
-            "exact_phase_margin_deg": s.get("exact_phase_margin_deg", _NAN),
-            "min_elastic_damping_pct": s.get("min_elastic_damping", _NAN),
-            "ol_min_elastic_damping_pct": s.get("ol_min_elastic_damping", _NAN),
-            "delay_margin_ms": 1000.0 * s.get("delay_margin_s", _NAN),
-            "k_alpha0_lower": s.get("robust_margin_lower", _NAN),
-            "k_structural": (s.get("structural_margin_lower", _NAN), s.get("structural_margin_upper", _NAN)),
-            "binding": ranked[0].requirement if ranked else None,
-            "findings": ranked,
-            "notes": list(r.notes),
-        })
+        rows.append(
+            {
+                "design": r.design.name,
+                "feeds_back": r.design.feeds_back,
+                "verdict": r.judgement.level.value,
+                "exact_gain_rise_db": r.worst_margin("exact_gain_rise_db"),
+                "exact_gain_reduction_db": r.worst_margin("exact_gain_reduction_db"),
+                "exact_phase_margin_deg": s.get("exact_phase_margin_deg", _NAN),
+                "min_elastic_damping_pct": s.get("min_elastic_damping", _NAN),
+                "ol_min_elastic_damping_pct": s.get("ol_min_elastic_damping", _NAN),
+                "delay_margin_ms": 1000.0 * s.get("delay_margin_s", _NAN),
+                "k_alpha0_lower": s.get("robust_margin_lower", _NAN),
+                "k_structural": (s.get("structural_margin_lower", _NAN), s.get("structural_margin_upper", _NAN)),
+                "binding": ranked[0].requirement if ranked else None,
+                "findings": ranked,
+                "notes": list(r.notes),
+            }
+        )
     return rows
 
 
@@ -100,16 +123,29 @@ SUMMARY_COLUMNS = (
     ("GM+", "dB", lambda r: _num(r["exact_gain_rise_db"], "{:.1f}")),
     ("GM-", "dB", lambda r: _num(r["exact_gain_reduction_db"], "{:.1f}")),
     ("PM", "deg", lambda r: _num(r["exact_phase_margin_deg"], "{:.0f}")),
-    ("zeta CL/OL", "%", lambda r: f"{_num(r['min_elastic_damping_pct'], '{:.2f}')}/"
-                                  f"{_num(r['ol_min_elastic_damping_pct'], '{:.2f}')}"
-                                  + ("*" if r["min_elastic_damping_pct"] < r["ol_min_elastic_damping_pct"] else "")),
+    (
+        "zeta CL/OL",
+        "%",
+        lambda r: (
+            f"{_num(r['min_elastic_damping_pct'], '{:.2f}')}/"
+            f"{_num(r['ol_min_elastic_damping_pct'], '{:.2f}')}"
+            + ("*" if r["min_elastic_damping_pct"] < r["ol_min_elastic_damping_pct"] else "")
+        ),
+    ),
     ("delay", "ms", lambda r: _num(r["delay_margin_ms"], "{:.0f}")),
     ("k a0", "", lambda r: _num(r["k_alpha0_lower"], "{:.2f}")),
-    ("k struct", "", lambda r: "-" if all(math.isnan(x) for x in r["k_structural"])
-                               else "[" + ", ".join(_num(x, "{:.2f}") for x in r["k_structural"]) + "]"),
+    (
+        "k struct",
+        "",
+        lambda r: (
+            "-"
+            if all(math.isnan(x) for x in r["k_structural"])
+            else "[" + ", ".join(_num(x, "{:.2f}") for x in r["k_structural"]) + "]"
+        ),
+    ),
     ("binding", "", lambda r: r["binding"] or "-"),
 )
-_LEFT = (0, 1, 2, len(SUMMARY_COLUMNS) - 1)   # the text columns, left-aligned; the numbers right-aligned
+_LEFT = (0, 1, 2, len(SUMMARY_COLUMNS) - 1)  # the text columns, left-aligned; the numbers right-aligned
 
 
 def _g(v) -> str:
@@ -126,7 +162,7 @@ def short_finding(f) -> str:
     u = f" {f.units}" if f.units else ""
     what = f"{f.requirement} ({f.mode})" if f.mode else f.requirement
     where = f", on {f.member}" if f.member else ""
-    digits = 3   # as many as it takes to tell the value from its limit (a miss must not print as met)
+    digits = 3  # as many as it takes to tell the value from its limit (a miss must not print as met)
     while digits < 9 and _num(f.value, f"{{:.{digits}g}}") == _num(f.limit, f"{{:.{digits}g}}"):
         digits += 1
     v, lim = (_num(x, f"{{:.{digits}g}}") for x in (f.value, f.limit))
@@ -134,14 +170,16 @@ def short_finding(f) -> str:
 
 
 def _clip(text: str, width: int) -> str:
-    return text if len(text) <= width else text[:max(width - 3, 0)] + "..."
+    return text if len(text) <= width else text[: max(width - 3, 0)] + "..."
 
 
 def _table(rows) -> list:
     cells = [[cell(r) for _, _, cell in SUMMARY_COLUMNS] for r in rows]
     heads = [(h, u) for h, u, _ in SUMMARY_COLUMNS]
-    widths = [max(len(h), len(u), *(len(c[i]) for c in cells)) if cells else max(len(h), len(u))
-              for i, (h, u) in enumerate(heads)]
+    widths = [
+        max(len(h), len(u), *(len(c[i]) for c in cells)) if cells else max(len(h), len(u))
+        for i, (h, u) in enumerate(heads)
+    ]
 
     def line(items):
         out = ""
@@ -221,31 +259,43 @@ def summary_markdown(rows) -> str:
 def requirement_texts(req: Requirements = Requirements(), limits: Limits = Limits()) -> dict:
     """Requirement id -> what it holds, with its threshold from ``req`` and ``limits``."""
     band = f"+-{100 * req.elastic_band:g} %"
-    step = (f"a pitching-moment step of {limits.disturbance_deg:g} deg of angle of attack"
-            if limits.disturbance == "moment" else f"an initial attitude of {limits.disturbance_deg:g} deg")
-    disk = ("not judged" if req.disk_gain_margin_db is None
-            else f"the balanced disk margin >= {req.disk_gain_margin_db:g} dB")
+    step = (
+        f"a pitching-moment step of {limits.disturbance_deg:g} deg of angle of attack"
+        if limits.disturbance == "moment"
+        else f"an initial attitude of {limits.disturbance_deg:g} deg"
+    )
+    disk = (
+        "not judged"
+        if req.disk_gain_margin_db is None
+        else f"the balanced disk margin >= {req.disk_gain_margin_db:g} dB"
+    )
     return {
         "stability": "every member's closed loop stable (a FAIL)",
-        "elastic_damping": ("the least closed-loop elastic damping at least "
-                            + (f"{req.elastic_damping_ratio:g} x " if req.elastic_damping_ratio not in (None, 1) else "")
-                            + "the open loop's least, unrounded" if req.elastic_damping_ratio is not None
-                            else "the elastic damping (not judged)"),
+        "elastic_damping": (
+            "the least closed-loop elastic damping at least "
+            + (f"{req.elastic_damping_ratio:g} x " if req.elastic_damping_ratio not in (None, 1) else "")
+            + "the open loop's least, unrounded"
+            if req.elastic_damping_ratio is not None
+            else "the elastic damping (not judged)"
+        ),
         "gain_margin": f"|gain margin| >= {req.rigid_gain_margin_db:g} dB at every crossing of the negative real "
-                       f"axis outside the elastic-mode bands ({band})",
+        f"axis outside the elastic-mode bands ({band})",
         "phase_margin": f"|phase margin| >= {req.rigid_phase_margin_deg:g} deg at every gain crossing outside them",
         "elastic_stabilization": f"each elastic mode gain-stabilized (|L| <= -{req.elastic_gain_stabilization_db:g} dB "
-                                 f"across its band) or phase-stabilized (every 0 dB crossing there >= "
-                                 f"{req.elastic_phase_margin_deg:g} deg, gain changes >= {req.rigid_gain_margin_db:g} dB),"
-                                 f" or inside the loop bandwidth with gain changes >= {req.rigid_gain_margin_db:g} dB",
+        f"across its band) or phase-stabilized (every 0 dB crossing there >= "
+        f"{req.elastic_phase_margin_deg:g} deg, gain changes >= {req.rigid_gain_margin_db:g} dB),"
+        f" or inside the loop bandwidth with gain changes >= {req.rigid_gain_margin_db:g} dB",
         "disk_margin": disk,
         "exact_gain_up": f"no loop gain rise under {req.exact_gain_margin_db:g} dB destabilizes a member "
-                         "(closed-loop eigenvalues)",
+        "(closed-loop eigenvalues)",
         "exact_gain_down": f"nor a gain reduction under {req.exact_gain_margin_db:g} dB",
         "exact_phase": f"nor a loop phase rotation under {req.exact_phase_margin_deg:g} deg",
         "margin_agreement": "the crossings and the eigenvalues give the same margins",
-        "delay_margin": (f"no loop delay under {1e3 * req.delay_margin_s:g} ms destabilizes a member"
-                         if req.delay_margin_s is not None else "the delay margin (not judged)"),
+        "delay_margin": (
+            f"no loop delay under {1e3 * req.delay_margin_s:g} ms destabilizes a member"
+            if req.delay_margin_s is not None
+            else "the delay margin (not judged)"
+        ),
         "actuator_position": f"peak wing deflection <= {limits.max_deflection_deg:g} deg in the response to {step}",
         "actuator_rate": f"peak wing rate <= {limits.max_rate_deg_s:g} deg/s in it",
         "robust_alpha0": f"k a0 >= {req.robust_margin:g}",
@@ -258,9 +308,11 @@ def requirement_texts(req: Requirements = Requirements(), limits: Limits = Limit
 def legend(req: Requirements = Requirements(), limits: Limits = Limits()) -> str:
     """What the summary's columns and requirement ids mean, as a Markdown list; thresholds from ``req`` and
     ``limits``."""
-    struct = (f"every elastic frequency +-{req.structural_frequency_pct:g} % and damping "
-              f"+-{req.structural_damping_pct:g} %" if req.structural_frequency_pct is not None
-              or req.structural_damping_pct is not None else "no structural-mode uncertainty")
+    struct = (
+        f"every elastic frequency +-{req.structural_frequency_pct:g} % and damping +-{req.structural_damping_pct:g} %"
+        if req.structural_frequency_pct is not None or req.structural_damping_pct is not None
+        else "no structural-mode uncertainty"
+    )
     lines = [
         "Worst case over the members, loop broken at the actuator command.",
         "",

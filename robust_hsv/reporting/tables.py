@@ -16,8 +16,16 @@ from robust_hsv.validation import ValidationReport, default_metrics
 import datetime
 import platform
 
-__all__ = ["columns", "comparison_rows", "format_table", "to_csv", "to_markdown", "write_tables", "timings_csv",
-           "run_manifest"]
+__all__ = [
+    "columns",
+    "comparison_rows",
+    "format_table",
+    "to_csv",
+    "to_markdown",
+    "write_tables",
+    "timings_csv",
+    "run_manifest",
+]
 
 #: Columns that hold wall-clock times: in the printed table only. comparison.csv, comparison.md and the
 #: README table leave them out, so that two runs give the same files byte for byte; the times go to
@@ -48,8 +56,13 @@ def comparison_rows(reports) -> list:
     rows = []
     for r in reports:
         d = r.design
-        row = {"design": d.name, "method": d.method, "feeds_back": d.feeds_back, "status": d.status.value,
-               "n_members": len(r.members)}
+        row = {
+            "design": d.name,
+            "method": d.method,
+            "feeds_back": d.feeds_back,
+            "status": d.status.value,
+            "n_members": len(r.members),
+        }
         row.update(r.summary())
         row["synthesis_time_s"] = _synthesis_time(d)
         row["verdict"] = r.verdict
@@ -119,28 +132,33 @@ def to_markdown(rows, title="Design comparison", *, timing: bool = False, headin
     return "\n".join(out) + "\n"
 
 
-LEGEND = ("feeds back: 'sensors' -- the controller measures only gyros, accelerometers or the wing position "
-          "(implementable); 'states (ideal)' -- it feeds back plant states (modal coordinates, actuator states), "
-          "which no sensor measures. Worst case over the members, loop broken at the actuator command. GM/PM: every crossing outside the "
-          "+-15 % bands of the elastic modes (rigid body, zero frequency, and between or above the modes). exact GM/PM: "
-          "the smallest loop gain change (either way) and loop phase rotation that drive a member unstable, from "
-          "closed-loop eigenvalues. modes short: elastic modes neither gain-stabilized (|L| <= -8 dB) nor "
-          "phase-stabilized (60 deg) on some member. k: robust stability margin interval over the alpha0 spread, "
-          "scaled about the middle of the range (k = 1 is the paper's -1..3 deg; k > 1 reaches outside the data); "
-          "k struct: the same with every elastic frequency +-10 % and damping +-50 % at once; lower: proven (k exact, "
-          "one parameter; k struct 1/mu bound certified at every frequency, or branch-and-bound on the "
-          "parameter box), upper: smallest destabilizing delta "
-          "found. rms a3, rms defl (at x), defl / OL: exact (Lyapunov) RMS wing "
-          "rate and largest RMS fuselage deflection (and its station) in Dryden vertical turbulence (MIL-F-8785C, "
-          "sigma_w and L_w from plants/turbulence.toml), worst over the members, and that deflection over the open "
-          "loop's stable part (the open loop itself is unstable).")
+LEGEND = (
+    "feeds back: 'sensors' -- the controller measures only gyros, accelerometers or the wing position "
+    "(implementable); 'states (ideal)' -- it feeds back plant states (modal coordinates, actuator states), "
+    "which no sensor measures. Worst case over the members, loop broken at the actuator command. "
+    "GM/PM: every crossing outside the "
+    "+-15 % bands of the elastic modes (rigid body, zero frequency, and between or above the modes). exact GM/PM: "
+    "the smallest loop gain change (either way) and loop phase rotation that drive a member unstable, from "
+    "closed-loop eigenvalues. modes short: elastic modes neither gain-stabilized (|L| <= -8 dB) nor "
+    "phase-stabilized (60 deg) on some member. k: robust stability margin interval over the alpha0 spread, "
+    "scaled about the middle of the range (k = 1 is the paper's -1..3 deg; k > 1 reaches outside the data); "
+    "k struct: the same with every elastic frequency +-10 % and damping +-50 % at once; lower: proven (k exact, "
+    "one parameter; k struct 1/mu bound certified at every frequency, or branch-and-bound on the "
+    "parameter box), upper: smallest destabilizing delta "
+    "found. rms a3, rms defl (at x), defl / OL: exact (Lyapunov) RMS wing "
+    "rate and largest RMS fuselage deflection (and its station) in Dryden vertical turbulence (MIL-F-8785C, "
+    "sigma_w and L_w from plants/turbulence.toml), worst over the members, and that deflection over the open "
+    "loop's stable part (the open loop itself is unstable)."
+)
 
 
 def write_tables(rows, out_dir) -> list:
     """Write comparison.csv and comparison.md atomically; returns the paths."""
     out = Path(out_dir)
-    return [atomic_write_text(out / "comparison.csv", to_csv(rows)),
-            atomic_write_text(out / "comparison.md", to_markdown(rows))]
+    return [
+        atomic_write_text(out / "comparison.csv", to_csv(rows)),
+        atomic_write_text(out / "comparison.md", to_markdown(rows)),
+    ]
 
 
 def timings_csv(timings) -> str:
@@ -170,18 +188,23 @@ def run_manifest(*, argv, family, rows, failed=(), skipped=(), timings=(), files
 
     Written as ``manifest.json`` beside the tables, so that a report folder says which run made it.
     """
-    now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    now = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     return {
         "schema": 1,
         "command": ["robust-hsv", *argv],
         "started_utc": started or now,
         "finished_utc": now,
         "versions": _versions(),
-        "family": {"machs": list(family.machs), "alpha0s_deg": list(family.alpha0s),
-                   "sensor_stations_in": list(family.sensor_stations), "data_folder": str(family.data.folder),
-                   "data_identity": family.data.identity},
-        "designs": [{"name": r["design"], "method": r["method"], "status": r["status"], "verdict": r["verdict"]}
-                    for r in rows],
+        "family": {
+            "machs": list(family.machs),
+            "alpha0s_deg": list(family.alpha0s),
+            "sensor_stations_in": list(family.sensor_stations),
+            "data_folder": str(family.data.folder),
+            "data_identity": family.data.identity,
+        },
+        "designs": [
+            {"name": r["design"], "method": r["method"], "status": r["status"], "verdict": r["verdict"]} for r in rows
+        ],
         "not_validated": [{"name": d.name, "status": d.status.value, "message": d.message} for d in failed],
         "not_synthesized": [{"name": n, "reason": why} for n, why in skipped],
         "timings": list(timings),
@@ -212,4 +235,4 @@ def update_readme(path, rows, requirements: Requirements = Requirements(), limit
     (:func:`readme_table`); returns the path."""
     text = check_readme(path)
     i, j = text.find(README_BEGIN), text.find(README_END)
-    return atomic_write_text(path, text[:i] + readme_table(rows, requirements, limits) + text[j + len(README_END):])
+    return atomic_write_text(path, text[:i] + readme_table(rows, requirements, limits) + text[j + len(README_END) :])

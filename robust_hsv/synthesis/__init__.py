@@ -12,7 +12,13 @@ never validation, report or cli.
 from robust_hsv.synthesis.common import SynthesisInputError
 from robust_hsv.synthesis.design import Design, DesignFileError, DesignModelInfo, Status, load_design, save_design
 from robust_hsv.analysis.norms import hinf_norm
-from robust_hsv.synthesis.generalized import AssumptionReport, GeneralizedPlant, HinfAssumptionError, check_hinf_assumptions, mixed_sensitivity
+from robust_hsv.synthesis.generalized import (
+    AssumptionReport,
+    GeneralizedPlant,
+    HinfAssumptionError,
+    check_hinf_assumptions,
+    mixed_sensitivity,
+)
 from robust_hsv.synthesis.hinf import HinfSpec, design_hinf
 from robust_hsv.synthesis.weights import complementary_weight, performance_weight, rolloff_weight
 from robust_hsv.synthesis.hinf_state import HinfStateSpec, design_hinf_state
@@ -25,10 +31,41 @@ from robust_hsv.synthesis.models import DesignModel, design_model, kept_states
 from robust_hsv.synthesis.registry import Method, get_method, method_of, methods, register_method
 
 __all__ = [
-    "SynthesisInputError", "Design", "DesignFileError", "DesignModelInfo", "Status", "load_design", "save_design",
-    "LQRSpec", "design_lqr", "LQGSpec", "design_lqg", "TunedSpec", "design_tuned", "LMISpec", "design_lmi", "PoleRegion",
-    "AssumptionReport", "GeneralizedPlant", "HinfAssumptionError", "HinfSpec", "check_hinf_assumptions",
-    "complementary_weight", "design_hinf", "hinf_norm", "mixed_sensitivity", "performance_weight", "rolloff_weight",
-    "HinfStateSpec", "design_hinf_state", "DesignModel", "design_model", "kept_states",
-    "Method", "get_method", "method_of", "methods", "register_method",
+    "SynthesisInputError",
+    "Design",
+    "DesignFileError",
+    "DesignModelInfo",
+    "Status",
+    "load_design",
+    "save_design",
+    "LQRSpec",
+    "design_lqr",
+    "LQGSpec",
+    "design_lqg",
+    "TunedSpec",
+    "design_tuned",
+    "LMISpec",
+    "design_lmi",
+    "PoleRegion",
+    "AssumptionReport",
+    "GeneralizedPlant",
+    "HinfAssumptionError",
+    "HinfSpec",
+    "check_hinf_assumptions",
+    "complementary_weight",
+    "design_hinf",
+    "hinf_norm",
+    "mixed_sensitivity",
+    "performance_weight",
+    "rolloff_weight",
+    "HinfStateSpec",
+    "design_hinf_state",
+    "DesignModel",
+    "design_model",
+    "kept_states",
+    "Method",
+    "get_method",
+    "method_of",
+    "methods",
+    "register_method",
 ]

@@ -32,8 +32,15 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-__all__ = ["AffineLMI", "affine_lmis", "BarrierResult", "central_point", "strictly_feasible_point", "BarrierError",
-           "NoInterior"]
+__all__ = [
+    "AffineLMI",
+    "affine_lmis",
+    "BarrierResult",
+    "central_point",
+    "strictly_feasible_point",
+    "BarrierError",
+    "NoInterior",
+]
 
 
 class BarrierError(ArithmeticError):
@@ -58,8 +65,8 @@ class AffineLMI:
     """``S(x) = S0 + sum_i x_i S[i] > 0`` (positive definite), with a name for messages."""
 
     name: str
-    S0: np.ndarray        # (p, p)
-    S: np.ndarray         # (m, p, p)
+    S0: np.ndarray  # (p, p)
+    S: np.ndarray  # (m, p, p)
 
     @property
     def size(self) -> int:
@@ -101,9 +108,9 @@ def _barrier(lmis, x, need_hessian=True):
         if not need_hessian:
             continue
         Ci = np.linalg.inv(C)
-        T = np.matmul(np.matmul(Ci, L.S), Ci.T).reshape(m, -1)    # C^-1 S_i C^-T, flattened
-        g -= T @ np.eye(L.size).ravel()                # -tr(S^-1 S_i)
-        H += T @ T.T                                   # tr(S^-1 S_i S^-1 S_j)
+        T = np.matmul(np.matmul(Ci, L.S), Ci.T).reshape(m, -1)  # C^-1 S_i C^-T, flattened
+        g -= T @ np.eye(L.size).ravel()  # -tr(S^-1 S_i)
+        H += T @ T.T  # tr(S^-1 S_i S^-1 S_j)
     return phi, g, H
 
 
@@ -111,7 +118,7 @@ def _barrier(lmis, x, need_hessian=True):
 class BarrierResult:
     x: np.ndarray
     newton_steps: int
-    decrement: float       # the last Newton decrement lambda^2 / 2 (an estimate of F(x) - F(x(mu)))
+    decrement: float  # the last Newton decrement lambda^2 / 2 (an estimate of F(x) - F(x(mu)))
     mu: float = float("nan")
 
 
@@ -134,6 +141,7 @@ def _newton_direction(H, g):
 def _center(objective, lmis, x, scale, tol, max_steps, steps_done=0, stop=None, deadline=None):
     """argmin objective(x)/scale + phi(x) by damped Newton from a strictly feasible x (checking ``deadline``, a
     time.perf_counter() value, before every step)."""
+
     def F(z, hess=True):
         phi, gp, Hp = _barrier(lmis, z, hess)
         if not np.isfinite(phi):
@@ -159,12 +167,12 @@ def _center(objective, lmis, x, scale, tol, max_steps, steps_done=0, stop=None, 
             if dec <= tol:
                 break
             raise BarrierError(f"Newton direction is not a descent direction (g'dx = {slope:.3g})")
-        if dec <= tol or (dec < 1e-8 and dec > prev / 4):   # converged, or at the floating-point floor
+        if dec <= tol or (dec < 1e-8 and dec > prev / 4):  # converged, or at the floating-point floor
             break
         prev = dec
         t = 1.0
         if dec < 1e-3 and np.isfinite(F(x + dx, hess=False)[0]):
-            pass   # the quadratic-convergence region: the full step (an Armijo test cannot resolve it)
+            pass  # the quadratic-convergence region: the full step (an Armijo test cannot resolve it)
         else:
             while True:
                 new, _, _ = F(x + t * dx, hess=False)
@@ -202,23 +210,23 @@ def central_point(frame, x0, gap, *, tol=1e-10, max_steps=400, deadline=None) ->
     2), whatever the path.
     """
     x = np.asarray(x0, dtype=float)
-    here = frame(x)           # the start's frame: it also gives nu and f, and serves the first stage
+    here = frame(x)  # the start's frame: it also gives nu and f, and serves the first stage
     objective, lmis, xt, _ = here
     nu = sum(L.size for L in lmis)
     f = objective(xt, False)[0]
     mu = max(f / nu, 1e-300)
     steps = 0
 
-    def stage(here, x, mu, tol):   # a stage works in the frame of its start (the first one's is built above)
+    def stage(here, x, mu, tol):  # a stage works in the frame of its start (the first one's is built above)
         objective, lmis, xt, back = here or frame(x)
         r = _center(objective, lmis, xt, mu, tol, max_steps, steps, deadline=deadline)
         return back(r.x), r, objective(r.x, False)[0]
 
-    while mu > 8.0 * gap * f / nu:   # down the path, to near the fixed point
+    while mu > 8.0 * gap * f / nu:  # down the path, to near the fixed point
         mu /= 8.0
         x, r, f = stage(here, x, mu, 1e-6)
         here, steps = None, r.newton_steps
-    for _ in range(60):   # the fixed point, each centering to tol
+    for _ in range(60):  # the fixed point, each centering to tol
         mu = gap * f / nu
         x, r, f = stage(here, x, mu, tol)
         here, steps = None, r.newton_steps
@@ -250,7 +258,9 @@ def strictly_feasible_point(lmis, x0, *, shifted, max_steps=400, deadline=None):
             s0 = max(s0, -float(np.linalg.eigvalsh(L.value(x0)).min()))
     z = np.append(x0, 2.0 * s0 + 1.0)
     # s bounded below keeps the phase-one problem bounded: S + s I > 0 and s > -1 - ... (s + s_floor > 0)
-    floor = AffineLMI("s_floor", np.array([[1.0 + 2.0 * s0]]), np.concatenate([np.zeros((m, 1, 1)), np.ones((1, 1, 1))]))
+    floor = AffineLMI(
+        "s_floor", np.array([[1.0 + 2.0 * s0]]), np.concatenate([np.zeros((m, 1, 1)), np.ones((1, 1, 1))])
+    )
     aug.append(floor)
     nu = sum(L.size for L in aug)
 
@@ -264,23 +274,27 @@ def strictly_feasible_point(lmis, x0, *, shifted, max_steps=400, deadline=None):
     start = z[-1]
     while steps < max_steps:
         try:
-            r = _center(lin, aug, z, 1.0 / t, 1e-6, max_steps, steps, stop=lambda zz: zz[-1] < 0,
-                        deadline=deadline)
+            r = _center(lin, aug, z, 1.0 / t, 1e-6, max_steps, steps, stop=lambda zz: zz[-1] < 0, deadline=deadline)
         except TimeLimitReached:
             raise
         except BarrierError as exc:
-            if not 0 <= z[-1] < 1e-6 * start:   # not the boundary-only case: a numerical failure, said as one
+            if not 0 <= z[-1] < 1e-6 * start:  # not the boundary-only case: a numerical failure, said as one
                 raise
-            raise NoInterior(f"phase one drives the worst LMI violation from {start:.3g} to {z[-1]:.3g} but not "
-                             f"below 0 ({exc}): at best the LMIs hold on their boundary") from None
+            raise NoInterior(
+                f"phase one drives the worst LMI violation from {start:.3g} to {z[-1]:.3g} but not "
+                f"below 0 ({exc}): at best the LMIs hold on their boundary"
+            ) from None
         z, steps = r.x, r.newton_steps
         if z[-1] < 0:
             return z[:m]
         if z[-1] - nu / t > 0:
-            raise NoInterior(f"phase one's gap bound proves it: the worst LMI violation is at least "
-                             f"{z[-1] - nu / t:.3g} everywhere")
+            raise NoInterior(
+                f"phase one's gap bound proves it: the worst LMI violation is at least {z[-1] - nu / t:.3g} everywhere"
+            )
         if z[-1] < 1e-12 * start:
-            raise NoInterior(f"phase one drives the worst LMI violation from {start:.3g} to {z[-1]:.3g} but not "
-                             f"below 0: at best the LMIs hold on their boundary")
+            raise NoInterior(
+                f"phase one drives the worst LMI violation from {start:.3g} to {z[-1]:.3g} but not "
+                f"below 0: at best the LMIs hold on their boundary"
+            )
         t *= 8.0
     raise BarrierError(f"phase one did not end in {max_steps} Newton steps")

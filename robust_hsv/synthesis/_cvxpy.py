@@ -68,8 +68,14 @@ def solve(problem, *, solver: str = "CLARABEL", time_limit_s: float = 60.0, advi
     tips = [a for a in (advice if advice is not None else []) if a] + [f"solver='{other}'"]
     tip = "Try " + ", ".join(tips[:-1]) + (" or " if len(tips) > 1 else "") + tips[-1]
     if name not in cp.installed_solvers():
-        return SolveResult(Status.FAILED, "not installed", name, 0.0, 0.0,
-                           f"solver {name} is not installed; installed: {cp.installed_solvers()}")
+        return SolveResult(
+            Status.FAILED,
+            "not installed",
+            name,
+            0.0,
+            0.0,
+            f"solver {name} is not installed; installed: {cp.installed_solvers()}",
+        )
     opts = dict(options)
     if name == "CLARABEL":
         opts.setdefault("time_limit", float(time_limit_s))
@@ -84,10 +90,9 @@ def solve(problem, *, solver: str = "CLARABEL", time_limit_s: float = 60.0, advi
             raise
         raise InputError(f"solver {name} refused the options {sorted(options)}: {exc}") from None
     except cp.error.SolverError as exc:
-        if name != "CLARABEL" or "static_regularization_constant" in opts:   # nothing left to retry with
+        if name != "CLARABEL" or "static_regularization_constant" in opts:  # nothing left to retry with
             total = time.perf_counter() - t0
-            return SolveResult(Status.FAILED, "solver_error", name, total, 0.0,
-                               f"{name} failed: {_words(exc)}. {tip}")
+            return SolveResult(Status.FAILED, "solver_error", name, total, 0.0, f"{name} failed: {_words(exc)}. {tip}")
         # Clarabel's numerical failures on these SDPs (measured: the borderline-infeasible 10-member
         # region with decay 0.3, cone 0.012, disk 400) go away with a little more static
         # regularization (default 1e-8); it then ends with a definite status
@@ -96,8 +101,9 @@ def solve(problem, *, solver: str = "CLARABEL", time_limit_s: float = 60.0, advi
             _solve(problem, name, dict(opts, static_regularization_constant=1e-7))
         except cp.error.SolverError as exc2:
             total = time.perf_counter() - t0
-            return SolveResult(Status.FAILED, "solver_error", name, total, 0.0,
-                               f"{name} failed twice: {_words(exc2)}. {tip}")
+            return SolveResult(
+                Status.FAILED, "solver_error", name, total, 0.0, f"{name} failed twice: {_words(exc2)}. {tip}"
+            )
     total = time.perf_counter() - t0
     st = problem.status
     stats = problem.solver_stats

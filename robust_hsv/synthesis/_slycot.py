@@ -61,8 +61,19 @@ def _sb10ad_bracketed(A, B, C, D, ncon, nmeas, gamma0, gamma_max, gtol):
             raise SlycotFailure("sb10ad", info, f"{detail} (gamma start {gamma:g}; tried {tried})") from None
 
 
-def hinf_sb10ad(A, B, C, D, *, ncon: int, nmeas: int, gamma0: float = 10.0, gamma_max: float = 1e6,
-                gtol: float = 1e-4, timeout: float = 30.0):
+def hinf_sb10ad(
+    A,
+    B,
+    C,
+    D,
+    *,
+    ncon: int,
+    nmeas: int,
+    gamma0: float = 10.0,
+    gamma_max: float = 1e6,
+    gtol: float = 1e-4,
+    timeout: float = 30.0,
+):
     """H-infinity synthesis by sb10ad with a bracketed bisection, a zero dummy disturbance and a time limit.
 
     Returns
@@ -77,9 +88,17 @@ def hinf_sb10ad(A, B, C, D, *, ncon: int, nmeas: int, gamma0: float = 10.0, gamm
     B1 = np.hstack([B[:, :nw], np.zeros((n, 1)), B[:, nw:]])
     D1 = np.hstack([D[:, :nw], np.zeros((D.shape[0], 1)), D[:, nw:]])
     t0 = time.perf_counter()
-    out, tried = run_with_timeout(_sb10ad_bracketed, A, B1, C, D1, ncon, nmeas, gamma0, gamma_max, gtol,
-                                  timeout=timeout)
+    out, tried = run_with_timeout(
+        _sb10ad_bracketed, A, B1, C, D1, ncon, nmeas, gamma0, gamma_max, gtol, timeout=timeout
+    )
     gamma, Ak, Bk, Ck, Dk, Ac, Bc, Cc, Dc, rcond = out
-    return dict(gamma=float(gamma), Ak=np.asarray(Ak), Bk=np.asarray(Bk), Ck=np.asarray(Ck), Dk=np.asarray(Dk),
-                rcond=np.asarray(rcond, dtype=float).tolist(), time_s=time.perf_counter() - t0,
-                starts=[(float(g), i) for g, i in tried])
+    return dict(
+        gamma=float(gamma),
+        Ak=np.asarray(Ak),
+        Bk=np.asarray(Bk),
+        Ck=np.asarray(Ck),
+        Dk=np.asarray(Dk),
+        rcond=np.asarray(rcond, dtype=float).tolist(),
+        time_s=time.perf_counter() - t0,
+        starts=[(float(g), i) for g, i in tried],
+    )

@@ -15,8 +15,23 @@ from robust_hsv.synthesis.design import DesignModelInfo, Design
 import control as ct
 import re
 
-__all__ = ["SynthesisInputError", "check_common_fields", "design_result", "model_info", "static_gain", "pick_member", "pick_members", "pbh_uncontrollable", "pbh_unobservable", "pbh_sigmas", "timer",
-           "state_weights", "check_state_feedback_pairs", "riccati_residual", "geometric_bisection"]
+__all__ = [
+    "SynthesisInputError",
+    "check_common_fields",
+    "design_result",
+    "model_info",
+    "static_gain",
+    "pick_member",
+    "pick_members",
+    "pbh_uncontrollable",
+    "pbh_unobservable",
+    "pbh_sigmas",
+    "timer",
+    "state_weights",
+    "check_state_feedback_pairs",
+    "riccati_residual",
+    "geometric_bisection",
+]
 
 
 class SynthesisInputError(InputError):
@@ -39,12 +54,16 @@ def pick_member(members, point):
     if point is None:
         if len(ms) == 1:
             return ms[0]
-        raise SynthesisInputError(f"{len(ms)} members given; say which one to design on with design_point=(mach, alpha0)")
+        raise SynthesisInputError(
+            f"{len(ms)} members given; say which one to design on with design_point=(mach, alpha0)"
+        )
     mach, a0 = float(point[0]), float(point[1])
     for m in ms:
         if m.mach == mach and m.alpha0 == a0:
             return m
-    raise SynthesisInputError(f"design_point (Mach {mach:g}, alpha0 {a0:g}) is not among the members {[m.name for m in ms]}")
+    raise SynthesisInputError(
+        f"design_point (Mach {mach:g}, alpha0 {a0:g}) is not among the members {[m.name for m in ms]}"
+    )
 
 
 def pick_members(members, points=None):
@@ -70,8 +89,10 @@ def pbh_sigmas(A, B) -> list:
     if Bb.size == 0 or not np.any(nrm):
         return [(complex(lam), 0.0) for lam in np.linalg.eigvals(Ab)]
     Bb = Bb / np.maximum(nrm, 1e-300)
-    return [(complex(lam), float(np.linalg.svd(np.hstack([Ab - lam * np.eye(n), Bb]), compute_uv=False)[-1]))
-            for lam in np.linalg.eigvals(Ab)]
+    return [
+        (complex(lam), float(np.linalg.svd(np.hstack([Ab - lam * np.eye(n), Bb]), compute_uv=False)[-1]))
+        for lam in np.linalg.eigvals(Ab)
+    ]
 
 
 def pbh_uncontrollable(A, B, *, margin=0.0, rtol=1e-6):
@@ -117,7 +138,8 @@ def state_weights(Q: dict, R, dm, *, what: str = "Q") -> tuple:
     if unknown:
         how = f" (h={dm.h!r}, elastic_modes={list(dm.elastic_modes)})" if hasattr(dm, "h") else ""
         raise SynthesisInputError(
-            f"{what} names state(s) {unknown} that the design model does not have; its states are {list(states)}{how}")
+            f"{what} names state(s) {unknown} that the design model does not have; its states are {list(states)}{how}"
+        )
     not_numbers = {k: v for k, v in Q.items() if not _is_real(v)}
     if not_numbers or not _is_real(R):
         # a TOML `true` would pass float() as 1.0: a weight is a number, never a flag or a string
@@ -138,14 +160,17 @@ def check_state_feedback_pairs(A, B, Q, *, what: str = "Q"):
     """(A, B) stabilizable and (sqrt(Q), A) detectable, or a SynthesisInputError naming the eigenvalues."""
     bad = pbh_uncontrollable(A, B)
     if bad:
-        raise SynthesisInputError(f"(A, B) is not stabilizable: eigenvalue(s) {[round(l.real, 6) for l, _ in bad]} "
-                                  "cannot be moved by delta_cmd")
+        raise SynthesisInputError(
+            f"(A, B) is not stabilizable: eigenvalue(s) {[round(l.real, 6) for l, _ in bad]} "
+            "cannot be moved by delta_cmd"
+        )
     bad = pbh_unobservable(A, np.sqrt(Q))
     if bad:
         raise SynthesisInputError(
             f"({what}, A) is not detectable: unstable eigenvalue(s) "
             f"{[complex(round(l.real, 6), round(l.imag, 6)) for l, _ in bad]} are not weighted by {what}; "
-            "weight a state that sees them")
+            "weight a state that sees them"
+        )
 
 
 def riccati_residual(A, G, Q, X) -> float:
@@ -157,6 +182,7 @@ def riccati_residual(A, G, Q, X) -> float:
 
 
 # ----------------------------------------------------------------------------- what every spec and designer shares
+
 
 def _is_real(v) -> bool:
     """An int or float (numpy's too), not a bool: finite or not, the callers check that themselves."""
@@ -203,16 +229,21 @@ def check_common_fields(spec) -> None:
         _point(spec.design_point, f"{where}: design_point")
     if "members" in fields and spec.members is not None:
         if not isinstance(spec.members, (tuple, list)) or not spec.members:
-            raise SynthesisInputError(f"{where}: members must be a non-empty list of [mach, alpha0] pairs or absent, "
-                                      f"got {spec.members!r}")
+            raise SynthesisInputError(
+                f"{where}: members must be a non-empty list of [mach, alpha0] pairs or absent, got {spec.members!r}"
+            )
         for p in spec.members:
             _point(p, f"{where}: each of members")
     if "elastic_modes" in fields:
         em = spec.elastic_modes
         if isinstance(em, range):
             em = tuple(em)
-        if (not isinstance(em, (tuple, list)) or not all(isinstance(j, int) and not isinstance(j, bool) for j in em)
-                or any(not 1 <= j <= 7 for j in em) or len(set(em)) != len(em)):
+        if (
+            not isinstance(em, (tuple, list))
+            or not all(isinstance(j, int) and not isinstance(j, bool) for j in em)
+            or any(not 1 <= j <= 7 for j in em)
+            or len(set(em)) != len(em)
+        ):
             raise SynthesisInputError(f"{where}: elastic_modes must be distinct integers 1..7, got {em!r}")
         object.__setattr__(spec, "elastic_modes", tuple(em))
     for k, allowed in _CHOICES.items():
@@ -226,20 +257,27 @@ def check_common_fields(spec) -> None:
             raise SynthesisInputError(f"{where}: reduce_order must be an integer >= 1 or absent, got {r!r}")
     if "noise" in fields and spec.noise is not None:
         nz = spec.noise
-        if (not isinstance(nz, dict) or any(k not in MEASURABLE for k in nz)
-                or any(not _is_number(v) or v < 0 for v in nz.values())):
-            raise SynthesisInputError(f"{where}: noise must be a table of sensor noise sizes >= 0 for "
-                                      f"{', '.join(repr(k) for k in MEASURABLE)} (theta rad, q rad/s, az in/s^2, "
-                                      f"wing_pos rad), got {nz!r}")
-    for k in ("Q", "W1", "W2", "W3"):   # tables of weights: a TOML 'Q = true' must not pass as one
+        if (
+            not isinstance(nz, dict)
+            or any(k not in MEASURABLE for k in nz)
+            or any(not _is_number(v) or v < 0 for v in nz.values())
+        ):
+            raise SynthesisInputError(
+                f"{where}: noise must be a table of sensor noise sizes >= 0 for "
+                f"{', '.join(repr(k) for k in MEASURABLE)} (theta rad, q rad/s, az in/s^2, "
+                f"wing_pos rad), got {nz!r}"
+            )
+    for k in ("Q", "W1", "W2", "W3"):  # tables of weights: a TOML 'Q = true' must not pass as one
         if k in fields and getattr(spec, k) is not None and not isinstance(getattr(spec, k), dict):
             what = "state weights {state name = weight, ...}" if k == "Q" else "weight parameters {name = number, ...}"
             raise SynthesisInputError(f"{where}: {k} must be a table of {what}, got {getattr(spec, k)!r}")
     if "solver" in fields:
-        own = getattr(type(spec), "OWN_SOLVERS", ())   # solvers of the workbench's own, not cvxpy's
+        own = getattr(type(spec), "OWN_SOLVERS", ())  # solvers of the workbench's own, not cvxpy's
         if not isinstance(spec.solver, str) or (spec.solver.upper() not in SOLVER_NAMES and spec.solver not in own):
-            raise SynthesisInputError(f"{where}: solver must name a cvxpy solver for SDPs, e.g. 'CLARABEL' or 'SCS'"
-                                      f"{''.join(f', or {o!r}' for o in own)}, got {spec.solver!r}")
+            raise SynthesisInputError(
+                f"{where}: solver must name a cvxpy solver for SDPs, e.g. 'CLARABEL' or 'SCS'"
+                f"{''.join(f', or {o!r}' for o in own)}, got {spec.solver!r}"
+            )
     for k in _POSITIVE:
         if k in fields and getattr(spec, k) is not None:
             v = getattr(spec, k)
@@ -251,14 +289,20 @@ def model_info(members, dm=None, *, states=None, scaling="balance", sensor_stati
     """The DesignModelInfo of a design made on ``members`` (Members) and design model ``dm`` (or ``states``
     with the modes and treatment of the first design model)."""
     ms = [members] if hasattr(members, "sys") else list(members)
-    return DesignModelInfo(members=tuple((m.mach, m.alpha0) for m in ms),
-                           states=tuple(dm.states if states is None else states), h=dm.h,
-                           elastic_modes=dm.elastic_modes, unmodelled=dm.unmodelled,
-                           sensor_stations=tuple(float(x) for x in sensor_stations), scaling=scaling)
+    return DesignModelInfo(
+        members=tuple((m.mach, m.alpha0) for m in ms),
+        states=tuple(dm.states if states is None else states),
+        h=dm.h,
+        elastic_modes=dm.elastic_modes,
+        unmodelled=dm.unmodelled,
+        sensor_stations=tuple(float(x) for x in sensor_stations),
+        scaling=scaling,
+    )
 
 
 def design_result(spec, method: str, info, diag: dict, data_identity: str):
     """The ``result(status, controller=None, message='')`` every designer returns through."""
+
     def result(status, ctrl=None, msg=""):
         return Design(spec.name, method, ctrl, info, spec.to_dict(), status, diag, msg, data_identity)
 
@@ -288,4 +332,3 @@ def geometric_bisection(admissible, lo: float, hi: float, rtol: float) -> tuple:
 def static_gain(F, states, name: str):
     """The static state feedback ``delta_cmd = F x`` as a named system (no hidden minus sign)."""
     return ct.ss([], [], [], np.atleast_2d(F), inputs=list(states), outputs=["delta_cmd"], name=name.replace(".", "_"))
-

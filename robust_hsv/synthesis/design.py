@@ -31,7 +31,7 @@ import hashlib
 
 __all__ = ["Status", "Design", "DesignModelInfo", "DesignFileError", "save_design", "load_design", "SCHEMA_VERSION"]
 
-SCHEMA_VERSION = 2   # 2: the digest covers the whole record, not the controller alone
+SCHEMA_VERSION = 2  # 2: the digest covers the whole record, not the controller alone
 
 
 class DesignFileError(WorkbenchError, ValueError):
@@ -190,7 +190,8 @@ class Design:
         return "sensors" if self.implementable else "states (ideal)"
 
     def full_state_gain(self) -> np.ndarray:
-        """For a static state feedback: ``F`` (1 x 21) with ``delta_cmd = F x`` on the full model (zeros on unmeasured states)."""
+        """For a static state feedback: ``F`` (1 x 21) with ``delta_cmd = F x`` on the full model (zeros on
+        unmeasured states)."""
         if not self.is_state_feedback:
             raise InputError(f"design {self.name!r} is not a static state feedback")
         F = np.zeros((1, len(STATE_NAMES)))
@@ -212,6 +213,7 @@ class Design:
 
 
 # ----------------------------------------------------------------------------- JSON
+
 
 def _plain(x):
     """JSON-safe plain data: arrays to lists, non-finite floats to strings."""
@@ -236,8 +238,15 @@ def _plain(x):
 
 
 def _controller_dict(K) -> dict:
-    return {"A": _plain(K.A), "B": _plain(K.B), "C": _plain(K.C), "D": _plain(K.D),
-            "states": list(K.state_labels), "inputs": list(K.input_labels), "outputs": list(K.output_labels)}
+    return {
+        "A": _plain(K.A),
+        "B": _plain(K.B),
+        "C": _plain(K.C),
+        "D": _plain(K.D),
+        "states": list(K.state_labels),
+        "inputs": list(K.input_labels),
+        "outputs": list(K.output_labels),
+    }
 
 
 #: the record's fields the status and diagnostics vouch for, besides the controllers: what was designed, how,
@@ -251,6 +260,7 @@ def _digests(obj: dict) -> dict:
 
     What the file's status and diagnostics vouch for; a field edited afterwards no longer matches.
     """
+
     def h(v):
         return hashlib.sha256(json.dumps(v, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
@@ -283,7 +293,7 @@ def design_to_dict(d: Design) -> dict:
     if d.schedule:
         out["schedule"] = [{"mach": m, "controller": _controller_dict(K)} for m, K in d.schedule]
     if ctrl is not None:
-        out["digest"] = _digests(out)   # out is plain JSON data already
+        out["digest"] = _digests(out)  # out is plain JSON data already
     return out
 
 
@@ -298,10 +308,12 @@ def _matrix(obj, key, shape, path, where="controller"):
         M = np.array(obj[key], dtype=float)
     except (KeyError, TypeError, ValueError):
         raise DesignFileError(f"{path}: {where}.{key} is missing or not a matrix of numbers") from None
-    if M.size == 0 and 0 in shape:   # a static controller's empty A, B, C: [] for any zero-sized shape
+    if M.size == 0 and 0 in shape:  # a static controller's empty A, B, C: [] for any zero-sized shape
         M = M.reshape(shape)
     if M.shape != shape or not np.all(np.isfinite(M)):
-        raise DesignFileError(f"{path}: {where}.{key} must be a finite {shape[0]}x{shape[1]} matrix, got shape {M.shape}")
+        raise DesignFileError(
+            f"{path}: {where}.{key} must be a finite {shape[0]}x{shape[1]} matrix, got shape {M.shape}"
+        )
     return M
 
 
@@ -320,7 +332,9 @@ def _controller_from(ctrl, path, where):
     B = _matrix(ctrl, "B", (n, m), path, where)
     C = _matrix(ctrl, "C", (p, n), path, where)
     D = _matrix(ctrl, "D", (p, m), path, where)
-    return ct.ss(A, B, C, D, inputs=ctrl["inputs"], outputs=ctrl["outputs"], **({"states": ctrl["states"]} if n else {}))
+    return ct.ss(
+        A, B, C, D, inputs=ctrl["inputs"], outputs=ctrl["outputs"], **({"states": ctrl["states"]} if n else {})
+    )
 
 
 def load_design(path, *, data=None, check_identity: bool = True) -> Design:
@@ -353,8 +367,15 @@ def load_design(path, *, data=None, check_identity: bool = True) -> Design:
         raise DesignFileError(f"{path}: expected a JSON object")
     if obj.get("schema") != SCHEMA_VERSION:
         raise DesignFileError(f"{path}: schema {obj.get('schema')!r}, this version reads schema {SCHEMA_VERSION}")
-    for key, typ in (("name", str), ("method", str), ("status", str), ("plant_data_identity", str), ("model", dict),
-                     ("spec", dict), ("diagnostics", dict)):
+    for key, typ in (
+        ("name", str),
+        ("method", str),
+        ("status", str),
+        ("plant_data_identity", str),
+        ("model", dict),
+        ("spec", dict),
+        ("diagnostics", dict),
+    ):
         if not isinstance(obj.get(key), typ):
             raise DesignFileError(f"{path}: field '{key}' missing or not a {typ.__name__}")
     try:
@@ -366,49 +387,75 @@ def load_design(path, *, data=None, check_identity: bool = True) -> Design:
         if obj["plant_data_identity"] != ident:
             raise DesignFileError(
                 f"{path}: made for other plant data (identity {obj['plant_data_identity'][:12]}, "
-                f"this data {ident[:12]}); re-run the design on this data")
+                f"this data {ident[:12]}); re-run the design on this data"
+            )
     ctrl = obj.get("controller")
     controller = _controller_from(ctrl, path, "controller") if ctrl is not None else None
     schedule = ()
     if obj.get("schedule") is not None:
         sch = obj["schedule"]
-        if not isinstance(sch, list) or not all(isinstance(e, dict) and isinstance(e.get("mach"), (int, float))
-                                                and not isinstance(e.get("mach"), bool) for e in sch):
+        if not isinstance(sch, list) or not all(
+            isinstance(e, dict) and isinstance(e.get("mach"), (int, float)) and not isinstance(e.get("mach"), bool)
+            for e in sch
+        ):
             raise DesignFileError(f"{path}: field 'schedule' must be a list of {{mach, controller}} objects")
-        schedule = tuple((float(e["mach"]), _controller_from(e.get("controller"), path, f"schedule[{i}].controller"))
-                         for i, e in enumerate(sch))
-    if ctrl is not None:   # the controller must be the one the status and diagnostics vouch for
+        schedule = tuple(
+            (float(e["mach"]), _controller_from(e.get("controller"), path, f"schedule[{i}].controller"))
+            for i, e in enumerate(sch)
+        )
+    if ctrl is not None:  # the controller must be the one the status and diagnostics vouch for
         saved = obj.get("digest")
         if not isinstance(saved, dict):
-            raise DesignFileError(f"{path}: no 'digest': nothing says that the controller and its record are the ones "
-                                  f"its status ({obj['status']}) and diagnostics were computed for; re-run the design")
+            raise DesignFileError(
+                f"{path}: no 'digest': nothing says that the controller and its record are the ones "
+                f"its status ({obj['status']}) and diagnostics were computed for; re-run the design"
+            )
         now = _digests(obj)
         changed = sorted(k for k in set(saved) | set(now) if saved.get(k) != now.get(k))
         if changed:
-            what = ("the controller was" if any(k.startswith(("controller", "schedule")) for k in changed)
-                    else "its record was")
-            raise DesignFileError(f"{path}: {what} edited after the design was made ({', '.join(changed)} no longer "
-                                  f"match the file's digest); its status and diagnostics do not vouch for what it "
-                                  f"holds now: re-run the design")
+            what = (
+                "the controller was"
+                if any(k.startswith(("controller", "schedule")) for k in changed)
+                else "its record was"
+            )
+            raise DesignFileError(
+                f"{path}: {what} edited after the design was made ({', '.join(changed)} no longer "
+                f"match the file's digest); its status and diagnostics do not vouch for what it "
+                f"holds now: re-run the design"
+            )
     m = obj["model"]
     try:
         model = DesignModelInfo(
             members=tuple(tuple(float(v) for v in x) for x in m["members"]),
-            states=tuple(m["states"]), h=str(m["h"]), elastic_modes=tuple(int(j) for j in m["elastic_modes"]),
+            states=tuple(m["states"]),
+            h=str(m["h"]),
+            elastic_modes=tuple(int(j) for j in m["elastic_modes"]),
             unmodelled=str(m.get("unmodelled", "truncate")),
             sensor_stations=tuple(float(x) for x in m.get("sensor_stations", ())),
-            scaling=str(m.get("scaling", "balance")))
+            scaling=str(m.get("scaling", "balance")),
+        )
     except (KeyError, TypeError, ValueError) as exc:
         raise DesignFileError(f"{path}: field 'model' is malformed ({exc})") from None
     _check_metadata(obj["method"], model, path)
     try:
-        design = Design(obj["name"], obj["method"], controller, model, obj["spec"], status,
-                        obj["diagnostics"], str(obj.get("message", "")), obj["plant_data_identity"], schedule)
+        design = Design(
+            obj["name"],
+            obj["method"],
+            controller,
+            model,
+            obj["spec"],
+            status,
+            obj["diagnostics"],
+            str(obj.get("message", "")),
+            obj["plant_data_identity"],
+            schedule,
+        )
     except InputError as exc:
         raise DesignFileError(f"{path}: {exc}") from None
     if design.controller is not None:
-        for where, K in ([("controller", design.controller)] if not schedule
-                         else [(f"schedule Mach {m:g}", K) for m, K in schedule]):
+        for where, K in (
+            [("controller", design.controller)] if not schedule else [(f"schedule Mach {m:g}", K) for m, K in schedule]
+        ):
             _check_signals(K, path, where)
         if check_identity:
             _recheck(design, path, data)
@@ -423,13 +470,20 @@ def _check_metadata(method, model: DesignModelInfo, path):
     if method not in methods():
         raise DesignFileError(f"{path}: method {method!r} is not a synthesis method ({sorted(methods())})")
     if not model.members or any(len(p) != 2 for p in model.members):
-        raise DesignFileError(f"{path}: model.members must be a non-empty list of [mach, alpha0] pairs, "
-                              f"got {[list(p) for p in model.members]}")
+        raise DesignFileError(
+            f"{path}: model.members must be a non-empty list of [mach, alpha0] pairs, "
+            f"got {[list(p) for p in model.members]}"
+        )
     bad = [j for j in model.elastic_modes if not 1 <= j <= 7]
     if bad or len(set(model.elastic_modes)) != len(model.elastic_modes):
-        raise DesignFileError(f"{path}: model.elastic_modes must be distinct modes 1..7, got {list(model.elastic_modes)}")
-    for key, allowed in (("h", ("drop", "keep")), ("unmodelled", ("truncate", "residualize", "none")),
-                         ("scaling", ("balance", "none"))):
+        raise DesignFileError(
+            f"{path}: model.elastic_modes must be distinct modes 1..7, got {list(model.elastic_modes)}"
+        )
+    for key, allowed in (
+        ("h", ("drop", "keep")),
+        ("unmodelled", ("truncate", "residualize", "none")),
+        ("scaling", ("balance", "none")),
+    ):
         if getattr(model, key) not in allowed:
             raise DesignFileError(f"{path}: model.{key} must be one of {list(allowed)}, got {getattr(model, key)!r}")
 
@@ -444,8 +498,10 @@ def _check_signals(K, path, where):
         raise DesignFileError(f"{path}: {where} measures {dup} twice")
     unknown = [n for n in ins if n not in STATE_NAMES and n not in SURFACE_OUTPUTS and not _SENSOR.fullmatch(n)]
     if unknown:
-        raise DesignFileError(f"{path}: {where} measures {unknown}, which are neither plant states nor sensor "
-                              "outputs (theta_x<station>, q_x<station>, az_x<station>, wing_pos, wing_rate)")
+        raise DesignFileError(
+            f"{path}: {where} measures {unknown}, which are neither plant states nor sensor "
+            "outputs (theta_x<station>, q_x<station>, az_x<station>, wing_pos, wing_rate)"
+        )
 
 
 def _recheck(design: Design, path, data):
@@ -456,8 +512,9 @@ def _recheck(design: Design, path, data):
     stations = sorted({float(x) for x in info.sensor_stations}) or None
     points = info.members if not info.states else info.members[:1]
     try:
-        fam = family(sorted({m for m, _ in points}), sorted({a for _, a in points}), sensor_stations=stations,
-                     data=data)
+        fam = family(
+            sorted({m for m, _ in points}), sorted({a for _, a in points}), sensor_stations=stations, data=data
+        )
     except InputError as exc:
         raise DesignFileError(f"{path}: the design's members or stations cannot be rebuilt ({exc})") from None
     for mach, a0 in points:
@@ -469,17 +526,23 @@ def _recheck(design: Design, path, data):
         sys = member.sys
         if info.states:
             outs = [n for n in K.input_labels if n in sys.output_index]
-            sys = design_model(member, elastic_modes=info.elastic_modes, h=info.h,
-                               unmodelled=info.unmodelled if info.unmodelled != "none" else "truncate",
-                               outputs=outs or None).sys
+            sys = design_model(
+                member,
+                elastic_modes=info.elastic_modes,
+                h=info.h,
+                unmodelled=info.unmodelled if info.unmodelled != "none" else "truncate",
+                outputs=outs or None,
+            ).sys
         try:
             Cy, Dy = measurement_matrices(sys, list(K.input_labels))
         except InputError as exc:
             raise DesignFileError(f"{path}: {exc}") from None
-        absc = float(np.linalg.eigvals(closed_loop_A_stack(sys.A[None], sys.B[None], Cy[None], Dy[None], K)[0])
-                     .real.max())
+        absc = float(
+            np.linalg.eigvals(closed_loop_A_stack(sys.A[None], sys.B[None], Cy[None], Dy[None], K)[0]).real.max()
+        )
         if not absc < 0:
             raise DesignFileError(
                 f"{path}: status {design.status.value} claims a checked controller, but its loop closed on "
                 f"{'the design model at' if info.states else 'the member'} Mach {mach:g}, alpha0 {a0:g} is unstable "
-                f"(spectral abscissa {absc:+.3g} 1/s); the file was edited or is not this design's")
+                f"(spectral abscissa {absc:+.3g} 1/s); the file was edited or is not this design's"
+            )

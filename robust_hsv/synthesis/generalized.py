@@ -35,12 +35,24 @@ import numpy as np
 
 from robust_hsv.errors import InputError
 from robust_hsv.model.sensors import sensor_names
-from robust_hsv.synthesis.common import MEASURABLE, SynthesisInputError, pbh_sigmas, pbh_uncontrollable, pbh_unobservable
+from robust_hsv.synthesis.common import (
+    MEASURABLE,
+    SynthesisInputError,
+    pbh_sigmas,
+    pbh_uncontrollable,
+    pbh_unobservable,
+)
 from robust_hsv.synthesis.weights import positive_parameter
 from robust_hsv.analysis.interconnection import lower_lft
 
-__all__ = ["GeneralizedPlant", "HinfAssumptionError", "AssumptionReport", "MEASURABLE", "mixed_sensitivity",
-           "check_hinf_assumptions"]
+__all__ = [
+    "GeneralizedPlant",
+    "HinfAssumptionError",
+    "AssumptionReport",
+    "MEASURABLE",
+    "mixed_sensitivity",
+    "check_hinf_assumptions",
+]
 
 
 class HinfAssumptionError(SynthesisInputError):
@@ -83,22 +95,33 @@ class GeneralizedPlant:
     def parts(self) -> dict:
         """A, B1, B2, C1, C2, D11, D12, D21, D22."""
         P, nw, nz = self.P, self.nw, self.nz
-        return dict(A=P.A, B1=P.B[:, :nw], B2=P.B[:, nw:], C1=P.C[:nz], C2=P.C[nz:],
-                    D11=P.D[:nz, :nw], D12=P.D[:nz, nw:], D21=P.D[nz:, :nw], D22=P.D[nz:, nw:])
+        return dict(
+            A=P.A,
+            B1=P.B[:, :nw],
+            B2=P.B[:, nw:],
+            C1=P.C[:nz],
+            C2=P.C[nz:],
+            D11=P.D[:nz, :nw],
+            D12=P.D[:nz, nw:],
+            D21=P.D[nz:, :nw],
+            D22=P.D[nz:, nw:],
+        )
 
     def close(self, K: ct.StateSpace) -> ct.StateSpace:
-        """The closed loop w -> z with the controller K (inputs y, outputs u), u = K y (positive feedback convention)."""
+        """The closed loop w -> z with the controller K (inputs y, outputs u), u = K y (positive feedback
+        convention)."""
         p = self.parts()
         if K.ninputs != len(self.y) or K.noutputs != len(self.u):
-            raise InputError(f"K must map {len(self.y)} measurements to {len(self.u)} controls, got {K.ninputs}->{K.noutputs}")
-        Acl, Bcl, Ccl, Dcl = lower_lft(*(p[k] for k in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21", "D22")),
-                                       K.A, K.B, K.C, K.D)
+            raise InputError(
+                f"K must map {len(self.y)} measurements to {len(self.u)} controls, got {K.ninputs}->{K.noutputs}"
+            )
+        Acl, Bcl, Ccl, Dcl = lower_lft(
+            *(p[k] for k in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21", "D22")), K.A, K.B, K.C, K.D
+        )
         return ct.ss(Acl, Bcl, Ccl, Dcl, inputs=list(self.w), outputs=list(self.z))
 
 
 # ----------------------------------------------------------------------------- weights
-
-
 
 
 def _measured_names(station) -> dict:
@@ -107,8 +130,9 @@ def _measured_names(station) -> dict:
     return {"theta": th, "q": q, "az": az, "wing_pos": "wing_pos"}
 
 
-def mixed_sensitivity(G: ct.StateSpace, *, station, W1, W2, W3=None, measure=("theta", "q"),
-                      noise=None, input_sensitivity=None) -> GeneralizedPlant:
+def mixed_sensitivity(
+    G: ct.StateSpace, *, station, W1, W2, W3=None, measure=("theta", "q"), noise=None, input_sensitivity=None
+) -> GeneralizedPlant:
     """The S / KS (/ T) generalized plant of a design model measured at a fuselage station.
 
     Parameters
@@ -139,12 +163,16 @@ def mixed_sensitivity(G: ct.StateSpace, *, station, W1, W2, W3=None, measure=("t
     """
     measure = tuple(measure)
     if "theta" not in measure or len(set(measure)) != len(measure) or not set(measure) <= set(MEASURABLE):
-        raise SynthesisInputError(f"measure must list distinct signals from {MEASURABLE} including 'theta', got {measure}")
+        raise SynthesisInputError(
+            f"measure must list distinct signals from {MEASURABLE} including 'theta', got {measure}"
+        )
     names = _measured_names(station)
     th = names["theta"]
     missing = [names[m] for m in measure if names[m] not in G.output_index]
     if missing:
-        raise SynthesisInputError(f"the model has no output(s) {missing}: build the family with sensor_stations=({station:g},)")
+        raise SynthesisInputError(
+            f"the model has no output(s) {missing}: build the family with sensor_stations=({station:g},)"
+        )
     sizes = {"theta": 1e-3, "q": 1e-3, "az": 1.0, "wing_pos": 1e-3}
     sizes.update(noise or {})
     rows = [G.output_index[names[m]] for m in measure]
@@ -215,8 +243,9 @@ def _axis_zeros(A, B, C, D, *, tol):
     return [lam for lam, s in pbh_sigmas(Az.T, Cz.T) if abs(lam.real) <= tol * (1 + abs(lam)) and s < 1e-7]
 
 
-def check_hinf_assumptions(gp: GeneralizedPlant, *, detect_rtol: float = 1e-6, axis_margin: float = 0.0,
-                           axis_tol: float = 1e-6) -> AssumptionReport:
+def check_hinf_assumptions(
+    gp: GeneralizedPlant, *, detect_rtol: float = 1e-6, axis_margin: float = 0.0, axis_tol: float = 1e-6
+) -> AssumptionReport:
     """Check the assumptions of sb10ad (Glover-Doyle) and say what each violation means.
 
     (A0) the plunge state h is not in the design model. This is a modelling
@@ -238,30 +267,62 @@ def check_hinf_assumptions(gp: GeneralizedPlant, *, detect_rtol: float = 1e-6, a
     A = p["A"]
     items = []
     has_h = "h" in gp.plant_states
-    items.append(("(A0) the plunge state h is not in the design model (a modelling rule)", not has_h,
-                  "h has a pole next to the origin that pitch sensors barely see: no controller can move it and the "
-                  "Riccati equations lose conditioning; drop it (h='drop'), it is an outer-loop quantity"))
+    items.append(
+        (
+            "(A0) the plunge state h is not in the design model (a modelling rule)",
+            not has_h,
+            "h has a pole next to the origin that pitch sensors barely see: no controller can move it and the "
+            "Riccati equations lose conditioning; drop it (h='drop'), it is an outer-loop quantity",
+        )
+    )
     unst = pbh_uncontrollable(A, p["B2"], margin=axis_margin, rtol=detect_rtol)
-    items.append(("(A1) (A, B2) stabilizable", not unst,
-                  f"mode(s) at {[_c(l) for l, _ in unst]} rad/s (unstable or on the axis) cannot be moved by {list(gp.u)}"))
+    items.append(
+        (
+            "(A1) (A, B2) stabilizable",
+            not unst,
+            f"mode(s) at {[_c(l) for l, _ in unst]} rad/s (unstable or on the axis) cannot be moved by {list(gp.u)}",
+        )
+    )
     undet = pbh_unobservable(A, p["C2"], margin=axis_margin, rtol=detect_rtol)
-    items.append(("(A1) (C2, A) detectable", not undet,
-                  f"mode(s) at {[_c(l) for l, _ in undet]} rad/s (unstable or on the axis) are (nearly) invisible to "
-                  f"{list(gp.y)} (PBH sigma {[f'{s:.1e}' for _, s in undet]})"))
+    items.append(
+        (
+            "(A1) (C2, A) detectable",
+            not undet,
+            f"mode(s) at {[_c(l) for l, _ in undet]} rad/s (unstable or on the axis) are (nearly) invisible to "
+            f"{list(gp.y)} (PBH sigma {[f'{s:.1e}' for _, s in undet]})",
+        )
+    )
     s12 = np.linalg.svd(p["D12"], compute_uv=False)
     ok12 = p["D12"].shape[0] >= p["D12"].shape[1] and s12.size and s12[-1] > 1e-8 * max(1.0, s12[0])
-    items.append(("(A2) D12 full column rank", bool(ok12),
-                  "the control is not weighted at high frequency: give the KS weight W2 a nonzero high-frequency gain"))
+    items.append(
+        (
+            "(A2) D12 full column rank",
+            bool(ok12),
+            "the control is not weighted at high frequency: give the KS weight W2 a nonzero high-frequency gain",
+        )
+    )
     s21 = np.linalg.svd(p["D21"], compute_uv=False)
     ok21 = p["D21"].shape[1] >= p["D21"].shape[0] and s21.size and s21[-1] > 1e-8 * max(1.0, s21[0])
-    items.append(("(A2) D21 full row rank", bool(ok21),
-                  "a measurement has no noise: give every measured signal a noise weight"))
+    items.append(
+        ("(A2) D21 full row rank", bool(ok21), "a measurement has no noise: give every measured signal a noise weight")
+    )
     z12 = _axis_zeros(A, p["B2"], p["C1"], p["D12"], tol=axis_tol) if ok12 else []
-    items.append(("(A3) P12 has no imaginary-axis zeros", not z12,
-                  f"zero(s) at {[_c(z) for z in z12]}: a weight or plant mode on the axis (move weight poles off it)"))
+    items.append(
+        (
+            "(A3) P12 has no imaginary-axis zeros",
+            not z12,
+            f"zero(s) at {[_c(z) for z in z12]}: a weight or plant mode on the axis (move weight poles off it)",
+        )
+    )
     z21 = _axis_zeros(A.T, p["C2"].T, p["B1"].T, p["D21"].T, tol=axis_tol) if ok21 else []
-    items.append(("(A4) P21 has no imaginary-axis zeros", not z21,
-                  f"zero(s) at {[_c(z) for z in z21]}: an exogenous input does not reach the measurements near that frequency"))
+    items.append(
+        (
+            "(A4) P21 has no imaginary-axis zeros",
+            not z21,
+            f"zero(s) at {[_c(z) for z in z21]}: an exogenous input does not reach the measurements near that "
+            "frequency",
+        )
+    )
     return AssumptionReport(tuple(items))
 
 

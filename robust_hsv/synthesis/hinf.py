@@ -26,10 +26,24 @@ from robust_hsv.errors import require_slycot
 from robust_hsv.analysis.norms import hinf_norm
 from robust_hsv.scaling import balancing_scaling
 from robust_hsv.synthesis._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, hinf_sb10ad
-from robust_hsv.synthesis.common import SynthesisInputError, check_common_fields, design_result, model_info, pick_member, timer
+from robust_hsv.synthesis.common import (
+    SynthesisInputError,
+    check_common_fields,
+    design_result,
+    model_info,
+    pick_member,
+    timer,
+)
+
 # the generalized plant, its checks and the weights live in their own modules; re-exported here for callers
-from robust_hsv.synthesis.generalized import (AssumptionReport, GeneralizedPlant, HinfAssumptionError,  # noqa: F401
-                          _measured_names, check_hinf_assumptions, mixed_sensitivity)
+from robust_hsv.synthesis.generalized import (
+    AssumptionReport,
+    GeneralizedPlant,
+    HinfAssumptionError,  # noqa: F401
+    _measured_names,
+    check_hinf_assumptions,
+    mixed_sensitivity,
+)
 from robust_hsv.parallel import one_blas_thread
 from robust_hsv.synthesis.registry import register_method
 from robust_hsv.synthesis.weights import complementary_weight, performance_weight, rolloff_weight  # noqa: F401
@@ -37,13 +51,22 @@ from robust_hsv.synthesis.design import Design, Status
 from robust_hsv.synthesis.models import design_model
 
 __all__ = [
-    "GeneralizedPlant", "HinfSpec", "HinfAssumptionError", "AssumptionReport",
-    "performance_weight", "rolloff_weight", "complementary_weight",
-    "mixed_sensitivity", "check_hinf_assumptions", "design_hinf", "hinf_norm",
+    "GeneralizedPlant",
+    "HinfSpec",
+    "HinfAssumptionError",
+    "AssumptionReport",
+    "performance_weight",
+    "rolloff_weight",
+    "complementary_weight",
+    "mixed_sensitivity",
+    "check_hinf_assumptions",
+    "design_hinf",
+    "hinf_norm",
 ]
 
 
 # ----------------------------------------------------------------------------- design
+
 
 @dataclass(frozen=True)
 class HinfSpec:
@@ -123,7 +146,7 @@ def _gp_controller(gp: GeneralizedPlant, K: ct.StateSpace) -> ct.StateSpace:
     return ct.ss(K.A, K.B * signs[None, :], K.C, K.D * signs[None, :])
 
 
-@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25)
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25)
 def design_hinf(members, spec: HinfSpec) -> Design:
     """H-infinity output feedback from the pitch sensors at ``spec.station``.
 
@@ -160,31 +183,58 @@ def design_hinf(members, spec: HinfSpec) -> Design:
         outs = [names[m] for m in spec.measure if m in names]
         missing = [o for o in outs if o not in member.sys.output_index]
         if missing:
-            raise SynthesisInputError(f"the members have no output(s) {missing}: build the family with "
-                                      f"sensor_stations=({float(spec.station):g},)")
+            raise SynthesisInputError(
+                f"the members have no output(s) {missing}: build the family with "
+                f"sensor_stations=({float(spec.station):g},)"
+            )
         dm = design_model(member, elastic_modes=spec.elastic_modes, h=spec.h, unmodelled=spec.unmodelled, outputs=outs)
-        gp = mixed_sensitivity(dm.sys, station=spec.station, W1=W1, W2=W2, W3=W3, measure=spec.measure, noise=spec.noise,
-                               input_sensitivity=spec.input_sensitivity)
+        gp = mixed_sensitivity(
+            dm.sys,
+            station=spec.station,
+            W1=W1,
+            W2=W2,
+            W3=W3,
+            measure=spec.measure,
+            noise=spec.noise,
+            input_sensitivity=spec.input_sensitivity,
+        )
         report = check_hinf_assumptions(gp)
     diag["assumptions"] = report.format()
-    result = design_result(spec, "hinf", model_info(member, dm, sensor_stations=(spec.station,)), diag,
-                           member.data_identity)
+    result = design_result(
+        spec, "hinf", model_info(member, dm, sensor_stations=(spec.station,)), diag, member.data_identity
+    )
 
     if not report.ok:
-        raise HinfAssumptionError(f"spec {spec.name!r}: H-infinity assumption(s) violated: "
-                                  + "; ".join(f"{n}: {m}" for n, m in report.violated))
+        raise HinfAssumptionError(
+            f"spec {spec.name!r}: H-infinity assumption(s) violated: "
+            + "; ".join(f"{n}: {m}" for n, m in report.violated)
+        )
     S = balancing_scaling(gp.P.A)
     Ps = S.system(gp.P)
     try:
-        out = hinf_sb10ad(Ps.A, Ps.B, Ps.C, Ps.D, ncon=len(gp.u), nmeas=len(gp.y), gamma0=spec.gamma0,
-                          gtol=spec.gtol, timeout=spec.timeout_s)
+        out = hinf_sb10ad(
+            Ps.A,
+            Ps.B,
+            Ps.C,
+            Ps.D,
+            ncon=len(gp.u),
+            nmeas=len(gp.y),
+            gamma0=spec.gamma0,
+            gtol=spec.gtol,
+            timeout=spec.timeout_s,
+        )
     except SlycotTimeout as exc:
         return result(Status.FAILED, msg=f"{exc}; try a larger timeout_s or better-conditioned weights")
     except SlycotFailure as exc:
         status = Status.INFEASIBLE if exc.info in (6, 7, 8, 12) else Status.FAILED
         return result(status, msg=str(exc))
-    diag.update(gamma=out["gamma"], rcond=out["rcond"], solve_time_s=out["time_s"], solver="slycot.sb10ad (job=1)",
-                gamma_starts_failed=out["starts"])
+    diag.update(
+        gamma=out["gamma"],
+        rcond=out["rcond"],
+        solve_time_s=out["time_s"],
+        solver="slycot.sb10ad (job=1)",
+        gamma_starts_failed=out["starts"],
+    )
     K = _sensor_controller(gp, out["Ak"], out["Bk"], out["Ck"], out["Dk"], spec.name)
     cl = gp.close(_gp_controller(gp, K))
     diag["closed_loop_abscissa"] = float(np.linalg.eigvals(cl.A).real.max())
@@ -195,8 +245,10 @@ def design_hinf(members, spec: HinfSpec) -> Design:
         diag["norm_check"] = str(exc)
     diag["order_full"] = K.nstates
     if diag["closed_loop_abscissa"] >= 0:
-        return result(Status.FAILED, msg="the closed loop of the generalized plant is not stable; sb10ad's controller "
-                                         "does not check out")
+        return result(
+            Status.FAILED,
+            msg="the closed loop of the generalized plant is not stable; sb10ad's controller does not check out",
+        )
     status = Status.OPTIMAL
     if diag["gamma_verified"] is None or abs(diag["gamma_verified"] - out["gamma"]) > 0.02 * out["gamma"] + 1e-9:
         status = Status.INACCURATE
@@ -208,8 +260,16 @@ def design_hinf(members, spec: HinfSpec) -> Design:
             Kr = ct.balred(ct.ss(K.A, K.B, K.C, K.D), r, method="truncate")
         except Exception as exc:  # balred raises several types; the message is what matters
             return result(Status.FAILED, msg=f"balanced truncation to order {r} failed: {exc}")
-        K = ct.ss(Kr.A, Kr.B, Kr.C, Kr.D, inputs=list(K.input_labels), outputs=list(K.output_labels), name=spec.name,
-                  states=[f"xK[{i}]" for i in range(r)])
+        K = ct.ss(
+            Kr.A,
+            Kr.B,
+            Kr.C,
+            Kr.D,
+            inputs=list(K.input_labels),
+            outputs=list(K.output_labels),
+            name=spec.name,
+            states=[f"xK[{i}]" for i in range(r)],
+        )
         clr = gp.close(_gp_controller(gp, K))
         diag["closed_loop_abscissa_reduced"] = float(np.linalg.eigvals(clr.A).real.max())
         diag["order"] = r

@@ -46,8 +46,17 @@ from robust_hsv.synthesis.registry import register_method
 from robust_hsv.scaling import balancing_scaling
 from robust_hsv.synthesis._slycot import SlycotCrash, SlycotFailure, SlycotTimeout, run_with_timeout
 from robust_hsv.synthesis.common import (
-    SynthesisInputError, check_common_fields, check_state_feedback_pairs, design_result, geometric_bisection,
-    model_info, pick_member, riccati_residual, state_weights, static_gain, timer,
+    SynthesisInputError,
+    check_common_fields,
+    check_state_feedback_pairs,
+    design_result,
+    geometric_bisection,
+    model_info,
+    pick_member,
+    riccati_residual,
+    state_weights,
+    static_gain,
+    timer,
 )
 from robust_hsv.synthesis.design import Design, Status
 from robust_hsv.analysis.norms import hinf_norm
@@ -111,13 +120,17 @@ class HinfStateSpec:
             if number(k) < 0:
                 raise SynthesisInputError(f"{k} must be a number >= 0, got {getattr(self, k)!r}")
         if self.moment_deg == 0 and self.input_rad == 0:
-            raise SynthesisInputError("moment_deg and input_rad are both 0: the design needs a disturbance w; "
-                                      "give at least one of them a positive size")
+            raise SynthesisInputError(
+                "moment_deg and input_rad are both 0: the design needs a disturbance w; "
+                "give at least one of them a positive size"
+            )
         if number("gamma_factor") <= 1 or self.gamma_factor > 1e12:
-            raise SynthesisInputError(f"gamma_factor must be a number in (1, 1e12] (at gamma_min the gain is "
-                                      f"unbounded; from about 1e8 on it is the LQR gain to double precision, and "
-                                      f"gamma^2 overflows for factors like 1e300), "
-                                      f"got {self.gamma_factor!r}")
+            raise SynthesisInputError(
+                f"gamma_factor must be a number in (1, 1e12] (at gamma_min the gain is "
+                f"unbounded; from about 1e8 on it is the LQR gain to double precision, and "
+                f"gamma^2 overflows for factors like 1e300), "
+                f"got {self.gamma_factor!r}"
+            )
         for k in ("gamma0", "gamma_max", "gtol", "timeout_s"):
             if number(k) <= 0:
                 raise SynthesisInputError(f"{k} must be a positive number, got {getattr(self, k)!r}")
@@ -162,7 +175,7 @@ def _solve(A, G2, G1, Q, gamma):
     import slycot  # through require_slycot's message when missing
 
     n = A.shape[0]
-    G = G2 - G1 / gamma ** 2
+    G = G2 - G1 / gamma**2
     G = (G + G.T) / 2
     try:
         X, *_ = slycot.sb02md(n, A.copy(), G, Q.copy(), "C", sort="S")
@@ -207,7 +220,7 @@ def _bisect(A, G2, G1, Q, gamma0, gamma_max, gtol):
     return hi, solves + calls
 
 
-@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25)
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25)
 def design_hinf_state(members, spec: HinfStateSpec) -> Design:
     """H-infinity state feedback ``delta_cmd = K x`` on the design model of one member.
 
@@ -254,48 +267,73 @@ def design_hinf_state(members, spec: HinfStateSpec) -> Design:
         B2s, B1s = Bs[:, :1], Bs[:, 1:]
         Qs = Q * np.outer(S.d, S.d)
         G2s, G1s = B2s @ np.linalg.solve(R, B2s.T), B1s @ B1s.T
-    diag.update(solver="slycot.sb02md (gamma bisection)", disturbances=list(w_names),
-                scaling_d_range=[float(S.d.min()), float(S.d.max())])
+    diag.update(
+        solver="slycot.sb02md (gamma bisection)",
+        disturbances=list(w_names),
+        scaling_d_range=[float(S.d.min()), float(S.d.max())],
+    )
     result = design_result(spec, METHOD, model_info(member, dm), diag, member.data_identity)
 
     try:
         with timer(diag, "solve_time_s"):
-            gmin, diag["riccati_solves"], Xs = run_with_timeout(_central, As, G2s, G1s, Qs, spec.gamma0, spec.gamma_max,
-                                                                spec.gtol, spec.gamma_factor, timeout=spec.timeout_s)
+            gmin, diag["riccati_solves"], Xs = run_with_timeout(
+                _central,
+                As,
+                G2s,
+                G1s,
+                Qs,
+                spec.gamma0,
+                spec.gamma_max,
+                spec.gtol,
+                spec.gamma_factor,
+                timeout=spec.timeout_s,
+            )
     except SlycotTimeout as exc:
         return result(Status.FAILED, msg=f"{exc}; try a larger timeout_s")
     except (SlycotFailure, SlycotCrash) as exc:
         return result(Status.FAILED, msg=f"the Riccati solver failed: {exc}")
     if gmin is None:
-        return result(Status.INFEASIBLE, msg=f"no gamma up to gamma_max = {spec.gamma_max:g} admits a stabilizing "
-                                             "Riccati solution X >= 0; enlarge gamma_max or shrink the disturbances")
+        return result(
+            Status.INFEASIBLE,
+            msg=f"no gamma up to gamma_max = {spec.gamma_max:g} admits a stabilizing "
+            "Riccati solution X >= 0; enlarge gamma_max or shrink the disturbances",
+        )
     gamma = spec.gamma_factor * gmin
     diag.update(gamma_min=float(gmin), gamma=float(gamma))
     if Xs is None:
-        return result(Status.FAILED, msg=f"no admissible Riccati solution at gamma = {gamma:g} although gamma_min = "
-                                         f"{gmin:g} had one; raise gamma_factor")
-    Gs = G2s - G1s / gamma ** 2
+        return result(
+            Status.FAILED,
+            msg=f"no admissible Riccati solution at gamma = {gamma:g} although gamma_min = "
+            f"{gmin:g} had one; raise gamma_factor",
+        )
+    Gs = G2s - G1s / gamma**2
     diag["riccati_residual"] = riccati_residual(As, Gs, Qs, Xs)
     X = Xs / np.outer(S.d, S.d)  # x' X x = xs' Xs xs
-    G = B2 @ np.linalg.solve(R, B2.T) - B1 @ B1.T / gamma ** 2
+    G = B2 @ np.linalg.solve(R, B2.T) - B1 @ B1.T / gamma**2
     diag["riccati_residual_unscaled"] = riccati_residual(A, G, Q, X)
     K = S.gain_to_physical(-np.linalg.solve(R, B2s.T @ Xs))  # u = K x
     Acl = A + B2 @ K
     diag["closed_loop_abscissa"] = float(np.linalg.eigvals(Acl).real.max())
     if diag["closed_loop_abscissa"] >= 0:
-        return result(Status.FAILED, msg="the closed loop of the design model is not stable; the Riccati solution "
-                                         "does not check out")
+        return result(
+            Status.FAILED,
+            msg="the closed loop of the design model is not stable; the Riccati solution does not check out",
+        )
     Cz = np.vstack([np.sqrt(Q), np.sqrt(R[0, 0]) * K])  # z = [Q^1/2 x; R^1/2 u]
     try:
-        diag["gamma_verified"] = hinf_norm(ct.ss(Acl, B1, Cz, np.zeros((Cz.shape[0], B1.shape[1]))),
-                                           timeout=spec.timeout_s)
+        diag["gamma_verified"] = hinf_norm(
+            ct.ss(Acl, B1, Cz, np.zeros((Cz.shape[0], B1.shape[1]))), timeout=spec.timeout_s
+        )
     except (SlycotTimeout, SlycotFailure, SlycotCrash) as exc:
         diag["gamma_verified"] = None
         diag["norm_check"] = str(exc)
     ctrl = static_gain(K, dm.states, spec.name)
     if diag["gamma_verified"] is not None and diag["gamma_verified"] > gamma * (1 + 1e-3):
-        return result(Status.FAILED, msg=f"the closed-loop norm {diag['gamma_verified']:.4g} exceeds gamma = "
-                                         f"{gamma:.4g}: the Riccati solution does not check out")
+        return result(
+            Status.FAILED,
+            msg=f"the closed-loop norm {diag['gamma_verified']:.4g} exceeds gamma = "
+            f"{gamma:.4g}: the Riccati solution does not check out",
+        )
     ok = diag["riccati_residual"] < 1e-8 and diag["gamma_verified"] is not None
     return result(Status.OPTIMAL if ok else Status.INACCURATE, ctrl, _h_note(dm, A, Acl, Q))
 
@@ -307,8 +345,10 @@ def _h_note(dm, A, Acl, Q) -> str:
     p_ol = min(np.linalg.eigvals(A), key=abs)
     p_cl = min(np.linalg.eigvals(Acl), key=abs)
     weighted = Q[dm.states.index("h"), dm.states.index("h")] > 0
-    return (f"h is in the design model (an outer-loop quantity; h='drop' leaves it out): its pole near the origin "
-            f"moves from {p_ol.real:.2g} to {p_cl.real:.2g} 1/s" + ("" if weighted else ", Q does not weight h"))
+    return (
+        f"h is in the design model (an outer-loop quantity; h='drop' leaves it out): its pole near the origin "
+        f"moves from {p_ol.real:.2g} to {p_cl.real:.2g} 1/s" + ("" if weighted else ", Q does not weight h")
+    )
 
 
 register_method("hinf_state", HinfStateSpec, design_hinf_state)

@@ -41,12 +41,23 @@ from robust_hsv.synthesis.registry import register_method
 from robust_hsv.scaling import balancing_scaling, identity_scaling
 from robust_hsv.uncertainty.polytope import Polytope
 from robust_hsv.synthesis._barrier import (
-    BarrierError, NoInterior, TimeLimitReached, affine_lmis, central_point, strictly_feasible_point,
+    BarrierError,
+    NoInterior,
+    TimeLimitReached,
+    affine_lmis,
+    central_point,
+    strictly_feasible_point,
 )
 from robust_hsv.synthesis._cvxpy import solve
 from robust_hsv.synthesis.common import (
-    SynthesisInputError, check_common_fields, design_result, is_positive_number, model_info, pick_members,
-    state_weights, static_gain,
+    SynthesisInputError,
+    check_common_fields,
+    design_result,
+    is_positive_number,
+    model_info,
+    pick_members,
+    state_weights,
+    static_gain,
 )
 from robust_hsv.synthesis.design import Design, Status
 from robust_hsv.synthesis.models import design_model
@@ -165,8 +176,11 @@ class LMISpec:
             object.__setattr__(self, "region", PoleRegion(**self.region))
         if not isinstance(self.region, PoleRegion):
             raise SynthesisInputError(f"region must be a PoleRegion or dict, got {type(self.region).__name__}")
-        choices = {"objective": ("min_gain", "feasibility", "min_gamma", "guaranteed_cost"), "vertices": ("extreme", "all"),
-                   "scaling": ("balance", "none")}
+        choices = {
+            "objective": ("min_gain", "feasibility", "min_gamma", "guaranteed_cost"),
+            "vertices": ("extreme", "all"),
+            "scaling": ("balance", "none"),
+        }
         for k, allowed in choices.items():
             if getattr(self, k) not in allowed:
                 raise SynthesisInputError(f"{k} must be one of {allowed}, got {getattr(self, k)!r}")
@@ -174,34 +188,51 @@ class LMISpec:
             raise SynthesisInputError(f"max_gain must be a positive number or None, got {self.max_gain!r}")
         if self.hinf is not None:
             h = self.hinf
-            ok = (isinstance(h, dict) and set(h) <= {"w", "z", "u_weight", "gamma"} and isinstance(h.get("w"), str)
-                  and isinstance(h.get("z"), (list, tuple)) and all(isinstance(z, str) for z in h["z"])
-                  and all(k not in h or h[k] is None and k == "gamma" or is_positive_number(h[k]) for k in ("u_weight", "gamma")))
+            ok = (
+                isinstance(h, dict)
+                and set(h) <= {"w", "z", "u_weight", "gamma"}
+                and isinstance(h.get("w"), str)
+                and isinstance(h.get("z"), (list, tuple))
+                and all(isinstance(z, str) for z in h["z"])
+                and all(
+                    k not in h or h[k] is None and k == "gamma" or is_positive_number(h[k])
+                    for k in ("u_weight", "gamma")
+                )
+            )
             if not ok:
-                raise SynthesisInputError(f"spec {self.name!r}: hinf must be {{w = state, z = [states], u_weight = "
-                                          f"positive number, gamma = positive number (optional)}}, got {h!r}")
+                raise SynthesisInputError(
+                    f"spec {self.name!r}: hinf must be {{w = state, z = [states], u_weight = "
+                    f"positive number, gamma = positive number (optional)}}, got {h!r}"
+                )
         if self.objective == "min_gamma" and self.hinf is None:
             raise SynthesisInputError("objective 'min_gamma' needs an hinf channel")
         if self.solver_options is not None:
             ok = isinstance(self.solver_options, dict) and all(
-                isinstance(k, str) and isinstance(v, (bool, int, float, str)) for k, v in self.solver_options.items())
+                isinstance(k, str) and isinstance(v, (bool, int, float, str)) for k, v in self.solver_options.items()
+            )
             if not ok:
-                raise SynthesisInputError(f"solver_options must be a table of option = number/bool/string, "
-                                          f"got {self.solver_options!r}")
+                raise SynthesisInputError(
+                    f"solver_options must be a table of option = number/bool/string, got {self.solver_options!r}"
+                )
         if not is_positive_number(self.lyapunov_bound):
             raise SynthesisInputError(f"lyapunov_bound must be a positive number, got {self.lyapunov_bound!r}")
         if not (is_positive_number(self.cost_gap) and self.cost_gap < 1):
-            raise SynthesisInputError(f"cost_gap must be a number in (0, 1) (the returned cost is within "
-                                      f"1 / (1 - cost_gap) of the best), got {self.cost_gap!r}")
+            raise SynthesisInputError(
+                f"cost_gap must be a number in (0, 1) (the returned cost is within "
+                f"1 / (1 - cost_gap) of the best), got {self.cost_gap!r}"
+            )
         solver = self.solver
         if central != (solver == "central_path"):
             raise SynthesisInputError(
                 f"spec {self.name!r}: objective {self.objective!r} with solver {solver!r}: 'guaranteed_cost' is "
                 f"solved by solver='central_path' (its vertex optimum is not unique, see LMISpec), the other "
-                f"objectives by a cvxpy solver such as 'CLARABEL'; leave solver out for the default")
+                f"objectives by a cvxpy solver such as 'CLARABEL'; leave solver out for the default"
+            )
         if central and self.solver_options is not None and not set(self.solver_options) <= {"tol", "max_steps"}:
-            raise SynthesisInputError(f"spec {self.name!r}: solver 'central_path' takes the options tol and "
-                                      f"max_steps, got {sorted(self.solver_options)}")
+            raise SynthesisInputError(
+                f"spec {self.name!r}: solver 'central_path' takes the options tol and "
+                f"max_steps, got {sorted(self.solver_options)}"
+            )
         if self.objective == "guaranteed_cost":
             if not isinstance(self.Q, dict) or not self.Q:
                 raise SynthesisInputError("objective 'guaranteed_cost' needs Q = {state: weight}")
@@ -269,17 +300,37 @@ def _inequalities(As, Bs, X, Y, spec, bmat, *, gamma=None, channel=None, cost=No
             Bw, Cz, Dzu = channel
             nz = Cz.shape[0]
             Z = Cz @ X + Dzu @ Y
-            out.append((f"hinf[{k}]", bmat([[He, Bw, Z.T], [Bw.T, -gamma * np.eye(1), np.zeros((1, nz))],
-                                            [Z, np.zeros((nz, 1)), -gamma * np.eye(nz)]])))
+            out.append(
+                (
+                    f"hinf[{k}]",
+                    bmat(
+                        [
+                            [He, Bw, Z.T],
+                            [Bw.T, -gamma * np.eye(1), np.zeros((1, nz))],
+                            [Z, np.zeros((nz, 1)), -gamma * np.eye(nz)],
+                        ]
+                    ),
+                )
+            )
         if cost is not None:
             Qh, rh = cost
             nq = Qh.shape[0]
-            out.append((f"cost[{k}]", bmat([[He, (Qh @ X).T, rh * Y.T], [Qh @ X, -np.eye(nq), np.zeros((nq, 1))],
-                                            [rh * Y, np.zeros((1, nq)), -np.eye(1)]])))
+            out.append(
+                (
+                    f"cost[{k}]",
+                    bmat(
+                        [
+                            [He, (Qh @ X).T, rh * Y.T],
+                            [Qh @ X, -np.eye(nq), np.zeros((nq, 1))],
+                            [rh * Y, np.zeros((1, nq)), -np.eye(1)],
+                        ]
+                    ),
+                )
+            )
     return out
 
 
-@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25)
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25)
 def design_lmi(members, spec: LMISpec) -> Design:
     """One static state-feedback gain for all members of the design set.
 
@@ -306,8 +357,9 @@ def design_lmi(members, spec: LMISpec) -> Design:
     diag = {}
     t0 = time.perf_counter()
     ms = pick_members(members, spec.members)
-    dms = [design_model(m, elastic_modes=spec.elastic_modes, h=spec.h, unmodelled=spec.unmodelled, outputs=[])
-           for m in ms]
+    dms = [
+        design_model(m, elastic_modes=spec.elastic_modes, h=spec.h, unmodelled=spec.unmodelled, outputs=[]) for m in ms
+    ]
     states = dms[0].states
     use = _extreme(dms) if spec.vertices == "extreme" else list(range(len(dms)))
     S = balancing_scaling([d.sys.A for d in dms]) if spec.scaling == "balance" else identity_scaling(len(states))
@@ -356,12 +408,19 @@ def _cvxpy_lmi(members, spec, Asc, Bsc, channel, diag, result):
     objective = {"min_gain": mu, "min_gamma": gamma if isinstance(gamma, cp.Variable) else None}.get(spec.objective)
     prob = cp.Problem(cp.Minimize(objective if objective is not None else 0), cons)
     opts = dict(spec.solver_options or {})
-    advice = [("scaling='balance'" if spec.scaling != "balance" else ""),
-              ("fewer elastic modes in the design model" if len(spec.elastic_modes) > 1 else "")]
+    advice = [
+        ("scaling='balance'" if spec.scaling != "balance" else ""),
+        ("fewer elastic modes in the design model" if len(spec.elastic_modes) > 1 else ""),
+    ]
     opts["advice"] = advice
     res = solve(prob, solver=spec.solver, time_limit_s=spec.time_limit_s, **opts)
-    diag.update(compile_time_s=res.compile_time_s, solver_time_s=res.solver_time_s, solver=res.solver,
-                solver_status=res.solver_status, n_lmis=len(lmis))
+    diag.update(
+        compile_time_s=res.compile_time_s,
+        solver_time_s=res.solver_time_s,
+        solver=res.solver,
+        solver_status=res.solver_status,
+        n_lmis=len(lmis),
+    )
     if res.status.has_controller and objective is not None and spec.backoff > 0:
         # The optimum sits on the boundary of the LMIs, where interior-point solvers end
         # 'optimal_inaccurate' with residuals of either sign; a second, feasibility solve with the
@@ -373,8 +432,11 @@ def _cvxpy_lmi(members, spec, Asc, Bsc, channel, diag, result):
         first = [(v, v.value) for v in prob.variables()]
         prob2 = cp.Problem(cp.Minimize(0), cons + [objective <= (1.0 + spec.backoff) * best])
         res2 = solve(prob2, solver=spec.solver, time_limit_s=spec.time_limit_s, **opts)
-        diag.update(compile_time_s=res.compile_time_s + res2.compile_time_s,
-                    solver_time_s=res.solver_time_s + res2.solver_time_s, solver_status_backoff=res2.solver_status)
+        diag.update(
+            compile_time_s=res.compile_time_s + res2.compile_time_s,
+            solver_time_s=res.solver_time_s + res2.solver_time_s,
+            solver_status_backoff=res2.solver_status,
+        )
         if res2.status.has_controller:
             res = res2
         else:
@@ -393,13 +455,17 @@ def _cvxpy_lmi(members, spec, Asc, Bsc, channel, diag, result):
             feas = design_lmi(members, dataclasses.replace(spec, objective="feasibility", solver=other))
         diag["feasibility_pass"] = f"{feas.status.value} ({feas.diagnostics.get('solver', spec.solver)})"
         if feas.status is Status.INFEASIBLE:
-            return result(Status.INFEASIBLE,
-                          msg=f"the region cannot be met: a feasibility pass (objective 'feasibility', same region "
-                              f"and constraints) says {feas.message or 'infeasible'}; the {spec.objective} solve had "
-                              f"ended: {res.message}")
+            return result(
+                Status.INFEASIBLE,
+                msg=f"the region cannot be met: a feasibility pass (objective 'feasibility', same region "
+                f"and constraints) says {feas.message or 'infeasible'}; the {spec.objective} solve had "
+                f"ended: {res.message}",
+            )
         if feas.status.has_controller:
-            res = dataclasses.replace(res, message=f"{res.message} (the region itself is feasible: objective "
-                                                   f"'feasibility' finds a controller)")
+            res = dataclasses.replace(
+                res,
+                message=f"{res.message} (the region itself is feasible: objective 'feasibility' finds a controller)",
+            )
     if not res.status.has_controller:
         return result(res.status, msg=res.message or f"{res.solver} returned '{res.solver_status}'")
     Xv, Yv = X.value, Y.value
@@ -409,13 +475,20 @@ def _cvxpy_lmi(members, spec, Asc, Bsc, channel, diag, result):
         diag["gamma"] = float(gamma.value)
     elif gamma is not None:
         diag["gamma"] = gamma
-    return result(res.status, X=(Xv + Xv.T) / 2, Y=Yv, msg=res.message,
-                  residuals=_residuals(Asc, Bsc, (Xv + Xv.T) / 2, Yv, spec, gamma=diag.get("gamma"), channel=channel))
+    return result(
+        res.status,
+        X=(Xv + Xv.T) / 2,
+        Y=Yv,
+        msg=res.message,
+        residuals=_residuals(Asc, Bsc, (Xv + Xv.T) / 2, Yv, spec, gamma=diag.get("gamma"), channel=channel),
+    )
 
 
 def _residuals(Asc, Bsc, X, Y, spec, **kw) -> float | None:
     """The largest eigenvalue of any LMI at (X, Y), recomputed in floating point (<= 0: satisfied)."""
-    vals = [float(np.max(np.linalg.eigvalsh((F + F.T) / 2))) for _, F in _inequalities(Asc, Bsc, X, Y, spec, np.block, **kw)]
+    vals = [
+        float(np.max(np.linalg.eigvalsh((F + F.T) / 2))) for _, F in _inequalities(Asc, Bsc, X, Y, spec, np.block, **kw)
+    ]
     return max(vals) if vals else None
 
 
@@ -451,32 +524,49 @@ def _central_cost(spec, Asc, Bsc, channel, cost, diag, result):
         # one BLAS thread: design_lmi, the only caller, runs within one_blas_thread (see _barrier)
         _, lmis, x0, _ = frame(np.concatenate([np.eye(n)[np.triu_indices(n)] * min(1.0, bound / 2), np.zeros(n)]))
         shifted = {L.name for L in lmis if not L.name.startswith("X ")}
-        deadline = t1 + float(spec.time_limit_s)   # the spec's time limit, as the cvxpy solvers get it
+        deadline = t1 + float(spec.time_limit_s)  # the spec's time limit, as the cvxpy solvers get it
         start = strictly_feasible_point(lmis, x0, shifted=shifted, max_steps=steps, deadline=deadline)
-        r = central_point(frame, start, float(spec.cost_gap), max_steps=steps, tol=float(opts.get("tol", 1e-10)),
-                          deadline=deadline)
+        r = central_point(
+            frame, start, float(spec.cost_gap), max_steps=steps, tol=float(opts.get("tol", 1e-10)), deadline=deadline
+        )
     except TimeLimitReached:
         took = time.perf_counter() - t1
         diag.update(solver="central_path", solver_status="time_limit", solver_time_s=took)
-        return result(Status.FAILED, msg=f"the central-path solve reached its time limit (time_limit_s = "
-                                         f"{float(spec.time_limit_s):g} s) after {took:.2f} s: give it more time")
+        return result(
+            Status.FAILED,
+            msg=f"the central-path solve reached its time limit (time_limit_s = "
+            f"{float(spec.time_limit_s):g} s) after {took:.2f} s: give it more time",
+        )
     except NoInterior as exc:
         diag.update(solver="central_path", solver_status="infeasible", solver_time_s=time.perf_counter() - t1)
-        return result(Status.INFEASIBLE, msg=f"infeasible: no point lies strictly inside every LMI with X < "
-                                             f"{bound:g} I ({exc})")
+        return result(
+            Status.INFEASIBLE, msg=f"infeasible: no point lies strictly inside every LMI with X < {bound:g} I ({exc})"
+        )
     except BarrierError as exc:
         diag.update(solver="central_path", solver_status="failed", solver_time_s=time.perf_counter() - t1)
-        return result(Status.FAILED, msg=f"the central-path solve failed: {exc}. Try a smaller lyapunov_bound, a "
-                                         f"larger cost_gap or fewer elastic modes in the design model")
+        return result(
+            Status.FAILED,
+            msg=f"the central-path solve failed: {exc}. Try a smaller lyapunov_bound, a "
+            f"larger cost_gap or fewer elastic modes in the design model",
+        )
     X, Y = frame.unpack(r.x)
     f = float(np.trace(np.linalg.inv(X)))
     nu = sum(L.size for L in lmis)
-    diag.update(solver="central_path", solver_status="optimal", solver_time_s=time.perf_counter() - t1,
-                newton_steps=r.newton_steps, newton_decrement=r.decrement, n_lmis=len(lmis), barrier_mu=r.mu,
-                cost_bound=f, cost_lower_bound=f - r.mu * nu)
+    diag.update(
+        solver="central_path",
+        solver_status="optimal",
+        solver_time_s=time.perf_counter() - t1,
+        newton_steps=r.newton_steps,
+        newton_decrement=r.decrement,
+        n_lmis=len(lmis),
+        barrier_mu=r.mu,
+        cost_bound=f,
+        cost_lower_bound=f - r.mu * nu,
+    )
     diag["solve_time_s"] = diag["compile_time_s"] + diag["solver_time_s"]
-    return result(Status.OPTIMAL, X=X, Y=Y,
-                  residuals=_residuals(Asc, Bsc, X, Y, spec, gamma=gamma, channel=channel, cost=cost))
+    return result(
+        Status.OPTIMAL, X=X, Y=Y, residuals=_residuals(Asc, Bsc, X, Y, spec, gamma=gamma, channel=channel, cost=cost)
+    )
 
 
 class _CostFrames:
@@ -496,7 +586,7 @@ class _CostFrames:
         self.nx = self.E.shape[0]
 
     def unpack(self, x):
-        return np.tensordot(x[:self.nx], self.E, axes=(0, 0)), x[self.nx:].reshape(1, self.n)
+        return np.tensordot(x[: self.nx], self.E, axes=(0, 0)), x[self.nx :].reshape(1, self.n)
 
     def __call__(self, x):
         n, nx, E = self.n, self.nx, self.E
@@ -519,7 +609,7 @@ class _CostFrames:
 
         lmis = affine_lmis(all_lmis, m)
 
-        def objective(xt, hess=True):   # tr(Xt^-1 M)
+        def objective(xt, hess=True):  # tr(Xt^-1 M)
             Xt = np.tensordot(xt[:nx], E, axes=(0, 0))
             try:
                 C = np.linalg.cholesky(Xt)
@@ -532,10 +622,10 @@ class _CostFrames:
                 return f, None, None
             ZMZ = Z @ M @ Z
             g = np.zeros(m)
-            g[:nx] = -np.einsum("kij,ji->k", E, ZMZ)            # -tr(E_k Z M Z)
-            A1 = (Z @ E @ Z).reshape(nx, -1)                       # Z E_i Z
-            A2 = (M @ Z @ E).reshape(nx, -1)                       # M Z E_j
-            Hx = A1 @ A2.T                                         # tr(Z E_i Z E_j Z M)
+            g[:nx] = -np.einsum("kij,ji->k", E, ZMZ)  # -tr(E_k Z M Z)
+            A1 = (Z @ E @ Z).reshape(nx, -1)  # Z E_i Z
+            A2 = (M @ Z @ E).reshape(nx, -1)  # M Z E_j
+            Hx = A1 @ A2.T  # tr(Z E_i Z E_j Z M)
             H = np.zeros((m, m))
             H[:nx, :nx] = Hx + Hx.T
             return f, g, H
@@ -552,8 +642,9 @@ class _CostFrames:
 
 def _finish(spec, ms, dms, use, S, diag, status, *, X=None, Y=None, msg="", residuals=None):
     """The Design: from the solver's (X, Y), the gain, verified by the closed-loop eigenvalues of every member."""
-    result = design_result(spec, "lmi", model_info(ms, dms[0], states=dms[0].states, scaling=spec.scaling), diag,
-                           ms[0].data_identity)
+    result = design_result(
+        spec, "lmi", model_info(ms, dms[0], states=dms[0].states, scaling=spec.scaling), diag, ms[0].data_identity
+    )
     diag["vertices_used"] = [[ms[i].mach, ms[i].alpha0] for i in use]
     diag["n_states"] = len(dms[0].states)
     if X is None:
@@ -579,9 +670,12 @@ def _finish(spec, ms, dms, use, S, diag, status, *, X=None, Y=None, msg="", resi
     diag["member_margins"] = [float(w) for w in worst]
     ctrl = static_gain(K, dms[0].states, spec.name)
     if bad:
-        return result(Status.FAILED, msg=f"{diag.get('solver')} said '{diag.get('solver_status')}' but the closed "
-                                         f"loop leaves the region: {bad[0][0]} has {bad[0][1][1]} at "
-                                         f"{bad[0][1][0]:.4g}")
+        return result(
+            Status.FAILED,
+            msg=f"{diag.get('solver')} said '{diag.get('solver_status')}' but the closed "
+            f"loop leaves the region: {bad[0][0]} has {bad[0][1][1]} at "
+            f"{bad[0][1][0]:.4g}",
+        )
     if status is Status.OPTIMAL and residuals is not None and residuals > 0:
         status = Status.INACCURATE
     msg = "" if status is Status.OPTIMAL else (msg or "LMI residual slightly positive; eigenvalues verified")

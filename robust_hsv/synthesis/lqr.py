@@ -19,8 +19,15 @@ from robust_hsv.parallel import one_blas_thread
 from robust_hsv.synthesis.registry import register_method
 from robust_hsv.scaling import balancing_scaling, identity_scaling
 from robust_hsv.synthesis.common import (
-    check_common_fields, check_state_feedback_pairs, design_result, model_info, pick_member, riccati_residual,
-    state_weights, static_gain, timer,
+    check_common_fields,
+    check_state_feedback_pairs,
+    design_result,
+    model_info,
+    pick_member,
+    riccati_residual,
+    state_weights,
+    static_gain,
+    timer,
 )
 from robust_hsv.synthesis.design import Design, Status
 from robust_hsv.synthesis.models import design_model
@@ -70,7 +77,7 @@ def _riccati_residual(A, B, Q, R, P) -> float:
     return riccati_residual(A, B @ np.linalg.solve(R, B.T), Q, P)
 
 
-@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25)
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25)
 def design_lqr(members, spec: LQRSpec) -> Design:
     """LQR state feedback ``delta_cmd = -K x`` on the design model of one member.
 

@@ -136,15 +136,22 @@ def design_model(member, *, elastic_modes=(1, 2), h="drop", unmodelled="truncate
         out_names = list(sys.output_labels)
     if unmodelled == "residualize":
         drop_modes = [j for j in range(1, N_MODES + 1) if j not in modes]
-        elim = np.array([STATE_NAMES.index(f"eta{j}") for j in drop_modes]
-                        + [STATE_NAMES.index(f"eta{j}dot") for j in drop_modes], dtype=int)
+        elim = np.array(
+            [STATE_NAMES.index(f"eta{j}") for j in drop_modes] + [STATE_NAMES.index(f"eta{j}dot") for j in drop_modes],
+            dtype=int,
+        )
         if elim.size:
             rest = np.array([i for i in range(len(STATE_NAMES)) if i not in set(elim)])
-            A11, A12, A21, A22 = A[np.ix_(rest, rest)], A[np.ix_(rest, elim)], A[np.ix_(elim, rest)], A[np.ix_(elim, elim)]
+            A11, A12, A21, A22 = (
+                A[np.ix_(rest, rest)],
+                A[np.ix_(rest, elim)],
+                A[np.ix_(elim, rest)],
+                A[np.ix_(elim, elim)],
+            )
             B1, B2 = B[rest], B[elim]
             C1, C2 = C[:, rest], C[:, elim]
             X = np.linalg.solve(A22, np.hstack([A21, B2]))
-            Xa, Xb = X[:, :len(rest)], X[:, len(rest):]
+            Xa, Xb = X[:, : len(rest)], X[:, len(rest) :]
             Ar, Br = A11 - A12 @ Xa, B1 - A12 @ Xb
             Cr, Dr = C1 - C2 @ Xa, D - C2 @ Xb
             pos = {int(i): k for k, i in enumerate(rest)}
@@ -152,6 +159,13 @@ def design_model(member, *, elastic_modes=(1, 2), h="drop", unmodelled="truncate
             A, B, C, D = Ar[np.ix_(sel, sel)], Br[sel], Cr[:, sel], Dr
             red = ct.ss(A, B, C, D, states=list(names), inputs=list(sys.input_labels), outputs=out_names)
             return DesignModel(red, names, member.mach, member.alpha0, modes, h, unmodelled)
-    red = ct.ss(A[np.ix_(keep, keep)], B[keep], C[:, keep], D, states=list(names),
-                inputs=list(sys.input_labels), outputs=out_names)
+    red = ct.ss(
+        A[np.ix_(keep, keep)],
+        B[keep],
+        C[:, keep],
+        D,
+        states=list(names),
+        inputs=list(sys.input_labels),
+        outputs=out_names,
+    )
     return DesignModel(red, names, member.mach, member.alpha0, modes, h, unmodelled)

@@ -40,7 +40,14 @@ import scipy.linalg
 
 from robust_hsv.scaling import balancing_scaling
 from robust_hsv.model.sensors import sensor_names
-from robust_hsv.synthesis.common import SynthesisInputError, check_common_fields, geometric_bisection, pick_member, riccati_residual, timer
+from robust_hsv.synthesis.common import (
+    SynthesisInputError,
+    check_common_fields,
+    geometric_bisection,
+    pick_member,
+    riccati_residual,
+    timer,
+)
 from robust_hsv.synthesis.design import Design, DesignModelInfo, Status
 from robust_hsv.synthesis.hinf_state import disturbance_columns
 from robust_hsv.synthesis.models import design_model
@@ -92,11 +99,14 @@ class LQGSpec:
         check_common_fields(self)
         where = f"lqg spec {self.name!r}"
         if not isinstance(self.regulator, dict) or not isinstance(self.regulator.get("method"), str):
-            raise SynthesisInputError(f"{where}: regulator must be a spec table with a 'method' "
-                                      "(lqr, lmi or hinf_state)")
+            raise SynthesisInputError(
+                f"{where}: regulator must be a spec table with a 'method' (lqr, lmi or hinf_state)"
+            )
         if self.regulator["method"] not in ("lqr", "lmi", "hinf_state"):
-            raise SynthesisInputError(f"{where}: regulator.method must be a state-feedback method (lqr, lmi, "
-                                      f"hinf_state), got {self.regulator['method']!r}")
+            raise SynthesisInputError(
+                f"{where}: regulator.method must be a state-feedback method (lqr, lmi, "
+                f"hinf_state), got {self.regulator['method']!r}"
+            )
         if isinstance(self.station, bool) or not isinstance(self.station, (int, float)):
             raise SynthesisInputError(f"{where}: station must be a number of inches, got {self.station!r}")
         m = tuple(self.measure)
@@ -104,10 +114,15 @@ class LQGSpec:
             raise SynthesisInputError(f"{where}: measure must be distinct signals from {list(_SIGNALS)}, got {m!r}")
         object.__setattr__(self, "measure", m)
         if not isinstance(self.sensor_noise, dict) or set(self.sensor_noise) != set(m):
-            raise SynthesisInputError(f"{where}: sensor_noise must give one intensity per measured signal {list(m)}, "
-                                      f"got {self.sensor_noise!r}")
-        for k, v in list(self.sensor_noise.items()) + [("input_noise", self.input_noise),
-                                                       ("moment_noise", self.moment_noise), ("ltr", self.ltr)]:
+            raise SynthesisInputError(
+                f"{where}: sensor_noise must give one intensity per measured signal {list(m)}, "
+                f"got {self.sensor_noise!r}"
+            )
+        for k, v in list(self.sensor_noise.items()) + [
+            ("input_noise", self.input_noise),
+            ("moment_noise", self.moment_noise),
+            ("ltr", self.ltr),
+        ]:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise SynthesisInputError(f"{where}: {k} must be a non-negative number, got {v!r}")
         if any(v == 0 for v in self.sensor_noise.values()):
@@ -137,7 +152,7 @@ class LQGSpec:
         return d
 
 
-@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25)
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25)
 def design_lqg(members, spec: LQGSpec) -> Design:
     """The regulator of ``spec.regulator`` with a steady-state Kalman filter from the pitch sensors.
 
@@ -154,30 +169,51 @@ def design_lqg(members, spec: LQGSpec) -> Design:
     diag = {}
     with timer(diag, "regulator_time_s"):
         reg = synthesize(spec.regulator_spec(), members)
-    diag["regulator"] = {"name": reg.name, "method": reg.method, "status": reg.status.value,
-                         "diagnostics": dict(reg.diagnostics)}
+    diag["regulator"] = {
+        "name": reg.name,
+        "method": reg.method,
+        "status": reg.status.value,
+        "diagnostics": dict(reg.diagnostics),
+    }
     info0 = reg.model
     member = pick_member(members, info0.members[0])
     signals = spec.signals()
-    info = DesignModelInfo(members=info0.members, states=info0.states, h=info0.h, elastic_modes=info0.elastic_modes,
-                           unmodelled=info0.unmodelled, sensor_stations=spec.sensor_stations(), scaling="balance")
+    info = DesignModelInfo(
+        members=info0.members,
+        states=info0.states,
+        h=info0.h,
+        elastic_modes=info0.elastic_modes,
+        unmodelled=info0.unmodelled,
+        sensor_stations=spec.sensor_stations(),
+        scaling="balance",
+    )
     if not reg.ok:
-        return Design(spec.name, "lqg", None, info, spec.to_dict(), Status.FAILED, diag,
-                      f"the regulator has no controller ({reg.status.value}: {reg.message})",
-                      data_identity=member.data_identity)
+        return Design(
+            spec.name,
+            "lqg",
+            None,
+            info,
+            spec.to_dict(),
+            Status.FAILED,
+            diag,
+            f"the regulator has no controller ({reg.status.value}: {reg.message})",
+            data_identity=member.data_identity,
+        )
     with timer(diag, "build_time_s"):
         try:
-            dm = design_model(member, elastic_modes=info0.elastic_modes, h=info0.h, unmodelled=info0.unmodelled,
-                              outputs=list(signals))
+            dm = design_model(
+                member, elastic_modes=info0.elastic_modes, h=info0.h, unmodelled=info0.unmodelled, outputs=list(signals)
+            )
         except Exception as exc:  # an output the family lacks: name the station
-            raise SynthesisInputError(f"lqg spec {spec.name!r}: {exc} (build the family with sensor_stations="
-                                      f"[{spec.station:g}])") from None
+            raise SynthesisInputError(
+                f"lqg spec {spec.name!r}: {exc} (build the family with sensor_stations=[{spec.station:g}])"
+            ) from None
         A, B, C, D = dm.sys.A, dm.sys.B, dm.sys.C, dm.sys.D
         n = A.shape[0]
         F = np.zeros((1, n))
         for j, name in enumerate(reg.measures):
             F[0, dm.states.index(name)] = reg.controller.D[0, j]
-        W = spec.ltr ** 2 * (B @ B.T)
+        W = spec.ltr**2 * (B @ B.T)
         if spec.input_noise or spec.moment_noise:  # the hinf_state disturbance channels, as noise inputs
             G, _ = disturbance_columns(dm, moment_deg=spec.moment_noise, input_rad=spec.input_noise)
             W = W + G @ G.T
@@ -197,11 +233,20 @@ def design_lqg(members, spec: LQGSpec) -> Design:
                 Ps = _hinf_filter(As, Cs, Fs, Ws, V, gamma)
                 if Ps is None:
                     raise np.linalg.LinAlgError(f"no admissible H-infinity filter at gamma = {gamma:g}")
-                quad = Cs.T @ np.linalg.solve(V, Cs) - (Fs.T @ Fs) / gamma ** 2
+                quad = Cs.T @ np.linalg.solve(V, Cs) - (Fs.T @ Fs) / gamma**2
                 diag.update(hinf_gamma_min=gmin, hinf_gamma=gamma)
     except (np.linalg.LinAlgError, ValueError) as exc:
-        return Design(spec.name, "lqg", None, info, spec.to_dict(), Status.FAILED, diag,
-                      f"{spec.filter} filter Riccati solver failed: {exc}", data_identity=member.data_identity)
+        return Design(
+            spec.name,
+            "lqg",
+            None,
+            info,
+            spec.to_dict(),
+            Status.FAILED,
+            diag,
+            f"{spec.filter} filter Riccati solver failed: {exc}",
+            data_identity=member.data_identity,
+        )
     Ls = Ps @ Cs.T @ np.linalg.inv(V)
     L = Ls * S.d[:, None]
     diag["kalman_residual"] = riccati_residual(As.T, quad, Ws, Ps)
@@ -212,16 +257,32 @@ def design_lqg(members, spec: LQGSpec) -> Design:
     cl = np.block([[A, B @ F], [L @ C, Ak + L @ D @ F]])
     diag["closed_loop_abscissa"] = float(np.linalg.eigvals(cl).real.max())
     if diag["estimator_abscissa"] >= 0 or diag["closed_loop_abscissa"] >= 0:
-        return Design(spec.name, "lqg", None, info, spec.to_dict(), Status.FAILED, diag,
-                      "the estimator or the closed loop of the design model is not stable",
-                      data_identity=member.data_identity)
-    K = ct.ss(Ak, L, F, np.zeros((1, len(signals))), states=[f"xhat_{s}" for s in dm.states], inputs=list(signals),
-              outputs=["delta_cmd"], name=spec.name.replace("-", "_"))
+        return Design(
+            spec.name,
+            "lqg",
+            None,
+            info,
+            spec.to_dict(),
+            Status.FAILED,
+            diag,
+            "the estimator or the closed loop of the design model is not stable",
+            data_identity=member.data_identity,
+        )
+    K = ct.ss(
+        Ak,
+        L,
+        F,
+        np.zeros((1, len(signals))),
+        states=[f"xhat_{s}" for s in dm.states],
+        inputs=list(signals),
+        outputs=["delta_cmd"],
+        name=spec.name.replace("-", "_"),
+    )
     status = Status.OPTIMAL if diag["kalman_residual"] < 1e-8 and reg.status is Status.OPTIMAL else Status.INACCURATE
     return Design(spec.name, "lqg", K, info, spec.to_dict(), status, diag, data_identity=member.data_identity)
 
 
-_GAMMA_CAP = 1e4   # times ||F||: the largest gamma tried (the Kalman filter to rounding there)
+_GAMMA_CAP = 1e4  # times ||F||: the largest gamma tried (the Kalman filter to rounding there)
 
 
 def _hinf_filter(A, C, F, W, V, gamma):
@@ -231,7 +292,7 @@ def _hinf_filter(A, C, F, W, V, gamma):
     ``diag(V, -gamma^2 I)`` on ``[C; F]``; admissible when P >= 0 and ``A - P (C'V^-1 C - F'F/gamma^2)`` is
     Hurwitz (scipy returns the stabilizing solution when one exists)."""
     nf = F.shape[0]
-    R = scipy.linalg.block_diag(V, -gamma ** 2 * np.eye(nf))
+    R = scipy.linalg.block_diag(V, -(gamma**2) * np.eye(nf))
     try:
         P = scipy.linalg.solve_continuous_are(A.T, np.vstack([C, F]).T, W, R)
     except (np.linalg.LinAlgError, ValueError):
@@ -239,7 +300,7 @@ def _hinf_filter(A, C, F, W, V, gamma):
     P = (P + P.T) / 2
     if not np.all(np.isfinite(P)) or np.linalg.eigvalsh(P).min() < -1e-9 * max(1.0, np.abs(P).max()):
         return None
-    quad = C.T @ np.linalg.solve(V, C) - (F.T @ F) / gamma ** 2
+    quad = C.T @ np.linalg.solve(V, C) - (F.T @ F) / gamma**2
     if np.linalg.eigvals(A - P @ quad).real.max() >= 0:
         return None
     return P
@@ -255,5 +316,9 @@ def _hinf_filter_gamma_min(A, C, F, W, V, *, rtol=1e-3):
     return geometric_bisection(lambda g: _hinf_filter(A, C, F, W, V, g) is not None, lo, hi, rtol)[0]
 
 
-register_method("lqg", LQGSpec, design_lqg,
-                summary="a state-feedback design (lqr, lmi, hinf_state) with a Kalman filter from pitch sensors")
+register_method(
+    "lqg",
+    LQGSpec,
+    design_lqg,
+    summary="a state-feedback design (lqr, lmi, hinf_state) with a Kalman filter from pitch sensors",
+)

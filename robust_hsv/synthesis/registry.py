@@ -23,7 +23,18 @@ from types import MappingProxyType
 from robust_hsv.errors import InputError
 from robust_hsv.parallel import one_blas_thread
 
-__all__ = ["SpecFileError", "spec_from_dict", "synthesize", "Method", "register_method", "get_method", "method_of", "methods", "spec_classes", "sensor_stations"]
+__all__ = [
+    "SpecFileError",
+    "spec_from_dict",
+    "synthesize",
+    "Method",
+    "register_method",
+    "get_method",
+    "method_of",
+    "methods",
+    "spec_classes",
+    "sensor_stations",
+]
 
 
 @dataclass(frozen=True)
@@ -91,8 +102,9 @@ def method_of(spec) -> Method:
     for m in _METHODS.values():
         if isinstance(spec, m.spec_class):
             return m
-    raise TypeError(f"not a design spec of any registered method: {type(spec).__name__} "
-                    f"(the methods are {sorted(_METHODS)})")
+    raise TypeError(
+        f"not a design spec of any registered method: {type(spec).__name__} (the methods are {sorted(_METHODS)})"
+    )
 
 
 def sensor_stations(spec) -> tuple:
@@ -118,8 +130,9 @@ def spec_from_dict(d: dict, source: str = "<dict>"):
     method = d.get("method")
     name = d.get("name", None)
     if name is not None and (not isinstance(name, str) or not _NAME.fullmatch(name)):
-        raise SpecFileError(f"{source}: 'name' must be letters, digits, '_' or '-' (it names the output files), "
-                            f"got {name!r}")
+        raise SpecFileError(
+            f"{source}: 'name' must be letters, digits, '_' or '-' (it names the output files), got {name!r}"
+        )
     if not isinstance(method, str) or method not in _SPEC_CLASSES:
         raise SpecFileError(f"{source}: 'method' must be one of {sorted(_SPEC_CLASSES)}, got {method!r}")
     cls = _SPEC_CLASSES[method]
@@ -143,7 +156,7 @@ def spec_from_dict(d: dict, source: str = "<dict>"):
         raise SpecFileError(f"{source}: {exc}") from None
 
 
-@one_blas_thread()   # also a registered designer of a user's own: small matrices, threads only cost (issue 25)
+@one_blas_thread()  # also a registered designer of a user's own: small matrices, threads only cost (issue 25)
 def synthesize(spec, members, *, executor=None):
     """Run the designer of the spec's registered method: ``design_<method>(members, spec) -> Design``.
 

@@ -23,8 +23,16 @@ from robust_hsv.synthesis.registry import SpecFileError, sensor_stations, spec_c
 from robust_hsv._io import read_text
 from robust_hsv._io import shipped_folder
 
-__all__ = ["SpecFileError", "load_spec", "spec_from_dict", "reference_specs", "synthesize", "default_designs_dir",
-           "SPEC_CLASSES", "spec_stations"]
+__all__ = [
+    "SpecFileError",
+    "load_spec",
+    "spec_from_dict",
+    "reference_specs",
+    "synthesize",
+    "default_designs_dir",
+    "SPEC_CLASSES",
+    "spec_stations",
+]
 
 #: method name -> spec class: a live, read-only view of the registry (robust_hsv.synthesis.registry)
 SPEC_CLASSES = spec_classes()

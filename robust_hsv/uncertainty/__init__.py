@@ -28,7 +28,21 @@ from robust_hsv.uncertainty.params import RealParam
 from robust_hsv.uncertainty.polytope import HullCheck, MultiPolytope, Polytope, polytope
 
 __all__ = [
-    "RealParam", "AffineModel", "fit_affine", "affine_from_family", "uncertain_plant", "alpha0_set", "structural_set",
-    "add_elastic_frequency", "add_elastic_damping", "add_actuator_bandwidth", "add_propulsive_gain",
-    "UncertainLFT", "lft", "Polytope", "MultiPolytope", "HullCheck", "polytope",
+    "RealParam",
+    "AffineModel",
+    "fit_affine",
+    "affine_from_family",
+    "uncertain_plant",
+    "alpha0_set",
+    "structural_set",
+    "add_elastic_frequency",
+    "add_elastic_damping",
+    "add_actuator_bandwidth",
+    "add_propulsive_gain",
+    "UncertainLFT",
+    "lft",
+    "Polytope",
+    "MultiPolytope",
+    "HullCheck",
+    "polytope",
 ]

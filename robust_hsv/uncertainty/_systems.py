@@ -64,9 +64,10 @@ def as_systems(members) -> tuple:
     for i, s in enumerate(systems[1:], start=1):
         sig = signals_of(s)
         if sig != ref:
-            what = ("state order" if sig.states != ref.states else "inputs" if sig.inputs != ref.inputs else "outputs")
+            what = "state order" if sig.states != ref.states else "inputs" if sig.inputs != ref.inputs else "outputs"
             raise InputError(
                 f"model {i} does not match model 0 in its {what} "
                 f"({sig.nx} states, {sig.nu} inputs, {sig.ny} outputs against {ref.nx}, {ref.nu}, {ref.ny}); "
-                "build all members with the same sensor_stations and state order")
+                "build all members with the same sensor_stations and state order"
+            )
     return systems

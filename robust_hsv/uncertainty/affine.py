@@ -133,24 +133,24 @@ class AffineModel:
             raise InputError(f"{self.nparams} parameters make 2^{self.nparams} corners; sample instead")
         return np.array(list(product((-1.0, 1.0), repeat=self.nparams)))
 
-    def scaled(self, k: float) -> "AffineModel":
+    def scaled(self, k: float) -> AffineModel:
         """Every range k times as wide about its middle: ``M0 + sum (k delta_i) M_i``."""
         k = check_k(k)
         return replace(self, params=tuple(p.scaled(k) for p in self.params), Mi=tuple(k * M for M in self.Mi))
 
-    def scale_states(self, scaling) -> "AffineModel":
+    def scale_states(self, scaling) -> AffineModel:
         """The same model in scaled states (see :class:`robust_hsv.scaling.StateScaling`)."""
         n = self.signals.nx
         return replace(self, M0=scaling.packed(self.M0, n), Mi=tuple(scaling.packed(M, n) for M in self.Mi))
 
-    def with_param(self, param: RealParam, direction: np.ndarray, offset: np.ndarray | None = None) -> "AffineModel":
+    def with_param(self, param: RealParam, direction: np.ndarray, offset: np.ndarray | None = None) -> AffineModel:
         """A new model with one more parameter: ``M0 + offset + delta_new * direction``."""
         if direction.shape != self.M0.shape:
             raise InputError(f"direction shape {direction.shape} does not match the model {self.M0.shape}")
         M0 = self.M0 if offset is None else self.M0 + offset
         return replace(self, params=check_unique(self.params + (param,)), M0=M0, Mi=self.Mi + (direction,))
 
-    def with_outputs(self, names) -> "AffineModel":
+    def with_outputs(self, names) -> AffineModel:
         """The same model keeping only the outputs ``names`` (in the model's order; a name that is a state or
         unknown is ignored, so a controller's input list can be passed as it is).
 
@@ -188,8 +188,10 @@ def fit_affine(members, params, values, *, signals=None, mach=None, data=None) -
     V = np.asarray(values, dtype=float).reshape(len(systems), len(params))
     X = np.column_stack([np.ones(len(systems))] + [[p.delta(v) for v in V[:, i]] for i, p in enumerate(params)])
     if np.linalg.matrix_rank(X) < X.shape[1]:
-        raise InputError(f"{len(systems)} members cannot determine {len(params)} parameter direction(s) plus an offset: "
-                         "need members at distinct values of every parameter")
+        raise InputError(
+            f"{len(systems)} members cannot determine {len(params)} parameter direction(s) plus an offset: "
+            "need members at distinct values of every parameter"
+        )
     Y = np.stack([pack(s).ravel() for s in systems])
     beta, *_ = np.linalg.lstsq(X, Y, rcond=None)
     # entries equal in every member are constants, exactly: no rounding noise in the
@@ -199,8 +201,15 @@ def fit_affine(members, params, values, *, signals=None, mach=None, data=None) -
     beta[1:, const] = 0.0
     resid = np.max(np.abs(Y - X @ beta)) / max(np.max(np.abs(Y)), 1e-300)
     shape = pack(systems[0]).shape
-    return AffineModel(params, beta[0].reshape(shape), tuple(b.reshape(shape) for b in beta[1:]),
-                       signals or signals_of(systems[0]), mach=mach, fit_residual=float(resid), data=data)
+    return AffineModel(
+        params,
+        beta[0].reshape(shape),
+        tuple(b.reshape(shape) for b in beta[1:]),
+        signals or signals_of(systems[0]),
+        mach=mach,
+        fit_residual=float(resid),
+        data=data,
+    )
 
 
 def affine_from_family(fam, mach=None) -> AffineModel:
@@ -228,6 +237,7 @@ def affine_from_family(fam, mach=None) -> AffineModel:
 
 
 # ----------------------------------------------------------------------------- added uncertainties
+
 
 def _direction(model: AffineModel, dA: np.ndarray, dB: np.ndarray):
     """Packed direction [[dA, dB], [J dA, J dB]] with the acceleration outputs following A and B."""
@@ -276,16 +286,25 @@ def add_elastic_frequency(model: AffineModel, mode: int, pct: float) -> AffineMo
     """Add mode ``mode``'s frequency +-pct % (as its stiffness ratio (omega/omega0)^2)."""
     j, x = _check_mode(mode), _pct(pct, "pct")
     row, col = state_index(f"eta{j}dot"), state_index(f"eta{j}")  # eta_j ddot row (the row of eta_j dot), eta_j
-    return _entry_param(model, row, col, f"stiffness_eta{j}", (1 - x) ** 2, (1 + x) ** 2, "(omega/omega0)^2",
-                        f"elastic mode {j} frequency +-{100 * x:g} %")
+    return _entry_param(
+        model,
+        row,
+        col,
+        f"stiffness_eta{j}",
+        (1 - x) ** 2,
+        (1 + x) ** 2,
+        "(omega/omega0)^2",
+        f"elastic mode {j} frequency +-{100 * x:g} %",
+    )
 
 
 def add_elastic_damping(model: AffineModel, mode: int, pct: float) -> AffineModel:
     """Add mode ``mode``'s damping +-pct % (its diagonal entry of A22)."""
     j, y = _check_mode(mode), _pct(pct, "pct")
     row = col = state_index(f"eta{j}dot")  # eta_j ddot row, eta_j dot column
-    return _entry_param(model, row, col, f"damping_eta{j}", 1 - y, 1 + y, "ratio",
-                        f"elastic mode {j} damping +-{100 * y:g} %")
+    return _entry_param(
+        model, row, col, f"damping_eta{j}", 1 - y, 1 + y, "ratio", f"elastic mode {j} damping +-{100 * y:g} %"
+    )
 
 
 def add_actuator_bandwidth(model: AffineModel, pct: float) -> AffineModel:
@@ -311,13 +330,22 @@ def add_propulsive_gain(model: AffineModel, pct: float) -> AffineModel:
     if model.mach is None:
         raise InputError("the model does not know its Mach number")
     P = propulsive_contribution(model.mach, data=model.data)
-    p = RealParam("propulsive_gain", 1.0, 1 - g, 1 + g, "ratio", f"gain on the SRGULL propulsive derivatives +-{100 * g:g} %")
+    p = RealParam(
+        "propulsive_gain", 1.0, 1 - g, 1 + g, "ratio", f"gain on the SRGULL propulsive derivatives +-{100 * g:g} %"
+    )
     unit_dir = _direction(model, P, np.zeros((N_STATES, model.signals.nu)))
     return model.with_param(p, p.half_range * unit_dir, (p.center - 1.0) * unit_dir)
 
 
-def uncertain_plant(fam, mach=None, *, elastic_frequency_pct=None, elastic_damping_pct=None,
-                    actuator_bandwidth_pct=None, propulsive_gain_pct=None) -> AffineModel:
+def uncertain_plant(
+    fam,
+    mach=None,
+    *,
+    elastic_frequency_pct=None,
+    elastic_damping_pct=None,
+    actuator_bandwidth_pct=None,
+    propulsive_gain_pct=None,
+) -> AffineModel:
     """The affine model of one Mach number: alpha0 from the family, plus the chosen uncertainties.
 
     Parameters
@@ -364,8 +392,9 @@ class _MachMembers(list):
         if data is None:
             data = load_plant_data()
             if data.identity != self[0].data_identity:
-                raise InputError("the members come from other plant data than the default: pass the Family itself "
-                                 "(or its data=)")
+                raise InputError(
+                    "the members come from other plant data than the default: pass the Family itself (or its data=)"
+                )
         self.data = data
 
 
@@ -403,5 +432,9 @@ def structural_set(members, mach: float, *, frequency_pct, damping_pct, data=Non
     data : PlantData, optional
         The members' plant data; default the family's own (``members.data``), else the repository's.
     """
-    return uncertain_plant(_mach_members(members, mach, data), float(mach), elastic_frequency_pct=frequency_pct,
-                           elastic_damping_pct=damping_pct)
+    return uncertain_plant(
+        _mach_members(members, mach, data),
+        float(mach),
+        elastic_frequency_pct=frequency_pct,
+        elastic_damping_pct=damping_pct,
+    )

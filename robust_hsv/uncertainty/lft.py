@@ -106,18 +106,25 @@ class UncertainLFT:
         deltas = sample_deltas(n, len(self.params), rng)
         return deltas, [self.at(d) for d in deltas]
 
-    def scaled(self, k: float) -> "UncertainLFT":
+    def scaled(self, k: float) -> UncertainLFT:
         """Every range k times as wide: the w columns of M times k (Delta -> k Delta)."""
         k = check_k(k)
         nw = self.nw
         B, D = self.M.B.copy(), self.M.D.copy()
         B[:, :nw] *= k
         D[:, :nw] *= k
-        M = ct.ss(self.M.A, B, self.M.C, D, states=list(self.M.state_labels),
-                  inputs=list(self.M.input_labels), outputs=list(self.M.output_labels))
+        M = ct.ss(
+            self.M.A,
+            B,
+            self.M.C,
+            D,
+            states=list(self.M.state_labels),
+            inputs=list(self.M.input_labels),
+            outputs=list(self.M.output_labels),
+        )
         return replace(self, M=M, params=tuple(p.scaled(k) for p in self.params))
 
-    def scale_states(self, scaling) -> "UncertainLFT":
+    def scale_states(self, scaling) -> UncertainLFT:
         """The same LFT in scaled states (x = diag(d) x_s)."""
         M = scaling.system(self.M)
         return replace(self, M=M)

@@ -53,7 +53,8 @@ class RealParam:
             raise InputError(f"parameter {self.name!r}: need low < high, got low={self.low:g}, high={self.high:g}")
         if not self.low <= self.nominal <= self.high:
             raise InputError(
-                f"parameter {self.name!r}: nominal {self.nominal:g} is outside its range [{self.low:g}, {self.high:g}]")
+                f"parameter {self.name!r}: nominal {self.nominal:g} is outside its range [{self.low:g}, {self.high:g}]"
+            )
 
     @property
     def center(self) -> float:
@@ -75,7 +76,7 @@ class RealParam:
         """Physical value at a normalized delta."""
         return self.center + float(delta) * self.half_range
 
-    def scaled(self, k: float) -> "RealParam":
+    def scaled(self, k: float) -> RealParam:
         """The range k times as wide about its middle (nominal clipped into it)."""
         c, h = self.center, self.half_range * k
         return RealParam(self.name, min(max(self.nominal, c - h), c + h), c - h, c + h, self.unit, self.description)

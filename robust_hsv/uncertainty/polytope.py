@@ -55,7 +55,7 @@ class Polytope:
     mach: float | None = None
 
     @classmethod
-    def of_systems(cls, systems, labels=None, mach=None) -> "Polytope":
+    def of_systems(cls, systems, labels=None, mach=None) -> Polytope:
         """The hull of state-space models with the same signals (``control.StateSpace``, e.g. design models)."""
         systems = list(systems)
         if not systems:
@@ -74,7 +74,9 @@ class Polytope:
         """The convex combination ``sum w_i V_i``; weights must be >= 0 and sum to 1."""
         w = np.asarray(weights, dtype=float)
         if w.shape != (len(self),):
-            raise InputError(f"weights must have {len(self)} entries (one per vertex {list(self.labels)}), got shape {w.shape}")
+            raise InputError(
+                f"weights must have {len(self)} entries (one per vertex {list(self.labels)}), got shape {w.shape}"
+            )
         if not np.all(np.isfinite(w)) or np.any(w < -tol) or abs(w.sum() - 1.0) > 1e-9:
             raise InputError(f"weights must be >= 0 and sum to 1, got {w.tolist()} (sum {w.sum():g})")
         M = sum(wi * Mi for wi, Mi in zip(w, self.packed))
@@ -122,18 +124,20 @@ class Polytope:
             if not others:
                 keep.append(i)
                 continue
-            sub = Polytope(tuple(self.packed[j] for j in others), tuple(self.labels[j] for j in others), self.signals, self.mach)
+            sub = Polytope(
+                tuple(self.packed[j] for j in others), tuple(self.labels[j] for j in others), self.signals, self.mach
+            )
             _, r = sub.hull_weights(to_ss(self.packed[i], self.signals))
             if r > tol:
                 keep.append(i)
         return tuple(keep)
 
-    def reduced(self, *, tol: float = 1e-9) -> "Polytope":
+    def reduced(self, *, tol: float = 1e-9) -> Polytope:
         """The same convex set on its extreme vertices only."""
         idx = self.extreme(tol=tol)
         return replace(self, packed=tuple(self.packed[i] for i in idx), labels=tuple(self.labels[i] for i in idx))
 
-    def scale_states(self, scaling) -> "Polytope":
+    def scale_states(self, scaling) -> Polytope:
         n = self.signals.nx
         return replace(self, packed=tuple(scaling.packed(M, n) for M in self.packed))
 
@@ -174,7 +178,7 @@ class MultiPolytope:
         rs = np.array(rs)
         return HullCheck(bool(np.all(rs <= tol)), ws, rs)
 
-    def scale_states(self, scaling) -> "MultiPolytope":
+    def scale_states(self, scaling) -> MultiPolytope:
         return MultiPolytope({m: p.scale_states(scaling) for m, p in self.parts.items()})
 
 

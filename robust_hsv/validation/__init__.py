@@ -35,16 +35,44 @@ from robust_hsv.validation.robust import RobustMetric, RobustResult
 from robust_hsv.validation.stability import ElasticMode, ModesResult, StabilityMetric
 from robust_hsv.validation.turbulence import TurbulenceMetric, TurbulenceResult
 
-__all__ = ["Limits", "Requirements", "Finding", "FAIL", "WARN", "Level", "Verdict", "Metric", "Column", "MemberContext",
-           "StabilityMetric", "MarginsMetric", "ActuatorMetric", "TurbulenceMetric", "TurbulenceResult", "RobustMetric",
-           "default_metrics",
-           "ElasticMode", "ModesResult", "LoopMargins", "ModeStabilization", "ActuatorResult", "RobustResult",
-           "ElasticModeResult", "MemberResult", "ValidationReport", "validate", "judge_loop", "loop_grid",
-           "disturbance_response", "stability_sweep"]
+__all__ = [
+    "Limits",
+    "Requirements",
+    "Finding",
+    "FAIL",
+    "WARN",
+    "Level",
+    "Verdict",
+    "Metric",
+    "Column",
+    "MemberContext",
+    "StabilityMetric",
+    "MarginsMetric",
+    "ActuatorMetric",
+    "TurbulenceMetric",
+    "TurbulenceResult",
+    "RobustMetric",
+    "default_metrics",
+    "ElasticMode",
+    "ModesResult",
+    "LoopMargins",
+    "ModeStabilization",
+    "ActuatorResult",
+    "RobustResult",
+    "ElasticModeResult",
+    "MemberResult",
+    "ValidationReport",
+    "validate",
+    "judge_loop",
+    "loop_grid",
+    "disturbance_response",
+    "stability_sweep",
+]
 
 
-def default_metrics(*, limits: Limits = Limits(), robust: bool = True, uncertainty=None, structural: bool = True,
-                    executor=None):
+def default_metrics(
+    *, limits: Limits = Limits(), robust: bool = True, uncertainty=None, structural: bool = True, executor=None
+):
     """The metrics ``validate`` runs unless told otherwise: modes, margins, actuator, turbulence and (optionally)
     robust margins (their structural margins per Mach number through ``executor``, if given)."""
     out = [StabilityMetric(), MarginsMetric(), ActuatorMetric(limits), TurbulenceMetric()]
@@ -70,8 +98,9 @@ def _root_labeller(loop, cl_table):
     """label(c, k, s): the label of root k of the loop closed with gain c, by continuation from c = 1."""
     A1 = loop.closed_loop_A(1.0)
     lam1 = np.linalg.eigvals(A1)
-    ref = [(p.s, p.label) for p in cl_table.poles] + [(p.s.conjugate(), p.label) for p in cl_table.poles
-                                                     if p.s.imag != 0]
+    ref = [(p.s, p.label) for p in cl_table.poles] + [
+        (p.s.conjugate(), p.label) for p in cl_table.poles if p.s.imag != 0
+    ]
     labels = [min(ref, key=lambda t: abs(t[0] - s))[1] for s in lam1]
 
     def label(c, k, s):
@@ -85,10 +114,20 @@ def _root_labeller(loop, cl_table):
     return label
 
 
-@one_blas_thread()   # matrices of at most ~40 x 40: BLAS threads only cost (issue 25)
-def validate(design, members, *, limits: Limits = Limits(), requirements: Requirements = Requirements(),
-             robust: bool = True, uncertainty=None, structural: bool = True, metrics=None,
-             progress=None, executor=None) -> ValidationReport:
+@one_blas_thread()  # matrices of at most ~40 x 40: BLAS threads only cost (issue 25)
+def validate(
+    design,
+    members,
+    *,
+    limits: Limits = Limits(),
+    requirements: Requirements = Requirements(),
+    robust: bool = True,
+    uncertainty=None,
+    structural: bool = True,
+    metrics=None,
+    progress=None,
+    executor=None,
+) -> ValidationReport:
     """Judge a design on the full model of every member.
 
     Parameters
@@ -127,14 +166,18 @@ def validate(design, members, *, limits: Limits = Limits(), requirements: Requir
     True
     """
     if not getattr(design, "ok", False) or design.controller is None:
-        raise InputError(f"design {getattr(design, 'name', design)!r} has no controller "
-                         f"(status {getattr(getattr(design, 'status', None), 'value', None)}); nothing to validate")
+        raise InputError(
+            f"design {getattr(design, 'name', design)!r} has no controller "
+            f"(status {getattr(getattr(design, 'status', None), 'value', None)}); nothing to validate"
+        )
     ms = _members(members)
-    Ks = [design.controller_for(m.mach) for m in ms]   # a scheduled design flies its Mach number's controller
+    Ks = [design.controller_for(m.mach) for m in ms]  # a scheduled design flies its Mach number's controller
     note = progress or (lambda s: None)
-    mets = tuple(default_metrics(limits=limits, robust=robust, uncertainty=uncertainty, structural=structural,
-                                 executor=executor)
-                 if metrics is None else metrics)
+    mets = tuple(
+        default_metrics(limits=limits, robust=robust, uncertainty=uncertainty, structural=structural, executor=executor)
+        if metrics is None
+        else metrics
+    )
     for mt in mets:
         if not isinstance(mt, Metric):
             raise TypeError(f"metrics must be Metric instances, got {type(mt).__name__}")
@@ -143,8 +186,9 @@ def validate(design, members, *, limits: Limits = Limits(), requirements: Requir
     for K in {id(K): K for K in Ks}.values():
         idx = [i for i, Ki in enumerate(Ks) if Ki is K]
         Cys, Dys = zip(*(measurement_matrices(ms[i].sys, list(K.input_labels)) for i in idx))
-        stack = closed_loop_A_stack(np.stack([ms[i].A for i in idx]), np.stack([ms[i].B for i in idx]),
-                                    np.stack(Cys), np.stack(Dys), K)
+        stack = closed_loop_A_stack(
+            np.stack([ms[i].A for i in idx]), np.stack([ms[i].B for i in idx]), np.stack(Cys), np.stack(Dys), K
+        )
         for k, i in enumerate(idx):
             Acl[i] = stack[k]
     absc = np.array([np.linalg.eigvals(a).real.max() for a in Acl])
@@ -158,11 +202,35 @@ def validate(design, members, *, limits: Limits = Limits(), requirements: Requir
         loop = broken_loop(m.sys, Ks[i])
         w = loop_grid(loop, ol.elastic, requirements.elastic_band)
         L = loop(w)
-        ctx = MemberContext(m, design, Acl[i], stable, float(absc[i]), basis, ol, cl, loop, w, L, requirements,
-                            _root_labeller(loop, cl) if stable else None)
+        ctx = MemberContext(
+            m,
+            design,
+            Acl[i],
+            stable,
+            float(absc[i]),
+            basis,
+            ol,
+            cl,
+            loop,
+            w,
+            L,
+            requirements,
+            _root_labeller(loop, cl) if stable else None,
+        )
         res = {mt.name: mt.member(ctx) for mt in mets}
-        results.append(MemberResult(m.name, m.mach, m.alpha0, stable, float(absc[i]), cl, ol,
-                                    {k: v for k, v in res.items() if v is not None}, {"w": w, "L": L}))
+        results.append(
+            MemberResult(
+                m.name,
+                m.mach,
+                m.alpha0,
+                stable,
+                float(absc[i]),
+                cl,
+                ol,
+                {k: v for k, v in res.items() if v is not None},
+                {"w": w, "L": L},
+            )
+        )
     report = ValidationReport(design, tuple(results), limits, requirements, mets, {})
     for mt in mets:
         r = mt.design(report, members if hasattr(members, "data") else ms, progress=note)

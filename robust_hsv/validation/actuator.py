@@ -81,17 +81,30 @@ class ActuatorMetric(Metric):
         lim, n = self.limits, len(report.members)
         out = []
         for attr, limit, what, unit, rid in (
-                ("peak_deflection_deg", lim.max_deflection_deg, "deflection", "deg", "actuator_position"),
-                ("peak_rate_deg_s", lim.max_rate_deg_s, "rate", "deg/s", "actuator_rate")):
+            ("peak_deflection_deg", lim.max_deflection_deg, "deflection", "deg", "actuator_position"),
+            ("peak_rate_deg_s", lim.max_rate_deg_s, "rate", "deg/s", "actuator_rate"),
+        ):
             over = [m for m in report.members if m.stable and getattr(m, attr) > limit]
             if over:
                 w = max(over, key=lambda m: getattr(m, attr))
                 v = getattr(w, attr)
-                out.append(Finding(self.name, WARN, f"peak wing {what} above {limit:g} {unit} on {len(over)}/{n} "
-                                   f"(worst {v:.1f} {unit}, {w.name})", requirement=rid, member=w.name, value=v,
-                                   limit=limit, units=unit, sense="<="))
+                out.append(
+                    Finding(
+                        self.name,
+                        WARN,
+                        f"peak wing {what} above {limit:g} {unit} on {len(over)}/{n} (worst {v:.1f} {unit}, {w.name})",
+                        requirement=rid,
+                        member=w.name,
+                        value=v,
+                        limit=limit,
+                        units=unit,
+                        sense="<=",
+                    )
+                )
         return out
 
     def summary(self, report) -> dict:
-        return {"peak_deflection_deg": max(m.peak_deflection_deg for m in report.members),
-                "peak_rate_deg_s": max(m.peak_rate_deg_s for m in report.members)}
+        return {
+            "peak_deflection_deg": max(m.peak_deflection_deg for m in report.members),
+            "peak_rate_deg_s": max(m.peak_rate_deg_s for m in report.members),
+        }

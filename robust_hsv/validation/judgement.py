@@ -12,7 +12,8 @@ __all__ = ["ElasticModeResult", "MemberResult", "ValidationReport", "BASE_COLUMN
 
 @dataclass(frozen=True)
 class ElasticModeResult:
-    """One elastic mode, open and closed loop, and how the loop treats it ('gain', 'phase', 'insufficient', 'unstable')."""
+    """One elastic mode, open and closed loop, and how the loop treats it ('gain', 'phase', 'insufficient',
+    'unstable')."""
 
     mode: int
     ol_hz: float
@@ -36,8 +37,8 @@ class MemberResult:
     alpha0: float
     stable: bool
     spectral_abscissa: float
-    poles: object           # ModeTable of the closed loop
-    open_loop: object       # ModeTable of the plant
+    poles: object  # ModeTable of the closed loop
+    open_loop: object  # ModeTable of the plant
     results: dict = field(default_factory=dict, repr=False)
     loop: dict = field(default_factory=dict, repr=False)  # w (rad/s), L (complex): the broken loop
 
@@ -77,8 +78,17 @@ class MemberResult:
         for e in modes.elastic:
             s = stab.get(e.mode)
             how = "unstable" if e.cl_s.real >= 0 else (s.how if s is not None else "n/a")
-            out.append(ElasticModeResult(e.mode, e.ol_hz, e.ol_damping, e.cl_hz, e.cl_damping,
-                                         s.peak_db if s is not None else float("nan"), how))
+            out.append(
+                ElasticModeResult(
+                    e.mode,
+                    e.ol_hz,
+                    e.ol_damping,
+                    e.cl_hz,
+                    e.cl_damping,
+                    s.peak_db if s is not None else float("nan"),
+                    how,
+                )
+            )
         return tuple(out)
 
     @property
@@ -99,8 +109,12 @@ class MemberResult:
 
 
 #: Columns every comparison has, before the metrics' own.
-BASE_COLUMNS = (("design", "design", "{}"), ("method", "method", "{}"), ("feeds_back", "feeds back", "{}"),
-                ("status", "status", "{}"))
+BASE_COLUMNS = (
+    ("design", "design", "{}"),
+    ("method", "method", "{}"),
+    ("feeds_back", "feeds back", "{}"),
+    ("status", "status", "{}"),
+)
 
 
 @dataclass(frozen=True)
@@ -214,9 +228,11 @@ class ValidationReport:
             return []
         elastic = [m.name for m in amb if not m.results["modes"].elastic_decided]
         kinds = sorted({" / ".join(a.groups) for m in amb for a in m.results["modes"].ambiguous})
-        txt = (f"pole labels by continuation are a convention where {', '.join(kinds)} branches meet "
-               f"({len(amb)}/{len(self.members)} members); ")
-        txt += (f"elastic labels undecided on {', '.join(elastic)}" if elastic else "every elastic label is decided")
+        txt = (
+            f"pole labels by continuation are a convention where {', '.join(kinds)} branches meet "
+            f"({len(amb)}/{len(self.members)} members); "
+        )
+        txt += f"elastic labels undecided on {', '.join(elastic)}" if elastic else "every elastic label is decided"
         return [txt]
 
     def summary(self) -> dict:

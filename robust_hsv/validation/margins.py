@@ -29,8 +29,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from robust_hsv.analysis.margins import (BrokenLoop, crossings, delay_margin, disk_margin, exact_margins, frequency_grid,
-                                peak_gain)
+from robust_hsv.analysis.margins import (
+    BrokenLoop,
+    crossings,
+    delay_margin,
+    disk_margin,
+    exact_margins,
+    frequency_grid,
+    peak_gain,
+)
 from robust_hsv.validation.metric import Column, Metric
 from robust_hsv.model.modes import RootLabel
 from robust_hsv.requirements import WARN, Finding, Requirements, elastic_mode_rule
@@ -86,7 +93,7 @@ class ModeStabilization:
 class MarginDisagreement:
     """Where the crossings and the exact (eigenvalue) margins of one loop differ by more than ``tol``."""
 
-    what: str          # 'gain rise', 'gain reduction' or 'phase rotation'
+    what: str  # 'gain rise', 'gain reduction' or 'phase rotation'
     exact: float
     crossings: float
     tol: float
@@ -94,8 +101,10 @@ class MarginDisagreement:
 
     @property
     def text(self) -> str:
-        return (f"margin check disagrees: exact {self.what} {self.exact:.2f} {self.units}, crossings "
-                f"{self.crossings:.2f} {self.units} (a crossing the frequency search missed; please report)")
+        return (
+            f"margin check disagrees: exact {self.what} {self.exact:.2f} {self.units}, crossings "
+            f"{self.crossings:.2f} {self.units} (a crossing the frequency search missed; please report)"
+        )
 
 
 @dataclass(frozen=True)
@@ -199,19 +208,31 @@ def loop_grid(loop: BrokenLoop, ol_elastic=(), band: float = 0.15) -> np.ndarray
 
 
 def _bands(ol_elastic, req):
-    return [(p.mode, p.freq_rad_s, (1 - req.elastic_band) * p.freq_rad_s, (1 + req.elastic_band) * p.freq_rad_s)
-            for p in ol_elastic]
+    return [
+        (p.mode, p.freq_rad_s, (1 - req.elastic_band) * p.freq_rad_s, (1 + req.elastic_band) * p.freq_rad_s)
+        for p in ol_elastic
+    ]
 
 
 def _band_of(w, bands):
     """The mode whose band holds w (the nearest in log frequency when two bands overlap), or None."""
-    inside = [(abs(math.log(w / w0)), j) for j, w0, lo, hi in bands if lo <= w <= hi] if w > 0 and math.isfinite(w) \
-        else []
+    inside = (
+        [(abs(math.log(w / w0)), j) for j, w0, lo, hi in bands if lo <= w <= hi] if w > 0 and math.isfinite(w) else []
+    )
     return min(inside)[1] if inside else None
 
 
-def judge_loop(loop: BrokenLoop, *, ol_elastic=(), req: Requirements = Requirements(), stable: bool = True,
-               grid=None, values=None, exact: bool = True, label_root=None) -> LoopMargins:
+def judge_loop(
+    loop: BrokenLoop,
+    *,
+    ol_elastic=(),
+    req: Requirements = Requirements(),
+    stable: bool = True,
+    grid=None,
+    values=None,
+    exact: bool = True,
+    label_root=None,
+) -> LoopMargins:
     """Find and judge every crossing of a loop; with ``exact``, the exact margins too.
 
     Parameters
@@ -248,9 +269,11 @@ def judge_loop(loop: BrokenLoop, *, ol_elastic=(), req: Requirements = Requireme
     if rgm[0] < req.rigid_gain_margin_db:
         failures.append(f"rigid-body gain margin {rgm[0]:.1f} dB at {_w(rgm[1])} < {req.rigid_gain_margin_db:g} dB")
     if rpm[0] < req.rigid_phase_margin_deg:
-        failures.append(f"rigid-body phase margin {rpm[0]:.0f} deg at {_w(rpm[1])} < {req.rigid_phase_margin_deg:g} deg")
+        failures.append(
+            f"rigid-body phase margin {rpm[0]:.0f} deg at {_w(rpm[1])} < {req.rigid_phase_margin_deg:g} deg"
+        )
     modes = []
-    for j, w0, lo, hi in bands:
+    for j, _w0, lo, hi in bands:
         mine = [c for c, b in zip(cr, where) if b == j]
         pk, pw = peak_gain(loop, lo, hi, w, L)
         pms = [abs(c.phase_margin_deg) for c in mine if c.kind == "gain"]
@@ -258,36 +281,50 @@ def judge_loop(loop: BrokenLoop, *, ol_elastic=(), req: Requirements = Requireme
         min_pm = min(pms, default=math.inf)
         min_gm = min(gms, default=(math.inf, math.nan))
         why, failed = "", (math.nan, math.nan, "", ">=")
-        how, _, short_of = elastic_mode_rule(pk, pms, [g for g, _ in gms],
-                                             gain_stabilization_db=req.elastic_gain_stabilization_db,
-                                             phase_margin_deg=req.elastic_phase_margin_deg,
-                                             gain_margin_db=req.rigid_gain_margin_db)
+        how, _, short_of = elastic_mode_rule(
+            pk,
+            pms,
+            [g for g, _ in gms],
+            gain_stabilization_db=req.elastic_gain_stabilization_db,
+            phase_margin_deg=req.elastic_phase_margin_deg,
+            gain_margin_db=req.rigid_gain_margin_db,
+        )
         if short_of == "bandwidth_gm":
             # |L| > 1 across the whole band (a continuous |L| that reached 0 dB would cross it): the mode lies
             # inside the loop's bandwidth, held to the rigid-body gain margin at its crossings of the real axis
-            why = (f"inside the loop bandwidth (|L| > 0 dB across the band) but a {min_gm[0]:.1f} dB gain change "
-                   f"reaches -1 at {_w(min_gm[1])} (< {req.rigid_gain_margin_db:g} dB)")
+            why = (
+                f"inside the loop bandwidth (|L| > 0 dB across the band) but a {min_gm[0]:.1f} dB gain change "
+                f"reaches -1 at {_w(min_gm[1])} (< {req.rigid_gain_margin_db:g} dB)"
+            )
             failed = (min_gm[0], req.rigid_gain_margin_db, "dB", ">=")
         elif short_of == "gain_peak":
             gm_txt = f", a {min_gm[0]:.1f} dB gain rise reaches -1 at {_w(min_gm[1])}" if gms else ""
-            why = (f"|L| peaks at {pk:.1f} dB at {_w(pw)} (gain stabilization needs <= "
-                   f"-{req.elastic_gain_stabilization_db:g} dB) with no 0 dB crossing to phase-stabilize it{gm_txt}")
+            why = (
+                f"|L| peaks at {pk:.1f} dB at {_w(pw)} (gain stabilization needs <= "
+                f"-{req.elastic_gain_stabilization_db:g} dB) with no 0 dB crossing to phase-stabilize it{gm_txt}"
+            )
             failed = (pk, -req.elastic_gain_stabilization_db, "dB", "<=")
         elif short_of == "phase_pm":
-            why = (f"phase-stabilized with {min_pm:.0f} deg < {req.elastic_phase_margin_deg:g} deg "
-                   f"(|L| peaks at {pk:.1f} dB)")
+            why = (
+                f"phase-stabilized with {min_pm:.0f} deg < {req.elastic_phase_margin_deg:g} deg "
+                f"(|L| peaks at {pk:.1f} dB)"
+            )
             failed = (min_pm, req.elastic_phase_margin_deg, "deg", ">=")
         elif short_of == "phase_gm":
-            why = (f"phase-stabilized ({min_pm:.0f} deg) but a {min_gm[0]:.1f} dB gain change reaches -1 at "
-                   f"{_w(min_gm[1])} (< {req.rigid_gain_margin_db:g} dB)")
+            why = (
+                f"phase-stabilized ({min_pm:.0f} deg) but a {min_gm[0]:.1f} dB gain change reaches -1 at "
+                f"{_w(min_gm[1])} (< {req.rigid_gain_margin_db:g} dB)"
+            )
             failed = (min_gm[0], req.rigid_gain_margin_db, "dB", ">=")
         if why:
             failures.append(f"elastic mode {j}: {why}")
         modes.append(ModeStabilization(j, (lo, hi), pk, pw, how, min_pm, min_gm[0], why, *failed))
     dm = disk_margin(loop, w, L)
     if req.disk_gain_margin_db is not None and dm.gain_margin_db < req.disk_gain_margin_db:
-        failures.append(f"disk margin {dm.gain_margin_db:.1f} dB / {dm.phase_margin_deg:.0f} deg (alpha {dm.alpha:.2f}) "
-                        f"at {_w(dm.w)} < {req.disk_gain_margin_db:g} dB")
+        failures.append(
+            f"disk margin {dm.gain_margin_db:.1f} dB / {dm.phase_margin_deg:.0f} deg (alpha {dm.alpha:.2f}) "
+            f"at {_w(dm.w)} < {req.disk_gain_margin_db:g} dB"
+        )
     delay, delay_w = delay_margin([c for c in cr if c.kind == "gain"])
     ex, roots, disagree = None, {}, ()
     if exact and stable:
@@ -297,28 +334,32 @@ def judge_loop(loop: BrokenLoop, *, ol_elastic=(), req: Requirements = Requireme
             if e.found:
                 roots[key] = name(e.c, e.root_index, e.root)
         lm = LoopMargins(cr, rgm[0], rgm[1], rpm[0], rpm[1], tuple(modes), dm, delay, delay_w, ex, roots)
-        for what, val, req_v, unit, key in (("rise", ex.gain_up.value, req.exact_gain_margin_db, "dB", "gain_up"),
-                                            ("reduction", -ex.gain_down.value, req.exact_gain_margin_db, "dB",
-                                             "gain_down"),
-                                            ("phase rotation", ex.phase.value, req.exact_phase_margin_deg, "deg",
-                                             "phase")):
+        for what, val, req_v, unit, key in (
+            ("rise", ex.gain_up.value, req.exact_gain_margin_db, "dB", "gain_up"),
+            ("reduction", -ex.gain_down.value, req.exact_gain_margin_db, "dB", "gain_down"),
+            ("phase rotation", ex.phase.value, req.exact_phase_margin_deg, "deg", "phase"),
+        ):
             if val < req_v:
                 noun = "gain " + what if unit == "dB" else "loop " + what
-                failures.append(f"exact: a {noun} of {val:.1f} {unit} destabilizes {roots.get(key, '?')} "
-                                f"(< {req_v:g} {unit})")
+                failures.append(
+                    f"exact: a {noun} of {val:.1f} {unit} destabilizes {roots.get(key, '?')} (< {req_v:g} {unit})"
+                )
         disagree = _disagreements(lm)
         failures += [d.text for d in disagree]
-    return LoopMargins(cr, rgm[0], rgm[1], rpm[0], rpm[1], tuple(modes), dm, delay, delay_w, ex, roots,
-                       tuple(failures), disagree)
+    return LoopMargins(
+        cr, rgm[0], rgm[1], rpm[0], rpm[1], tuple(modes), dm, delay, delay_w, ex, roots, tuple(failures), disagree
+    )
 
 
 def _disagreements(m: LoopMargins) -> tuple:
     """The crossings and the eigenvalues must give the same margins (Nyquist): where they do not."""
     out = []
     ex = m.exact
-    for what, a, b, tol, unit in (("gain rise", ex.gain_up.value, m.crossing_gain_up_db, _AGREE_DB, "dB"),
-                                  ("gain reduction", ex.gain_down.value, m.crossing_gain_down_db, _AGREE_DB, "dB"),
-                                  ("phase rotation", ex.phase.value, m.crossing_phase_deg, _AGREE_DEG, "deg")):
+    for what, a, b, tol, unit in (
+        ("gain rise", ex.gain_up.value, m.crossing_gain_up_db, _AGREE_DB, "dB"),
+        ("gain reduction", ex.gain_down.value, m.crossing_gain_down_db, _AGREE_DB, "dB"),
+        ("phase rotation", ex.phase.value, m.crossing_phase_deg, _AGREE_DEG, "deg"),
+    ):
         if (math.isinf(a) and math.isinf(b)) or abs(a - b) <= tol:
             continue
         out.append(MarginDisagreement(what, a, b, tol, unit))
@@ -352,8 +393,16 @@ class MarginsMetric(Metric):
         self.exact = exact
 
     def member(self, ctx) -> LoopMargins:
-        return judge_loop(ctx.loop, ol_elastic=ctx.open_loop.elastic, req=ctx.requirements or Requirements(),
-                          stable=ctx.stable, grid=ctx.w, values=ctx.L, exact=self.exact, label_root=ctx.label_root)
+        return judge_loop(
+            ctx.loop,
+            ol_elastic=ctx.open_loop.elastic,
+            req=ctx.requirements or Requirements(),
+            stable=ctx.stable,
+            grid=ctx.w,
+            values=ctx.L,
+            exact=self.exact,
+            label_root=ctx.label_root,
+        )
 
     def _stable(self, report):
         return [m for m in report.members if m.stable]
@@ -369,16 +418,38 @@ class MarginsMetric(Metric):
         st = self._stable(report)
         out = []
         for attr, at_attr, lim, what, unit, rid in (
-                ("rigid_gain_margin_db", "rigid_gain_margin_w", req.rigid_gain_margin_db, "rigid-body GM", "dB",
-                 "gain_margin"),
-                ("rigid_phase_margin_deg", "rigid_phase_margin_w", req.rigid_phase_margin_deg, "rigid-body PM", "deg",
-                 "phase_margin")):
+            (
+                "rigid_gain_margin_db",
+                "rigid_gain_margin_w",
+                req.rigid_gain_margin_db,
+                "rigid-body GM",
+                "dB",
+                "gain_margin",
+            ),
+            (
+                "rigid_phase_margin_deg",
+                "rigid_phase_margin_w",
+                req.rigid_phase_margin_deg,
+                "rigid-body PM",
+                "deg",
+                "phase_margin",
+            ),
+        ):
             bad, wst = self._short(st, attr, lim)
             if bad:
                 v, at = getattr(wst.margins, attr), getattr(wst.margins, at_attr)
-                out.append(Finding(self.name, WARN, f"{what} < {lim:g} {unit} on {len(bad)}/{n} (worst "
-                                   f"{v:.1f} {unit} at {_w(at)}, {wst.name})", requirement=rid, member=wst.name,
-                                   value=v, limit=lim, units=unit))
+                out.append(
+                    Finding(
+                        self.name,
+                        WARN,
+                        f"{what} < {lim:g} {unit} on {len(bad)}/{n} (worst {v:.1f} {unit} at {_w(at)}, {wst.name})",
+                        requirement=rid,
+                        member=wst.name,
+                        value=v,
+                        limit=lim,
+                        units=unit,
+                    )
+                )
         weak = {}
         for m in st:
             for s in m.margins.modes:
@@ -386,44 +457,97 @@ class MarginsMetric(Metric):
                     weak.setdefault(s.mode, []).append((m, s))
         for j, lst in sorted(weak.items()):
             m, s = lst[0]
-            out.append(Finding(self.name, WARN, f"elastic mode {j} neither gain- nor phase-stabilized on "
-                               f"{len(lst)}/{n} (e.g. {m.name}: {s.why})", requirement="elastic_stabilization",
-                               member=m.name, mode=f"elastic {j}", value=s.failed_value, limit=s.failed_limit,
-                               units=s.failed_units, sense=s.failed_sense))
+            out.append(
+                Finding(
+                    self.name,
+                    WARN,
+                    f"elastic mode {j} neither gain- nor phase-stabilized on {len(lst)}/{n} (e.g. {m.name}: {s.why})",
+                    requirement="elastic_stabilization",
+                    member=m.name,
+                    mode=f"elastic {j}",
+                    value=s.failed_value,
+                    limit=s.failed_limit,
+                    units=s.failed_units,
+                    sense=s.failed_sense,
+                )
+            )
         if req.disk_gain_margin_db is not None:
             bad, wst = self._short(st, "disk_gain_margin_db", req.disk_gain_margin_db)
             if bad:
                 d = wst.margins.disk
-                out.append(Finding(self.name, WARN, f"disk margin < {req.disk_gain_margin_db:g} dB on {len(bad)}/{n} "
-                                   f"(worst {d.gain_margin_db:.1f} dB / {d.phase_margin_deg:.0f} deg at {_w(d.w)}, "
-                                   f"{wst.name})", requirement="disk_margin", member=wst.name,
-                                   value=d.gain_margin_db, limit=req.disk_gain_margin_db, units="dB"))
+                out.append(
+                    Finding(
+                        self.name,
+                        WARN,
+                        f"disk margin < {req.disk_gain_margin_db:g} dB on {len(bad)}/{n} "
+                        f"(worst {d.gain_margin_db:.1f} dB / {d.phase_margin_deg:.0f} deg at {_w(d.w)}, "
+                        f"{wst.name})",
+                        requirement="disk_margin",
+                        member=wst.name,
+                        value=d.gain_margin_db,
+                        limit=req.disk_gain_margin_db,
+                        units="dB",
+                    )
+                )
         if req.delay_margin_s is not None:
             bad, wst = self._short(st, "delay_margin_s", req.delay_margin_s)
             if bad:
                 v = wst.margins.delay_margin_s
-                out.append(Finding(self.name, WARN, f"delay margin < {1e3 * req.delay_margin_s:g} ms on {len(bad)}/{n} "
-                                   f"(worst {1e3 * v:.1f} ms at the gain crossing at {_w(wst.margins.delay_w)}, "
-                                   f"{wst.name})", requirement="delay_margin", member=wst.name, value=1e3 * v,
-                                   limit=1e3 * req.delay_margin_s, units="ms"))
-        for key, what, lim, unit in (("gain_up", "gain rise", req.exact_gain_margin_db, "dB"),
-                                     ("gain_down", "gain reduction", req.exact_gain_margin_db, "dB"),
-                                     ("phase", "loop phase rotation", req.exact_phase_margin_deg, "deg")):
+                out.append(
+                    Finding(
+                        self.name,
+                        WARN,
+                        f"delay margin < {1e3 * req.delay_margin_s:g} ms on {len(bad)}/{n} "
+                        f"(worst {1e3 * v:.1f} ms at the gain crossing at {_w(wst.margins.delay_w)}, "
+                        f"{wst.name})",
+                        requirement="delay_margin",
+                        member=wst.name,
+                        value=1e3 * v,
+                        limit=1e3 * req.delay_margin_s,
+                        units="ms",
+                    )
+                )
+        for key, what, lim, unit in (
+            ("gain_up", "gain rise", req.exact_gain_margin_db, "dB"),
+            ("gain_down", "gain reduction", req.exact_gain_margin_db, "dB"),
+            ("phase", "loop phase rotation", req.exact_phase_margin_deg, "deg"),
+        ):
             vals = [(abs(getattr(m.margins.exact, key).value), m) for m in st if m.margins.exact is not None]
             bad = [(v, m) for v, m in vals if v < lim]
             if bad:
                 v, m = min(bad, key=lambda t: t[0])
                 root = m.margins.exact_roots.get(key)
-                out.append(Finding(self.name, WARN, f"exact: a {what} of {v:.1f} {unit} destabilizes "
-                                   f"{root if root is not None else '?'} on {m.name} (< {lim:g} {unit}; "
-                                   f"{len(bad)}/{n} short)", requirement=f"exact_{key}", member=m.name,
-                                   mode=root.label if root is not None else None, value=v, limit=lim, units=unit))
+                out.append(
+                    Finding(
+                        self.name,
+                        WARN,
+                        f"exact: a {what} of {v:.1f} {unit} destabilizes "
+                        f"{root if root is not None else '?'} on {m.name} (< {lim:g} {unit}; "
+                        f"{len(bad)}/{n} short)",
+                        requirement=f"exact_{key}",
+                        member=m.name,
+                        mode=root.label if root is not None else None,
+                        value=v,
+                        limit=lim,
+                        units=unit,
+                    )
+                )
         dis = [(m, d) for m in st for d in m.margins.disagreements]
         if dis:
             m, d = dis[0]
-            out.append(Finding(self.name, WARN, f"{d.text} on {m.name}", requirement="margin_agreement",
-                               member=m.name, value=abs(d.exact - d.crossings), limit=d.tol, units=d.units,
-                               sense="<="))
+            out.append(
+                Finding(
+                    self.name,
+                    WARN,
+                    f"{d.text} on {m.name}",
+                    requirement="margin_agreement",
+                    member=m.name,
+                    value=abs(d.exact - d.crossings),
+                    limit=d.tol,
+                    units=d.units,
+                    sense="<=",
+                )
+            )
         return out
 
     def summary(self, report) -> dict:
@@ -431,24 +555,38 @@ class MarginsMetric(Metric):
         worst = report.worst_margin  # the smallest over the stable members (nan when none)
         short = sorted({s.mode for m in st for s in m.margins.modes if s.how == "insufficient"})
         # the edge that comes first, in units of its requirement: which root (mode) sets the exact margins
-        edges = [(abs(getattr(m.margins.exact, k).value) / lim, m, k) for m in st if m.margins.exact is not None
-                 for k, lim in (("gain_up", report.requirements.exact_gain_margin_db or 1.0),
-                                ("gain_down", report.requirements.exact_gain_margin_db or 1.0),
-                                ("phase", report.requirements.exact_phase_margin_deg or 1.0))
-                 if k in m.margins.exact_roots]
+        edges = [
+            (abs(getattr(m.margins.exact, k).value) / lim, m, k)
+            for m in st
+            if m.margins.exact is not None
+            for k, lim in (
+                ("gain_up", report.requirements.exact_gain_margin_db or 1.0),
+                ("gain_down", report.requirements.exact_gain_margin_db or 1.0),
+                ("phase", report.requirements.exact_phase_margin_deg or 1.0),
+            )
+            if k in m.margins.exact_roots
+        ]
         first = min(edges, key=lambda t: t[0], default=None)
-        limited = ("-" if first is None else
-                   f"{first[1].margins.exact_roots[first[2]].label} ({first[2].replace('_', ' ')})")
-        return {"gain_margin_db": worst("rigid_gain_margin_db"), "phase_margin_deg": worst("rigid_phase_margin_deg"),
-                "exact_gain_margin_db": worst("exact_gain_margin_db"),
-                "exact_phase_margin_deg": worst("exact_phase_margin_deg"),
-                "disk_margin": worst("disk_margin"), "delay_margin_s": worst("delay_margin_s"),
-                "modes_not_stabilized": " ".join(map(str, short)) if short else "-", "exact_limited_by": limited}
+        limited = (
+            "-" if first is None else f"{first[1].margins.exact_roots[first[2]].label} ({first[2].replace('_', ' ')})"
+        )
+        return {
+            "gain_margin_db": worst("rigid_gain_margin_db"),
+            "phase_margin_deg": worst("rigid_phase_margin_deg"),
+            "exact_gain_margin_db": worst("exact_gain_margin_db"),
+            "exact_phase_margin_deg": worst("exact_phase_margin_deg"),
+            "disk_margin": worst("disk_margin"),
+            "delay_margin_s": worst("delay_margin_s"),
+            "modes_not_stabilized": " ".join(map(str, short)) if short else "-",
+            "exact_limited_by": limited,
+        }
 
     def passed(self, report) -> str:
         s = self.summary(report)
         gm = f"{s['gain_margin_db']:.1f} dB" if math.isfinite(s["gain_margin_db"]) else "none"
         pm = f"{s['phase_margin_deg']:.0f} deg" if math.isfinite(s["phase_margin_deg"]) else "none"
         note = " (no crossing outside the elastic-mode bands)" if "none" in (gm, pm) else ""
-        return (f"rigid GM {gm} / PM {pm}{note}, exact {s['exact_gain_margin_db']:.2f} dB / "
-                f"{s['exact_phase_margin_deg']:.1f} deg, delay {1e3 * s['delay_margin_s']:.0f} ms")
+        return (
+            f"rigid GM {gm} / PM {pm}{note}, exact {s['exact_gain_margin_db']:.2f} dB / "
+            f"{s['exact_phase_margin_deg']:.1f} deg, delay {1e3 * s['delay_margin_s']:.0f} ms"
+        )

@@ -14,7 +14,8 @@ per Mach number:
 
 Both are computed on the loop alone: the uncertain model keeps only the outputs the controller reads. The
 lower end is proven (a mu bound certified over every frequency, or branch-and-bound on the parameter box where
-that leaves the interval undecided), the upper end is a verified destabilizing point; an interval is **decided** when it lies on one side of the requirement or is tight
+that leaves the interval undecided), the upper end is a verified destabilizing point; an interval is **decided**
+when it lies on one side of the requirement or is tight
 (upper / lower <= 1.05), and **undecided** otherwise, with its gap in the finding.
 """
 
@@ -45,19 +46,25 @@ def structural_loop_set(members, mach: float, K, requirements, *, data=None):
     reads. Close it with :func:`~robust_hsv.analysis.closed_lft.lft_closed_loop` (``robust-hsv prove`` does).
     """
     sub = [m for m in members if m.mach == mach]
-    model = structural_set(sub, mach, frequency_pct=requirements.structural_frequency_pct,
-                           damping_pct=requirements.structural_damping_pct, data=data)
+    model = structural_set(
+        sub,
+        mach,
+        frequency_pct=requirements.structural_frequency_pct,
+        damping_pct=requirements.structural_damping_pct,
+        data=data,
+    )
     return model.with_outputs(K.input_labels).lft()
 
 
 @dataclass(frozen=True)
 class RobustResult:
-    """Robust margins of a design per Mach: ``alpha0`` and ``structural`` map Mach -> RobustMargin; ``limiting`` Mach -> RootLabel."""
+    """Robust margins of a design per Mach: ``alpha0`` and ``structural`` map Mach -> RobustMargin; ``limiting``
+    Mach -> RootLabel."""
 
     alpha0: dict
     structural: dict
     limiting: dict
-    missing: str = ""   # why no margin was computed (a missing native dependency), else ""
+    missing: str = ""  # why no margin was computed (a missing native dependency), else ""
 
 
 def _limiting_mode(rm, unc, K, elastic_w) -> RootLabel:
@@ -74,8 +81,13 @@ def _limiting_mode(rm, unc, K, elastic_w) -> RootLabel:
         p = max(table.poles, key=lambda q: q.s.real)
         # its real part there is the bisection's tolerance, not a number to read: the frequency is
         w = abs(p.s.imag)
-        return RootLabel(p.label, (f"crossing at {w:.3g} rad/s ({w / (2 * np.pi):.3g} Hz) at the destabilizing "
-                                   f"delta, {perturbation_text(rm.delta, rm.params)}",))
+        return RootLabel(
+            p.label,
+            (
+                f"crossing at {w:.3g} rad/s ({w / (2 * np.pi):.3g} Hz) at the destabilizing "
+                f"delta, {perturbation_text(rm.delta, rm.params)}",
+            ),
+        )
     if np.isfinite(rm.peak_freq_rad_s):
         near = _nearest_mode(rm.peak_freq_rad_s, elastic_w)
         return RootLabel(near.label, near.details + (f"mu peak at {rm.peak_freq_rad_s:.3g} rad/s",))
@@ -95,16 +107,20 @@ def perturbation_text(delta, params, rtol: float = 1e-9) -> str:
     inside = len(delta) - edge.size
     if edge.size == len(delta):
         return f"a corner of the box: every one of the {len(delta)} parameters at |delta| = {size:.3g}"
-    named = (", ".join(f"{params[i]} = {delta[i]:+.3g}" for i in edge) if edge.size <= 3
-             else f"{edge.size} of {len(delta)} parameters")
+    named = (
+        ", ".join(f"{params[i]} = {delta[i]:+.3g}" for i in edge)
+        if edge.size <= 3
+        else f"{edge.size} of {len(delta)} parameters"
+    )
     return f"at the box's edge |delta| = {size:.3g}: {named}; {inside} inside"
 
 
 def _interval_text(rm, mach, k, limiting=None, design=None) -> str:
     """One Mach's interval as a finding states it: decided (destabilized inside the set, or tight) or undecided
     (then, with the design's name, the command that tries a larger budget)."""
-    prove = (f"; `robust-hsv prove {design} --mach {mach:g} --k {k:g}` tries a larger budget"
-             if design is not None else "")
+    prove = (
+        f"; `robust-hsv prove {design} --mach {mach:g} --k {k:g}` tries a larger budget" if design is not None else ""
+    )
     if rm.upper < k:
         what = f"destabilized inside the set at k = {rm.upper:.3g}"
     elif not rm.certified:
@@ -121,8 +137,11 @@ def _nearest_mode(w, elastic_w) -> RootLabel:
     if not elastic_w:
         return RootLabel(f"{w:.3g} rad/s")
     j, w0 = min(elastic_w.items(), key=lambda t: abs(np.log(max(w, 1e-9) / t[1])))
-    return (RootLabel(f"elastic mode {j}") if abs(np.log(max(w, 1e-9) / w0)) < 0.2
-            else RootLabel("a rigid-body root", (f"{w:.3g} rad/s",)))
+    return (
+        RootLabel(f"elastic mode {j}")
+        if abs(np.log(max(w, 1e-9) / w0)) < 0.2
+        else RootLabel("a rigid-body root", (f"{w:.3g} rad/s",))
+    )
 
 
 def _structural_margin(task):
@@ -143,8 +162,7 @@ class RobustMetric(Metric):
         Column("structural_limited_by", "struct limited by", "{}"),
     )
 
-    def __init__(self, uncertainty=None, structural: bool = True, structural_mu_calls: int | None = 8,
-                 executor=None):
+    def __init__(self, uncertainty=None, structural: bool = True, structural_mu_calls: int | None = 8, executor=None):
         self.uncertainty = uncertainty
         self.structural = structural
         self.structural_mu_calls = structural_mu_calls
@@ -180,7 +198,7 @@ class RobustMetric(Metric):
                 unc = None
             if unc is not None:
                 note(f"{report.design.name}: robust margin at Mach {mach:g} (alpha0)")
-                a0[mach] = robust_margin(unc, K)   # one parameter: exact (one_parameter_margin)
+                a0[mach] = robust_margin(unc, K)  # one parameter: exact (one_parameter_margin)
             want = (req.structural_frequency_pct, req.structural_damping_pct)
             if self.structural and any(v is not None for v in want) and len({m.alpha0 for m in sub}) >= 2:
                 note(f"{report.design.name}: robust margin at Mach {mach:g} (structural modes)")
@@ -188,8 +206,9 @@ class RobustMetric(Metric):
         # the largest cost of a validation, independent per Mach number: with an executor, every Mach number
         # but the first goes to it while this process computes the first (the same computation either way, one
         # BLAS thread each; a worker's start-up overlaps the first's work)
-        margins = side_by_side(_structural_margin, [(su, K, self.structural_mu_calls) for _, su, K in tasks],
-                               executor=self.executor)
+        margins = side_by_side(
+            _structural_margin, [(su, K, self.structural_mu_calls) for _, su, K in tasks], executor=self.executor
+        )
         for (mach, su, K), rm in zip(tasks, margins):
             st[mach] = rm
             elastic_w = {p.mode: p.freq_rad_s for p in report.members_at(mach)[0].open_loop.elastic}
@@ -207,37 +226,58 @@ class RobustMetric(Metric):
         k = req.robust_margin
         low = [(rm, m) for m, rm in sorted(r.alpha0.items()) if rm.lower < k]
         if low:
-            out.append(Finding(self.name, WARN, f"robust margin over the alpha0 spread < {k:g}: "
-                                                + "; ".join(_interval_text(rm, m, k) for rm, m in low),
-                               requirement="robust_alpha0", value=min(rm.lower for rm, _ in low), limit=k))
+            out.append(
+                Finding(
+                    self.name,
+                    WARN,
+                    f"robust margin over the alpha0 spread < {k:g}: "
+                    + "; ".join(_interval_text(rm, m, k) for rm, m in low),
+                    requirement="robust_alpha0",
+                    value=min(rm.lower for rm, _ in low),
+                    limit=k,
+                )
+            )
         k = req.structural_margin
         short = [(rm, m) for m, rm in sorted(r.structural.items()) if rm.lower < k]
         if short:
-            worst, at = min(short, key=lambda t: t[0].lower)   # the Mach with the lowest proven bound names the mode
+            worst, at = min(short, key=lambda t: t[0].lower)  # the Mach with the lowest proven bound names the mode
             lab = r.limiting.get(at)
-            out.append(Finding(self.name, WARN, f"structural robust margin < {k:g} with elastic "
-                                                f"frequency +-{req.structural_frequency_pct:g} % and damping "
-                                                f"+-{req.structural_damping_pct:g} % and the alpha0 spread: "
-                                                + "; ".join(_interval_text(rm, m, k, r.limiting.get(m),
-                                                                           report.design.name)
-                                                            for rm, m in short),
-                               requirement="robust_structural", mode=lab.label if lab is not None else None,
-                               value=worst.lower, limit=k))
+            out.append(
+                Finding(
+                    self.name,
+                    WARN,
+                    f"structural robust margin < {k:g} with elastic "
+                    f"frequency +-{req.structural_frequency_pct:g} % and damping "
+                    f"+-{req.structural_damping_pct:g} % and the alpha0 spread: "
+                    + "; ".join(_interval_text(rm, m, k, r.limiting.get(m), report.design.name) for rm, m in short),
+                    requirement="robust_structural",
+                    mode=lab.label if lab is not None else None,
+                    value=worst.lower,
+                    limit=k,
+                )
+            )
         return out
 
     def summary(self, report) -> dict:
         r = report.results.get(self.name)
         nan = float("nan")
         if r is None:
-            return {"robust_margin_lower": nan, "robust_margin_upper": nan, "structural_margin_lower": nan,
-                    "structural_margin_upper": nan, "structural_limited_by": "-"}
+            return {
+                "robust_margin_lower": nan,
+                "robust_margin_upper": nan,
+                "structural_margin_lower": nan,
+                "structural_margin_upper": nan,
+                "structural_limited_by": "-",
+            }
         lo = lambda d, a: min((getattr(x, a) for x in d.values()), default=nan)  # noqa: E731
         worst = min(r.structural, key=lambda m: r.structural[m].lower, default=None)
-        return {"robust_margin_lower": lo(r.alpha0, "lower"), "robust_margin_upper": lo(r.alpha0, "upper"),
-                "structural_margin_lower": lo(r.structural, "lower"),
-                "structural_margin_upper": lo(r.structural, "upper"),
-                "structural_limited_by": (f"M{worst:g}: {r.limiting[worst].label}" if worst is not None
-                                          else "-")}
+        return {
+            "robust_margin_lower": lo(r.alpha0, "lower"),
+            "robust_margin_upper": lo(r.alpha0, "upper"),
+            "structural_margin_lower": lo(r.structural, "lower"),
+            "structural_margin_upper": lo(r.structural, "upper"),
+            "structural_limited_by": (f"M{worst:g}: {r.limiting[worst].label}" if worst is not None else "-"),
+        }
 
     def passed(self, report) -> str:
         s = self.summary(report)

@@ -70,33 +70,59 @@ class StabilityMetric(Metric):
         out = []
         if unstable:
             worst = max((m for m in ms if not m.stable), key=lambda m: m.spectral_abscissa)
-            out.append(Finding(self.name, FAIL, f"unstable on {len(unstable)}/{len(ms)} ({', '.join(unstable[:3])}"
-                                                f"{', ...' if len(unstable) > 3 else ''})", requirement="stability",
-                               member=worst.name, value=worst.spectral_abscissa, limit=0.0, units="1/s", sense="<="))
+            out.append(
+                Finding(
+                    self.name,
+                    FAIL,
+                    f"unstable on {len(unstable)}/{len(ms)} ({', '.join(unstable[:3])}"
+                    f"{', ...' if len(unstable) > 3 else ''})",
+                    requirement="stability",
+                    member=worst.name,
+                    value=worst.spectral_abscissa,
+                    limit=0.0,
+                    units="1/s",
+                    sense="<=",
+                )
+            )
         ratio = report.requirements.elastic_damping_ratio
         if ratio is not None and not unstable:
             cl = min(((e.cl_damping, m, e) for m in ms for e in m.results[self.name].elastic), key=lambda t: t[0])
             ol = min(e.ol_damping for m in ms for e in m.results[self.name].elastic)
             if cl[0] < ratio * ol:
                 lim = ratio * ol
-                out.append(Finding(self.name, WARN, f"least elastic damping {100 * cl[0]:.4f} % < "
-                                                    f"{100 * lim:.4f} % ({ratio:g} x the open loop's least; elastic "
-                                                    f"mode {cl[2].mode} on {cl[1].name})",
-                                   requirement="elastic_damping", member=cl[1].name, mode=f"elastic {cl[2].mode}",
-                                   value=100 * cl[0], limit=100 * lim, units="%"))
+                out.append(
+                    Finding(
+                        self.name,
+                        WARN,
+                        f"least elastic damping {100 * cl[0]:.4f} % < "
+                        f"{100 * lim:.4f} % ({ratio:g} x the open loop's least; elastic "
+                        f"mode {cl[2].mode} on {cl[1].name})",
+                        requirement="elastic_damping",
+                        member=cl[1].name,
+                        mode=f"elastic {cl[2].mode}",
+                        value=100 * cl[0],
+                        limit=100 * lim,
+                        units="%",
+                    )
+                )
         return out
 
     def summary(self, report) -> dict:
         ms = report.members
         cl = min(e.cl_damping for m in ms for e in m.results[self.name].elastic)
         ol = min(e.ol_damping for m in ms for e in m.results[self.name].elastic)
-        return {"stable_all": all(m.stable for m in ms),
-                "worst_abscissa": max(m.spectral_abscissa for m in ms),
-                "worst_pitch_real": max(m.results[self.name].worst_pitch_real for m in ms),
-                "min_elastic_damping": 100 * cl, "ol_min_elastic_damping": 100 * ol,
-                "elastic_damping_change": 100 * (cl - ol)}
+        return {
+            "stable_all": all(m.stable for m in ms),
+            "worst_abscissa": max(m.spectral_abscissa for m in ms),
+            "worst_pitch_real": max(m.results[self.name].worst_pitch_real for m in ms),
+            "min_elastic_damping": 100 * cl,
+            "ol_min_elastic_damping": 100 * ol,
+            "elastic_damping_change": 100 * (cl - ol),
+        }
 
     def passed(self, report) -> str:
         s = self.summary(report)
-        return (f"stable on all {len(report.members)}, least elastic damping {s['min_elastic_damping']:.4f} % "
-                f"(open loop {s['ol_min_elastic_damping']:.4f} %)")
+        return (
+            f"stable on all {len(report.members)}, least elastic damping {s['min_elastic_damping']:.4f} % "
+            f"(open loop {s['ol_min_elastic_damping']:.4f} %)"
+        )

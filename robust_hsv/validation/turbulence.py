@@ -62,8 +62,7 @@ class TurbulenceMetric(Metric):
             m = by_name[mr.name]
             if m.mach not in gusts:
                 gusts[m.mach] = dryden(m.mach, data=data, **self.kw)
-            out.append(rms_response(m.sys, report.design.controller_for(m.mach), turbulence=gusts[m.mach],
-                                    data=data))
+            out.append(rms_response(m.sys, report.design.controller_for(m.mach), turbulence=gusts[m.mach], data=data))
         return TurbulenceResult(tuple(out))
 
     def _res(self, report):
@@ -76,21 +75,40 @@ class TurbulenceMetric(Metric):
         rate, _ = r.worst(lambda x: x.rms["wing_rate"])
         (defl, i) = r.worst(lambda x: x.worst_deflection[0])
         station = r.members[i].worst_deflection[1]
-        ol = max(x.open_loop_deflections.max() for x in r.members if x.stable) if any(x.stable for x in r.members) \
+        ol = (
+            max(x.open_loop_deflections.max() for x in r.members if x.stable)
+            if any(x.stable for x in r.members)
             else float("nan")
-        return {"rms_wing_rate_deg_s": math.degrees(rate), "rms_deflection_in": defl,
-                "rms_deflection_station_in": station,
-                "rms_deflection_ratio": defl / ol if ol and math.isfinite(defl) else float("inf")}
+        )
+        return {
+            "rms_wing_rate_deg_s": math.degrees(rate),
+            "rms_deflection_in": defl,
+            "rms_deflection_station_in": station,
+            "rms_deflection_ratio": defl / ol if ol and math.isfinite(defl) else float("inf"),
+        }
 
     def findings(self, report) -> list:
         r = self._res(report)
         if r is None:
             return []
-        bad = [(mr.name, x.residual) for mr, x in zip(report.members, r.members)
-               if x.stable and not x.residual <= _RESIDUAL_LIMIT]
+        bad = [
+            (mr.name, x.residual)
+            for mr, x in zip(report.members, r.members)
+            if x.stable and not x.residual <= _RESIDUAL_LIMIT
+        ]
         if not bad:
             return []
         name, res = max(bad, key=lambda t: t[1])
-        return [Finding(self.name, WARN, f"turbulence RMS inaccurate on {len(bad)}/{len(report.members)} "
-                        f"(Lyapunov residual {res:.1e} on {name})", requirement="lyapunov_residual", member=name,
-                        value=res, limit=_RESIDUAL_LIMIT, sense="<=")]
+        return [
+            Finding(
+                self.name,
+                WARN,
+                f"turbulence RMS inaccurate on {len(bad)}/{len(report.members)} "
+                f"(Lyapunov residual {res:.1e} on {name})",
+                requirement="lyapunov_residual",
+                member=name,
+                value=res,
+                limit=_RESIDUAL_LIMIT,
+                sense="<=",
+            )
+        ]

@@ -85,8 +85,23 @@ from robust_hsv.synthesis.tuned.objective import TuningProblem
 from robust_hsv.synthesis.tuned.designer import design_tuned
 from robust_hsv.synthesis.tuned.sweep import StationSweep, station_sweep
 
-__all__ = ["TunedSpec", "TuningProblem", "Parameter", "design_tuned", "STAGE_KINDS", "SENSOR_KINDS", "controller_from_values",
-           "controller_matrices", "controller_response", "StationSweep", "station_sweep"]
+__all__ = [
+    "TunedSpec",
+    "TuningProblem",
+    "Parameter",
+    "design_tuned",
+    "STAGE_KINDS",
+    "SENSOR_KINDS",
+    "controller_from_values",
+    "controller_matrices",
+    "controller_response",
+    "StationSweep",
+    "station_sweep",
+]
 
-register_method("tuned", TunedSpec, design_tuned,
-                summary="fixed-structure controller from gyros, tuned over every member (multi-model)")
+register_method(
+    "tuned",
+    TunedSpec,
+    design_tuned,
+    summary="fixed-structure controller from gyros, tuned over every member (multi-model)",
+)

@@ -26,6 +26,7 @@ from robust_hsv.parallel import one_blas_thread, side_by_side
 
 # ----------------------------------------------------------------------------- the designer
 
+
 def _slsqp(prob: TuningProblem, x0, max_evaluations: int):
     """min t subject to s_i(x) <= t for every shortfall (the epigraph of the worst case), x in [0, 1]^n.
 
@@ -61,9 +62,16 @@ def _slsqp(prob: TuningProblem, x0, max_evaluations: int):
             raise _Budget
 
     try:
-        scipy.optimize.minimize(lambda z: z[n], z0, jac=lambda z: np.r_[np.zeros(n), 1.0], method="SLSQP",
-                                bounds=[(0.0, 1.0)] * n + [(None, None)], constraints=[cons], callback=track,
-                                options={"maxiter": iters, "ftol": 1e-6})
+        scipy.optimize.minimize(
+            lambda z: z[n],
+            z0,
+            jac=lambda z: np.r_[np.zeros(n), 1.0],
+            method="SLSQP",
+            bounds=[(0.0, 1.0)] * n + [(None, None)],
+            constraints=[cons],
+            callback=track,
+            options={"maxiter": iters, "ftol": 1e-6},
+        )
     except _Budget:
         pass
     return best[0], best[1]
@@ -80,8 +88,13 @@ def _local_search(args):
     n = x0.size
     start = prob.evaluations
     if optimizer == "nelder-mead":
-        r = scipy.optimize.minimize(prob.objective, x0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * n,
-                                    options={"maxfev": budget, "xatol": 1e-5, "fatol": 1e-6, "adaptive": n > 4})
+        r = scipy.optimize.minimize(
+            prob.objective,
+            x0,
+            method="Nelder-Mead",
+            bounds=[(0.0, 1.0)] * n,
+            options={"maxfev": budget, "xatol": 1e-5, "fatol": 1e-6, "adaptive": n > 4},
+        )
         x = np.clip(r.x, 0, 1)
     else:
         x, _ = _slsqp(prob, x0, budget)
@@ -101,22 +114,31 @@ def _search(prob: TuningProblem, spec: TunedSpec, diag: dict, executor=None):
     rng = np.random.default_rng(spec.seed)
     starts = [prob.x_of(prob.values())] + [rng.uniform(0, 1, n) for _ in range(spec.starts - 1)]
     if spec.optimizer == "differential_evolution":
-        r = scipy.optimize.differential_evolution(prob.objective, [(0.0, 1.0)] * n, seed=spec.seed,
-                                                  maxiter=max(1, spec.max_evaluations // (15 * n)), polish=False,
-                                                  x0=starts[0], tol=1e-8)
+        r = scipy.optimize.differential_evolution(
+            prob.objective,
+            [(0.0, 1.0)] * n,
+            seed=spec.seed,
+            maxiter=max(1, spec.max_evaluations // (15 * n)),
+            polish=False,
+            x0=starts[0],
+            tol=1e-8,
+        )
         starts = [np.clip(r.x, 0, 1)]
     # each search on its own (shallow) copy: its cache and counter are its own, the arrays are shared read-only
     # -- threads may run them at once; processes get copies anyway
     # the first start here, the others through the executor (one start alone: here, not sent to a worker)
-    out = side_by_side(_local_search, [(copy.copy(prob), x0, spec.optimizer, spec.max_evaluations, f"start {k}")
-                                       for k, x0 in enumerate(starts)], executor=executor)
+    out = side_by_side(
+        _local_search,
+        [(copy.copy(prob), x0, spec.optimizer, spec.max_evaluations, f"start {k}") for k, x0 in enumerate(starts)],
+        executor=executor,
+    )
     prob.evaluations += sum(r[3] for r in out)
     runs = sorted(((f, x, lab) for f, x, lab, _ in out), key=lambda r: r[0])
     diag["starts"] = [{"start": s, "worst_shortfall": f} for f, _, s in runs]
     return runs[0][1], runs[0][0], runs
 
 
-@one_blas_thread()   # small dense matrices: BLAS threads only cost (issue 25)
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25)
 def design_tuned(members, spec: TunedSpec, *, executor=None) -> Design:
     """Tune a fixed-structure controller over every member of the design set.
 
@@ -148,13 +170,22 @@ def design_tuned(members, spec: TunedSpec, *, executor=None) -> Design:
     if not isinstance(spec, TunedSpec):
         raise TypeError(f"design_tuned takes a TunedSpec, got {type(spec).__name__}")
     ms = pick_members(members, spec.members)
-    info = DesignModelInfo(members=tuple((m.mach, m.alpha0) for m in ms), states=(), h="keep",
-                           elastic_modes=tuple(range(1, 8)), unmodelled="none", sensor_stations=spec.stations,
-                           scaling="none")
+    info = DesignModelInfo(
+        members=tuple((m.mach, m.alpha0) for m in ms),
+        states=(),
+        h="keep",
+        elastic_modes=tuple(range(1, 8)),
+        unmodelled="none",
+        sensor_stations=spec.stations,
+        scaling="none",
+    )
     ident = ms[0].data_identity
-    groups = ([[m for m in ms if m.mach == mach] for mach in sorted({m.mach for m in ms})]
-              if spec.schedule == "mach" else [ms])
-    if executor is not None and len(groups) > 1:   # a Mach-scheduled design: its Mach numbers side by side
+    groups = (
+        [[m for m in ms if m.mach == mach] for mach in sorted({m.mach for m in ms})]
+        if spec.schedule == "mach"
+        else [ms]
+    )
+    if executor is not None and len(groups) > 1:  # a Mach-scheduled design: its Mach numbers side by side
         runs = side_by_side(_tune_group, [(g, spec, members) for g in groups], executor=executor)
     else:
         runs = [_tune(g, spec, executor, members) for g in groups]
@@ -170,21 +201,38 @@ def design_tuned(members, spec: TunedSpec, *, executor=None) -> Design:
         diag = runs[0][1]
     unstable = [n for _, d in runs for n in d["unstable"]]
     if unstable:
-        return Design(spec.name, "tuned", None, info, spec.to_dict(), Status.INFEASIBLE, diag,
-                      f"no stabilizing controller of this structure found: unstable on {unstable} "
-                      f"(worst shortfall {diag['objective']:.3g}, binding {diag['binding']})", data_identity=ident)
+        return Design(
+            spec.name,
+            "tuned",
+            None,
+            info,
+            spec.to_dict(),
+            Status.INFEASIBLE,
+            diag,
+            f"no stabilizing controller of this structure found: unstable on {unstable} "
+            f"(worst shortfall {diag['objective']:.3g}, binding {diag['binding']})",
+            data_identity=ident,
+        )
     Ks = [controller_from_values(spec, vals) for vals, _ in runs]
     schedule = tuple((g[0].mach, K) for g, K in zip(groups, Ks)) if spec.schedule == "mach" else ()
     if diag["objective"] <= 0 and not diag["exact_check_unstable"]:
         status, msg = Status.OPTIMAL, ""
     elif diag["objective"] <= 0:
-        status, msg = Status.INACCURATE, ("grid margins met, but the eigenvalue check of the exact margins is "
-                                          "unstable: " + ", ".join(diag["exact_check_unstable"][:3]))
+        status, msg = (
+            Status.INACCURATE,
+            (
+                "grid margins met, but the eigenvalue check of the exact margins is "
+                "unstable: " + ", ".join(diag["exact_check_unstable"][:3])
+            ),
+        )
     else:
-        status, msg = Status.INACCURATE, (f"tuning targets not all met: worst shortfall "
-                                          f"{100 * diag['objective']:.0f} % ({diag['binding']})")
-    return Design(spec.name, "tuned", Ks[0], info, spec.to_dict(), status, diag, msg, data_identity=ident,
-                  schedule=schedule)
+        status, msg = (
+            Status.INACCURATE,
+            (f"tuning targets not all met: worst shortfall {100 * diag['objective']:.0f} % ({diag['binding']})"),
+        )
+    return Design(
+        spec.name, "tuned", Ks[0], info, spec.to_dict(), status, diag, msg, data_identity=ident, schedule=schedule
+    )
 
 
 def _tune_group(task):
@@ -206,7 +254,7 @@ def _tune(ms, spec: TunedSpec, executor=None, family=None):
     diag["build_time_s"] = time.perf_counter() - t0
     diag["targets"] = dict(prob.targets)
     t1 = time.perf_counter()
-    if spec.robust:   # the spec's worst cases join the members before the first search
+    if spec.robust:  # the spec's worst cases join the members before the first search
         machs = {m.mach for m in ms}
         sets = structural_sets([m for m in family if m.mach in machs], data=getattr(family, "data", None))
         added = add_spec_points(prob, spec, sets)
@@ -224,13 +272,14 @@ def _tune(ms, spec: TunedSpec, executor=None, family=None):
     diag["binding"] = f"{worst[1]} on {worst[0]}"
     diag["binding_requirement"], diag["binding_member"] = worst[1], worst[0]
     per_req = {}
-    for (mname, req), v in graded.items():
+    for (_mname, req), v in graded.items():
         per_req[req] = max(per_req.get(req, -np.inf), v)
     diag["shortfalls"] = per_req
     diag["exact_check_unstable"] = sorted({f"{r} on {m}" for (m, r), v in flags.items() if v > 0})
     diag["parameters"] = vals
-    diag["at_bound"] = [p.name for p in prob.free
-                        if min(abs(vals[p.name] - p.lo), abs(vals[p.name] - p.hi)) <= 1e-3 * (p.hi - p.lo)]
+    diag["at_bound"] = [
+        p.name for p in prob.free if min(abs(vals[p.name] - p.lo), abs(vals[p.name] - p.hi)) <= 1e-3 * (p.hi - p.lo)
+    ]
     if spec.hinf:
         diag["hinf"] = _hinf_check(ms, spec, prob, vals)
     absc = prob.abscissae(vals)
@@ -250,7 +299,7 @@ def _hinf_check(ms, spec: TunedSpec, prob: TuningProblem, vals: dict) -> list:
             cl = closed_loop(by_name[name].sys, K)
             k = list(cl.output_labels).index(g["to"])
             try:
-                row["norm"] = g.get("weight", 1.0) * hinf_norm(ct.ss(cl.A, cl.B, cl.C[k:k + 1], cl.D[k:k + 1]))
+                row["norm"] = g.get("weight", 1.0) * hinf_norm(ct.ss(cl.A, cl.B, cl.C[k : k + 1], cl.D[k : k + 1]))
             except MissingDependencyError as exc:
                 row["norm_check"] = str(exc)
         out.append(row)

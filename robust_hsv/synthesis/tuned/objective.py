@@ -23,6 +23,7 @@ from robust_hsv.requirements import Requirements, elastic_mode_rule
 
 # ----------------------------------------------------------------------------- the problem
 
+
 @dataclass
 class _Member:
     name: str
@@ -31,10 +32,10 @@ class _Member:
     Cy: np.ndarray
     Dy: np.ndarray
     w: np.ndarray
-    P: np.ndarray        # (n_signals, n_w): the measured signals' response to delta_cmd
-    bands: list          # (mode, w0, lo, hi)
+    P: np.ndarray  # (n_signals, n_w): the measured signals' response to delta_cmd
+    bands: list  # (mode, w0, lo, hi)
     band_of: np.ndarray  # per grid interval: the band index or -1
-    H: list = field(default_factory=list)   # per hinf goal: the goal signal's response to delta_cmd on w
+    H: list = field(default_factory=list)  # per hinf goal: the goal signal's response to delta_cmd on w
 
 
 def _crossings(w, L):
@@ -93,12 +94,17 @@ class TuningProblem:
 
     def __init__(self, members, spec: TunedSpec, requirements=None, *, starts=None):
         self.spec = spec
-        self.params = tuple(dataclasses.replace(p, start=float(starts[p.name])) if starts and p.name in starts else p
-                            for p in spec.parameters())
+        self.params = tuple(
+            dataclasses.replace(p, start=float(starts[p.name])) if starts and p.name in starts else p
+            for p in spec.parameters()
+        )
         self.free = [p for p in self.params if not p.fixed]
         req = requirements or Requirements()
-        t = {f.name: getattr(req, f.name) for f in dataclasses.fields(req)
-             if f.name in TARGETS and f.name not in OPT_IN_TARGETS}
+        t = {
+            f.name: getattr(req, f.name)
+            for f in dataclasses.fields(req)
+            if f.name in TARGETS and f.name not in OPT_IN_TARGETS
+        }
         t.update(spec.targets)
         self.targets = t
         self.members = []
@@ -113,7 +119,7 @@ class TuningProblem:
             ol_min = min([ol_min] + [p.damping for p in ol])
             band = t["elastic_band"]
             bands = [(p.mode, p.freq_rad_s, (1 - band) * p.freq_rad_s, (1 + band) * p.freq_rad_s) for p in ol]
-            loops = [BrokenLoop.from_matrices(m.A, m.B, Cy[k:k + 1], Dy[k:k + 1]) for k in range(len(signals))]
+            loops = [BrokenLoop.from_matrices(m.A, m.B, Cy[k : k + 1], Dy[k : k + 1]) for k in range(len(signals))]
             extra = [np.linspace(lo * 0.95, hi * 1.05, 241) for _, _, lo, hi in bands]
             w = frequency_grid(loops[0], extra=extra, per_decade=60)
             w = w[w >= 1e-4 * min(1.0, w[0] * 1e4)]
@@ -132,10 +138,12 @@ class TuningProblem:
                     H.append(np.ones(w.size, dtype=complex))
                     continue
                 if g["to"] not in m.sys.output_index:
-                    raise SynthesisInputError(f"tuned spec {spec.name!r}: hinf goal signal {g['to']!r} is not an "
-                                              f"output of {m.name}; outputs: {list(m.sys.output_labels)}")
+                    raise SynthesisInputError(
+                        f"tuned spec {spec.name!r}: hinf goal signal {g['to']!r} is not an "
+                        f"output of {m.name}; outputs: {list(m.sys.output_labels)}"
+                    )
                 k = m.sys.output_index[g["to"]]
-                H.append(BrokenLoop.from_matrices(m.A, m.B, m.sys.C[k:k + 1], m.sys.D[k:k + 1])(w))
+                H.append(BrokenLoop.from_matrices(m.A, m.B, m.sys.C[k : k + 1], m.sys.D[k : k + 1])(w))
             self.members.append(_Member(m.name, m.A, m.B, Cy, Dy, w, P, bands, bo, H))
         if not self.members:
             raise SynthesisInputError(f"tuned spec {spec.name!r}: the design set is empty")
@@ -154,8 +162,10 @@ class TuningProblem:
         except InputError as exc:
             raise SynthesisInputError(f"tuned spec {self.spec.name!r}: robust point {name}: {exc}") from None
         if sys.A.shape != self.members[0].A.shape:
-            raise SynthesisInputError(f"tuned spec {self.spec.name!r}: robust point {name} has {sys.A.shape[0]} "
-                                      f"states, the members {self.members[0].A.shape[0]}")
+            raise SynthesisInputError(
+                f"tuned spec {self.spec.name!r}: robust point {name} has {sys.A.shape[0]} "
+                f"states, the members {self.members[0].A.shape[0]}"
+            )
         self.points.append(_Point(name, np.asarray(sys.A), np.asarray(sys.B), Cy, Dy, float(min_damping)))
         self._point_stacks = tuple(np.stack([getattr(m, k) for m in self.points]) for k in ("A", "B", "Cy", "Dy"))
         self._cache = None
@@ -166,8 +176,9 @@ class TuningProblem:
         out = {p.name: p.start for p in self.params}
         if x is not None:
             for p, xi in zip(self.free, np.clip(np.asarray(x, dtype=float), 0.0, 1.0)):
-                out[p.name] = (math.exp(math.log(p.lo) + xi * math.log(p.hi / p.lo)) if p.log
-                               else p.lo + xi * (p.hi - p.lo))
+                out[p.name] = (
+                    math.exp(math.log(p.lo) + xi * math.log(p.hi / p.lo)) if p.log else p.lo + xi * (p.hi - p.lo)
+                )
         return out
 
     def x_of(self, values: dict) -> np.ndarray:
@@ -214,8 +225,8 @@ class TuningProblem:
         t = self.targets
         L = -np.sum(controller_response(self.spec, values, 1j * m.w) * m.P, axis=0)
         (gi, gw, pm, lag), (pj, pw, gm) = _crossings(m.w, L)
-        gband = m.band_of[gi]                            # crossing indices are grid intervals
-        pband = np.where(pw == 0, -1, m.band_of[pj])     # the zero-frequency crossing is rigid
+        gband = m.band_of[gi]  # crossing indices are grid intervals
+        pband = np.where(pw == 0, -1, m.band_of[pj])  # the zero-frequency crossing is rigid
         rg, rp = t["rigid_gain_margin_db"], t["rigid_phase_margin_deg"]
         eg, ep = t["exact_gain_margin_db"], t["exact_phase_margin_deg"]
         cap = lambda v: float(max(v, -1.0))  # noqa: E731  (a met margin counts up to 100 % surplus)
@@ -225,22 +236,23 @@ class TuningProblem:
         out[(m.name, "rigid_pm")] = cap(np.max((rp - r_pm) / rp, initial=-1.0))
         out[(m.name, "exact_gm")] = cap(np.max((eg - gm) / eg, initial=-1.0))
         out[(m.name, "exact_pm")] = cap(np.max((ep - pm) / ep, initial=-1.0))
-        if "disk_gain_margin_db" in t:   # the balanced disk margin alpha, as the validation's disk_margin
+        if "disk_gain_margin_db" in t:  # the balanced disk margin alpha, as the validation's disk_margin
             g = 10 ** (t["disk_gain_margin_db"] / 20)
             a_req = 2 * (g - 1) / (g + 1)
             alpha = float(np.min(2 * np.abs(1 + L) / np.maximum(np.abs(1 - L), 1e-300)))
             out[(m.name, "disk")] = cap((a_req - alpha) / a_req)
-        if "delay_margin_s" in t:   # every gain crossing: the delay whose phase lag takes it to -1
+        if "delay_margin_s" in t:  # every gain crossing: the delay whose phase lag takes it to -1
             td = t["delay_margin_s"]
             dm = np.radians(lag[gw > 0]) / gw[gw > 0]
             out[(m.name, "delay")] = cap(np.max((td - dm) / td, initial=-1.0))
         G8, P60 = t["elastic_gain_stabilization_db"], t["elastic_phase_margin_deg"]
         mag_db = 20 * np.log10(np.maximum(np.abs(L), 1e-300))
-        for b, (j, w0, lo, hi) in enumerate(m.bands):
+        for b, (j, _w0, lo, hi) in enumerate(m.bands):
             inb = (m.w >= lo) & (m.w <= hi)
             pk = float(mag_db[inb].max()) if inb.any() else -np.inf
-            _, short, _ = elastic_mode_rule(pk, pm[gband == b], gm[pband == b], gain_stabilization_db=G8,
-                                            phase_margin_deg=P60, gain_margin_db=rg)
+            _, short, _ = elastic_mode_rule(
+                pk, pm[gband == b], gm[pband == b], gain_stabilization_db=G8, phase_margin_deg=P60, gain_margin_db=rg
+            )
             out[(m.name, f"mode{j}")] = cap(short)
         for i, (g, H) in enumerate(zip(self.spec.hinf, m.H), 1):
             out[(m.name, f"hinf{i}")] = cap((self.hinf_peak(g, m.w, H, L) - g["max"]) / g["max"])

@@ -43,8 +43,7 @@ def worst_points(sets: dict, K, k: float, *, executor=None) -> list:
     ``executor`` (optional): the Mach numbers side by side, the first here
     (:func:`~robust_hsv.parallel.side_by_side`; the same result).
     """
-    found = side_by_side(_worst_at, [(mach, model, K, k) for mach, model in sorted(sets.items())],
-                         executor=executor)
+    found = side_by_side(_worst_at, [(mach, model, K, k) for mach, model in sorted(sets.items())], executor=executor)
     return [pt for pts in found for pt in pts]
 
 
@@ -52,7 +51,7 @@ def _worst_at(task) -> list:
     """:func:`worst_points` at one Mach number (a module-level function: a process pool's worker runs it)."""
     mach, model, K, k = task
     cl = lft_closed_loop(model.with_outputs(K.input_labels).lft(), K)
-    t, delta, how = destabilizing_delta(cl)   # as the validation searches (its levels reach past k)
+    t, delta, how = destabilizing_delta(cl)  # as the validation searches (its levels reach past k)
     # and inside the box, where modes line up (the validation's interior search, here from half the box
     # up, following the mode where the mu bound peaks on its grid: _peak_frequency)
     t_in, d_in = interior_search(cl, 0.5 * min(t, k), min(t, k), _peak_frequency(cl))
@@ -62,8 +61,14 @@ def _worst_at(task) -> list:
         return []
     out = [{"mach": float(mach), "size": float(t), "found_by": how, "delta": np.asarray(delta, float)}]
     if 0 < t < k:
-        out.append({"mach": float(mach), "size": float(t), "found_by": f"{how}, pushed to k",
-                    "delta": np.clip(delta * (k / t), -k, k)})
+        out.append(
+            {
+                "mach": float(mach),
+                "size": float(t),
+                "found_by": f"{how}, pushed to k",
+                "delta": np.clip(delta * (k / t), -k, k),
+            }
+        )
     return out
 
 
@@ -84,9 +89,12 @@ def structural_sets(members, *, data=None, requirements: Requirements | None = N
     """Mach -> the structural set (:func:`~robust_hsv.uncertainty.structural_set`, all outputs) of every Mach
     number among ``members``, by the Requirements' percentages (default: the validation's)."""
     req = requirements or Requirements()
-    return {mach: structural_set(members, mach, frequency_pct=req.structural_frequency_pct,
-                                 damping_pct=req.structural_damping_pct, data=data)
-            for mach in sorted({m.mach for m in members})}
+    return {
+        mach: structural_set(
+            members, mach, frequency_pct=req.structural_frequency_pct, damping_pct=req.structural_damping_pct, data=data
+        )
+        for mach in sorted({m.mach for m in members})
+    }
 
 
 def _add(prob, sets, added, mach, delta, origin, min_damping):
@@ -100,9 +108,16 @@ def add_spec_points(prob: TuningProblem, spec: TunedSpec, sets: dict) -> list:
     returns their records (name, Mach, origin 'spec', delta by parameter)."""
     added = []
     for pt in spec.robust["points"]:
-        if pt["mach"] in sets:   # a point of a Mach number this group does not fly (a scheduled design) is skipped
-            _add(prob, sets, added, pt["mach"], _delta_vector(sets[pt["mach"]], pt["delta"], spec), "spec",
-                 spec.robust["min_damping"])
+        if pt["mach"] in sets:  # a point of a Mach number this group does not fly (a scheduled design) is skipped
+            _add(
+                prob,
+                sets,
+                added,
+                pt["mach"],
+                _delta_vector(sets[pt["mach"]], pt["delta"], spec),
+                "spec",
+                spec.robust["min_damping"],
+            )
     return added
 
 
@@ -142,9 +157,21 @@ def robust_tune(prob: TuningProblem, spec: TunedSpec, sets: dict, x, search, *, 
     for it in range(rob["iterations"] + 1):
         K = controller_from_values(spec, prob.values(x))
         found = worst_points(sets, K, k, executor=executor)
-        rounds.append({"round": it, "worst_shortfall": float(prob.shortfalls(x).max()),
-                       "found": [{"mach": f["mach"], "size": f["size"], "found_by": f["found_by"],
-                                  "delta": _named(sets[f["mach"]], f["delta"])} for f in found]})
+        rounds.append(
+            {
+                "round": it,
+                "worst_shortfall": float(prob.shortfalls(x).max()),
+                "found": [
+                    {
+                        "mach": f["mach"],
+                        "size": f["size"],
+                        "found_by": f["found_by"],
+                        "delta": _named(sets[f["mach"]], f["delta"]),
+                    }
+                    for f in found
+                ],
+            }
+        )
         if not found or it == rob["iterations"]:
             break
         for f in found:
@@ -157,6 +184,7 @@ def _delta_vector(model, named: dict, spec: TunedSpec) -> np.ndarray:
     names = [p.name for p in model.params]
     unknown = sorted(set(named) - set(names))
     if unknown:
-        raise SynthesisInputError(f"tuned spec {spec.name!r}: robust.points names {unknown}, not parameters of the "
-                                  f"structural set ({names})")
+        raise SynthesisInputError(
+            f"tuned spec {spec.name!r}: robust.points names {unknown}, not parameters of the structural set ({names})"
+        )
     return np.array([named.get(n, 0.0) for n in names])

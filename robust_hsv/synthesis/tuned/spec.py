@@ -14,7 +14,6 @@ from robust_hsv.model.sensors import sensor_names
 from robust_hsv.synthesis.common import SynthesisInputError, check_common_fields, is_positive_number
 
 
-
 #: stage kind -> its parameter names, in order
 STAGE_KINDS = {
     "lead_lag": ("zero", "pole"),
@@ -24,9 +23,18 @@ STAGE_KINDS = {
 }
 _LOG_STAGE = {"zero", "pole", "freq", "damping", "width", "zero_freq", "zero_damping", "pole_freq", "pole_damping"}
 _GAINS = ("k", "k_theta", "k_q", "k_i", "b_theta", "b_q", "k_az", "k_wing")
-TARGETS = ("rigid_gain_margin_db", "rigid_phase_margin_deg", "elastic_gain_stabilization_db",
-            "elastic_phase_margin_deg", "elastic_band", "exact_gain_margin_db", "exact_phase_margin_deg",
-            "min_damping", "delay_margin_s", "disk_gain_margin_db")
+TARGETS = (
+    "rigid_gain_margin_db",
+    "rigid_phase_margin_deg",
+    "elastic_gain_stabilization_db",
+    "elastic_phase_margin_deg",
+    "elastic_band",
+    "exact_gain_margin_db",
+    "exact_phase_margin_deg",
+    "min_damping",
+    "delay_margin_s",
+    "disk_gain_margin_db",
+)
 #: targets tuned to only when a spec names them (not taken from Requirements by default)
 OPT_IN_TARGETS = ("delay_margin_s", "disk_gain_margin_db")
 FLAGS = ("exact_up", "exact_down", "exact_lead", "exact_lag")
@@ -61,11 +69,14 @@ def _parameter(name, v, *, log: bool, where: str) -> Parameter:
     else:
         s = lo = hi = num(v)
     if not lo <= s <= hi:
-        raise SynthesisInputError(f"{where}: {name} = {list(v) if isinstance(v, (list, tuple)) else v!r} needs "
-                                  "lower <= start <= upper")
+        raise SynthesisInputError(
+            f"{where}: {name} = {list(v) if isinstance(v, (list, tuple)) else v!r} needs lower <= start <= upper"
+        )
     if log and lo <= 0:
-        raise SynthesisInputError(f"{where}: {name} is a frequency or damping (searched on a log scale); its lower "
-                                  f"bound must be > 0, got {lo!r}")
+        raise SynthesisInputError(
+            f"{where}: {name} is a frequency or damping (searched on a log scale); its lower "
+            f"bound must be > 0, got {lo!r}"
+        )
     return Parameter(name, s, lo, hi, log)
 
 
@@ -79,7 +90,8 @@ class TunedSpec:
     stations : tuple of float
         One station, or two to blend (in from the nose).
     gains : dict
-        ``k`` (an overall loop gain, default 1), ``k_theta`` (rad/rad), ``k_q`` (rad per rad/s), ``k_i`` (1/s; 0 or absent: no integral state),
+        ``k`` (an overall loop gain, default 1), ``k_theta`` (rad/rad), ``k_q`` (rad per rad/s), ``k_i`` (1/s; 0 or
+        absent: no integral state),
         ``b_theta``, ``b_q`` (blend weights of the second station, 0..1; two stations only), ``k_az``
         (rad per in/s^2: the normal accelerometer at the last station, ``az_x<station>``) and ``k_wing``
         (rad/rad: the wing position transducer, ``wing_pos``) -- each of the last two adds its signal to the
@@ -158,8 +170,11 @@ class TunedSpec:
         check_common_fields(self)
         where = f"tuned spec {self.name!r}"
         st = self.stations
-        if not isinstance(st, (list, tuple)) or len(st) not in (1, 2) or not all(
-                isinstance(x, (int, float)) and not isinstance(x, bool) for x in st):
+        if (
+            not isinstance(st, (list, tuple))
+            or len(st) not in (1, 2)
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in st)
+        ):
             raise SynthesisInputError(f"{where}: stations must be one or two numbers (in), got {st!r}")
         if len(st) == 2 and st[0] == st[1]:
             raise SynthesisInputError(f"{where}: the two stations are the same ({st[0]!r})")
@@ -195,8 +210,10 @@ class TunedSpec:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise SynthesisInputError(f"{where}: seed must be a non-negative integer, got {self.seed!r}")
         if self.schedule not in ("none", "mach"):
-            raise SynthesisInputError(f"{where}: schedule must be 'none' (one controller) or 'mach' (one per Mach "
-                                      f"number, same structure), got {self.schedule!r}")
+            raise SynthesisInputError(
+                f"{where}: schedule must be 'none' (one controller) or 'mach' (one per Mach "
+                f"number, same structure), got {self.schedule!r}"
+            )
         if self.optimizer not in _OPTIMIZERS:
             raise SynthesisInputError(f"{where}: optimizer must be one of {list(_OPTIMIZERS)}, got {self.optimizer!r}")
         if not isinstance(self.hinf, (list, tuple)):
@@ -204,23 +221,39 @@ class TunedSpec:
         goals = []
         for i, g in enumerate(self.hinf, 1):
             band = g.get("band_rad_s") if isinstance(g, dict) else None
-            ok = (isinstance(g, dict) and set(g) <= {"to", "max", "weight", "band_rad_s"}
-                  and isinstance(g.get("to"), str) and g["to"] and is_positive_number(g.get("max"))
-                  and is_positive_number(g.get("weight", 1.0))
-                  and (band is None or (isinstance(band, (list, tuple)) and len(band) == 2
-                                        and all(map(is_positive_number, band))
-                                        and band[0] < band[1])))
+            ok = (
+                isinstance(g, dict)
+                and set(g) <= {"to", "max", "weight", "band_rad_s"}
+                and isinstance(g.get("to"), str)
+                and g["to"]
+                and is_positive_number(g.get("max"))
+                and is_positive_number(g.get("weight", 1.0))
+                and (
+                    band is None
+                    or (
+                        isinstance(band, (list, tuple))
+                        and len(band) == 2
+                        and all(map(is_positive_number, band))
+                        and band[0] < band[1]
+                    )
+                )
+            )
             if not ok:
-                raise SynthesisInputError(f"{where}: hinf goal {i} must be {{to = signal, max = positive number, "
-                                          f"weight = positive number (optional), band_rad_s = [lo, hi] "
-                                          f"(optional)}}, got {g!r}")
+                raise SynthesisInputError(
+                    f"{where}: hinf goal {i} must be {{to = signal, max = positive number, "
+                    f"weight = positive number (optional), band_rad_s = [lo, hi] "
+                    f"(optional)}}, got {g!r}"
+                )
             goals.append(dict(g))
         object.__setattr__(self, "hinf", tuple(goals))
         object.__setattr__(self, "robust", _check_robust(self.robust, self.max_evaluations, where))
         if not isinstance(self.weights, dict) or not all(
-                isinstance(k, str) and is_positive_number(v) for k, v in self.weights.items()):
-            raise SynthesisInputError(f"{where}: weights must be a table {{requirement = positive number}} (e.g. "
-                                      f"poles = 10), got {self.weights!r}")
+            isinstance(k, str) and is_positive_number(v) for k, v in self.weights.items()
+        ):
+            raise SynthesisInputError(
+                f"{where}: weights must be a table {{requirement = positive number}} (e.g. "
+                f"poles = 10), got {self.weights!r}"
+            )
         ps = {p.name: p for p in self.parameters()}  # every value checked now, before any solver runs
         if not isinstance(self.mach_starts, dict):
             raise SynthesisInputError(f"{where}: mach_starts must be a table {{mach: {{parameter: start}}}}")
@@ -235,11 +268,13 @@ class TunedSpec:
                 raise SynthesisInputError(f"{where}: mach_starts.{mach} must be a table {{parameter: start}}")
             for k, v in table.items():
                 if k not in ps:
-                    raise SynthesisInputError(f"{where}: mach_starts.{mach} names {k!r}, not a parameter "
-                                              f"({sorted(ps)})")
+                    raise SynthesisInputError(
+                        f"{where}: mach_starts.{mach} names {k!r}, not a parameter ({sorted(ps)})"
+                    )
                 if isinstance(v, bool) or not isinstance(v, (int, float)) or not ps[k].lo <= v <= ps[k].hi:
-                    raise SynthesisInputError(f"{where}: mach_starts.{mach}.{k} = {v!r} must be a number within "
-                                              f"[{ps[k].lo:g}, {ps[k].hi:g}]")
+                    raise SynthesisInputError(
+                        f"{where}: mach_starts.{mach}.{k} = {v!r} must be a number within [{ps[k].lo:g}, {ps[k].hi:g}]"
+                    )
 
     def parameters(self) -> tuple:
         """Every named parameter, tunable or fixed, in a fixed order."""
@@ -278,7 +313,6 @@ class TunedSpec:
         return d
 
 
-
 SENSOR_KINDS = ("gyro", "accel", "wing")
 
 _ROBUST_KEYS = ("k", "iterations", "min_damping", "max_evaluations", "points")
@@ -291,11 +325,17 @@ def _check_robust(robust, max_evaluations: int, where: str) -> dict:
     if not robust:
         return {}
     if not is_positive_number(robust.get("k")):
-        raise SynthesisInputError(f"{where}: robust.k (the size of the structural set tuned against) must be a "
-                                  f"positive number, got {robust.get('k')!r}")
-    out = {"k": float(robust["k"]), "iterations": robust.get("iterations", 4),
-           "min_damping": robust.get("min_damping", 0.002),
-           "max_evaluations": robust.get("max_evaluations", max_evaluations), "points": []}
+        raise SynthesisInputError(
+            f"{where}: robust.k (the size of the structural set tuned against) must be a "
+            f"positive number, got {robust.get('k')!r}"
+        )
+    out = {
+        "k": float(robust["k"]),
+        "iterations": robust.get("iterations", 4),
+        "min_damping": robust.get("min_damping", 0.002),
+        "max_evaluations": robust.get("max_evaluations", max_evaluations),
+        "points": [],
+    }
     for k, lo in (("iterations", 1), ("max_evaluations", 10)):
         v = out[k]
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
@@ -308,27 +348,44 @@ def _check_robust(robust, max_evaluations: int, where: str) -> dict:
     if not isinstance(pts, (list, tuple)):
         raise SynthesisInputError(f"{where}: robust.points must be a list of {{mach, delta}} tables")
     for i, pt in enumerate(pts, 1):
-        ok = (isinstance(pt, dict) and set(pt) == {"mach", "delta"} and is_positive_number(pt["mach"])
-              and isinstance(pt["delta"], dict)
-              and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                      for v in pt["delta"].values()))
+        ok = (
+            isinstance(pt, dict)
+            and set(pt) == {"mach", "delta"}
+            and is_positive_number(pt["mach"])
+            and isinstance(pt["delta"], dict)
+            and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in pt["delta"].values()
+            )
+        )
         if not ok:
-            raise SynthesisInputError(f"{where}: robust.points[{i}] must be {{mach = number, delta = {{parameter = "
-                                      f"number, ...}}}}, got {pt!r}")
+            raise SynthesisInputError(
+                f"{where}: robust.points[{i}] must be {{mach = number, delta = {{parameter = "
+                f"number, ...}}}}, got {pt!r}"
+            )
         out["points"].append({"mach": float(pt["mach"]), "delta": {k: float(v) for k, v in pt["delta"].items()}})
     return out
 
 
 def _check_sensor(sensor, where):
     """The sensor table: one model for every signal, or one per kind, and an optional delay."""
-    if not isinstance(sensor, dict) or set(sensor) - {"bandwidth_hz", "damping", "delay_s", "pade_order",
-                                                      *SENSOR_KINDS}:
-        raise SynthesisInputError(f"{where}: sensor takes bandwidth_hz, damping (every signal) or gyro / accel / "
-                                  f"wing tables of them, and delay_s, pade_order; got {sensor!r}")
+    if not isinstance(sensor, dict) or set(sensor) - {
+        "bandwidth_hz",
+        "damping",
+        "delay_s",
+        "pade_order",
+        *SENSOR_KINDS,
+    }:
+        raise SynthesisInputError(
+            f"{where}: sensor takes bandwidth_hz, damping (every signal) or gyro / accel / "
+            f"wing tables of them, and delay_s, pade_order; got {sensor!r}"
+        )
     tables = [("sensor", sensor)] + [(f"sensor.{k}", sensor[k]) for k in SENSOR_KINDS if k in sensor]
     if "bandwidth_hz" in sensor and len(tables) > 1:
-        raise SynthesisInputError(f"{where}: sensor gives one model for every signal (bandwidth_hz) and per kind "
-                                  f"({', '.join(k for k in SENSOR_KINDS if k in sensor)}): give one or the other")
+        raise SynthesisInputError(
+            f"{where}: sensor gives one model for every signal (bandwidth_hz) and per kind "
+            f"({', '.join(k for k in SENSOR_KINDS if k in sensor)}): give one or the other"
+        )
     for name, t in tables:
         if not isinstance(t, dict) or (name != "sensor" and set(t) - {"bandwidth_hz", "damping"}):
             raise SynthesisInputError(f"{where}: {name} must be a table {{bandwidth_hz, damping}}, got {t!r}")
@@ -336,8 +393,9 @@ def _check_sensor(sensor, where):
             raise SynthesisInputError(f"{where}: {name} needs both bandwidth_hz and damping")
         for k in ("bandwidth_hz", "damping", "delay_s"):
             v = t.get(k) if (name == "sensor" or k != "delay_s") else None
-            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0
-                                  or not math.isfinite(v)):
+            if v is not None and (
+                isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0 or not math.isfinite(v)
+            ):
                 raise SynthesisInputError(f"{where}: {name}.{k} must be a positive number, got {v!r}")
     po = sensor.get("pade_order", 2)
     if isinstance(po, bool) or not isinstance(po, int) or not 1 <= po <= 6:

@@ -16,6 +16,7 @@ import scipy.linalg
 
 # ----------------------------------------------------------------------------- the controller
 
+
 def _ss_stage(kind, v):
     """(A, B, C, D) of one unit-DC-gain stage."""
     if kind == "lead_lag":
@@ -101,8 +102,9 @@ def _delay_response(sensor: dict, s: np.ndarray) -> np.ndarray:
 
 
 def _stage_values(spec: TunedSpec, values: dict):
-    return [(s["kind"], {k: values[f"stage{i}.{k}"] for k in STAGE_KINDS[s["kind"]]})
-            for i, s in enumerate(spec.stages, 1)]
+    return [
+        (s["kind"], {k: values[f"stage{i}.{k}"] for k in STAGE_KINDS[s["kind"]]}) for i, s in enumerate(spec.stages, 1)
+    ]
 
 
 def _input_rows(spec: TunedSpec, v: dict):
@@ -112,7 +114,7 @@ def _input_rows(spec: TunedSpec, v: dict):
     else:
         b, c = v.get("b_theta", 0.0), v.get("b_q", 0.0)
         bt, bq = np.array([1 - b, 0.0, b, 0.0]), np.array([0.0, 1 - c, 0.0, c])
-    extra = [name for name in ("k_az", "k_wing") if name in spec.gains]   # the inputs after the gyros
+    extra = [name for name in ("k_az", "k_wing") if name in spec.gains]  # the inputs after the gyros
     bt, bq = np.append(bt, np.zeros(len(extra))), np.append(bq, np.zeros(len(extra)))
     g = v.get("k_theta", 0.0) * bt + v.get("k_q", 0.0) * bq
     for i, name in enumerate(extra):
@@ -139,8 +141,11 @@ def controller_matrices(spec: TunedSpec, values: dict):
         row = g * mask
         # a model common to every signal commutes with the sum: it is applied once, after it (below)
         model = None if common else _sensor_model(spec.sensor, kind)
-        a, b, c, d = _second_order(*model) if model is not None else (np.zeros((0, 0)), np.zeros((0, 1)),
-                                                                     np.zeros((1, 0)), np.ones((1, 1)))
+        a, b, c, d = (
+            _second_order(*model)
+            if model is not None
+            else (np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1)))
+        )
         nm = [f"sensor_{kind}_x{j + 1}" for j in range(a.shape[0])]
         if kind == "gyro" and ki:
             # path input e_g = row y + ki xi, xi' = gi y (the integral of the blended attitude)
@@ -178,8 +183,7 @@ def controller_from_values(spec: TunedSpec, values: dict) -> ct.StateSpace:
     """The controller as a named ``control.StateSpace`` (inputs: the sensor signals; output ``delta_cmd``)."""
     A, B, C, D, names = controller_matrices(spec, values)
     kw = {"states": names} if A.shape[0] else {}
-    return ct.ss(A, B, C, D, inputs=list(spec.signals()), outputs=["delta_cmd"], name=spec.name.replace("-", "_"),
-                 **kw)
+    return ct.ss(A, B, C, D, inputs=list(spec.signals()), outputs=["delta_cmd"], name=spec.name.replace("-", "_"), **kw)
 
 
 def controller_response(spec: TunedSpec, values: dict, s: np.ndarray) -> np.ndarray:
@@ -198,7 +202,7 @@ def controller_response(spec: TunedSpec, values: dict, s: np.ndarray) -> np.ndar
             f = f * (s * s + 2 * dep * zp * w * s + w * w) / (s * s + 2 * zp * w * s + w * w)
         else:
             zf, zd, pf, pd = v["zero_freq"], v["zero_damping"], v["pole_freq"], v["pole_damping"]
-            f = f * (s * s / zf ** 2 + 2 * zd * s / zf + 1) / (s * s / pf ** 2 + 2 * pd * s / pf + 1)
+            f = f * (s * s / zf**2 + 2 * zd * s / zf + 1) / (s * s / pf**2 + 2 * pd * s / pf + 1)
     sens = np.array([_sensor_response(spec.sensor, _kind(x), s) for x in spec.signals()])
     rows = g[:, None] + (ki * gi[:, None] / s[None] if ki else 0.0)
     return rows * sens * f[None]

@@ -56,8 +56,7 @@ def _station_point(args):
     return design_tuned(fam, sp)
 
 
-def station_sweep(spec: TunedSpec, stations, *, members=None, data=None, progress=None,
-                  executor=None) -> StationSweep:
+def station_sweep(spec: TunedSpec, stations, *, members=None, data=None, progress=None, executor=None) -> StationSweep:
     """Re-tune ``spec``'s structure with its (last) sensor station moved through ``stations``.
 
     Parameters
