@@ -3,6 +3,7 @@
 import control as ct
 import numpy as np
 import pytest
+from _mu_reference import rank_one_mu
 
 import robust_hsv as rh
 from robust_hsv.analysis.closed_lft import lft_closed_loop
@@ -88,22 +89,6 @@ def test_monte_carlo_on_stacked_arrays_matches_one_at_a_time():
     assert np.array_equal(d2, deltas) and np.array_equal(ab2, ab)
 
 
-def _rank_one_mu(a, b, real):
-    """Mixed mu of a b^H exactly: det(I - Delta a b^H) = 1 - sum delta_i conj(b_i) a_i, so 1/mu is the smallest
-    max |delta_i| (real on the real blocks) with sum delta_i c_i = 1 -- a second-order cone program."""
-    import cvxpy as cp
-
-    c = np.conj(b) * a
-    t = cp.Variable()
-    dr = cp.Variable(int(real.sum()))
-    dc = cp.Variable(int((~real).sum()), complex=True)
-    s = c[real] @ dr + c[~real] @ dc
-    cp.Problem(cp.Minimize(t), [cp.real(s) == 1, cp.imag(s) == 0, cp.abs(dr) <= t, cp.abs(dc) <= t]).solve(
-        solver="CLARABEL"
-    )
-    return 1.0 / t.value
-
-
 def test_dg_bound_is_exact_on_rank_one_matrices():
     """On rank-one matrices the D-G bound equals mixed mu (Young 1994); mu itself from a convex program here."""
     from robust_hsv.analysis.mu import dg_bound
@@ -114,7 +99,7 @@ def test_dg_bound_is_exact_on_rank_one_matrices():
         a = rng.standard_normal(m) + 1j * rng.standard_normal(m)
         b = rng.standard_normal(m) + 1j * rng.standard_normal(m)
         real = rng.random(m) < 0.6
-        mu = _rank_one_mu(a, b, real)
+        mu = rank_one_mu(a, b, real)
         beta = dg_bound(np.outer(a, np.conj(b)), real, maxiter=300)[0]
         assert mu * (1 - 1e-6) <= beta <= mu * (1 + 1e-3)  # never below mu (it is a bound), and tight
 

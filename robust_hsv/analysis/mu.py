@@ -109,6 +109,14 @@ def _scaling_matrices(d, ghat):
     return T, G
 
 
+#: The rounding allowance of :func:`certificate_bound`, in units of m eps (|Y|^2 + 2 |Ghat| |Y|): a bound on the
+#: error of forming Y^H Y + j (Ghat Y - Y^H Ghat) in floating point and of eigvalsh's largest eigenvalue
+#: (backward stable: an error of a small multiple of m eps |M|), with a factor of 8 to spare. On the workbench's
+#: certificates it moves beta by about 1e-13 (relative); on a certificate whose Ghat has reached 1e11 it is what
+#: keeps beta above mu (measured: without it a rank-one case read 4.285883 where mu is 4.285905).
+CERTIFICATE_ROUNDING = 8.0
+
+
 def certificate_bound(Z: np.ndarray, d: np.ndarray, ghat: np.ndarray) -> np.ndarray:
     """The mu upper bound that one (D, G) scaling certifies for each matrix of a stack (Fan, Tits and Doyle 1991).
 
@@ -122,17 +130,29 @@ def certificate_bound(Z: np.ndarray, d: np.ndarray, ghat: np.ndarray) -> np.ndar
     matrices, block diagonal over Delta's blocks (a repeated scalar delta_i I_r has a full r x r block of
     each: :func:`dg_bound` with ``reps``).
     """
+    Z = np.asarray(Z)
+    m = Z.shape[-1]
     if np.ndim(d) == 1 and np.ndim(ghat) == 1:
         Y = d[:, None] * Z / d[None, :]
         Yh = np.conj(np.swapaxes(Y, -1, -2))
         M = Yh @ Y + 1j * (ghat[:, None] * Y - Yh * ghat[None, :])
+        y_size = np.linalg.norm(Y, axis=(-2, -1))  # a diagonal similarity is exact to each entry's rounding
+        g_size = float(np.max(np.abs(ghat), initial=0.0))
     else:
         T, G = _scaling_matrices(d, ghat)
-        Y = T @ Z @ np.linalg.inv(T)
+        Ti = np.linalg.inv(T)
+        Y = T @ Z @ Ti
         Yh = np.conj(np.swapaxes(Y, -1, -2))
         M = Yh @ Y + 1j * (G @ Y - Yh @ G)
+        # Y's rounding is componentwise |T| |Z| |T^-1| (T is block diagonal: within a block's conditioning of |Y|)
+        y_size = np.linalg.norm(np.abs(T) @ np.abs(Z) @ np.abs(Ti), axis=(-2, -1))
+        g_size = float(np.linalg.norm(G, 2))
     M = 0.5 * (M + np.conj(np.swapaxes(M, -1, -2)))
-    return np.sqrt(np.maximum(np.linalg.eigvalsh(M)[..., -1], 0.0))
+    lam = np.linalg.eigvalsh(M)[..., -1]
+    # the rounding of forming M and of its eigenvalues, added so that beta stays an upper bound where Ghat is
+    # large (G grows without bound on a channel mu does not see: Ghat Y is then a difference of 1e12-size terms)
+    slack = CERTIFICATE_ROUNDING * m * np.finfo(float).eps * (y_size**2 + 2.0 * g_size * y_size)
+    return np.sqrt(np.maximum(lam + slack, 0.0))
 
 
 @dataclass(frozen=True)
