@@ -7,7 +7,7 @@ Run on demand:
     python benchmarks/bench_dg.py --no-kernels    # skip the second run under OPENBLAS_CORETYPE=SandyBridge
 
 For each design and Mach number: the structural loop's certified mu peak (:func:`~robust_hsv.analysis.mu.
-mu_lower_margin`), and at that frequency the quasi-Newton bound :func:`~robust_hsv.analysis.mu.dg_bound` (from the
+mu_lower_margin`), and at that frequency the quasi-Newton bound :func:`~robust_hsv.analysis.mu_bound.dg_bound` (from the
 Osborne balancing, as the engine's grid pass runs it: the baseline) and :func:`~robust_hsv.analysis.dg_sdp.
 dg_converged` (upper end, lower end, gap, programs), with both times and their ratio. The same numbers are then
 computed in a child process under OPENBLAS_CORETYPE=SandyBridge (another kernel: other summation order), at the
@@ -28,7 +28,8 @@ import numpy as np
 import robust_hsv as rh
 from robust_hsv.analysis.closed_lft import lft_closed_loop
 from robust_hsv.analysis.dg_sdp import dg_converged
-from robust_hsv.analysis.mu import dg_bound, mu_lower_margin, scaled_norm_bound
+from robust_hsv.analysis.mu import mu_lower_margin
+from robust_hsv.analysis.mu_bound import dg_bound, scaled_norm_bound
 from robust_hsv.synthesis.specs import reference_specs, spec_stations, synthesize
 from robust_hsv.validation.robust import structural_loop_set
 

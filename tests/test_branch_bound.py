@@ -99,7 +99,7 @@ def test_cover_band_leaves_open_only_where_the_bound_is_above_one(pair):
     frequency where the verified unstable point's eigenvalue crosses the axis lies inside one of them (the
     soundness the proof rests on), and a frequency well outside every gap is certified (its D-G bound is
     below 1)."""
-    from robust_hsv.analysis.mu import dg_bound
+    from robust_hsv.analysis.mu_bound import dg_bound
 
     cl, _, k_ref = pair
     _, d, _ = destabilizing_delta(cl)

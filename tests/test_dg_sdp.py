@@ -8,7 +8,8 @@ from _mu_reference import dg_feasibility, rank_one_mu
 
 import robust_hsv as rh
 from robust_hsv.analysis.dg_sdp import dg_converged
-from robust_hsv.analysis.mu import certificate_bound, dg_bound, mu_lower_margin, scaled_norm_bound
+from robust_hsv.analysis.mu import mu_lower_margin
+from robust_hsv.analysis.mu_bound import certificate_bound, dg_bound, scaled_norm_bound
 from robust_hsv.errors import InputError
 
 # the gap dg_converged is asked for, and the relative distance at which cvxpy's nu must have a definite sign

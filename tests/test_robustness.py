@@ -91,7 +91,7 @@ def test_monte_carlo_on_stacked_arrays_matches_one_at_a_time():
 
 def test_dg_bound_is_exact_on_rank_one_matrices():
     """On rank-one matrices the D-G bound equals mixed mu (Young 1994); mu itself from a convex program here."""
-    from robust_hsv.analysis.mu import dg_bound
+    from robust_hsv.analysis.mu_bound import dg_bound
 
     rng = np.random.default_rng(3)
     for _ in range(6):
@@ -107,14 +107,8 @@ def test_dg_bound_is_exact_on_rank_one_matrices():
 def test_dg_bound_certificate_and_ab13md_on_the_structural_loop():
     """On the structural LFT of a reference design: every certificate checks in the unscaled form
     Z^H D^2 Z + j (G Z - Z^H G) <= beta^2 D^2, and the bound is as tight as slycot's ab13md (within 1.5 %)."""
-    from robust_hsv.analysis.mu import (
-        ab13md_bound,
-        complex_companion,
-        mu_grid,
-        scaled_norm_bound,
-        mu_structure,
-        dg_bound,
-    )
+    from robust_hsv.analysis.mu import mu_grid
+    from robust_hsv.analysis.mu_bound import ab13md_bound, complex_companion, scaled_norm_bound, mu_structure, dg_bound
     from robust_hsv.synthesis.specs import default_designs_dir, load_spec, synthesize
     from robust_hsv.uncertainty import uncertain_plant
 
@@ -289,7 +283,8 @@ def test_each_certificate_holds_over_its_whole_interval():
     """The coverage of the mu bound, checked densely: at 4000 frequencies inside each certified interval, the
     interval's (D, G) certificate gives a bound below beta (certificate_bound, the scaled form), and the
     intervals chain from 0 to infinity."""
-    from robust_hsv.analysis.mu import certificate_bound, mu_lower_margin
+    from robust_hsv.analysis.mu import mu_lower_margin
+    from robust_hsv.analysis.mu_bound import certificate_bound
 
     unc = _oscillators((1.0, 1.0, 1.0)).lft()
     cl = lft_closed_loop(unc, ct.ss([], [], [], [[-1.5]], inputs=["y"], outputs=["u"]))
@@ -401,7 +396,7 @@ def test_full_block_scalings_do_not_depend_on_the_basis_of_a_repeated_block():
     """delta I_2 commutes with any rotation Q of its two channels, so Z and Q Z Q^T have the same mu: the
     full-block bound is the same for both (to the minimizer's tolerance) and at most the bound that treats
     the two channels as independent scalars, which does depend on the basis."""
-    from robust_hsv.analysis.mu import dg_bound
+    from robust_hsv.analysis.mu_bound import dg_bound
 
     rng = np.random.default_rng(3)
     Z = rng.normal(size=(5, 5)) + 1j * rng.normal(size=(5, 5))

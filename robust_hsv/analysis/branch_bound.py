@@ -20,7 +20,8 @@ from enum import Enum
 import numpy as np
 
 from robust_hsv.analysis.closed_lft import ClosedLFT
-from robust_hsv.analysis.mu import cover_band, dg_bound, scaled_norm_bound
+from robust_hsv.analysis.mu import cover_band
+from robust_hsv.analysis.mu_bound import dg_bound, scaled_norm_bound
 from robust_hsv.errors import InputError
 from robust_hsv.parallel import one_blas_thread
 

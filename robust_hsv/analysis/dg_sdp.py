@@ -1,6 +1,6 @@
 """The D-G bound of one matrix solved to a stated gap: semidefinite programs, with a dual proof of convergence.
 
-:func:`~robust_hsv.analysis.mu.dg_bound` minimizes the Fan-Tits-Doyle certificate by quasi-Newton steps and
+:func:`~robust_hsv.analysis.mu_bound.dg_bound` minimizes the Fan-Tits-Doyle certificate by quasi-Newton steps and
 stops on an iteration budget: what it returns is a proven bound on mu, but not the best the scalings give
 (1-5 % above it near the structural loops' peaks, and moving with the BLAS kernel's rounding). Here the same
 problem is solved as what it is, a generalized eigenvalue problem in (D, G):
@@ -46,7 +46,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from robust_hsv.analysis.mu import _Blocks, certificate_bound, dg_bound, scaled_norm_bound
+from robust_hsv.analysis.mu_bound import _Blocks, certificate_bound, dg_bound, scaled_norm_bound
 from robust_hsv.errors import InputError
 
 __all__ = ["DUAL_RESIDUAL", "GHAT_BOUND", "DGSolution", "dg_converged"]
@@ -77,8 +77,8 @@ class DGSolution:
         No D-G scaling with |Ghat| <= gamma proves less than ``lower`` (the dual's bound, computed from W; 0
         where none was found); mu itself may be below it.
     d, ghat : arrays
-        The certificate in the scaled form of :func:`~robust_hsv.analysis.mu.certificate_bound` (vectors where
-        every block is a scalar, else block-diagonal matrices, as :func:`~robust_hsv.analysis.mu.dg_bound`
+        The certificate in the scaled form of :func:`~robust_hsv.analysis.mu_bound.certificate_bound` (vectors where
+        every block is a scalar, else block-diagonal matrices, as :func:`~robust_hsv.analysis.mu_bound.dg_bound`
         returns them).
     programs : int
         Semidefinite programs solved.
@@ -251,7 +251,7 @@ def _unsvec(v, n: int, index):
 
 def _scaled_certificate(D, G, s, blocks: _Blocks):
     """(d, ghat) of :func:`certificate_bound` on Z from (D, G) on Y = S Z S^-1: T = T_Y S with D = T_Y^H T_Y,
-    T_Y lower triangular in each block (as :class:`~robust_hsv.analysis.mu._Blocks` packs it)."""
+    T_Y lower triangular in each block (as :class:`~robust_hsv.analysis.mu_bound._Blocks` packs it)."""
     m = D.shape[0]
     D = 0.5 * (D + D.conj().T)
     lam = np.linalg.eigvalsh(D)
@@ -387,18 +387,18 @@ def dg_converged(
         Which channels are real.
     reps : sequence of int, optional
         Delta's block sizes (a real block of size r is one real scalar repeated r times, with full r x r D and G
-        blocks), as :func:`~robust_hsv.analysis.mu.dg_bound` takes them. Default: every channel a scalar.
+        blocks), as :func:`~robust_hsv.analysis.mu_bound.dg_bound` takes them. Default: every channel a scalar.
     rtol : float
         The relative gap (upper - lower) / upper to reach.
     start : (beta, d, ghat), optional
-        A certificate to start from (default: :func:`~robust_hsv.analysis.mu.dg_bound`'s from the Osborne
+        A certificate to start from (default: :func:`~robust_hsv.analysis.mu_bound.dg_bound`'s from the Osborne
         balancing).
     max_programs : int
         The budget of semidefinite programs; where it runs out, ``converged`` is False and the gap says how far
         the bound is from proven convergence.
     ghat_bound : float
         gamma / ||Y||_2 (see the module's docstring); ``np.inf`` leaves G unbounded (the problem
-        :func:`~robust_hsv.analysis.mu.dg_bound` minimizes, which has no optimum where a channel is invisible
+        :func:`~robust_hsv.analysis.mu_bound.dg_bound` minimizes, which has no optimum where a channel is invisible
         to mu).
 
     Returns
