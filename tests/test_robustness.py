@@ -256,15 +256,16 @@ def _box_grid(p, n_per_axis=5):
     return np.array(np.meshgrid(*[np.linspace(-1, 1, n_per_axis)] * p)).reshape(p, -1).T
 
 
-@pytest.mark.parametrize("gain", [0.6, 1.5, 3.0])
-def test_small_problem_interval_is_decided_and_brackets_k_max_from_the_definition(gain):
+@pytest.mark.parametrize(("gain", "refine"), [(0.6, False), (1.5, False), (3.0, False), (1.5, True)])
+def test_small_problem_interval_is_decided_and_brackets_k_max_from_the_definition(gain, refine):
     """A 5-parameter, 4-state loop small enough to grid. From the definition: every point of the box of size
     0.999 lower is stable (3125 grid points and 20 000 random ones: the proven bound stays proven); the
     smallest size whose grid holds an unstable point is at least the search's upper end, within the scan's
-    1 % steps (the search does as well as the grid); the upper end's delta is unstable; upper / lower <= 1.05."""
+    1 % steps (the search does as well as the grid); the upper end's delta is unstable; upper / lower <= 1.05.
+    Also with the converged D-G bound (``mu_refine``)."""
     unc = _oscillators((1.0, 1.0, 1.0)).lft()
     Kg = ct.ss([], [], [], [[-gain]], inputs=["y"], outputs=["u"])
-    r = robust_margin(unc, Kg, k_search=20.0)
+    r = robust_margin(unc, Kg, k_search=20.0, mu_refine=refine)
     cl = lft_closed_loop(unc, Kg)
     # 1.05: issue 22's "decided" criterion (robust_hsv/analysis/robust_margin.py, DECIDED_RATIO)
     assert r.certified and r.ratio <= 1.05, (r.lower, r.upper)
@@ -279,16 +280,20 @@ def test_small_problem_interval_is_decided_and_brackets_k_max_from_the_definitio
     assert np.max(np.linalg.eigvals(cl.A_at(r.delta[None])[0]).real) >= 0
 
 
-def test_each_certificate_holds_over_its_whole_interval():
+@pytest.mark.parametrize("refine", [False, True])
+def test_each_certificate_holds_over_its_whole_interval(refine):
     """The coverage of the mu bound, checked densely: at 4000 frequencies inside each certified interval, the
     interval's (D, G) certificate gives a bound below beta (certificate_bound, the scaled form), and the
-    intervals chain from 0 to infinity."""
+    intervals chain from 0 to infinity; the same with the converged bound at the peak (``refine``), whose
+    margin is then at least the quasi-Newton one's (within 1e-9)."""
     from robust_hsv.analysis.mu import mu_lower_margin
     from robust_hsv.analysis.mu_bound import certificate_bound
 
     unc = _oscillators((1.0, 1.0, 1.0)).lft()
     cl = lft_closed_loop(unc, ct.ss([], [], [], [[-1.5]], inputs=["y"], outputs=["u"]))
-    mb = mu_lower_margin(cl)
+    mb = mu_lower_margin(cl, refine=refine)
+    if refine:
+        assert mb.margin >= mu_lower_margin(cl).margin * (1 - 1e-9)
     assert mb.certified and mb.intervals[0].low == 0.0 and mb.intervals[-1].high == np.inf
     for a, b in zip(mb.intervals, mb.intervals[1:]):
         assert b.low < a.high < b.high and b.low <= b.at_rad_s < b.high  # each holds the last one's end inside

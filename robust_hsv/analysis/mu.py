@@ -32,6 +32,8 @@ from robust_hsv.errors import InputError
 from robust_hsv.parallel import one_blas_thread
 
 __all__ = [
+    "REFINE_POINTS",
+    "REFINE_PROGRAMS",
     "MuBound",
     "Coverage",
     "certificate_crossings",
@@ -39,6 +41,13 @@ __all__ = [
     "mu_lower_margin",
     "mu_grid",
 ]
+
+
+#: With ``refine``: the grid points converged at most (the highest first), and the semidefinite programs each
+#: converged bound may take (:func:`~robust_hsv.analysis.dg_sdp.dg_converged`; its upper end is proven wherever
+#: it stops).
+REFINE_POINTS = 5
+REFINE_PROGRAMS = 10
 
 
 def mu_grid(cl: ClosedLFT, extra=()) -> np.ndarray:
@@ -158,29 +167,41 @@ def _valid_scaling(d, gh) -> bool:
     return bool(np.all(np.isfinite(d)) and np.all(np.isfinite(gh)) and np.all(np.real(diag) > 0))
 
 
-def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None):
+def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None, refine=False):
     """A certificate at frequency w: (mu it proves at w, d, ghat, beta, crossings), or None where none could be
     built. From the last certificate (``warm``, a few iterations) when that already proves w with room, else
-    minimized from w's own Osborne balancing."""
+    minimized from w's own Osborne balancing; with ``refine``, where that minimization would raise beta, the
+    converged bound (:func:`~robust_hsv.analysis.dg_sdp.dg_converged`, from it) is tried first."""
     Z = complex_companion(_N_at(cl, w), complex_eps)
     d_osb, no_g = scaled_norm_bound(Z[None])[1][0], np.zeros(len(real))
-    tries = []
+    tries = []  # (attempt, is the warm start)
     if warm is not None:
-        tries.append(lambda: dg_bound(Z, real, warm[0], warm[1], maxiter=15, reps=reps))
-    tries.append(lambda: dg_bound(Z, real, d_osb, reps=reps))
+        tries.append((lambda: dg_bound(Z, real, warm[0], warm[1], maxiter=15, reps=reps), True))
+    tries.append((lambda: dg_bound(Z, real, d_osb, reps=reps), False))
     # a plain D scaling (Osborne's) still certifies where a channel mu does not see drives G out of range
-    tries.append(lambda: (float(certificate_bound(Z[None], d_osb, no_g)[0]), d_osb, no_g))
-    # well-scaled certificates first (a Hamiltonian within 1e13 of A's scale); only where none is, the others
+    tries.append((lambda: (float(certificate_bound(Z[None], d_osb, no_g)[0]), d_osb, no_g), False))
     done = {}
+    if refine:
+        k_dg = len(tries) - 2
+        done[k_dg] = tries[k_dg][0]()
+        mu, d, gh = done[k_dg]
+        if _valid_scaling(d, gh) and mu * (1.0 + slack) > beta:
+            from robust_hsv.analysis.dg_sdp import dg_converged  # dg_sdp builds on this layer's bound
+
+            sol = dg_converged(Z, real, reps, start=(mu, d, gh), max_programs=REFINE_PROGRAMS)
+            if sol.upper < mu:
+                tries.insert(0, (lambda: (sol.upper, sol.d, sol.ghat), False))
+                done = {k + 1: v for k, v in done.items()}
+    # well-scaled certificates first (a Hamiltonian within 1e13 of A's scale); only where none is, the others
     for max_ratio in (1e13, None):
-        for k, attempt in enumerate(tries):
+        for k, (attempt, is_warm) in enumerate(tries):
             try:
                 if k not in done:
                     done[k] = attempt()
                 mu, d, gh = done[k]
                 if not _valid_scaling(d, gh):
                     continue
-                if warm is not None and k == 0 and mu * (1.0 + slack) > beta:
+                if is_warm and mu * (1.0 + slack) > beta:
                     continue  # the warm start does not prove w with room: minimize properly
                 b = max(beta, mu * (1.0 + slack))
                 x = certificate_crossings(sys_z, d, gh, b, max_ratio=max_ratio)
@@ -191,7 +212,7 @@ def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None):
     return None
 
 
-def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, max_steps: int, reps=None):
+def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, max_steps: int, reps=None, refine=False):
     """Certificates from w = 0 upwards until one holds to infinity, each interval overlapping the last.
 
     A certificate at w_i proves mu < beta on the interval (low, high) around w_i between the frequencies
@@ -207,7 +228,7 @@ def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, m
     reach, out, steps, top, w_top, warm, jump = 0.0, [], 0, 0.0, float("nan"), None, 0.0
     while steps < max_steps:
         w = reach * (1.0 + jump) if reach > 0 else 0.0
-        got = _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps)
+        got = _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps, refine)
         steps += 1
         if got is None:
             return beta, tuple(out), False, steps, top, w_top
@@ -301,6 +322,7 @@ def mu_lower_margin(
     slack: float = 0.005,
     max_steps: int = 200,
     beta_min: float = 1e-3,
+    refine: bool = False,
 ) -> MuBound:
     """A certified mu upper bound over every frequency w >= 0: its peak, and the margin 1 / peak it proves.
 
@@ -324,6 +346,15 @@ def mu_lower_margin(
     proof is ``slack``: the margin is at most (1 + slack) below the bound at the peak. ``beta_min`` caps the
     margin that is worth proving (1 / beta_min; a loop that mu barely sees would otherwise ask for a
     certificate at beta near 0).
+
+    With ``refine``, the D-G bound is also converged by semidefinite programs
+    (:func:`~robust_hsv.analysis.dg_sdp.dg_converged`, from :func:`dg_bound`'s certificate, at most
+    :data:`REFINE_PROGRAMS` programs each) at the grid's highest points (at most :data:`REFINE_POINTS`, the
+    highest first, until the highest is converged) and at every coverage point whose quasi-Newton bound would
+    raise beta. The quasi-Newton bound stops before it converges (0.2-0.4 % above the converged one at the
+    reference designs' peaks) and moves with the BLAS kernel's rounding (up to 3e-3 measured on the peak of
+    tuned_robust_scheduled at Mach 10); the converged one moves by 1e-9 there. Measured on the reference
+    designs' structural loops: 2-3x the time.
     """
     if solver not in ("dg", "ab13md"):
         raise InputError(f"solver={solver!r}: expected 'dg' (the D-G bound minimized here) or 'ab13md' (slycot)")
@@ -348,12 +379,31 @@ def mu_lower_margin(
     reps = tuple(cl.reps) if complex_eps <= 0 else None
     bound, d_osb = scaled_norm_bound(Z)
     done = np.zeros(grid.size, dtype=bool)
+    converged = np.zeros(grid.size, dtype=bool)
+    certs = {}
     peak, w_peak, calls = 0.0, float("nan"), 0
     while True:
         cand = np.where(done, -np.inf, bound)
         i = int(np.argmax(cand))
         if not np.isfinite(cand[i]) or cand[i] <= max(peak, floor) or (max_calls is not None and calls >= max_calls):
-            break
+            if not refine:
+                break
+            # the highest minimized point, converged (a proven gap) where it is not yet: it may lower the peak
+            j = int(np.argmax(np.where(done, bound, -np.inf)))
+            if not done[j] or converged[j] or converged.sum() >= REFINE_POINTS or j not in certs:
+                break
+            from robust_hsv.analysis.dg_sdp import dg_converged  # dg_sdp builds on this layer's bound
+
+            converged[j] = True
+            sol = dg_converged(Z[j], real, reps, start=certs[j], max_programs=REFINE_PROGRAMS)
+            if sol.upper < bound[j]:
+                bound[j] = sol.upper
+                live = np.flatnonzero(~done & (bound > sol.upper))
+                if live.size:
+                    bound[live] = np.minimum(bound[live], certificate_bound(Z[live], sol.d, sol.ghat))
+            top = np.where(done, bound, -np.inf)
+            peak, w_peak = float(top.max()), float(grid[int(np.argmax(top))])
+            continue
         if solver == "ab13md":
             mu, d, gh = ab13md_bound(Z[i], nblock, itype)
             if _valid_scaling(d, gh):
@@ -369,12 +419,13 @@ def mu_lower_margin(
         if mu > peak:
             peak, w_peak = mu, float(grid[i])
         if _valid_scaling(d, gh):
+            certs[i] = (mu, d, gh)
             # the certificate bounds every other point; only those still above the peak can matter again
             live = np.flatnonzero(~done & (bound > peak))
             if live.size:
                 bound[live] = np.minimum(bound[live], certificate_bound(Z[live], d, gh))
     beta, intervals, complete, steps, top, w_top = _cover(
-        cl, max(peak, floor, beta_min) * (1.0 + slack), real, complex_eps, slack, max_steps, reps
+        cl, max(peak, floor, beta_min) * (1.0 + slack), real, complex_eps, slack, max_steps, reps, refine
     )
     if top > peak:
         w_peak = w_top

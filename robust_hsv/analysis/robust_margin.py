@@ -389,6 +389,7 @@ def robust_margin(
     slack: float = 0.005,
     max_cover_steps: int = 200,
     bnb_steps: int = 40,
+    mu_refine: bool = False,
 ) -> RobustMargin:
     """The robust stability margin interval of controller K over the uncertain system ``unc`` (an UncertainLFT).
 
@@ -411,6 +412,10 @@ def robust_margin(
         A budget of refinements for the grid pass of the mu bound (:func:`~robust_hsv.analysis.mu.mu_lower_margin`).
     slack, max_cover_steps : float, int
         The certified coverage's room and budget (:func:`~robust_hsv.analysis.mu.mu_lower_margin`).
+    mu_refine : bool
+        Converge the D-G bound by semidefinite programs at the grid's highest points and wherever the coverage
+        would raise beta (``refine`` of :func:`~robust_hsv.analysis.mu.mu_lower_margin`): a lower end that
+        does not move with the BLAS kernel's rounding where the peak is met on the grid, at 2-3x the time.
     bnb_steps : int
         Where the interval is still wider than :data:`DECIDED_RATIO` after the bound and the searches (the
         interior one included, :func:`interior_search`): the D-G minimizations branch-and-bound may spend
@@ -446,6 +451,7 @@ def robust_margin(
         slack=slack,
         max_steps=max_cover_steps,
         beta_min=1.0 / k_search,
+        refine=mu_refine,
     )
     lower = mb.margin
     if mb.certified and lower > 0 and upper > DECIDED_RATIO * lower and np.isfinite(mb.peak_freq_rad_s):
@@ -479,6 +485,7 @@ def robust_margin(
         "k_search": k_search,
         "certified_intervals": len(mb.intervals),
         "slack": slack,
+        "mu_refine": mu_refine,
     }
     if proof is not None:
         notes["branch_and_bound"] = {
