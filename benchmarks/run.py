@@ -313,7 +313,7 @@ def structural_margin_stages(names):
     the mu bound (grid pass and certificate chain), against a baseline measured on the same loop in the same
     run (1000 closed-loop eigenvalue problems, stacked)."""
     from robust_hsv.analysis.mu import mu_lower_margin
-    from robust_hsv.analysis.robust_margin import destabilizing_delta
+    from robust_hsv.analysis.destabilizing import destabilizing_delta
     from robust_hsv.synthesis.specs import reference_specs, spec_stations
     from robust_hsv.uncertainty import uncertain_plant
 

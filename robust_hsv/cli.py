@@ -369,7 +369,7 @@ def _cmd_prove(args) -> int:
 
     from robust_hsv.analysis.branch_bound import BoxProof, ProofResult, prove_box
     from robust_hsv.analysis.closed_lft import lft_closed_loop
-    from robust_hsv.analysis.robust_margin import destabilizing_delta
+    from robust_hsv.analysis.destabilizing import destabilizing_delta
     from robust_hsv.requirements import Requirements
     from robust_hsv.validation.robust import structural_loop_set
 

@@ -8,7 +8,7 @@ import pytest
 from robust_hsv.analysis.branch_bound import ProofResult, prove_box, sub_box
 from robust_hsv.analysis.closed_lft import ClosedLFT
 from robust_hsv.analysis.mu import cover_band, mu_lower_margin
-from robust_hsv.analysis.robust_margin import destabilizing_delta, interior_search
+from robust_hsv.analysis.destabilizing import destabilizing_delta, interior_search
 from robust_hsv.errors import InputError
 
 

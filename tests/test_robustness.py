@@ -307,7 +307,7 @@ def test_each_certificate_holds_over_its_whole_interval(refine):
 def test_worst_vertex_found_where_rays_miss_it():
     """Ten parameters, each moving one real pole by +-w_i: the worst case is the vertex k sign(w), at
     k_max = 1 / sum |w_i|, which no axis and no random ray reaches; the vertex search finds it."""
-    from robust_hsv.analysis.robust_margin import destabilizing_delta
+    from robust_hsv.analysis.destabilizing import destabilizing_delta
 
     w = np.array([0.3, -0.2, 0.25, -0.1, 0.15, 0.05, -0.3, 0.2, -0.15, 0.1])
     p = len(w)

@@ -520,7 +520,7 @@ def test_robust_point_is_held_to_stability_like_a_member(m10):
     member itself added as a point with the members' damping target gives the member's pole shortfall; a
     point of the structural set scaled far out, where the loop is unstable, a positive one."""
     from robust_hsv.analysis.closed_lft import lft_closed_loop
-    from robust_hsv.analysis.robust_margin import destabilizing_delta
+    from robust_hsv.analysis.destabilizing import destabilizing_delta
     from robust_hsv.uncertainty import structural_set
 
     fam = rh.family(machs=[10], sensor_stations=[735.0])

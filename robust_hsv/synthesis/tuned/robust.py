@@ -4,9 +4,9 @@ Part of :mod:`robust_hsv.synthesis.tuned` (the package docstring says what the m
 ``systune`` does for models with real uncertain parameters: the tuning sees a finite set of plants (the
 members, then the worst cases found so far); an analysis step searches the whole parameter box for the point
 that violates the goals most and adds it; this repeats until the analysis finds nothing. Here the analysis is
-the validation's own destabilizing searches (:func:`~robust_hsv.analysis.robust_margin.destabilizing_delta`:
+the validation's own destabilizing searches (:func:`~robust_hsv.analysis.destabilizing.destabilizing_delta`:
 worst vertices of every closed-loop mode and an ascent inside the box; then
-:func:`~robust_hsv.analysis.robust_margin.interior_search`, gradient ascent inside the box) on the loop closed with the
+:func:`~robust_hsv.analysis.destabilizing.interior_search`, gradient ascent inside the box) on the loop closed with the
 uncertainty set (:func:`~robust_hsv.uncertainty.structural_set`) scaled by ``k``; the plants it adds are held
 to closed-loop stability with a little damping (``min_damping``). Nothing here proves the margin: the
 validation's certified mu bound does, afterwards.
@@ -18,7 +18,7 @@ import numpy as np
 
 from robust_hsv.analysis.closed_lft import lft_closed_loop
 from robust_hsv.analysis.mu import mu_lower_margin
-from robust_hsv.analysis.robust_margin import destabilizing_delta, interior_search
+from robust_hsv.analysis.destabilizing import destabilizing_delta, interior_search
 from robust_hsv.parallel import side_by_side
 from robust_hsv.requirements import Requirements
 from robust_hsv.synthesis.common import SynthesisInputError
