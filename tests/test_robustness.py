@@ -304,6 +304,32 @@ def test_each_certificate_holds_over_its_whole_interval(refine):
         assert np.max(certificate_bound(Z, c.d, c.ghat)) < mb.peak
 
 
+def test_the_bound_against_frequency_is_the_engines_own_bounds():
+    """MuBound.curve / RobustMargin.mu_curve, the bound against frequency a report plots: sorted in w, never above
+    the certified peak, at each coverage point the bound its own certificate proves there, at every grid point no
+    more than the Osborne bound (both proven: the curve keeps the smaller); and empty where the margin is the
+    exact one-parameter one."""
+    from robust_hsv.analysis.mu import mu_lower_margin
+    from robust_hsv.analysis.mu_bound import certificate_bound, scaled_norm_bound
+
+    unc = _oscillators((1.0, 1.0, 1.0)).lft()
+    Kg = ct.ss([], [], [], [[-1.5]], inputs=["y"], outputs=["u"])
+    cl = lft_closed_loop(unc, Kg)
+    mb = mu_lower_margin(cl)
+    w, b = mb.curve()
+    assert w.size == mb.grid_points + len(mb.intervals) and np.all(np.diff(w) >= 0)
+    assert np.all(np.isfinite(b)) and np.max(b) <= mb.peak
+    for c in mb.intervals:
+        assert c.bound == pytest.approx(float(certificate_bound(cl.N_at(c.at_rad_s)[None], c.d, c.ghat)[0]), rel=1e-12)
+    osb = scaled_norm_bound(np.stack([cl.N_at(x) for x in mb.grid_rad_s]))[0]
+    assert np.all(mb.grid_bound <= osb * (1 + 1e-12))
+    r = robust_margin(unc, Kg, k_search=20.0)
+    rw, rb = r.mu_curve  # robust_margin's own run (with its destabilizing point's floor): the same properties
+    assert rw.size > mb.grid_points and np.all(np.diff(rw) >= 0) and np.max(rb) <= 1.0 / r.lower * (1 + 1e-12)
+    one = robust_margin(_toy([2.0]).lft(), K)
+    assert one.method is MarginMethod.ONE_PARAMETER and one.mu_curve[0].size == 0
+
+
 def test_worst_vertex_found_where_rays_miss_it():
     """Ten parameters, each moving one real pole by +-w_i: the worst case is the vertex k sign(w), at
     k_max = 1 / sum |w_i|, which no axis and no random ray reaches; the vertex search finds it."""

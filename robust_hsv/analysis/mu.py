@@ -65,7 +65,7 @@ class Coverage:
 
     ``d, ghat`` are the scalings in the scaled form of :func:`certificate_bound` (vectors for scalar blocks,
     block-diagonal matrices T and Ghat where a real scalar is repeated); ``at_rad_s`` is where they were
-    minimized (the interval holds it).
+    minimized (the interval holds it), and ``bound`` the mu upper bound they prove there.
     """
 
     low: float
@@ -73,6 +73,7 @@ class Coverage:
     at_rad_s: float
     d: np.ndarray = field(repr=False)
     ghat: np.ndarray = field(repr=False)
+    bound: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -90,6 +91,10 @@ class MuBound:
     intervals : tuple of Coverage
     grid_points, refinements : int
         The frequency grid of the first pass, and the D-G minimizations in all (grid pass and coverage).
+    grid_rad_s, grid_bound : arrays
+        The grid pass's frequencies and a proven upper bound on mu at each (the D-G bound minimized where it
+        could be the peak, elsewhere the best certificate of another point or the Osborne bound):
+        :meth:`curve` merges them with the coverage's points.
     """
 
     peak: float
@@ -98,6 +103,16 @@ class MuBound:
     intervals: tuple = ()
     grid_points: int = 0
     refinements: int = 0
+    grid_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    grid_bound: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+
+    def curve(self) -> tuple:
+        """(w in rad/s, a proven upper bound on mu at each w), sorted by w: the grid pass's points and the
+        coverage certificates' own points. Between them the coverage proves mu < ``peak``, nothing finer."""
+        w = np.concatenate([self.grid_rad_s, [c.at_rad_s for c in self.intervals]])
+        b = np.concatenate([self.grid_bound, [c.bound for c in self.intervals]])
+        order = np.argsort(w, kind="stable")
+        return w[order], b[order]
 
     @property
     def margin(self) -> float:
@@ -242,7 +257,7 @@ def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, m
             continue
         if mu > top:
             top, w_top = mu, w
-        out.append(Coverage(low, high, w, d, gh))
+        out.append(Coverage(low, high, w, d, gh, float(mu)))
         warm = (d, gh)
         if not np.isfinite(high):
             return beta, tuple(out), True, steps, top, w_top
@@ -429,4 +444,4 @@ def mu_lower_margin(
     )
     if top > peak:
         w_peak = w_top
-    return MuBound(float(beta), w_peak, complete, intervals, int(grid.size), calls + steps)
+    return MuBound(float(beta), w_peak, complete, intervals, int(grid.size), calls + steps, grid, bound.copy())

@@ -81,6 +81,10 @@ class RobustMargin:
         :func:`~robust_hsv.analysis.branch_bound.prove_box`).
     certified : bool
         The mu bound's certificates cover [0, inf) (see :class:`robust_hsv.analysis.mu.MuBound`).
+    mu_curve : tuple of two arrays
+        (w in rad/s, a proven upper bound on mu at each w): the bound against frequency behind ``lower``
+        (:meth:`robust_hsv.analysis.mu.MuBound.curve`); empty arrays where ``lower`` is the exact one-parameter
+        margin.
     """
 
     lower: float
@@ -91,6 +95,7 @@ class RobustMargin:
     notes: dict = field(default_factory=dict)
     found_by: str = ""
     certified: bool = True
+    mu_curve: tuple = field(default_factory=lambda: (np.zeros(0), np.zeros(0)), repr=False)
 
     @property
     def method(self) -> MarginMethod:
@@ -254,6 +259,7 @@ def robust_margin(
         notes,
         how,
         mb.certified,
+        mb.curve(),
     )
 
 
