@@ -95,15 +95,17 @@ def test_one_repeated_real_parameter_gives_its_exact_mu():
     assert seen_zero and seen_real  # both kinds of case were met
 
 
-# seeds where cvxpy's reference solves to 'optimal' both times (on 7, 11, 13, 15 and 16 of 7-16 it reports
-# 'optimal_inaccurate' at least once, and the reference then raises rather than answer); on seed 10 G reaches
-# its bound on the repeated block
-@pytest.mark.parametrize("seed", [8, 9, 10, 12, 14])
+# of seeds 7-26, those where the optimum's G is inside its bound (so the bounded optimum is the unbounded one,
+# which the reference solves) and cvxpy reports 'optimal' below the bound under the default OpenBLAS kernel and
+# under SandyBridge alike (elsewhere 'optimal_inaccurate' at times, and the reference then proves nothing there)
+@pytest.mark.parametrize("seed", [8, 9, 11, 21, 24, 25])
 def test_the_bound_is_the_lmi_optimum_written_from_its_definition(seed):
     """A 4 x 4 mixed problem with a real scalar repeated twice (full 2 x 2 D and G), a real scalar and a complex
-    one: cvxpy's LMI, on Z unscaled with the same bound on G, is feasible 1e-4 above the converged bound and
-    infeasible 1e-4 below it (so the bound is the LMI optimum within 1e-4), and the bound is never above the
-    quasi-Newton one it starts from."""
+    one: cvxpy's LMI, on Z unscaled, is feasible 1e-4 above the converged bound (the D, G it returns, evaluated,
+    prove it) and infeasible 1e-4 below it (its optimum positive): the bound is the LMI optimum within 1e-4. The
+    bound is never above the quasi-Newton one it starts from."""
+    import cvxpy as cp
+
     rng = np.random.default_rng(seed)
     reps, real = (2, 1, 1), np.array([True, True, True, False])
     Z = rng.standard_normal((4, 4)) + 1j * rng.standard_normal((4, 4))
@@ -112,9 +114,11 @@ def test_the_bound_is_the_lmi_optimum_written_from_its_definition(seed):
     _check_unscaled(Z, sol)
     assert sol.converged, sol
     assert sol.upper <= dg_bound(Z, real, scaled_norm_bound(Z[None])[1][0], reps=reps)[0] * (1 + 1e-12)
-    # the same bound on G in the definition (|G| <= gamma D, invariant under the balancing's congruence)
-    assert dg_feasibility(Z, real, reps, sol.upper * (1 + PROBE), sol.gamma) < 0
-    assert dg_feasibility(Z, real, reps, sol.upper * (1 - PROBE), sol.gamma) > 0
+    Gh = sol.ghat if np.ndim(sol.ghat) == 2 else np.diag(sol.ghat)
+    assert np.abs(np.linalg.eigvalsh(Gh)).max() < 0.5 * sol.gamma  # G inside its bound: the unbounded optimum
+    assert dg_feasibility(Z, real, reps, sol.upper * (1 + PROBE))[2] < 0
+    status, nu, _ = dg_feasibility(Z, real, reps, sol.upper * (1 - PROBE))
+    assert status == cp.OPTIMAL and nu > 0
 
 
 def test_a_structural_peak_is_tightened_and_proven():
