@@ -24,6 +24,7 @@ from robust_hsv.reporting.cache import default_cache
 from robust_hsv.reporting.runs import run_designs, write_figures
 from robust_hsv.reporting.html import write_html_report
 from robust_hsv.reporting.findings import findings_csv
+from robust_hsv.reporting.intervals import intervals_csv
 from robust_hsv.reporting.summary import format_summary, summary_rows
 from robust_hsv.reporting.tables import (
     check_readme,
@@ -306,6 +307,8 @@ def _cmd_compare(args, argv=()) -> int:
         for name, why in skipped:
             print(f"{name}: NOT SYNTHESIZED: {why}")
         paths = write_tables(rows, stage) + [atomic_write_text(stage / "findings.csv", findings_csv(reports))]
+        if not args.no_robust:
+            paths.append(atomic_write_text(stage / "robust.csv", intervals_csv(reports)))
         paths += [stage / n for n in fig_names]
         family_figs = []
         if not args.no_figures:

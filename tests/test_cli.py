@@ -108,6 +108,8 @@ def test_compare_end_to_end(cli_run):
     rows = list(csv.DictReader((out / "comparison.csv").open()))
     assert {r["design"] for r in rows} == names
     assert all(r["stable_all"] == "True" for r in rows)
+    # --no-robust: no intervals, so neither robust.csv nor a mu figure
+    assert not (out / "robust.csv").exists() and not list(out.glob("mu_*.png"))
     found = list(csv.DictReader((out / "findings.csv").open()))
     assert {f["design"] for f in found} <= names
     for name in sorted(names):
@@ -417,6 +419,10 @@ def test_compare_without_slycot_names_it_and_goes_on(tmp_path):
 
     row = next(r for r in csv.DictReader(open(tmp_path / "comparison.csv")) if r["design"] == "lqr_m6")
     assert float(row["structural_margin_lower"]) > 0 and float(row["robust_margin_lower"]) > 0
+    # robust.csv: lqr_m6's two sets at Mach 10, the structural lower end the comparison's
+    got = {(r["set"], r["mach"]): r for r in csv.DictReader(open(tmp_path / "robust.csv"))}
+    assert set(got) == {("alpha0", "10.0"), ("structural", "10.0")}
+    assert float(got[("structural", "10.0")]["k_lower"]) == pytest.approx(float(row["structural_margin_lower"]))
 
 
 # ---------------------------------------------------------------- robust-hsv prove

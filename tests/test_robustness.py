@@ -323,6 +323,10 @@ def test_the_bound_against_frequency_is_the_engines_own_bounds():
         assert c.bound == pytest.approx(float(certificate_bound(cl.N_at(c.at_rad_s)[None], c.d, c.ghat)[0]), rel=1e-12)
     osb = scaled_norm_bound(np.stack([cl.N_at(x) for x in mb.grid_rad_s]))[0]
     assert np.all(mb.grid_bound <= osb * (1 + 1e-12))
+    # a budget of two refinements leaves grid points at their cheap bound, above the certified peak: the curve
+    # takes the smaller of the two, both proven
+    few = mu_lower_margin(cl, max_calls=2)
+    assert few.certified and np.max(few.grid_bound) > few.peak and np.max(few.curve()[1]) <= few.peak
     r = robust_margin(unc, Kg, k_search=20.0)
     rw, rb = r.mu_curve  # robust_margin's own run (with its destabilizing point's floor): the same properties
     assert rw.size > mb.grid_points and np.all(np.diff(rw) >= 0) and np.max(rb) <= 1.0 / r.lower * (1 + 1e-12)

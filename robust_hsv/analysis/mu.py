@@ -108,9 +108,14 @@ class MuBound:
 
     def curve(self) -> tuple:
         """(w in rad/s, a proven upper bound on mu at each w), sorted by w: the grid pass's points and the
-        coverage certificates' own points. Between them the coverage proves mu < ``peak``, nothing finer."""
+        coverage certificates' own points, each the smaller of its own bound and, where the coverage is
+        certified, ``peak`` (which the coverage proves at every frequency; a grid point left at its cheap bound
+        by a budget of refinements can be above it). Between the points the coverage proves mu < ``peak``,
+        nothing finer."""
         w = np.concatenate([self.grid_rad_s, [c.at_rad_s for c in self.intervals]])
         b = np.concatenate([self.grid_bound, [c.bound for c in self.intervals]])
+        if self.certified:
+            b = np.minimum(b, self.peak)
         order = np.argsort(w, kind="stable")
         return w[order], b[order]
 

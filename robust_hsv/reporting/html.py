@@ -34,6 +34,7 @@ FIGURE_CAPTIONS = {
     "poles": "Closed-loop poles on every member",
     "loop": "The loop broken at the actuator command: Bode and Nichols",
     "response": "Response to a pitch disturbance",
+    "mu": "The mu upper bound against frequency behind the robust margins, with the requirements as 1/k",
     "pole_map_open_loop": "Open-loop poles of the family",
     "turbulence_deflection": "RMS fuselage deflection in Dryden turbulence",
     "robust_margins": "Robust stability margins of every design",

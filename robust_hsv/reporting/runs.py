@@ -177,8 +177,9 @@ def run_designs(
 
 
 def design_figures(report, folder: Path) -> list:
-    """A design's three figures (closed-loop poles, the broken loop, the disturbance responses), written one at
-    a time (drawn, saved atomically, closed); returns the file names."""
+    """A design's figures (closed-loop poles, the broken loop, the disturbance responses, and the mu bound against
+    frequency where its robust margins were computed), written one at a time (drawn, saved atomically, closed);
+    returns the file names."""
     # matplotlib only when figures are drawn (start-up time of the workers; --no-figures never loads it)
     from robust_hsv.reporting.plots import closed_loop_pole_map, disturbance_responses, loop_bode_nichols
 
@@ -188,6 +189,10 @@ def design_figures(report, folder: Path) -> list:
         (f"loop_{name}.png", lambda: loop_bode_nichols(report)),
         (f"response_{name}.png", lambda: disturbance_responses(report)),
     ]
+    if any(len(rm.mu_curve[0]) for rm in report.structural.values()):
+        from robust_hsv.reporting.mu_plot import mu_bound_plot
+
+        figs.append((f"mu_{name}.png", lambda: mu_bound_plot(report)))
     return [p.name for p in write_figures(figs, folder)]
 
 
