@@ -1,4 +1,4 @@
-"""The converged D-G bound against the quasi-Newton one, at every reference design's structural mu peaks (issue 33).
+"""The converged D-G bound against the quasi-Newton one, at every reference design's structural mu peaks.
 
 Run on demand:
 

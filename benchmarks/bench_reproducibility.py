@@ -1,4 +1,4 @@
-"""Reproducibility of every reference design across BLAS kernels and thread counts (issue 21, 4(b) and 5).
+"""Reproducibility of every reference design across BLAS kernels and thread counts.
 
 Run on demand:
 

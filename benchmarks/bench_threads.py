@@ -1,4 +1,4 @@
-"""One design's validation in this process: OpenBLAS's default threads against one thread (issue 25).
+"""One design's validation in this process: OpenBLAS's default threads against one thread.
 
     python benchmarks/bench_threads.py                     # tuned_notch, the full judgment
     python benchmarks/bench_threads.py --design lqr_m6 --no-robust

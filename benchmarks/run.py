@@ -1,4 +1,4 @@
-"""The workbench's benchmark table (issue 13): every target, its measured value, and where the time goes.
+"""The workbench's benchmark table: every target, its measured value, and where the time goes.
 
 Run on demand (never in the tests; these machines are shared and noisy):
 
@@ -309,7 +309,7 @@ def memory(n: int):
 
 
 def structural_margin_stages(names):
-    """Where a structural margin's time goes (issues 22 and 25), per design and Mach: the destabilizing search,
+    """Where a structural margin's time goes, per design and Mach: the destabilizing search,
     the mu bound (grid pass and certificate chain), against a baseline measured on the same loop in the same
     run (1000 closed-loop eigenvalue problems, stacked)."""
     from robust_hsv.analysis.mu import mu_lower_margin

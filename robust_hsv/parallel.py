@@ -196,7 +196,7 @@ def one_blas_thread():
     :func:`~robust_hsv.analysis.mu.mu_lower_margin`, :func:`~robust_hsv.analysis.branch_bound.prove_box`)
     -- runs within it. Their
     matrices are at most about 40 x 40: there BLAS threads only cost, and on a busy machine they cost 7x
-    (issue 25: one design's validation took 112.6 s with OpenBLAS's default threads and 9.9 s with one, with
+    (measured: one design's validation took 112.6 s with OpenBLAS's default threads and 9.9 s with one, with
     two other processes on the 2 cores). One thread is also one summation order, whatever the machine's cores.
 
     The caller's own settings (``threadpoolctl.threadpool_limits``, the ``*_NUM_THREADS`` variables) are

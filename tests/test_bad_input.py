@@ -240,7 +240,7 @@ def test_a_spec_name_is_an_identifier(name):
     ],
 )
 def test_shared_spec_fields_are_checked_when_the_spec_is_built(tmp_path, method, key, value, words):
-    """One check of the fields specs share (issue 12/14): refused with the file and the key, before any solver."""
+    """One check of the fields specs share: refused with the file and the key, before any solver."""
     import json as _json
     import tomllib
 
@@ -260,7 +260,7 @@ def test_shared_spec_fields_are_checked_when_the_spec_is_built(tmp_path, method,
     assert str(p) in str(e.value) and key in str(e.value)
 
 
-# ---------------------------------------------------------------- issue 14: data plausibility, reading, files
+# ---------------------------------------------------------------- data plausibility, reading, files
 
 
 def test_a_block_whose_header_names_another_mach_is_refused(data_copy):
@@ -443,7 +443,7 @@ def test_written_files_get_the_mode_a_plain_open_gives(tmp_path):
         os.umask(old)
 
 
-# ---------------------------------------------------------------- issue 14: the LMI's infeasible vs failed
+# ---------------------------------------------------------------- the LMI's infeasible vs failed
 
 
 @pytest.mark.parametrize("region", [{"decay_rate": 2.0}, {"decay_rate": 1e4}, {"max_frequency": 1e-3}])
@@ -470,7 +470,7 @@ def test_an_empty_lmi_region_is_infeasible_not_failed(region):
     assert "infeasible" in d.message and "scaling='balance'" not in d.message
 
 
-# ---------------------------------------------------------------- issue 14: compare's outputs
+# ---------------------------------------------------------------- compare's outputs
 
 
 def test_the_html_report_refuses_what_it_cannot_show(tmp_path):

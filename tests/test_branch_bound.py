@@ -1,4 +1,4 @@
-"""Branch-and-bound on the parameter box and the interior search (issue 22): checked from the definition on a
+"""Branch-and-bound on the parameter box and the interior search: checked from the definition on a
 problem small enough to grid, where one D-G bound over the whole box is 1.7 times below a verified
 destabilizing point."""
 

@@ -255,7 +255,7 @@ def test_printed_numbers_agree_within_their_last_digit_and_no_further():
 def test_the_readme_results_table_is_what_compare_produces(reference_run):
     """README.md's results block is generated (robust-hsv compare --update-readme README.md, which writes
     tables.readme_table of its summary rows); it must not drift from what the reference designs give today.
-    Compared word for word, and number by number within the printed precision (issue 21: no test depends on the
+    Compared word for word, and number by number within the printed precision (no test depends on the
     floating-point path beyond a stated tolerance)."""
     from robust_hsv.reporting.summary import summary_rows
     from robust_hsv.reporting.tables import README_BEGIN, README_END, readme_table
@@ -401,7 +401,7 @@ def test_design_command_bad_spec(tmp_path, capsys):
 
 
 def test_compare_without_slycot_names_it_and_goes_on(tmp_path):
-    """slycot missing (issue 14): the H-infinity design is skipped with a line naming slycot, the LQR is
+    """slycot missing: the H-infinity design is skipped with a line naming slycot, the LQR is
     synthesized and judged, robust margins included (the mu bound does not need slycot); exit 0, no traceback."""
     code = (
         "import sys; sys.modules['slycot'] = None\n"

@@ -1,4 +1,4 @@
-"""The package's layers, enforced: no module imports from a layer above its own (issue 24).
+"""The package's layers, enforced: no module imports from a layer above its own.
 
 Data flows one way -- plant data -> model -> uncertainty -> analysis -> requirements -> synthesis -> validation
 -> reporting -> command line -- and so do the imports. Every import counts, the ones inside functions too

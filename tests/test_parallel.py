@@ -1,4 +1,4 @@
-"""Sweeps through executors (issue 13): in process, a process pool, a Dask LocalCluster -- the same answers;
+"""Sweeps through executors: in process, a process pool, a Dask LocalCluster -- the same answers;
 the streaming Monte Carlo against the per-sample reference."""
 
 import concurrent.futures as cf

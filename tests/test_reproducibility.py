@@ -1,4 +1,4 @@
-"""Every reference design is the same however many BLAS threads run (issue 21, item 5).
+"""Every reference design is the same however many BLAS threads run.
 
 Each reference spec is synthesized twice in two processes: by the session's reference run (process-pool
 workers with one BLAS thread) and by ``robust-hsv design`` in a child process with two, and the controllers'

@@ -219,7 +219,7 @@ def test_followed_gradient_of_a_near_repeated_eigenvalue_comes_from_the_eigendec
     assert np.abs(grad[0] - fd).max() <= 1e-5 * np.abs(fd).max()
 
 
-# ----------------------------------------------------------------------------- decisive margins (issue 22)
+# ----------------------------------------------------------------------------- decisive margins
 
 
 def _oscillators(w, zeta=0.02, wn=(3.0, 7.0), coupling=0.4):
@@ -267,7 +267,7 @@ def test_small_problem_interval_is_decided_and_brackets_k_max_from_the_definitio
     Kg = ct.ss([], [], [], [[-gain]], inputs=["y"], outputs=["u"])
     r = robust_margin(unc, Kg, k_search=20.0, mu_refine=refine)
     cl = lft_closed_loop(unc, Kg)
-    # 1.05: issue 22's "decided" criterion (robust_hsv/analysis/robust_margin.py, DECIDED_RATIO)
+    # 1.05: the "decided" criterion (robust_hsv/analysis/robust_margin.py, DECIDED_RATIO)
     assert r.certified and r.ratio <= 1.05, (r.lower, r.upper)
     pts = np.concatenate([_box_grid(5), np.random.default_rng(7).uniform(-1, 1, (20000, 5))])
     assert np.max(np.linalg.eigvals(cl.A_at(0.999 * r.lower * pts)).real) < 0
@@ -423,7 +423,7 @@ def test_repeated_scalar_margin_brackets_the_gridded_k_max():
         k for k in r.lower * 1.005 ** np.arange(1, 200) if np.max(np.linalg.eigvals(cl.A_at(k * pts)).real) >= 0
     )
     assert r.lower <= k_grid and r.upper <= k_grid * 1.005
-    # 1.05: issue 22's "decided" criterion (robust_hsv/analysis/robust_margin.py, DECIDED_RATIO)
+    # 1.05: the "decided" criterion (robust_hsv/analysis/robust_margin.py, DECIDED_RATIO)
     assert r.certified and r.ratio <= 1.05, (r.lower, r.upper)
 
 

@@ -95,8 +95,8 @@ def _swap01(o):
     ],
 )
 def test_an_edited_design_file_is_refused(ref_designs, tmp_path, which, edit, needle):
-    """A file whose controller or metadata was edited does not load as what its status says (issue 14). An edited
-    controller is caught by its digest (issue 21); with the digest forged to match, the checks behind it (signals,
+    """A file whose controller or metadata was edited does not load as what its status says. An edited
+    controller is caught by its digest; with the digest forged to match, the checks behind it (signals,
     the re-closed loop) still catch it."""
     from robust_hsv.synthesis.design import _digests
 

@@ -219,7 +219,7 @@ def test_every_region_is_inside_the_left_half_plane():
     assert PoleRegion(min_damping=0.1).violations(0.5 + 1j)
 
 
-# --- the guaranteed cost on the central path (issue 21: well-posed, reproducible LMI designs) -------------------
+# --- the guaranteed cost on the central path (well-posed, reproducible LMI designs) -------------------
 
 
 def _design_model_scaled(m, elastic_modes, d):

@@ -1,4 +1,4 @@
-"""One BLAS thread within the heavy in-process work, the caller's own settings restored after it (issue 25).
+"""One BLAS thread within the heavy in-process work, the caller's own settings restored after it.
 
 A design's synthesis and validation work on matrices of at most about 40 x 40, where BLAS threads only cost
 (7x on a busy 2-core machine). :func:`robust_hsv.parallel.one_blas_thread` limits them within

@@ -1,4 +1,4 @@
-"""Turbulence (issue 15): the gust input from A, the Dryden filter, Lyapunov RMS against hand cases, python-control
+"""Turbulence: the gust input from A, the Dryden filter, Lyapunov RMS against hand cases, python-control
 and a long simulated time series; the metric and its figure."""
 
 import math

@@ -107,7 +107,7 @@ def _width(gaps) -> float:
     return float(sum(min(b, 1e6) - a for a, b in gaps))
 
 
-@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25); a no-op when nested
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (parallel.one_blas_thread); a no-op when nested
 def prove_box(cl: ClosedLFT, k: float, *, max_steps: int = 60, slack: float = 0.005) -> BoxProof:
     """Prove the loop stable on the whole box |delta_i| <= k by branch-and-bound, or find it unstable there.
 

@@ -330,7 +330,7 @@ def cover_band(cl: ClosedLFT, lo: float, hi: float, *, beta: float = 1.0, slack:
     return gaps, steps, top, w_top
 
 
-@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25); a no-op when nested
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (parallel.one_blas_thread); a no-op when nested
 def mu_lower_margin(
     cl: ClosedLFT,
     *,

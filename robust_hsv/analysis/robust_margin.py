@@ -124,7 +124,7 @@ class RobustMargin:
         return f"k in [{self.lower:.3g}, {self.upper:.3g}] (lower: {how}; upper: destabilizing delta {d})"
 
 
-@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25); a no-op when nested
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (parallel.one_blas_thread); a no-op when nested
 def robust_margin(
     unc,
     K: ct.StateSpace,

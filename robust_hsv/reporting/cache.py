@@ -15,7 +15,7 @@ under a key (SHA-256) over
 - the environment: Python, the machine, the versions of numpy, scipy, python-control, slycot (and whether it
   imports), cvxpy, Clarabel, SCS, OSQP, ECOS and threadpoolctl, and the BLAS library threadpoolctl reports (its
   kind, version and CPU kernel, since an
-  LMI's digits can follow the kernel: issue 16).
+  LMI's digits can follow the kernel: NOTES.md, the LMI guaranteed cost).
 
 Any change to any of these is another key, so an entry is never stale: it is just not found. What is found was
 computed by the same code on the same inputs. The figures an entry holds are keyed apart as well

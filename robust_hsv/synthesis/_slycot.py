@@ -2,7 +2,7 @@
 
 Why not ``control.hinfsyn``: it starts sb10ad's gamma search at 1e100 and,
 when the bisection cannot settle (h in the model), it hangs (python-control
-issue 152). Here sb10ad runs in a forked child process that is killed at the
+GitHub issue 152). Here sb10ad runs in a forked child process that is killed at the
 time limit, with a finite starting gamma (job=1, bisection), and the start
 is raised by decades only when sb10ad says gamma was too small.
 

@@ -146,7 +146,7 @@ def _gp_controller(gp: GeneralizedPlant, K: ct.StateSpace) -> ct.StateSpace:
     return ct.ss(K.A, K.B * signs[None, :], K.C, K.D * signs[None, :])
 
 
-@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25)
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (robust_hsv.parallel.one_blas_thread)
 def design_hinf(members, spec: HinfSpec) -> Design:
     """H-infinity output feedback from the pitch sensors at ``spec.station``.
 

@@ -220,7 +220,7 @@ def _bisect(A, G2, G1, Q, gamma0, gamma_max, gtol):
     return hi, solves + calls
 
 
-@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25)
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (robust_hsv.parallel.one_blas_thread)
 def design_hinf_state(members, spec: HinfStateSpec) -> Design:
     """H-infinity state feedback ``delta_cmd = K x`` on the design model of one member.
 

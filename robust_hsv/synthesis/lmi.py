@@ -330,7 +330,7 @@ def _inequalities(As, Bs, X, Y, spec, bmat, *, gamma=None, channel=None, cost=No
     return out
 
 
-@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25)
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (robust_hsv.parallel.one_blas_thread)
 def design_lmi(members, spec: LMISpec) -> Design:
     """One static state-feedback gain for all members of the design set.
 

@@ -77,7 +77,7 @@ def _riccati_residual(A, B, Q, R, P) -> float:
     return riccati_residual(A, B @ np.linalg.solve(R, B.T), Q, P)
 
 
-@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25)
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (robust_hsv.parallel.one_blas_thread)
 def design_lqr(members, spec: LQRSpec) -> Design:
     """LQR state feedback ``delta_cmd = -K x`` on the design model of one member.
 

@@ -152,7 +152,7 @@ class LQGSpec:
         return d
 
 
-@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25)
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (robust_hsv.parallel.one_blas_thread)
 def design_lqg(members, spec: LQGSpec) -> Design:
     """The regulator of ``spec.regulator`` with a steady-state Kalman filter from the pitch sensors.
 

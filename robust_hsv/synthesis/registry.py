@@ -156,7 +156,7 @@ def spec_from_dict(d: dict, source: str = "<dict>"):
         raise SpecFileError(f"{source}: {exc}") from None
 
 
-@one_blas_thread()  # also a registered designer of a user's own: small matrices, threads only cost (issue 25)
+@one_blas_thread()  # a user's registered designer too: small matrices, threads only cost (parallel.one_blas_thread)
 def synthesize(spec, members, *, executor=None):
     """Run the designer of the spec's registered method: ``design_<method>(members, spec) -> Design``.
 

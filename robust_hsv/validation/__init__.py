@@ -114,7 +114,7 @@ def _root_labeller(loop, cl_table):
     return label
 
 
-@one_blas_thread()  # matrices of at most ~40 x 40: BLAS threads only cost (issue 25)
+@one_blas_thread()  # matrices of at most ~40 x 40: BLAS threads only cost (robust_hsv.parallel.one_blas_thread)
 def validate(
     design,
     members,

@@ -138,7 +138,7 @@ def _search(prob: TuningProblem, spec: TunedSpec, diag: dict, executor=None):
     return runs[0][1], runs[0][0], runs
 
 
-@one_blas_thread()  # small dense matrices: BLAS threads only cost (issue 25)
+@one_blas_thread()  # small dense matrices: BLAS threads only cost (robust_hsv.parallel.one_blas_thread)
 def design_tuned(members, spec: TunedSpec, *, executor=None) -> Design:
     """Tune a fixed-structure controller over every member of the design set.
 
