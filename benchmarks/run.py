@@ -362,6 +362,57 @@ def structural_margin_stages(names):
     OUT["structural_margin_stages"] = rows
 
 
+def structural_margin_times() -> dict:
+    """Every reference design's structural margin per Mach number, timed as the validation computes it
+    (``robust_margin`` on the structural loop set, ``RobustMetric``'s budget of mu refinements, one BLAS
+    thread), against a baseline on the same loop in the same run (1000 closed-loop eigenvalue problems,
+    stacked). Returns the targets' (value, where) entries for the median and the slowest."""
+    from robust_hsv.analysis.robust_margin import robust_margin
+    from robust_hsv.parallel import one_blas_thread
+    from robust_hsv.synthesis.specs import reference_specs, spec_stations
+    from robust_hsv.validation.robust import RobustMetric, structural_loop_set
+
+    print("\n== structural margin per design and Mach (as the validation computes it) ==")
+    _row("design, Mach", "seconds", "baseline", "ratio", "interval", widths=(30, 10, 10, 8, 30))
+    specs = reference_specs()
+    fam = rh.family(sensor_stations=sorted({x for s in specs for x in spec_stations(s)}))
+    req, calls, rows = rh.Requirements(), RobustMetric().structural_mu_calls, []
+    for spec in specs:
+        d = synthesize(spec, fam)
+        if not d.ok:
+            continue
+        for mach in fam.machs:
+            K = d.controller_for(mach)
+            su = structural_loop_set(fam, mach, K, req, data=fam.data)
+            cl = lft_closed_loop(su, K)
+            pts = np.random.default_rng(0).uniform(-1, 1, (1000, len(cl.reps)))
+            with one_blas_thread():
+                t_base, _ = _t(cl.abscissa, pts)
+                t, rm = _t(robust_margin, su, K, max_mu_calls=calls)
+            rows.append({"design": spec.name, "mach": mach, "seconds": t, "baseline_s": t_base})
+            _row(
+                f"{spec.name} M{mach:g}",
+                f"{t:.2f}",
+                f"{t_base:.3f}",
+                f"{t / t_base:.0f}x",
+                f"[{rm.lower:.3f}, {rm.upper:.3f}]",
+                widths=(30, 10, 10, 8, 30),
+            )
+    OUT["structural_margin_times"] = rows
+    ts = np.array([r["seconds"] for r in rows])
+    slow = rows[int(np.argmax(ts))]
+    med = float(np.median(ts))
+    base = float(np.median([r["baseline_s"] for r in rows]))
+    return {
+        "structural_median": (
+            med,
+            f"{len(rows)} margins, {ts.min():.1f} to {ts.max():.1f} s; baseline (1000 stacked eigenvalue problems "
+            f"of the same loop) median {base:.3f} s: {med / base:.0f}x",
+        ),
+        "structural_max": (float(ts.max()), f"{slow['design']} at Mach {slow['mach']:g}"),
+    }
+
+
 def _compare_wall(args, env=None) -> tuple:
     """One ``robust-hsv compare`` in a child process: (wall s, its timings.csv rows)."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -382,8 +433,19 @@ def _stages(rows, design=None) -> dict:
     return out
 
 
-#: issue 25's targets: (key, what, limit in s, the next step where it is missed)
+#: The speed targets: (key, what, limit in s, the next step where it is missed)
 TARGETS = (
+    (
+        "structural_median",
+        "the structural margin, median over the reference designs and Mach numbers (as the validation computes it, "
+        "one process)",
+        1.0,
+        "the D-G minimizations of the grid pass and of the certified coverage: on tuned_robust at Mach 10, 71 "
+        "`dg_bound` calls are 10.6 of 11.0 s profiled (284 BFGS runs, 16 500 line searches, 19 600 evaluations of "
+        "0.33 ms; NOTES.md). Next: the lockstep batched minimizer over frequencies, then the converged bound "
+        "(`dg_sdp`) only at the peak",
+    ),
+    ("structural_max", "the structural margin, slowest reference design and Mach number", 2.0, "as above"),
     (
         "single",
         "`compare --designs X`, any single reference design, full judgment and figures",
@@ -424,10 +486,12 @@ TARGETS = (
 
 
 def targets(suite: bool, cache_dir):
-    """Issue 25's targets against what this run measured (the cold compare's stages, two single-design
-    compares, and the suite when asked), with the same run's baselines: the warm compare (every design from
-    the run cache) and, where run, the in-process compare. ``cache_dir``: the run cache compare_stages filled."""
-    print("\n== issue 25's targets ==")
+    """The speed targets against what this run measured (every reference design's structural margin per Mach
+    number, the cold compare's stages, two single-design compares, and the suite when asked), with the same
+    run's baselines: 1000 stacked eigenvalue problems of each loop, the warm compare (every design from the run
+    cache) and, where run, the in-process compare. ``cache_dir``: the run cache compare_stages filled."""
+    print("\n== the targets ==")
+    got = structural_margin_times()
     cold = OUT["compare"]["cold"]
     per = cold["per_design_s"]
     env = {**os.environ, "ROBUST_HSV_CACHE_DIR": str(cache_dir)}
@@ -436,7 +500,7 @@ def targets(suite: bool, cache_dir):
     for name in ("lqr_m6", slowest):
         wall, rows = _compare_wall(["--designs", name, "--no-cache"], env)
         single[name] = {"wall_s": wall, "stages_s": _stages(rows, name)}
-    got = {
+    got |= {
         "single": (
             max(v["wall_s"] for v in single.values()),
             "; ".join(
