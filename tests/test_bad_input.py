@@ -614,11 +614,11 @@ def test_a_report_folder_describes_one_run(monkeypatch, capsys, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
 
 
-# ---------------------------------------------------------------- issue 14's list, case by case
+# ---------------------------------------------------------------- the bad-input hunt's list, case by case
 
-#: Every bad input and fault of issue 14, and the test that answers it (file::test). The test below keeps
-#: this list honest: every test it names exists.
-ISSUE_14_CASES = [
+#: Every bad input and fault the first bad-input hunt found, and the test that answers it (file::test). The test
+#: below keeps this list honest: every test it names exists.
+HUNT_CASES = [
     (
         "edited controller (signs, swapped inputs, A entry) loads as optimal",
         "test_synthesis_design.py::test_an_edited_design_file_is_refused",
@@ -675,13 +675,13 @@ def test_issue_14_cases_each_have_a_test():
     from pathlib import Path
 
     here = Path(__file__).parent
-    for case, ref in ISSUE_14_CASES:
+    for case, ref in HUNT_CASES:
         fname, test = ref.split("::")
         names = {n.name for n in ast.walk(ast.parse((here / fname).read_text())) if isinstance(n, ast.FunctionDef)}
         assert test in names, f"{case!r}: {ref} does not exist"
 
 
-# ---------------------------------------------------------------- issue 21, item 6: the cases left open
+# ---------------------------------------------------------------- the cases the first hunt left open
 
 
 def test_an_edited_controller_is_refused_naming_what_changed(tmp_path):

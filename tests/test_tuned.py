@@ -266,11 +266,12 @@ def test_reference_sensor_only_design_is_judged_as_tuned(ref_designs, ref_report
 
 def test_the_sensor_only_reference_meets_issue_11s_target(ref_designs, ref_reports):
     """tuned_notch, one controller from gyros, an accelerometer and the wing position for all ten members:
-    stable on all, elastic damping at least the open-loop minimum as the issue states it (1.50 %), rigid
+    stable on all, elastic damping at least the open-loop minimum as first stated (1.50 %), rigid
     6 dB / 45 deg, exact gain change 6 dB both ways and phase rotation 30 deg on every member, every mode
     stabilized by the validation's rule, actuator within limits, robust margin over the alpha0 spread proven
-    at least 3 (issue 11). Measured and kept in view: the unrounded open-loop minimum (1.50135 %, mode 3 at
-    Mach 10) is missed by 0.0002 percentage points (1.50118 %); the last assertion holds that gap small."""
+    at least 3 (the design's own goal, above the validation's 1). Measured and kept in view: the unrounded
+    open-loop minimum (1.50135 %, mode 3 at Mach 10) is missed by 0.0002 percentage points (1.50118 %); the last
+    assertion holds that gap small."""
     d, r = ref_designs["tuned_notch"], ref_reports["tuned_notch"]
     assert d.implementable and set(d.measures) == {
         "theta_x690",
@@ -283,20 +284,20 @@ def test_the_sensor_only_reference_meets_issue_11s_target(ref_designs, ref_repor
     s = r.summary()
     req, lim = r.requirements, r.limits  # the validation's thresholds: 6 dB / 45 deg rigid
     assert r.stable_all and len(r.members) == 10
-    # issue 11's target as the issue states it, 1.50 %, compared unrounded (the open-loop minimum is 1.50135 %)
+    # the damping goal as first stated, 1.50 %, compared unrounded (the open-loop minimum is 1.50135 %)
     assert s["min_elastic_damping"] >= 1.50 and 1.50 <= s["ol_min_elastic_damping"] < 1.505
     assert s["gain_margin_db"] >= req.rigid_gain_margin_db and s["phase_margin_deg"] >= req.rigid_phase_margin_deg
     for m in r.members:
         ex = m.results["margins"].exact
-        # 6 dB: Requirements.exact_gain_margin_db; 30 deg: issue 11's exact-rotation target (NOTES.md "Round 2,
+        # 6 dB: Requirements.exact_gain_margin_db; 30 deg: the design's exact-rotation target (NOTES.md "Round 2,
         # session 2"; designs/tuned_notch.toml [targets] exact_phase_margin_deg = 30.0)
         assert ex.gain_up.value >= 6.0 and -ex.gain_down.value >= 6.0 and abs(ex.phase.value) >= 30.0, m.name
     assert s["modes_not_stabilized"] == "-"
     assert s["peak_deflection_deg"] <= lim.max_deflection_deg and s["peak_rate_deg_s"] <= lim.max_rate_deg_s
-    # issue 11 asked 3 over the alpha0 spread (the validation requires 1): one parameter, so the margin is exact
+    # the design's goal is 3 over the alpha0 spread (the validation requires 1): one parameter, so the margin is exact
     # (one_parameter_margin, the Kronecker-sum pencil; tests/test_robustness.py checks it against a scan)
     assert s["robust_margin_lower"] >= 3.0 and r.results["robust"].alpha0[10.0].method is MarginMethod.ONE_PARAMETER
-    # what it does not have: a structural margin of 1. Decided (issue 22): a verified destabilizing point inside
+    # what it does not have: a structural margin of 1. Decided: a verified destabilizing point inside
     # the set at Mach 10 (through an elastic mode), above a proven lower end
     st = r.results["robust"].structural
     assert st[10.0].upper < 1.0 and st[10.0].decided(req.robust_margin) and st[10.0].certified

@@ -298,11 +298,11 @@ def test_elastic_damping_is_judged_against_the_open_loop_unrounded(ref_reports):
 
 
 def test_every_reference_structural_interval_is_decided_but_two(ref_reports):
-    """Issue 22's "done when": for every reference design and Mach the structural interval is decided --
+    """For every reference design and Mach the structural interval is decided --
     upper / lower <= DECIDED_RATIO, or a destabilizing point inside the set (upper < 1) -- every lower end
     certified and below its upper end. The two cases the budget leaves undecided are named here (and in the
     closing note): tuned_robust_scheduled at both Mach numbers, where the bound and the point found leave
-    about 7 % and 8 %; at Mach 6 its proven end is still at least issue 22's 1.5 (target 3b). Branch-and-bound
+    about 7 % and 8 %; at Mach 6 its proven end is still at least the scheduled pair's goal of 1.5. Branch-and-bound
     decides hinf_state_m6 at Mach 10 (the bound over the whole box alone left 9 %): its lower end is the box
     it proved."""
     from robust_hsv.analysis.robust_margin import DECIDED_RATIO
@@ -317,7 +317,7 @@ def test_every_reference_structural_interval_is_decided_but_two(ref_reports):
     st = ref_reports["hinf_state_m6"].results["robust"].structural[10.0]
     bnb = st.notes["branch_and_bound"]
     assert st.proof is ProofResult.PROVEN and st.lower == bnb["k"] and st.ratio <= DECIDED_RATIO
-    # 1.5: issue 22's target 3b for the scheduled pair, met at Mach 6 (not at Mach 10: see the closing note)
+    # 1.5: the scheduled pair's structural goal, met at Mach 6 (not at Mach 10: NOTES.md, the D-G bound)
     assert ref_reports["tuned_robust_scheduled"].results["robust"].structural[6.0].lower >= 1.5
 
 
