@@ -316,7 +316,8 @@ def _cmd_compare(args, argv=()) -> int:
             ts = time.perf_counter()
             # one figure open at a time: drawn, written, closed (each design's own came from its job);
             # matplotlib is loaded only when figures are drawn (start-up time, --no-figures)
-            from robust_hsv.reporting.plots import pole_map, rms_deflection_plot, robust_margin_bars
+            from robust_hsv.reporting.plots import pole_map, rms_deflection_plot
+            from robust_hsv.reporting.robust_plots import robust_margin_bars
 
             figs = [("pole_map_open_loop.png", lambda: pole_map(fam))]
             if reports:

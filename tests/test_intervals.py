@@ -64,7 +64,7 @@ def test_the_mu_figure_draws_each_machs_bound_and_the_requirements(reports):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from robust_hsv.reporting.mu_plot import mu_bound_plot
+    from robust_hsv.reporting.robust_plots import mu_bound_plot
 
     rep = next(r for r in reports if any(len(rm.mu_curve[0]) for rm in r.structural.values()))
     fig = mu_bound_plot(rep)

@@ -12,6 +12,15 @@ import numpy as np
 
 from robust_hsv.errors import InputError
 from robust_hsv.model.modes import PoleKind, classify_poles
+from robust_hsv.reporting._style import _finish, _mach_colors
+
+# the robust figures live in robust_plots (one topic); named here too, so that ``rh.plots`` holds every figure
+from robust_hsv.reporting.robust_plots import (  # noqa: F401
+    mu_bound_plot,
+    robust_margin_bars,
+    robust_rounds_plot,
+    robust_tradeoff_plot,
+)
 
 __all__ = [
     "pole_map",
@@ -19,6 +28,7 @@ __all__ = [
     "loop_bode_nichols",
     "disturbance_responses",
     "robust_margin_bars",
+    "mu_bound_plot",
     "station_sweep_plot",
     "rms_deflection_plot",
     "robust_rounds_plot",
@@ -173,20 +183,6 @@ def pole_map(fam, *, nominal_alpha0=None, title="Open-loop poles (paper Fig. 8)"
 # ----------------------------------------------------------------------------- closed-loop views
 
 
-def _finish(fig, handles, title, *, fontsize=13, bottom=0.05, ncol=None):
-    """Legend under the axes, a title, and the layout that keeps them apart."""
-    fig.legend(handles=handles, loc="lower center", ncol=ncol or len(handles), fontsize=9, frameon=False)
-    fig.suptitle(title, fontsize=fontsize)
-    fig.tight_layout(rect=(0, bottom, 1, 0.95))
-    return fig
-
-
-def _mach_colors(machs):
-    base = {6.0: "tab:blue", 10.0: "tab:red"}
-    cyc = plt.get_cmap("tab10")
-    return {m: base.get(m, cyc(i)) for i, m in enumerate(machs)}
-
-
 def closed_loop_pole_map(report):
     """Closed-loop poles of every member (one colour per Mach), elastic modes labelled, open loop faint."""
     machs = sorted({m.mach for m in report.members})
@@ -324,76 +320,6 @@ def disturbance_responses(report):
     )
 
 
-def robust_margin_bars(reports):
-    """The robust stability margin intervals [lower, upper] per design and Mach, against k = 1.
-
-    Two bars per Mach: the alpha0 spread alone, and the structural-mode
-    uncertainty (every elastic frequency and damping) with the alpha0 spread.
-    """
-    machs = sorted({m for r in reports for m in list(r.robust) + list(r.structural)})
-    col = _mach_colors(machs)
-    rows = [
-        (r, mach, which)
-        for r in reports
-        for mach in machs
-        for which in ("alpha0", "structural")
-        if (r.robust if which == "alpha0" else r.structural).get(mach) is not None
-    ]
-    fig, ax = plt.subplots(figsize=(10, 1.2 + 0.32 * max(1, len(rows))))
-    labels, ticks, y = [], [], 0.0
-    for r in reports:
-        start = y
-        for mach in machs:
-            for which in ("alpha0", "structural"):
-                rm = (r.robust if which == "alpha0" else r.structural).get(mach)
-                if rm is None:
-                    continue
-                up = rm.upper if np.isfinite(rm.upper) else max(rm.lower * 1.5, 10)
-                hatch = "xx" if which == "structural" else None
-                ax.barh(y, rm.lower, height=0.26, color=col[mach], alpha=0.85, hatch=hatch, edgecolor="white")
-                ax.barh(
-                    y,
-                    up - rm.lower,
-                    left=rm.lower,
-                    height=0.26,
-                    color=col[mach],
-                    alpha=0.3,
-                    hatch="//" if not np.isfinite(rm.upper) else None,
-                )
-                ax.text(up, y, f"  [{rm.lower:.2g}, {rm.upper:.2g}] {which}", va="center", fontsize=7)
-                y += 0.3
-        if y > start:
-            labels.append(r.design.name)
-            ticks.append(0.5 * (start + y - 0.3))
-            y += 0.4
-    ax.axvline(1.0, color="k", ls="--", lw=1)
-    ax.text(1.0, -0.35, " k = 1: alpha0 -1..3 deg (and the structural ranges)", fontsize=8)
-    ax.set_yticks(ticks, labels)
-    ax.set_xscale("log")
-    ax.invert_yaxis()
-    ax.set_xlabel("robust stability margin k (every range about its middle, times k)")
-    handles = [
-        plt.Rectangle((0, 0), 1, 1, color=col[m], alpha=0.85, label=f"Mach {m:g}: proven (mu bound)") for m in machs
-    ]
-    handles += [
-        plt.Rectangle((0, 0), 1, 1, color="0.5", alpha=0.3, label="up to the destabilizing delta found"),
-        plt.Rectangle(
-            (0, 0),
-            1,
-            1,
-            facecolor="0.5",
-            hatch="xx",
-            edgecolor="white",
-            label="structural: elastic freq. +-10 %, damping +-50 %, with alpha0",
-        ),
-    ]
-    ax.legend(handles=handles, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2, frameon=False)
-    ax.set_title("robust stability margin: solid = guaranteed, light = up to the smallest destabilizing delta")
-    ax.grid(alpha=0.3, axis="x", which="both")
-    fig.tight_layout()
-    return fig
-
-
 def station_sweep_plot(sweep, *, title=None):
     """Worst normalized shortfall of the tuned structure against the sensor station (a StationSweep).
 
@@ -476,85 +402,4 @@ def rms_deflection_plot(reports, *, title=None):
     axes[0][0].set_ylim(bottom=0)
     fig.suptitle(title or "Fuselage deflection in Dryden vertical turbulence (exact RMS, Lyapunov)", fontsize=12)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    return fig
-
-
-def robust_rounds_plot(robust: dict, *, title=None):
-    """Robust tuning's rounds (a tuned design's ``diagnostics['robust']``, or a scheduled design's per Mach).
-
-    Left: the worst shortfall the tuner reached in each round, and how many worst-case points its analysis
-    found. Right: every plant added, one row per point, one column per parameter of the structural set: its
-    normalized value (+-k at the box's faces; 0 where the point sits at the parameter's middle).
-    """
-    rounds = robust["iterations"]
-    pts = robust["points"]
-    names = sorted({n for p in pts for n in p["delta"]}, key=lambda n: (n != "alpha0", n.split("_")[-1], n))
-    fig, (ax, hx) = plt.subplots(
-        1, 2, figsize=(12, 1.8 + 0.35 * max(4, len(pts))), gridspec_kw={"width_ratios": [1, 2.2]}
-    )
-    r = [it["round"] for it in rounds]
-    ax.plot(r, [100 * it["worst_shortfall"] for it in rounds], "o-", color="C0", label="worst shortfall (%)")
-    ax.bar(r, [len(it["found"]) for it in rounds], color="C3", alpha=0.35, label="destabilizing points found")
-    ax.axhline(0, color="0.4", lw=0.8)
-    ax.set_xlabel("round (0: after tuning on the members and the spec's points)")
-    ax.set_xticks(r)
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    k = robust["k"]
-    if pts:
-        M = np.array([[p["delta"].get(n, 0.0) for n in names] for p in pts])
-        im = hx.imshow(M, cmap="coolwarm", vmin=-k, vmax=k, aspect="auto")
-        hx.set_xticks(
-            range(len(names)),
-            [n.replace("stiffness_", "freq ").replace("damping_", "damp ") for n in names],
-            rotation=60,
-            ha="right",
-            fontsize=7,
-        )
-        hx.set_yticks(range(len(pts)), [f"{p['name']} ({p['origin']})" for p in pts], fontsize=8)
-        fig.colorbar(im, ax=hx, label=f"normalized delta (+-{k:g}: the k box's faces)")
-    else:
-        hx.text(0.5, 0.5, "no point added", ha="center", va="center", transform=hx.transAxes)
-        hx.set_axis_off()
-    hx.set_title("worst-case plants added (freq: elastic mode stiffness, damp: its damping)", fontsize=10)
-    fig.suptitle(title or f"Robust tuning against the structural set at k = {k:g}")
-    fig.tight_layout()
-    return fig
-
-
-def robust_tradeoff_plot(points, *, requirement=None, title=None):
-    """Proven structural margin against the rigid-body margins, one point per robust-tuning target.
-
-    ``points``: dicts with ``k_target``, ``k_struct`` (the proven lower end, worst Mach), ``gm_db`` (the worst
-    exact gain margin, rise or reduction) and ``pm_deg`` (the worst exact phase margin), as measured by the
-    validation. ``requirement``: a Requirements, whose structural and exact thresholds are drawn.
-    """
-    pts = sorted(points, key=lambda p: p["k_target"])
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
-    x = [p["k_struct"] for p in pts]
-    for ax, key, unit, lim in (
-        (a1, "gm_db", "dB", None if requirement is None else requirement.exact_gain_margin_db),
-        (a2, "pm_deg", "deg", None if requirement is None else requirement.exact_phase_margin_deg),
-    ):
-        ax.plot(x, [p[key] for p in pts], "o-", color="C0")
-        for p in pts:
-            ax.annotate(
-                f"k = {p['k_target']:g}", (p["k_struct"], p[key]), textcoords="offset points", xytext=(4, 5), fontsize=8
-            )
-        if lim is not None:
-            ax.axhline(lim, color="C3", ls="--", lw=1, label=f"required {lim:g} {unit}")
-        if requirement is not None:
-            ax.axvline(
-                requirement.structural_margin,
-                color="0.3",
-                ls=":",
-                lw=1,
-                label=f"required k struct {requirement.structural_margin:g}",
-            )
-        ax.set_xlabel("proven structural margin k (lower end, worst Mach)")
-        ax.set_ylabel(f"worst exact {'gain' if unit == 'dB' else 'phase'} margin ({unit})")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle(title or "What robustness to the structural set costs in rigid-body margins")
-    fig.tight_layout()
     return fig

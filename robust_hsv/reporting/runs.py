@@ -190,7 +190,7 @@ def design_figures(report, folder: Path) -> list:
         (f"response_{name}.png", lambda: disturbance_responses(report)),
     ]
     if any(len(rm.mu_curve[0]) for rm in report.structural.values()):
-        from robust_hsv.reporting.mu_plot import mu_bound_plot
+        from robust_hsv.reporting.robust_plots import mu_bound_plot
 
         figs.append((f"mu_{name}.png", lambda: mu_bound_plot(report)))
     return [p.name for p in write_figures(figs, folder)]
