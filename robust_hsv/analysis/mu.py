@@ -13,6 +13,7 @@ larger and a margin about 20 % low on the reference designs' structural loops (N
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -194,31 +195,27 @@ def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None, r
     converged bound (:func:`~robust_hsv.analysis.dg_sdp.dg_converged`, from it) is tried first."""
     Z = complex_companion(_N_at(cl, w), complex_eps)
     d_osb, no_g = scaled_norm_bound(Z[None])[1][0], np.zeros(len(real))
+    once = functools.cache  # each attempt is computed at most once, whichever pass asks for it
+    dg = once(lambda: dg_bound(Z, real, d_osb, reps=reps))
     tries = []  # (attempt, is the warm start)
     if warm is not None:
-        tries.append((lambda: dg_bound(Z, real, warm[0], warm[1], maxiter=15, reps=reps), True))
-    tries.append((lambda: dg_bound(Z, real, d_osb, reps=reps), False))
+        tries.append((once(lambda: dg_bound(Z, real, warm[0], warm[1], maxiter=15, reps=reps)), True))
+    tries.append((dg, False))
     # a plain D scaling (Osborne's) still certifies where a channel mu does not see drives G out of range
-    tries.append((lambda: (float(certificate_bound(Z[None], d_osb, no_g)[0]), d_osb, no_g), False))
-    done = {}
+    tries.append((once(lambda: (float(certificate_bound(Z[None], d_osb, no_g)[0]), d_osb, no_g)), False))
     if refine:
-        k_dg = len(tries) - 2
-        done[k_dg] = tries[k_dg][0]()
-        mu, d, gh = done[k_dg]
+        mu, d, gh = dg()
         if _valid_scaling(d, gh) and mu * (1.0 + slack) > beta:
             from robust_hsv.analysis.dg_sdp import dg_converged  # dg_sdp builds on this layer's bound
 
             sol = dg_converged(Z, real, reps, start=(mu, d, gh), max_programs=REFINE_PROGRAMS)
             if sol.upper < mu:
                 tries.insert(0, (lambda: (sol.upper, sol.d, sol.ghat), False))
-                done = {k + 1: v for k, v in done.items()}
     # well-scaled certificates first (a Hamiltonian within 1e13 of A's scale); only where none is, the others
     for max_ratio in (1e13, None):
-        for k, (attempt, is_warm) in enumerate(tries):
+        for attempt, is_warm in tries:
             try:
-                if k not in done:
-                    done[k] = attempt()
-                mu, d, gh = done[k]
+                mu, d, gh = attempt()
                 if not _valid_scaling(d, gh):
                     continue
                 if is_warm and mu * (1.0 + slack) > beta:
