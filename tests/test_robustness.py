@@ -104,6 +104,35 @@ def test_dg_bound_is_exact_on_rank_one_matrices():
         assert mu * (1 - 1e-6) <= beta <= mu * (1 + 1e-3)  # never below mu (it is a bound), and tight
 
 
+def test_dg_bound_with_a_target_stops_there_and_its_bound_is_still_proven(monkeypatch):
+    """target: the minimization stops at the first point at or below it (fewer evaluations, a bound between the
+    full minimization's and the target), the bound returned is what its scaling certifies, and a target above
+    the start returns the start itself."""
+    from robust_hsv.analysis import mu_bound
+    from robust_hsv.analysis.mu_bound import certificate_bound, dg_bound, scaled_norm_bound
+
+    rng = np.random.default_rng(5)
+    m, reps = 6, (2, 1, 1, 1, 1)
+    Z = rng.standard_normal((m, m)) + 1j * rng.standard_normal((m, m))
+    real = np.array([1, 1, 1, 1, 1, 0], bool)
+    d0 = scaled_norm_bound(Z[None])[1][0]
+    calls = []
+    value_grad = mu_bound._dg_value_grad
+    monkeypatch.setattr(mu_bound, "_dg_value_grad", lambda *a: calls.append(1) or value_grad(*a))
+    full = dg_bound(Z, real, d0, reps=reps)
+    n_full = len(calls)
+    start = float(certificate_bound(Z[None], d0, np.zeros(m))[0])
+    assert full[0] < start * 0.99  # the minimization has room to stop early in
+    target = 0.5 * (full[0] + start)
+    calls.clear()
+    beta, T, G = dg_bound(Z, real, d0, reps=reps, target=target)
+    assert full[0] <= beta <= target * (1 + 1e-9)
+    assert len(calls) < n_full / 4
+    assert beta == pytest.approx(float(certificate_bound(Z[None], T, G)[0]), rel=1e-12)
+    beta_start = dg_bound(Z, real, d0, reps=reps, target=start * 1.01)[0]
+    assert beta_start == pytest.approx(start, rel=1e-12)
+
+
 def test_dg_bound_certificate_and_ab13md_on_the_structural_loop():
     """On the structural LFT of a reference design: every certificate checks in the unscaled form
     Z^H D^2 Z + j (G Z - Z^H G) <= beta^2 D^2, and the bound is as tight as slycot's ab13md (within 1.5 %)."""

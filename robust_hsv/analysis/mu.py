@@ -33,6 +33,7 @@ from robust_hsv.errors import InputError
 from robust_hsv.parallel import one_blas_thread
 
 __all__ = [
+    "COVER_ROOM",
     "REFINE_POINTS",
     "REFINE_PROGRAMS",
     "MuBound",
@@ -49,6 +50,12 @@ __all__ = [
 #: it stops).
 REFINE_POINTS = 5
 REFINE_PROGRAMS = 10
+
+#: A coverage point's D-G minimization stops once its bound is below beta / (1 + slack)^COVER_ROOM: the certificate
+#: needs mu (1 + slack) <= beta at its own point, and a second slack of room lets its interval reach beyond it
+#: (measured on the reference designs' structural loops: the coverage takes about as many steps as minimizing
+#: to the end, at about half the time; 3 instead of 2 is slower).
+COVER_ROOM = 2
 
 
 def mu_grid(cl: ClosedLFT, extra=()) -> np.ndarray:
@@ -93,8 +100,9 @@ class MuBound:
     grid_points, refinements : int
         The frequency grid of the first pass, and the D-G minimizations in all (grid pass and coverage).
     grid_rad_s, grid_bound : arrays
-        The grid pass's frequencies and a proven upper bound on mu at each (the D-G bound minimized where it
-        could be the peak, elsewhere the best certificate of another point or the Osborne bound):
+        The grid pass's frequencies and a proven upper bound on mu at each (the D-G bound where it could be
+        the peak, minimized until it is below the peak so far and ``floor``; elsewhere the best certificate of
+        another point or the Osborne bound):
         :meth:`curve` merges them with the coverage's points.
     """
 
@@ -196,7 +204,8 @@ def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None, r
     Z = complex_companion(_N_at(cl, w), complex_eps)
     d_osb, no_g = scaled_norm_bound(Z[None])[1][0], np.zeros(len(real))
     once = functools.cache  # each attempt is computed at most once, whichever pass asks for it
-    dg = once(lambda: dg_bound(Z, real, d_osb, reps=reps))
+    goal = beta / (1.0 + slack) ** COVER_ROOM  # no more is asked of it (COVER_ROOM)
+    dg = once(lambda: dg_bound(Z, real, d_osb, reps=reps, target=goal))
     tries = []  # (attempt, is the warm start)
     if warm is not None:
         tries.append((once(lambda: dg_bound(Z, real, warm[0], warm[1], maxiter=15, reps=reps)), True))
@@ -351,12 +360,15 @@ def mu_lower_margin(
        Osborne balancing, or slycot's ab13md with ``solver='ab13md'``), and that point's (D, G) certificate
        bounds every other point too (:func:`certificate_bound`), until no point's bound is above both the
        largest refined value and ``floor`` (with ``floor = 1/upper``, the destabilizing delta found, mu peaks
-       at least there anyway), or after ``max_calls`` refinements.
-    2. **Coverage**: at beta = (that peak) (1 + ``slack``), certificates are chained from w = 0 to infinity,
-       each proving its whole frequency interval (:func:`certificate_crossings`), raising beta wherever the
-       grid missed a higher point. Nothing between grid points is assumed: ``certified`` says the chain
-       reached infinity within ``max_steps`` D-G minimizations, and only then is ``margin`` = 1/beta a proven
-       lower bound on k_max (else 0).
+       at least there anyway), or after ``max_calls`` refinements. A minimization stops as soon as its bound
+       is at or below both (``target`` of :func:`dg_bound`): the point is then proven not to matter, and its
+       bound is proven, not minimized.
+    2. **Coverage**: at beta = max(that peak, ``floor``) (1 + ``slack``), certificates are chained from w = 0
+       to infinity, each proving its whole frequency interval (:func:`certificate_crossings`), raising beta
+       wherever the grid missed a higher point (each minimized until it holds with :data:`COVER_ROOM` room).
+       Nothing between grid points is assumed: ``certified`` says the chain reached infinity within
+       ``max_steps`` D-G minimizations, and only then is ``margin`` = 1/beta a proven lower bound on k_max
+       (else 0).
 
     Real-only mu is discontinuous in frequency, which is why a gridded real bound can miss its peak; the
     coverage is what makes ``complex_eps = 0`` (no complex companion: the set as it is) safe. The price of the
@@ -428,7 +440,10 @@ def mu_lower_margin(
         else:
             # from this point's own Osborne balancing: measured tighter at the peak than a start from the
             # certificate of another frequency (which can sit where the largest eigenvalue is multiple)
-            mu, d, gh = dg_bound(Z[i], real, d_osb[i], reps=reps)
+            # a point matters only where its bound is above both the peak so far and the floor (the coverage
+            # starts at the larger of the two anyway): its minimization stops once it proves that it is not
+            goal = max(peak, floor) if max(peak, floor) > 0 else None
+            mu, d, gh = dg_bound(Z[i], real, d_osb[i], reps=reps, target=goal)
         calls += 1
         mu = min(mu, bound[i])  # both are proven bounds
         done[i] = True

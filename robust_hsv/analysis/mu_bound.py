@@ -217,11 +217,20 @@ class _Blocks:
         return np.concatenate([gd, gl_re, gl_im, gg, -2.0 * np.imag(hu + hl), -2.0 * np.real(hu - hl)])
 
 
-def _dg_value_grad(p: np.ndarray, Z: np.ndarray, blocks: _Blocks, smooth: float = 0.0):
+class _Reached(Exception):
+    """A point where the certificate is at or below the target: the minimization stops there."""
+
+    def __init__(self, p):
+        super().__init__()
+        self.p = p
+
+
+def _dg_value_grad(p: np.ndarray, Z: np.ndarray, blocks: _Blocks, smooth: float = 0.0, stop: float = -np.inf):
     """beta^2 of :func:`certificate_bound` at p (the layout of :class:`_Blocks`), and its gradient.
 
     With ``smooth`` > 0, the log-sum-exp ``smooth * log sum exp(lambda_i / smooth)`` of all eigenvalues
-    instead of the largest (a smooth function above it, within ``smooth * log m``). The gradient of an
+    instead of the largest (a smooth function above it, within ``smooth * log m``). Raises :class:`_Reached` at
+    a point where the largest eigenvalue is at or below ``stop``. The gradient of an
     eigenvalue at its eigenvector v: with Y = T Z T^-1, a = Y v, q = a - j Ghat v, s = Y^H q, a change dT
     moves it by 2 Re tr(dT T^-1 (a q^H - v s^H)), and a change dGhat by -2 Im(v^H dGhat a) (for diagonal T
     = diag(d): d/d(log d_i) = 2 Re(conj(q_i) a_i - conj(s_i) v_i), d/d(ghat_i) = -2 Im(conj(v_i) a_i)).
@@ -237,6 +246,8 @@ def _dg_value_grad(p: np.ndarray, Z: np.ndarray, blocks: _Blocks, smooth: float 
         Yh = Y.conj().T
         M = Yh @ Y + 1j * (G @ Y - Yh @ G)
     lam, V = np.linalg.eigh(0.5 * (M + M.conj().T))
+    if lam[-1] <= stop:  # the largest eigenvalue (below any smoothing of it) has reached the target
+        raise _Reached(p.copy())
     if smooth > 0:
         e = np.exp((lam - lam[-1]) / smooth)
         w = e / e.sum()
@@ -246,7 +257,7 @@ def _dg_value_grad(p: np.ndarray, Z: np.ndarray, blocks: _Blocks, smooth: float 
     return float(f), blocks.grad(T, Y, G, V, w)
 
 
-def dg_bound(Z: np.ndarray, real, d0=None, ghat0=None, *, maxiter: int = 100, reps=None):
+def dg_bound(Z: np.ndarray, real, d0=None, ghat0=None, *, maxiter: int = 100, reps=None, target=None):
     """The mixed real/complex mu upper bound of one matrix: (beta, d, ghat).
 
     Minimizes the Fan-Tits-Doyle certificate (:func:`certificate_bound`) over
@@ -274,6 +285,10 @@ def dg_bound(Z: np.ndarray, real, d0=None, ghat0=None, *, maxiter: int = 100, re
         (delta_i I_r), whose D and G scalings are full r x r blocks -- tighter than bounding it as r
         independent scalars, and independent of the basis the r channels are written in. Default: every
         channel its own scalar.
+    target : float, optional
+        Stop at the first point where the bound is at or below it: where all that is asked is a proof of
+        mu <= target (a frequency that cannot be the peak). The bound returned is still the one the scaling
+        certifies.
 
     Returns
     -------
@@ -289,21 +304,33 @@ def dg_bound(Z: np.ndarray, real, d0=None, ghat0=None, *, maxiter: int = 100, re
     d0 = np.ones(m) if d0 is None else np.asarray(d0)
     ghat0 = np.zeros(m) if ghat0 is None else np.asarray(ghat0)
     opts = {"maxiter": maxiter, "gtol": 1e-10}
+    stop = -np.inf if target is None else float(target) ** 2 * (1.0 - 1e-12)  # f is beta^2
     # a start balanced out of range, or a line search's trial step, may overflow (or leave eigh without
     # convergence): such points are not kept
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         p = blocks.pack(d0, ghat0)
         best_f, best_p = _dg_value_grad(p, Z, blocks)[0], p
         for level in (1e-2, 1e-3, 1e-4, 0.0):
+            if best_f <= stop:
+                break
             try:
                 r = minimize(
-                    _dg_value_grad, best_p, args=(Z, blocks, level * best_f), jac=True, method="BFGS", options=opts
+                    _dg_value_grad,
+                    best_p,
+                    args=(Z, blocks, level * best_f, stop),
+                    jac=True,
+                    method="BFGS",
+                    options=opts,
                 )
-                f = _dg_value_grad(r.x, Z, blocks)[0] if level else r.fun
+                x = r.x
+                f = _dg_value_grad(x, Z, blocks)[0] if level else r.fun
+            except _Reached as hit:  # at the target: that point is the certificate
+                x = hit.p
+                f = _dg_value_grad(x, Z, blocks)[0]
             except np.linalg.LinAlgError:  # a trial step so far out that eigh fails: keep the best so far
                 continue
             if np.isfinite(f) and f < best_f:
-                best_f, best_p = f, r.x
+                best_f, best_p = f, x
     T, G = blocks.unpack(best_p)
     T = T / np.exp(np.mean(best_p[:m]))  # a common factor in T changes nothing (nor Ghat)
     if blocks.scalar:
