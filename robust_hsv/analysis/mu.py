@@ -196,15 +196,17 @@ def _valid_scaling(d, gh) -> bool:
     return bool(np.all(np.isfinite(d)) and np.all(np.isfinite(gh)) and np.all(np.real(diag) > 0))
 
 
-def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None, refine=False):
+def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None, refine=False, room=None):
     """A certificate at frequency w: (mu it proves at w, d, ghat, beta, crossings), or None where none could be
     built. From the last certificate (``warm``, a few iterations) when that already proves w with room, else
     minimized from w's own Osborne balancing; with ``refine``, where that minimization would raise beta, the
-    converged bound (:func:`~robust_hsv.analysis.dg_sdp.dg_converged`, from it) is tried first."""
+    converged bound (:func:`~robust_hsv.analysis.dg_sdp.dg_converged`, from it) is tried first. With ``room``,
+    the minimization stops once its bound is below beta / (1 + slack)^room (:data:`COVER_ROOM`); without, it runs
+    to the end (:func:`cover_band`, whose beta is fixed, needs each interval as wide as it can be)."""
     Z = complex_companion(_N_at(cl, w), complex_eps)
     d_osb, no_g = scaled_norm_bound(Z[None])[1][0], np.zeros(len(real))
     once = functools.cache  # each attempt is computed at most once, whichever pass asks for it
-    goal = beta / (1.0 + slack) ** COVER_ROOM  # no more is asked of it (COVER_ROOM)
+    goal = None if room is None else beta / (1.0 + slack) ** room  # no more is asked of it (COVER_ROOM)
     dg = once(lambda: dg_bound(Z, real, d_osb, reps=reps, target=goal))
     tries = []  # (attempt, is the warm start)
     if warm is not None:
@@ -254,7 +256,7 @@ def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, m
     reach, out, steps, top, w_top, warm, jump = 0.0, [], 0, 0.0, float("nan"), None, 0.0
     while steps < max_steps:
         w = reach * (1.0 + jump) if reach > 0 else 0.0
-        got = _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps, refine)
+        got = _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps, refine, COVER_ROOM)
         steps += 1
         if got is None:
             return beta, tuple(out), False, steps, top, w_top
