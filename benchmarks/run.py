@@ -440,21 +440,24 @@ TARGETS = (
         "the structural margin, median over the reference designs and Mach numbers (as the validation computes it, "
         "one process)",
         1.0,
-        "the D-G minimizations of the grid pass and of the certified coverage: on tuned_robust at Mach 10, 71 "
-        "`dg_bound` calls are 10.6 of 11.0 s profiled (284 BFGS runs, 16 500 line searches, 19 600 evaluations of "
-        "0.33 ms; NOTES.md). Next: the lockstep batched minimizer over frequencies, then the converged bound "
-        "(`dg_sdp`) only at the peak",
+        "summed over the 22 margins (NOTES.md, the D-G bound): the certified coverage's D-G minimizations 40 %, "
+        "the destabilizing search's stacked eigenvalue problems 24 %, branch-and-bound and the interior search 29 % "
+        "(both only on the three margins the bound and the search leave apart), the grid pass 7 %. Each "
+        "coverage certificate is a sequential quasi-Newton minimization (0.15-0.3 ms an evaluation, mostly "
+        "numpy's per-call cost on 16 x 16 matrices). Tried and slower: minimizing a lockstep batch of coverage "
+        "points at once (the chain's next point depends on the last interval: speculative points tripled the "
+        "minimizations). Next: certificates that reach further each, the search's eigenvalue problems shared "
+        "between its stages",
     ),
     ("structural_max", "the structural margin, slowest reference design and Mach number", 2.0, "as above"),
     (
         "single",
         "`compare --designs X`, any single reference design, full judgment and figures",
         5.0,
-        "the structural margin, one Mach number here and the other in a worker beside it: its D-G minimizations "
-        "(about 200 evaluations each, 0.27 ms of eigh and gradient plus 0.15 ms of scipy's line search apiece) and "
-        "its searches' stacked eigenvalue problems (0.15 ms per 31-state matrix). Next: the D-G bound minimized "
-        "for a batch of frequencies at once (one eigh over the stack, the line search shared), and the coverage on "
-        "it. Not the plant side: everything but the robust margins is 1.4 s of a validation (NOTES.md)",
+        "the structural margin, one Mach number here and the other in a worker beside it (as above: the coverage's "
+        "minimizations, the destabilizing search, and on the scheduled pair branch-and-bound and the interior "
+        "search); a robust-tuned design's synthesis rounds run the same engine. Not the plant side: everything but "
+        "the robust margins is 1.4 s of a validation (NOTES.md)",
     ),
     ("single_validation", "its validation alone", 3.0, "as above: the structural margin is most of every validation"),
     (
@@ -470,17 +473,16 @@ TARGETS = (
         "any tuned design's synthesis from its committed start",
         3.0,
         "a robust-tuned design's analysis round on every rebuild, per Mach number: the destabilizing search, the "
-        "interior search's gradient ascent and the mu peak's 8 D-G minimizations (a one-design compare runs the "
-        "Mach numbers side by side; in the full compare every worker has a design of its own). Next: the batched "
-        "D-G minimizer",
+        "interior search's gradient ascent and the mu peak's grid pass (a one-design compare runs the Mach numbers "
+        "side by side; in the full compare every worker has a design of its own)",
     ),
     (
         "suite",
         "the test suite (`pytest`, after compare as .ci/run runs it)",
         120.0,
-        "about 490 s of work over the two workers: notebook 08 alone is about 100 s (its robust-tuning rounds, a "
-        "rebuild of tuned_robust, a trade-off point), then test_tuned's rounds (27 s). Under 120 s needs half the "
-        "work gone: the analysis round's speed, and notebook 08 reading compare's judged design from the run cache",
+        "the slowest tests (measured: where) are the robust-tuning notebook (08: its tuning rounds, a rebuild of "
+        "tuned_robust, a trade-off point) and the tuner's own rounds, on the margin engine above; next: the "
+        "analysis round's speed, and notebook 08 reading compare's judged design from the run cache",
     ),
 )
 
@@ -537,13 +539,17 @@ def targets(suite: bool, cache_dir):
         # the suite as .ci/run runs it: after the compare that filled the run cache its reference run reads
         t0 = time.perf_counter()
         r = subprocess.run(
-            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
+            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--durations=3"],
             cwd=Path(__file__).resolve().parent.parent,
             capture_output=True,
             text=True,
             env=env,
         )
-        got["suite"] = (time.perf_counter() - t0, (r.stdout.strip().splitlines() or ["no output"])[-1])
+        lines = r.stdout.strip().splitlines() or ["no output"]
+        at = next((i for i, ln in enumerate(lines) if "slowest 3 durations" in ln), None)
+        slow = [ln.split() for ln in lines[at + 1 : at + 4]] if at is not None else []
+        slow = [f"{s[2].split('::')[-1]} {s[0]}" for s in slow if len(s) >= 3]
+        got["suite"] = (time.perf_counter() - t0, lines[-1] + ("; slowest: " + ", ".join(slow) if slow else ""))
     rows = []
     for key, what, limit, step in TARGETS:
         if key not in got:
