@@ -480,9 +480,9 @@ TARGETS = (
         "suite",
         "the test suite (`pytest`, after compare as .ci/run runs it)",
         120.0,
-        "the slowest tests (measured: where) are the robust-tuning notebook (08: its tuning rounds, a rebuild of "
-        "tuned_robust, a trade-off point) and the tuner's own rounds, on the margin engine above; next: the "
-        "analysis round's speed, and notebook 08 reading compare's judged design from the run cache",
+        "the slowest tests are named where it was measured, the robust-tuning notebook (08: its tuning rounds, a "
+        "rebuild of tuned_robust, a trade-off point) first, on the margin engine above; next: the analysis "
+        "round's speed, and notebook 08 reading compare's judged design from the run cache",
     ),
 )
 
