@@ -15,6 +15,7 @@ import argparse
 import re
 import sys
 from pathlib import Path
+from robust_hsv import __version__
 from robust_hsv._io import RunFolder, atomic_write_text, atomic_savefig
 from robust_hsv.errors import InputError, WorkbenchError
 from robust_hsv.model.modes import classify_poles
@@ -68,8 +69,14 @@ def _floats(text: str):
         raise argparse.ArgumentTypeError(f"expected numbers separated by commas or spaces, got {text!r}") from None
 
 
+def _count(n: int, noun: str) -> str:
+    """'1 design', '11 designs'."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 def _build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="robust-hsv", description="Robust-control design workbench for a flexible hypersonic vehicle.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     pl = sub.add_parser("plants", help="print the open-loop mode table of every family member and draw the pole map")
     pl.add_argument("--data", metavar="DIR", help="plant data folder (default: the repository's plants/)")
@@ -241,7 +248,7 @@ def _cmd_compare(args, argv=()) -> int:
     run = args._run = RunFolder(args.out)
     with run:
         print(
-            f"robust-hsv compare: {len(specs)} designs on {len(fam)} members "
+            f"robust-hsv compare: {_count(len(specs), 'design')} on {_count(len(fam), 'member')} "
             f"(Mach {', '.join(f'{m:g}' for m in fam.machs)}; alpha0 {', '.join(f'{a:g}' for a in fam.alpha0s)} "
             "deg)",
             file=sys.stderr,
@@ -259,7 +266,7 @@ def _cmd_compare(args, argv=()) -> int:
             pool = process_pool(n, min_workers=1)
             workers = f"{n} worker process{'es' if n > 1 else ''}"
             how = f"in this process; {workers} for its other Mach numbers' structural margins"
-        _progress(f"{len(specs)} designs, {how}")
+        _progress(f"{_count(len(specs), 'design')}, {how}")
         _progress(
             f"run cache: {cache.folder} (--no-cache computes every design again)"
             if cache is not None

@@ -296,7 +296,20 @@ def test_check_exits_1_when_a_verdict_is_not_pass(tmp_path, capsys):
     ]
     assert main(args) == 0
     assert main(args + ["--check"]) == 1
-    assert "not PASS: lqr_m6" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "not PASS: lqr_m6" in err
+    # one design on one member: counted in the singular
+    assert "robust-hsv compare: 1 design on 1 member (Mach 6; alpha0 -1 deg)" in err and "1 designs" not in err
+
+
+def test_version_is_the_installed_distributions(capsys):
+    """robust-hsv --version: the version pip installed (the package's metadata), and exit 0."""
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0
+    assert capsys.readouterr().out.strip() == f"robust-hsv {version('robust-hsv')}"
 
 
 def test_update_readme_without_the_block_is_refused_before_any_work(tmp_path, capsys):
