@@ -26,7 +26,7 @@ from robust_hsv.reporting.runs import run_designs, write_figures
 from robust_hsv.reporting.html import write_html_report
 from robust_hsv.reporting.findings import findings_csv
 from robust_hsv.reporting.intervals import intervals_csv
-from robust_hsv.reporting.summary import format_summary, summary_rows
+from robust_hsv.reporting.summary import format_summary, short_legend, summary_rows
 from robust_hsv.reporting.tables import (
     check_readme,
     comparison_rows,
@@ -309,6 +309,8 @@ def _cmd_compare(args, argv=()) -> int:
         print(format_summary(summary, verbose=args.verbose))
         if not args.verbose and any(len(r["findings"]) > 3 for r in summary):
             print("\n(every finding: --verbose, or findings.csv in the report folder)")
+        if summary:
+            print("\n" + short_legend())
         for d in failed:
             print(f"{d.name}: NOT VALIDATED: synthesis {d.status.value}: {d.message}")
         for name, why in skipped:

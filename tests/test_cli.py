@@ -9,6 +9,7 @@ import pytest
 
 import robust_hsv as rh
 from robust_hsv.cli import main
+from robust_hsv.reporting.summary import short_legend
 
 from conftest import REPO
 
@@ -368,6 +369,7 @@ def test_compare_narrowed(tmp_path, capsys):
     mine = under[: next(i for i, ln in enumerate(under) if not ln.strip())]
     assert mine[0].startswith("lqr_m6 ") and 1 <= len(mine) <= 3 and all(len(ln) <= 120 for ln in lines)
     assert "stable on all members, but" not in out
+    assert "\n\n" + short_legend() + "\n\n" in out  # the legend closes the table's block, a paragraph of its own
     rows = list(csv.DictReader((tmp_path / "comparison.csv").open()))
     assert len(rows) == 1 and rows[0]["n_members"] == "2"
 

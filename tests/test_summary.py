@@ -7,7 +7,14 @@ import re
 import pytest
 
 from robust_hsv.reporting.findings import TIE
-from robust_hsv.reporting.summary import SUMMARY_KEYS, format_summary, legend, short_finding, summary_rows
+from robust_hsv.reporting.summary import (
+    SUMMARY_KEYS,
+    format_summary,
+    legend,
+    short_finding,
+    short_legend,
+    summary_rows,
+)
 from robust_hsv.requirements import Requirements
 
 
@@ -96,3 +103,14 @@ def test_the_legend_follows_the_requirements():
     base, other = legend(), legend(Requirements(exact_gain_margin_db=4.5, elastic_phase_margin_deg=55.0))
     assert "required >= 6 dB" in base and "required >= 4.5 dB" in other and "4.5" not in base
     assert ">= 60 deg" in base and ">= 55 deg" in other
+
+
+def test_the_terminal_legend_is_three_lines_with_the_requirements_thresholds():
+    """Under compare's table: k a0, k struct (what each end is, the set, the threshold) and the '*', in three
+    lines of at most 120 characters; its numbers are the Requirements' fields."""
+    base = short_legend()
+    other = short_legend(Requirements(robust_margin=1.1, structural_margin=1.4, structural_frequency_pct=5.0))
+    assert len(base.splitlines()) == 3 and all(len(ln) <= 120 for ln in base.splitlines())
+    assert "needs >= 1)" in base and "lower end needs >= 1.2" in base and "+-10 %" in base
+    assert "needs >= 1.1)" in other and "lower end needs >= 1.4" in other and "+-5 %" in other
+    assert "proven lower, destabilizing upper" in base and "*" in base

@@ -22,6 +22,7 @@ __all__ = [
     "summary_markdown",
     "requirement_texts",
     "legend",
+    "short_legend",
 ]
 
 _NAN = float("nan")
@@ -335,3 +336,21 @@ def legend(req: Requirements = Requirements(), limits: Limits = Limits()) -> str
     ]
     lines += [f"  - `{k}`: {v}" for k, v in requirement_texts(req, limits).items()]
     return "\n".join(lines) + "\n"
+
+
+def short_legend(req: Requirements = Requirements()) -> str:
+    """Three lines for under the terminal's table: what k a0, k struct and the ``*`` mean, thresholds from
+    ``req`` (every column: :func:`legend`, in the README), each line at most 120 characters."""
+    struct = (
+        f"elastic frequency +-{req.structural_frequency_pct:g} % and damping +-{req.structural_damping_pct:g} % too"
+        if req.structural_frequency_pct is not None or req.structural_damping_pct is not None
+        else "no structural-mode uncertainty"
+    )
+    return "\n".join(
+        [
+            f"k a0: proven lower end of the robust margin over the alpha0 spread (k = 1: the data's spread; "
+            f"needs >= {req.robust_margin:g}).",
+            f"k struct: [proven lower, destabilizing upper], {struct} (lower end needs >= {req.structural_margin:g}).",
+            "Both the smaller over the Mach numbers. zeta CL/OL *: closed-loop elastic damping below the open loop's.",
+        ]
+    )
