@@ -15,7 +15,6 @@ import argparse
 import re
 import sys
 from pathlib import Path
-from robust_hsv import __version__
 from robust_hsv._io import RunFolder, atomic_write_text, atomic_savefig
 from robust_hsv.errors import InputError, WorkbenchError
 from robust_hsv.model.modes import classify_poles
@@ -26,7 +25,7 @@ from robust_hsv.reporting.runs import run_designs, write_figures
 from robust_hsv.reporting.html import write_html_report
 from robust_hsv.reporting.findings import findings_csv
 from robust_hsv.reporting.intervals import intervals_csv
-from robust_hsv.reporting.summary import format_summary, short_legend, summary_rows
+from robust_hsv.reporting.summary import format_summary, recommendation, short_legend, summary_rows
 from robust_hsv.reporting.tables import (
     check_readme,
     comparison_rows,
@@ -69,6 +68,16 @@ def _floats(text: str):
         raise argparse.ArgumentTypeError(f"expected numbers separated by commas or spaces, got {text!r}") from None
 
 
+def _version() -> str:
+    """The installed distribution's version (its metadata: what pip installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("robust-hsv")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed: pip install -e .)"
+
+
 def _count(n: int, noun: str) -> str:
     """'1 design', '11 designs'."""
     return f"{n} {noun}{'' if n == 1 else 's'}"
@@ -76,7 +85,7 @@ def _count(n: int, noun: str) -> str:
 
 def _build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="robust-hsv", description="Robust-control design workbench for a flexible hypersonic vehicle.")
-    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     pl = sub.add_parser("plants", help="print the open-loop mode table of every family member and draw the pole map")
     pl.add_argument("--data", metavar="DIR", help="plant data folder (default: the repository's plants/)")
@@ -310,7 +319,7 @@ def _cmd_compare(args, argv=()) -> int:
         if not args.verbose and any(len(r["findings"]) > 3 for r in summary):
             print("\n(every finding: --verbose, or findings.csv in the report folder)")
         if summary:
-            print("\n" + short_legend())
+            print("\n" + recommendation(summary, width=120) + "\n\n" + short_legend())
         for d in failed:
             print(f"{d.name}: NOT VALIDATED: synthesis {d.status.value}: {d.message}")
         for name, why in skipped:

@@ -304,8 +304,13 @@ def test_check_exits_1_when_a_verdict_is_not_pass(tmp_path, capsys):
 
 
 def test_version_is_the_installed_distributions(capsys):
-    """robust-hsv --version: the version pip installed (the package's metadata), and exit 0."""
+    """robust-hsv --version: the version pip installed (the package's metadata), and exit 0; the package's own
+    __version__ says the same."""
     from importlib.metadata import version
+
+    import robust_hsv
+
+    assert robust_hsv.__version__ == version("robust-hsv")
 
     with pytest.raises(SystemExit) as stop:
         main(["--version"])
