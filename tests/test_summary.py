@@ -12,6 +12,7 @@ from robust_hsv.reporting.summary import (
     format_summary,
     legend,
     short_finding,
+    rank_rows,
     short_legend,
     summary_rows,
 )
@@ -70,8 +71,9 @@ def test_the_summary_fits_in_120_columns_with_three_lines_a_design(rows):
     assert max(len(ln) for ln in lines) <= 120, max(lines, key=len)
     blank = lines.index("")
     table, under = lines[3:blank], lines[blank + 1 :]  # header, units and rule come first
+    ranked = rank_rows(rows)  # the table shows the designs ranked
     assert [re.split(r"\s{2,}", ln.strip())[:3] for ln in table] == [
-        [r["design"], r["feeds_back"], r["verdict"]] for r in rows
+        [r["design"], r["feeds_back"], r["verdict"]] for r in ranked
     ]
     groups = {}
     for ln in under:
@@ -79,7 +81,7 @@ def test_the_summary_fits_in_120_columns_with_three_lines_a_design(rows):
             name = ln.split(" ", 1)[0]
             groups[name] = []
         groups[name].append(ln)
-    assert list(groups) == [r["design"] for r in rows]
+    assert list(groups) == [r["design"] for r in ranked]
     for row in rows:
         got, fs = groups[row["design"]], row["findings"]
         assert len(got) == max(1, min(3, len(fs)))
@@ -114,3 +116,53 @@ def test_the_terminal_legend_is_three_lines_with_the_requirements_thresholds():
     assert "needs >= 1)" in base and "lower end needs >= 1.2" in base and "+-10 %" in base
     assert "needs >= 1.1)" in other and "lower end needs >= 1.4" in other and "+-5 %" in other
     assert "proven lower, destabilizing upper" in base and "*" in base
+
+
+def _row(name, verdict, k_struct=(float("nan"), float("nan")), k_a0=float("nan"), findings=(), feeds="sensors"):
+    return {
+        "design": name,
+        "verdict": verdict,
+        "feeds_back": feeds,
+        "k_structural": k_struct,
+        "k_alpha0_lower": k_a0,
+        "findings": tuple(findings),
+    }
+
+
+def test_designs_are_ranked_pass_first_by_margin_then_by_shortfall():
+    """PASS first by the proven structural margin (then alpha0), then WARN by the binding finding's relative
+    shortfall (nearest to passing first), FAIL last; the recommendation is the first PASS on sensors."""
+    from robust_hsv.reporting.summary import rank_rows, recommendation
+    from robust_hsv.requirements import FAIL, WARN, Finding
+
+    def miss(value, limit=1.2):
+        return Finding("robust", WARN, "short", requirement="robust_structural", value=value, limit=limit)
+
+    rows = [
+        _row("a_warn_far", "WARN", findings=[miss(0.4)]),
+        _row("b_pass_low", "PASS", (1.26, 1.28), 2.5),
+        _row("c_fail", "FAIL", findings=[Finding("stability", FAIL, "unstable", requirement="stability")]),
+        _row("d_warn_near", "WARN", findings=[miss(1.1)]),
+        _row("e_pass_high_states", "PASS", (1.49, 1.60), 2.6, feeds="states (ideal)"),
+        _row("f_pass_high", "PASS", (1.45, 1.50), 2.6),
+    ]
+    ranked = [r["design"] for r in rank_rows(rows)]
+    assert ranked == ["e_pass_high_states", "f_pass_high", "b_pass_low", "d_warn_near", "a_warn_far", "c_fail"]
+    line = recommendation(rows)
+    assert line.startswith("Recommended: f_pass_high (PASS on sensors, k struct [1.45, 1.50]")
+    assert "e_pass_high_states, ranked above it, feeds back states" in line
+    nearest = recommendation([r for r in rows if r["verdict"] != "PASS"])
+    assert nearest.startswith("No design passes. Nearest: d_warn_near (WARN; binding robust_structural: 1.1")
+
+
+def test_the_reference_summary_recommends_a_passing_sensor_design(reference_run):
+    """On the reference designs: rows ranked (every PASS above every WARN), and the recommended design passes
+    and feeds back sensors."""
+    from robust_hsv.reporting.summary import rank_rows, recommendation
+
+    rows = summary_rows([reference_run["reports"][s.name] for s in reference_run["specs"]])
+    levels = [r["verdict"] for r in rank_rows(rows)]
+    assert levels == sorted(levels, key=["PASS", "WARN", "FAIL"].index)
+    name = recommendation(rows).split("Recommended: ")[1].split(" ")[0]
+    best = next(r for r in rows if r["design"] == name)
+    assert best["verdict"] == "PASS" and best["feeds_back"] == "sensors"

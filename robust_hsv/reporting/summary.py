@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 
 from robust_hsv.errors import InputError
 from robust_hsv.reporting.findings import binding_order
@@ -23,6 +24,8 @@ __all__ = [
     "requirement_texts",
     "legend",
     "short_legend",
+    "rank_rows",
+    "recommendation",
 ]
 
 _NAN = float("nan")
@@ -56,7 +59,8 @@ def summary_rows(reports) -> list:
     Returns
     -------
     list of dict
-        ``design`` (str), ``feeds_back`` (str: 'sensors' or 'states (ideal)'), ``verdict`` (str: the
+        In the reports' order (:func:`rank_rows` ranks them). ``design`` (str), ``feeds_back`` (str: 'sensors' or
+        'states (ideal)'), ``verdict`` (str: the
         :class:`~robust_hsv.requirements.Level` value, 'PASS', 'WARN' or 'FAIL'); the exact margins
         ``exact_gain_rise_db``, ``exact_gain_reduction_db`` (dB, both positive) and ``exact_phase_margin_deg``;
         ``min_elastic_damping_pct`` against ``ol_min_elastic_damping_pct`` (the open loop's least, %);
@@ -106,6 +110,65 @@ def summary_rows(reports) -> list:
             }
         )
     return rows
+
+
+def rank_rows(rows) -> list:
+    """``rows`` (:func:`summary_rows`) ranked: PASS first by the proven structural margin (then the alpha0 one,
+    largest first, not computed last), then WARN and FAIL, each by its binding finding's relative shortfall
+    (the nearest to passing first); ties by name. :func:`format_summary`, :func:`summary_markdown` and
+    :func:`recommendation` show rows in this order."""
+    return sorted(rows, key=_rank_key)
+
+
+_LEVEL_ORDER = {"PASS": 0, "WARN": 1, "FAIL": 2}
+
+
+def _rank_key(row):
+    """PASS first, by the proven structural margin then the alpha0 one (largest first, not computed last); then
+    WARN and FAIL, each by its binding finding's relative shortfall (the nearest to passing first); ties by name."""
+    level = _LEVEL_ORDER.get(row["verdict"], 3)
+    if level == 0:
+        neg = [-x if not math.isnan(x) else math.inf for x in (row["k_structural"][0], row["k_alpha0_lower"])]
+        return (level, *neg, row["design"])
+    f = row["findings"][0] if row["findings"] else None
+    short = f.shortfall if f is not None and not math.isnan(f.shortfall) else math.inf
+    return (level, short, 0.0, row["design"])
+
+
+def recommendation(rows, width: int | None = None) -> str:
+    """One sentence naming the design to take from ranked ``rows`` (:func:`summary_rows`) and why: the first PASS
+    that feeds back sensors (implementable), saying so where an idealized (states) design ranks above it; with
+    no PASS, the nearest to passing and what binds it. With ``width``, wrapped to lines of at most that many
+    characters (the terminal's); else one line (Markdown's)."""
+    text = _recommendation(rank_rows(rows))
+    return text if width is None else textwrap.fill(text, width, subsequent_indent="  ", break_on_hyphens=False)
+
+
+def _recommendation(rows) -> str:
+    if not rows:
+        return "No design to recommend: none was judged."
+    passing = [r for r in rows if r["verdict"] == "PASS"]
+    if passing:
+        flown = [r for r in passing if r["feeds_back"] == "sensors"]
+        if not flown:
+            return (
+                f"Recommended: none implementable. {passing[0]['design']} passes but feeds back plant states no "
+                "sensor measures (idealized)."
+            )
+        best = flown[0]
+        lo, up = best["k_structural"]
+        if best is not passing[0]:
+            why = f"the first passing design on sensors: {passing[0]['design']}, ranked above it, feeds back states"
+        elif math.isnan(lo):
+            why = "the first passing design; no robust margin was computed to rank them by"
+        else:
+            why = "the largest proven structural margin of the passing designs"
+        k = f"k struct [{_num(lo, '{:.2f}')}, {_num(up, '{:.2f}')}]" if not math.isnan(lo) else "no k struct"
+        return f"Recommended: {best['design']} (PASS on sensors, {k}: {why})."
+    best = rows[0]
+    f = best["findings"][0] if best["findings"] else None
+    what = short_finding(f) if f is not None else "no finding recorded"
+    return f"No design passes. Nearest: {best['design']} ({best['verdict']}; binding {what})."
 
 
 def _num(v, fmt) -> str:
@@ -224,6 +287,7 @@ def format_summary(rows, findings_per_design: int = 3, verbose: bool = False, wi
         raise InputError(f"findings_per_design must be a non-negative int, got {findings_per_design!r}")
     if isinstance(width, bool) or not isinstance(width, int) or width < 40:
         raise InputError(f"width must be an int of at least 40 columns, got {width!r}")
+    rows = rank_rows(rows)
     out = _table(rows)
     if not rows:
         return "\n".join(out)
@@ -251,6 +315,7 @@ def format_summary(rows, findings_per_design: int = 3, verbose: bool = False, wi
 
 def summary_markdown(rows) -> str:
     """The summary table as Markdown (the same columns and cells as :func:`format_summary`, units in the headers)."""
+    rows = rank_rows(rows)
     heads = [f"{h} ({u})" if u else h for h, u, _ in SUMMARY_COLUMNS]
     out = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
     out += ["| " + " | ".join(cell(r) for _, _, cell in SUMMARY_COLUMNS) + " |" for r in rows]

@@ -10,7 +10,7 @@ from robust_hsv._io import atomic_write_text
 from pathlib import Path
 from robust_hsv._io import read_text
 from robust_hsv.errors import InputError
-from robust_hsv.reporting.summary import legend, summary_markdown
+from robust_hsv.reporting.summary import legend, recommendation, summary_markdown
 from robust_hsv.requirements import Limits, Requirements
 from robust_hsv.validation import ValidationReport, default_metrics
 import datetime
@@ -217,8 +217,9 @@ README_BEGIN, README_END = "<!-- results:begin -->", "<!-- results:end -->"
 
 def readme_table(rows, requirements: Requirements = Requirements(), limits: Limits = Limits()) -> str:
     """The README's results block: the summary table of these :func:`~robust_hsv.reporting.summary.summary_rows`
-    and its legend (thresholds from ``requirements`` and ``limits``)."""
-    return f"{README_BEGIN}\n{summary_markdown(rows)}\n{legend(requirements, limits)}{README_END}"
+    ranked, the recommendation, and its legend (thresholds from ``requirements`` and ``limits``)."""
+    body = f"{summary_markdown(rows)}\n{recommendation(rows)}\n\n{legend(requirements, limits)}"
+    return f"{README_BEGIN}\n{body}{README_END}"
 
 
 def check_readme(path) -> str:
