@@ -4,7 +4,7 @@ Run on demand:  python benchmarks/bench_hinf.py [--repeat N]
 
 Both solve the generalized plant of the reference spec designs/hinf_m10_x735.toml
 (balanced). control.hinfsyn starts its gamma search at 1e100 and can hang
-(python-control's GitHub issue 152), so it runs under the same time limit.
+(python-control/python-control#152 on GitHub), so it runs under the same time limit.
 """
 
 import argparse

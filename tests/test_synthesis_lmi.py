@@ -308,9 +308,10 @@ def test_central_cost_agrees_with_clarabel_on_the_same_problem():
 
 @pytest.mark.parametrize("name", ["lmi_all", "lmi_full"])
 def test_reference_lmi_gain_does_not_move_with_the_newton_tolerance(name, ref_designs):
-    """Issue 21, 4(a): the controller moves by less than 1e-3 (relative; a static gain's frequency response is
-    the gain) when the solver's tolerance is loosened 10x. (One or two BLAS threads, 4(c), for every reference
-    design: tests/test_reproducibility.py; another BLAS kernel, 4(b): benchmarks/bench_reproducibility.py, since
+    """The LMI design does not move with its solver: the controller moves by less than 1e-3 (relative; a static
+    gain's frequency response is the gain) when the solver's tolerance is loosened 10x. (One or two BLAS threads,
+    for every reference design: tests/test_reproducibility.py; another BLAS kernel:
+    benchmarks/bench_reproducibility.py, since
     OPENBLAS_CORETYPE is not changed in tests.)"""
     import dataclasses
 

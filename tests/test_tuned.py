@@ -581,8 +581,8 @@ def test_robust_tuning_adds_worst_points_until_the_search_finds_none(m10):
 
 
 @pytest.mark.parametrize("name, schedule", [("tuned_robust", ()), ("tuned_robust_scheduled", (6.0, 10.0))])
-def test_robust_tuned_references_against_issue_22s_targets(ref_designs, ref_reports, name, schedule):
-    """Issue 22's targets 3a (one controller for all ten members) and 3b (a Mach-scheduled pair): sensor inputs
+def test_robust_tuned_references_against_their_goals(ref_designs, ref_reports, name, schedule):
+    """The robust-tuned designs' goals, one controller for all ten members and a Mach-scheduled pair: sensor inputs
     only, stable on every member's full model, the structural robust margin proven (a certified mu bound) at
     least Requirements.structural_margin (1.2) at both Mach numbers, a delay margin of at least 50 ms, the
     exact 6 dB both ways and 45 deg, every mode stabilized by the rule. The scheduled pair passes every

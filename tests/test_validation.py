@@ -225,9 +225,10 @@ def test_zero_frequency_crossing_of_the_sensor_design_at_mach6(ref_reports):
 
 
 def test_a_new_metric_is_one_class_and_no_other_edit():
-    """Issue 24: a metric written here, passed to validate, reaches the verdict, the comparison row and the
-    tables without an edit anywhere in the package (its numbers from the closed-loop eigenvalues: the largest
-    closed-loop frequency, held to a deliberately tight limit so that it finds something)."""
+    """Adding a metric is one class: a metric written here, passed to validate, reaches the verdict, the
+    comparison row and the tables without an edit anywhere in the package (its numbers from the closed-loop
+    eigenvalues: the largest closed-loop frequency, held to a deliberately tight limit so that it finds
+    something)."""
     import robust_hsv as rh
     from robust_hsv.reporting.tables import comparison_rows, to_csv, to_markdown
     from robust_hsv.synthesis.specs import default_designs_dir, load_spec

@@ -1,8 +1,8 @@
 """Thin slycot backend: sb10ad (H-infinity synthesis) under a time limit, with its errors made readable.
 
 Why not ``control.hinfsyn``: it starts sb10ad's gamma search at 1e100 and,
-when the bisection cannot settle (h in the model), it hangs (python-control's
-GitHub issue 152). Here sb10ad runs in a forked child process that is killed at the
+when the bisection cannot settle (h in the model), it hangs (python-control/python-control#152 on
+GitHub). Here sb10ad runs in a forked child process that is killed at the
 time limit, with a finite starting gamma (job=1, bisection), and the start
 is raised by decades only when sb10ad says gamma was too small.
 
