@@ -35,7 +35,7 @@ LAYERS = [
     ("synthesis", ["robust_hsv.synthesis*"]),
     ("validation", ["robust_hsv.validation*"]),
     ("reporting", ["robust_hsv.reporting*"]),
-    ("command line and package", ["robust_hsv.cli", "robust_hsv"]),
+    ("command line and package", ["robust_hsv.cli", "robust_hsv.cli_parser", "robust_hsv"]),
 ]
 
 
