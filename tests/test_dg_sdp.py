@@ -145,6 +145,23 @@ def test_a_structural_peak_is_tightened_and_proven():
     assert sol.upper <= peak.peak * (1 + 1e-12)  # the peak's bound is at least this frequency's
 
 
+@pytest.mark.parametrize("seed", [8, 9, 11])
+def test_a_target_stops_the_solve_only_below_it(seed):
+    """``target``: asked 1 % above the converged bound, the solve stops with a certificate at or below it, within
+    two programs (the program at the target itself proves it); asked 1 % below, the target changes nothing, and
+    the bound converges to the gap asked for, equal to the one solved without a target (to the gap)."""
+    rng = np.random.default_rng(seed)
+    reps, real = (2, 1, 1), np.array([True, True, True, False])
+    Z = rng.standard_normal((4, 4)) + 1j * rng.standard_normal((4, 4))
+    full = dg_converged(Z, real, reps, rtol=RTOL)
+    above = dg_converged(Z, real, reps, rtol=RTOL, target=1.01 * full.upper)
+    _check_certificate(Z, above)
+    assert above.upper <= 1.01 * full.upper and above.programs <= 2
+    below = dg_converged(Z, real, reps, rtol=RTOL, target=0.99 * full.upper)
+    _check_certificate(Z, below)
+    assert below.converged and below.upper == pytest.approx(full.upper, rel=RTOL)
+
+
 @pytest.mark.parametrize(
     ("Z", "kwargs", "needle"),
     [

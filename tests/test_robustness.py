@@ -285,16 +285,16 @@ def _box_grid(p, n_per_axis=5):
     return np.array(np.meshgrid(*[np.linspace(-1, 1, n_per_axis)] * p)).reshape(p, -1).T
 
 
-@pytest.mark.parametrize(("gain", "refine"), [(0.6, False), (1.5, False), (3.0, False), (1.5, True)])
-def test_small_problem_interval_is_decided_and_brackets_k_max_from_the_definition(gain, refine):
+@pytest.mark.parametrize(("gain", "converge"), [(0.6, True), (1.5, True), (3.0, True), (1.5, False)])
+def test_small_problem_interval_is_decided_and_brackets_k_max_from_the_definition(gain, converge):
     """A 5-parameter, 4-state loop small enough to grid. From the definition: every point of the box of size
     0.999 lower is stable (3125 grid points and 20 000 random ones: the proven bound stays proven); the
     smallest size whose grid holds an unstable point is at least the search's upper end, within the scan's
     1 % steps (the search does as well as the grid); the upper end's delta is unstable; upper / lower <= 1.05.
-    Also with the converged D-G bound (``mu_refine``)."""
+    Also with the quasi-Newton D-G bound alone (``mu_converge=False``)."""
     unc = _oscillators((1.0, 1.0, 1.0)).lft()
     Kg = ct.ss([], [], [], [[-gain]], inputs=["y"], outputs=["u"])
-    r = robust_margin(unc, Kg, k_search=20.0, mu_refine=refine)
+    r = robust_margin(unc, Kg, k_search=20.0, mu_converge=converge)
     cl = lft_closed_loop(unc, Kg)
     # 1.05: the "decided" criterion (robust_hsv/analysis/robust_margin.py, DECIDED_RATIO)
     assert r.certified and r.ratio <= 1.05, (r.lower, r.upper)
@@ -309,20 +309,18 @@ def test_small_problem_interval_is_decided_and_brackets_k_max_from_the_definitio
     assert np.max(np.linalg.eigvals(cl.A_at(r.delta[None])[0]).real) >= 0
 
 
-@pytest.mark.parametrize("refine", [False, True])
-def test_each_certificate_holds_over_its_whole_interval(refine):
+@pytest.mark.parametrize("converge", [False, True])
+def test_each_certificate_holds_over_its_whole_interval(converge):
     """The coverage of the mu bound, checked densely: at 4000 frequencies inside each certified interval, the
     interval's (D, G) certificate gives a bound below beta (certificate_bound, the scaled form), and the
-    intervals chain from 0 to infinity; the same with the converged bound at the peak (``refine``), whose
-    margin is then at least the quasi-Newton one's (within 1e-9)."""
+    intervals chain from 0 to infinity; with the quasi-Newton bound alone and with the converged one
+    (``converge``), whose certificates are taken with less room."""
     from robust_hsv.analysis.mu import mu_lower_margin
     from robust_hsv.analysis.mu_bound import certificate_bound
 
     unc = _oscillators((1.0, 1.0, 1.0)).lft()
     cl = lft_closed_loop(unc, ct.ss([], [], [], [[-1.5]], inputs=["y"], outputs=["u"]))
-    mb = mu_lower_margin(cl, refine=refine)
-    if refine:
-        assert mb.margin >= mu_lower_margin(cl).margin * (1 - 1e-9)
+    mb = mu_lower_margin(cl, converge=converge)
     assert mb.certified and mb.intervals[0].low == 0.0 and mb.intervals[-1].high == np.inf
     for a, b in zip(mb.intervals, mb.intervals[1:]):
         assert b.low < a.high < b.high and b.low <= b.at_rad_s < b.high  # each holds the last one's end inside
@@ -331,6 +329,68 @@ def test_each_certificate_holds_over_its_whole_interval(refine):
         ws = np.linspace(c.low, hi, 4000)[1:-1]
         Z = np.stack([cl.N_at(w) for w in ws])
         assert np.max(certificate_bound(Z, c.d, c.ghat)) < mb.peak
+
+
+@pytest.mark.parametrize("gain", [0.6, 1.5])
+def test_the_converged_margin_does_not_depend_on_where_the_quasi_newton_minimizations_stop(gain, monkeypatch):
+    """What a BLAS kernel's rounding does to the quasi-Newton D-G minimizations (they stop elsewhere), done on
+    purpose: every minimization of the bound over frequency capped at 100 (the default), 20 and 8 iterations.
+    Converged (the default), the proven margin is the same within 1e-6 (measured: 5e-9); the quasi-Newton bound
+    alone moves by more than 1e-4 under the same caps, so the check can tell. At gain 0.6 the grid misses the
+    peak and the coverage raises beta to the local maximum of the converged bound; at 1.5 the grid's converged
+    peak holds."""
+    import functools
+
+    import robust_hsv.analysis.mu as mu
+
+    unc = _oscillators((1.0, 1.0, 1.0)).lft()
+    cl = lft_closed_loop(unc, ct.ss([], [], [], [[-gain]], inputs=["y"], outputs=["u"]))
+    original = mu.dg_bound
+    margins = {True: [], False: []}
+    for maxiter in (100, 20, 8):
+        monkeypatch.setattr(mu, "dg_bound", functools.partial(original, maxiter=maxiter))
+        for converge in (True, False):
+            mb = mu.mu_lower_margin(cl, converge=converge)
+            assert mb.certified
+            margins[converge].append(mb.margin)
+    assert np.ptp(margins[True]) <= 1e-6 * np.min(margins[True]), margins
+    assert np.ptp(margins[False]) > 1e-4 * np.min(margins[False]), margins
+
+
+def test_where_the_floor_is_the_peak_the_critical_frequency_is_the_crossing_roots():
+    """The oscillator loop at gain 1.5: no frequency's converged bound is above 1 / upper (the lower end is
+    upper / (1 + slack)), so the critical frequency robust.csv reports is that of the root on the imaginary
+    axis at the destabilizing delta, recomputed here from the closed loop's eigenvalues (within 1e-9), not the
+    argmax of bounds minimized only until they were below the floor."""
+    unc = _oscillators((1.0, 1.0, 1.0)).lft()
+    Kg = ct.ss([], [], [], [[-1.5]], inputs=["y"], outputs=["u"])
+    r = robust_margin(unc, Kg, k_search=20.0)
+    assert r.upper / r.lower == pytest.approx(1.005, rel=1e-9)  # slack 0.005: the floor set the lower end
+    lam = np.linalg.eigvals(lft_closed_loop(unc, Kg).A_at(r.delta[None])[0])
+    on_axis = lam[np.argmax(lam.real)]  # verified unstable just past the crossing (the search's bisection)
+    assert 0 <= on_axis.real < 1e-4 * abs(on_axis)
+    assert r.peak_freq_rad_s == pytest.approx(abs(on_axis.imag), rel=1e-9)
+
+
+def test_the_local_peak_is_the_maximum_of_the_converged_bound_against_dense_sampling():
+    """_local_peak, what beta rises to where the grid missed a peak: no one of 31 frequencies evenly spread over
+    its bracket (the three grid intervals around w) has a converged bound above it by more than the gap each
+    converged bound is solved to (1e-5), and the densest sample comes within 1e-3 of it (it is a maximum there,
+    not a bound far above)."""
+    from robust_hsv.analysis.dg_sdp import dg_converged
+    from robust_hsv.analysis.mu import _local_peak, mu_grid, mu_lower_margin
+
+    unc = _oscillators((1.0, 1.0, 1.0)).lft()
+    cl = lft_closed_loop(unc, ct.ss([], [], [], [[-0.6]], inputs=["y"], outputs=["u"]))
+    grid = mu_grid(cl)
+    w = mu_lower_margin(cl).peak_freq_rad_s
+    real = np.ones(cl.Bw.shape[1], bool)
+    top = _local_peak(cl, w, grid=grid, real=real, reps=tuple(cl.reps), complex_eps=0.0)
+    k = int(np.searchsorted(grid, w))
+    ws = np.linspace(grid[max(k - 2, 0)], grid[min(k + 1, grid.size - 1)], 31)
+    dense = [dg_converged(cl.N_at(x), real, tuple(cl.reps)).upper for x in ws]
+    assert max(dense) <= top * (1 + 1e-5)
+    assert max(dense) >= top * (1 - 1e-3)
 
 
 def test_the_bound_against_frequency_is_the_engines_own_bounds():
@@ -352,9 +412,9 @@ def test_the_bound_against_frequency_is_the_engines_own_bounds():
         assert c.bound == pytest.approx(float(certificate_bound(cl.N_at(c.at_rad_s)[None], c.d, c.ghat)[0]), rel=1e-12)
     osb = scaled_norm_bound(np.stack([cl.N_at(x) for x in mb.grid_rad_s]))[0]
     assert np.all(mb.grid_bound <= osb * (1 + 1e-12))
-    # a budget of two refinements leaves grid points at their cheap bound, above the certified peak: the curve
-    # takes the smaller of the two, both proven
-    few = mu_lower_margin(cl, max_calls=2)
+    # a budget of two refinements, not converged, leaves grid points at their cheap bound, above the certified
+    # peak: the curve takes the smaller of the two, both proven
+    few = mu_lower_margin(cl, max_calls=2, converge=False)
     assert few.certified and np.max(few.grid_bound) > few.peak and np.max(few.curve()[1]) <= few.peak
     r = robust_margin(unc, Kg, k_search=20.0)
     rw, rb = r.mu_curve  # robust_margin's own run (with its destabilizing point's floor): the same properties

@@ -376,7 +376,15 @@ def _dead_channels(W, reps, rel: float = 1e-6) -> np.ndarray:
 
 
 def dg_converged(
-    Z, real, reps=None, *, rtol: float = 1e-5, start=None, max_programs: int = 25, ghat_bound: float = GHAT_BOUND
+    Z,
+    real,
+    reps=None,
+    *,
+    rtol: float = 1e-5,
+    start=None,
+    max_programs: int = 25,
+    ghat_bound: float = GHAT_BOUND,
+    target: float | None = None,
 ) -> DGSolution:
     """The D-G bound of one matrix, minimized until a dual certificate proves it within ``rtol``.
 
@@ -400,6 +408,9 @@ def dg_converged(
         gamma / ||Y||_2 (see the module's docstring); ``np.inf`` leaves G unbounded (the problem
         :func:`~robust_hsv.analysis.mu_bound.dg_bound` minimizes, which has no optimum where a channel is invisible
         to mu).
+    target : float, optional
+        Stop as soon as the bound is at or below it (all that is asked is a proof that the bound is not above
+        ``target``); ``converged`` then says how far the solve got.
 
     Returns
     -------
@@ -423,7 +434,20 @@ def dg_converged(
     prog = _Program.of(Y, blocks, reps)
     gamma = ghat_bound * float(np.linalg.norm(Y, 2))
     N, lower, res, programs = np.eye(m), 0.0, float("nan"), 0
-    while programs < max_programs:
+    if target is not None and best > target and max_programs > 0:
+        # the program at the target itself: where the bound is below it, one program proves it
+        programs += 1
+        _, D, G, _, _ = prog.solve(float(target) ** 2, N, gamma=gamma)
+        try:
+            d1, g1 = _scaled_certificate(D, G, s, blocks)
+            b1 = float(certificate_bound(Z[None], d1, g1)[0])
+        except np.linalg.LinAlgError:
+            b1 = float("inf")
+        if np.isfinite(b1) and b1 < best:
+            best, d, gh = b1, d1, g1
+            N = 0.5 * (D + D.conj().T) * (m / max(np.real(np.trace(D)), 1e-300))
+            N = N + max(0.0, -np.linalg.eigvalsh(N)[0]) * np.eye(m)
+    while programs < max_programs and not (target is not None and best <= target):
         programs += 1
         _, D, G, _, _ = prog.solve(best**2, N, gamma=gamma)
         try:
@@ -437,6 +461,8 @@ def dg_converged(
             best, d, gh = b1, d1, g1
             N = 0.5 * (D + D.conj().T) * (m / max(np.real(np.trace(D)), 1e-300))
             N = N + max(0.0, -np.linalg.eigvalsh(N)[0]) * np.eye(m)
+        if target is not None and best <= target:
+            break
         if improved and step > rtol / 4:
             continue
         # the primal has settled (or stopped improving): try to prove it, from below
@@ -458,6 +484,8 @@ def dg_converged(
         lower = max(lower, min(b_w, best))
         if best - lower <= rtol * best:
             break
-        if not improved:
-            break  # no progress either way: the budget would not help
+        # the primal has settled (its last step was under rtol / 4, or none) and the dual cannot prove it: more
+        # programs creep by rounding (measured: 1e-10 a program over 15 programs at a peak of
+        # tuned_robust_scheduled, whose dual stays at 0.42 of the bound); ``converged`` says so
+        break
     return DGSolution(float(best), lower, d, gh, programs, res, rtol, gamma)

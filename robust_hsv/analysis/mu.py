@@ -33,9 +33,10 @@ from robust_hsv.errors import InputError
 from robust_hsv.parallel import one_blas_thread
 
 __all__ = [
+    "COVER_MIN_ROOM",
     "COVER_ROOM",
-    "REFINE_POINTS",
-    "REFINE_PROGRAMS",
+    "CONVERGE_POINTS",
+    "CONVERGE_PROGRAMS",
     "MuBound",
     "Coverage",
     "certificate_crossings",
@@ -45,17 +46,21 @@ __all__ = [
 ]
 
 
-#: With ``refine``: the grid points converged at most (the highest first), and the semidefinite programs each
-#: converged bound may take (:func:`~robust_hsv.analysis.dg_sdp.dg_converged`; its upper end is proven wherever
-#: it stops).
-REFINE_POINTS = 5
-REFINE_PROGRAMS = 10
-
 #: A coverage point's D-G minimization stops once its bound is below beta / (1 + slack)^COVER_ROOM: the certificate
 #: needs mu (1 + slack) <= beta at its own point, and a second slack of room lets its interval reach beyond it
 #: (measured on the reference designs' structural loops: the coverage takes about as many steps as minimizing
 #: to the end, at about half the time; 3 instead of 2 is slower).
 COVER_ROOM = 2
+
+#: With ``converge``: the least room a coverage certificate is taken with before its bound is converged (a
+#: certificate at w with bound mu holds at beta around w wherever mu (1 + COVER_MIN_ROOM) < beta; the interval
+#: is narrower the less room it has), and above which a converged bound raises beta.
+COVER_MIN_ROOM = 1e-3
+
+#: With ``converge``: the semidefinite programs each converged bound may take, and the points whose bound is
+#: converged at most in the grid pass (the highest first).
+CONVERGE_PROGRAMS = 25
+CONVERGE_POINTS = 400
 
 
 def mu_grid(cl: ClosedLFT, extra=()) -> np.ndarray:
@@ -93,7 +98,9 @@ class MuBound:
     peak : float
         beta: mu(N(jw)) < beta at every frequency the certificates cover (all w >= 0 when ``certified``).
     peak_freq_rad_s : float
-        Where the largest minimized bound was met.
+        Where the peak was met: with ``converge``, the grid point of the converged peak, or the coverage point
+        where beta was raised to a peak the grid missed; NaN where no frequency's converged bound is above
+        ``floor`` (the floor is then the peak). Without, where the largest minimized bound was met.
     certified : bool
         The certificates' intervals cover [0, inf): nothing between grid points is assumed.
     intervals : tuple of Coverage
@@ -104,6 +111,8 @@ class MuBound:
         the peak, minimized until it is below the peak so far and ``floor``; elsewhere the best certificate of
         another point or the Osborne bound):
         :meth:`curve` merges them with the coverage's points.
+    programs : int
+        The semidefinite programs that converged the grid's peak (``converge`` of :func:`mu_lower_margin`).
     """
 
     peak: float
@@ -114,6 +123,7 @@ class MuBound:
     refinements: int = 0
     grid_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     grid_bound: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    programs: int = 0
 
     def curve(self) -> tuple:
         """(w in rad/s, a proven upper bound on mu at each w), sorted by w: the grid pass's points and the
@@ -196,13 +206,20 @@ def _valid_scaling(d, gh) -> bool:
     return bool(np.all(np.isfinite(d)) and np.all(np.isfinite(gh)) and np.all(np.real(diag) > 0))
 
 
-def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None, refine=False, room=None):
+def _certify_at(
+    cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None, room=None, converge=False, peak_near=None
+):
     """A certificate at frequency w: (mu it proves at w, d, ghat, beta, crossings), or None where none could be
     built. From the last certificate (``warm``, a few iterations) when that already proves w with room, else
-    minimized from w's own Osborne balancing; with ``refine``, where that minimization would raise beta, the
-    converged bound (:func:`~robust_hsv.analysis.dg_sdp.dg_converged`, from it) is tried first. With ``room``,
-    the minimization stops once its bound is below beta / (1 + slack)^room (:data:`COVER_ROOM`); without, it runs
-    to the end (:func:`cover_band`, whose beta is fixed, needs each interval as wide as it can be)."""
+    minimized from w's own Osborne balancing. With ``room``, the minimization stops once its bound is below
+    beta / (1 + slack)^room (:data:`COVER_ROOM`); without, it runs to the end (:func:`cover_band`, whose beta is
+    fixed, needs each interval as wide as it can be). Without ``converge``, beta rises to mu (1 + slack) wherever
+    the certificate's bound mu has less room than ``slack``. With it, beta is raised only by a converged bound: a
+    certificate with less room than ``slack`` is taken as it is where it has :data:`COVER_MIN_ROOM`; where it has
+    not, its bound is converged (:func:`~robust_hsv.analysis.dg_sdp.dg_converged`) and raises beta only if that
+    too is within COVER_MIN_ROOM of beta, so that whether beta moves does not depend on where a quasi-Newton
+    minimization stopped; it then rises to (1 + slack) times the larger of that bound and ``peak_near(w)`` (the
+    local maximum of the converged bound, :func:`_local_peak`), which does not depend on where w fell."""
     Z = complex_companion(_N_at(cl, w), complex_eps)
     d_osb, no_g = scaled_norm_bound(Z[None])[1][0], np.zeros(len(real))
     once = functools.cache  # each attempt is computed at most once, whichever pass asks for it
@@ -214,24 +231,33 @@ def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None, r
     tries.append((dg, False))
     # a plain D scaling (Osborne's) still certifies where a channel mu does not see drives G out of range
     tries.append((once(lambda: (float(certificate_bound(Z[None], d_osb, no_g)[0]), d_osb, no_g)), False))
-    if refine:
-        mu, d, gh = dg()
-        if _valid_scaling(d, gh) and mu * (1.0 + slack) > beta:
-            from robust_hsv.analysis.dg_sdp import dg_converged  # dg_sdp builds on this layer's bound
 
-            sol = dg_converged(Z, real, reps, start=(mu, d, gh), max_programs=REFINE_PROGRAMS)
-            if sol.upper < mu:
-                tries.insert(0, (lambda: (sol.upper, sol.d, sol.ghat), False))
+    @functools.cache
+    def converged(k):  # the k-th attempt's bound, converged from its own certificate (at most once)
+        mu, d, gh = tries[k][0]()
+        from robust_hsv.analysis.dg_sdp import dg_converged  # dg_sdp builds on this layer's bound
+
+        sol = dg_converged(Z, real, reps, start=(mu, d, gh), max_programs=CONVERGE_PROGRAMS)
+        return (sol.upper, sol.d, sol.ghat) if sol.upper < mu and _valid_scaling(sol.d, sol.ghat) else (mu, d, gh)
+
     # well-scaled certificates first (a Hamiltonian within 1e13 of A's scale); only where none is, the others
     for max_ratio in (1e13, None):
-        for attempt, is_warm in tries:
+        for k, (attempt, is_warm) in enumerate(tries):
             try:
                 mu, d, gh = attempt()
                 if not _valid_scaling(d, gh):
                     continue
-                if is_warm and mu * (1.0 + slack) > beta:
+                if is_warm and mu * (1.0 + (COVER_MIN_ROOM if converge else slack)) > beta:
                     continue  # the warm start does not prove w with room: minimize properly
-                b = max(beta, mu * (1.0 + slack))
+                if not converge:
+                    b = max(beta, mu * (1.0 + slack))
+                else:
+                    if mu * (1.0 + COVER_MIN_ROOM) >= beta:
+                        mu, d, gh = converged(k)
+                    if mu * (1.0 + COVER_MIN_ROOM) < beta:
+                        b = beta
+                    else:  # a peak the grid missed: beta rises to its local maximum (not to where w fell)
+                        b = max(mu, peak_near(w) if peak_near is not None else mu) * (1.0 + slack)
                 x = certificate_crossings(sys_z, d, gh, b, max_ratio=max_ratio)
             except np.linalg.LinAlgError:  # scalings too far out for LAPACK: the next attempt
                 continue
@@ -240,7 +266,17 @@ def _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps=None, r
     return None
 
 
-def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, max_steps: int, reps=None, refine=False):
+def _cover(
+    cl: ClosedLFT,
+    beta: float,
+    real,
+    complex_eps: float,
+    slack: float,
+    max_steps: int,
+    reps=None,
+    converge=False,
+    grid=None,
+):
     """Certificates from w = 0 upwards until one holds to infinity, each interval overlapping the last.
 
     A certificate at w_i proves mu < beta on the interval (low, high) around w_i between the frequencies
@@ -249,14 +285,21 @@ def _cover(cl: ClosedLFT, beta: float, real, complex_eps: float, slack: float, m
     not reach back to ``high``, the next is taken at ``high`` itself, which it then holds inside. beta rises to
     mu_i (1 + slack) wherever mu_i (1 + slack) is above it (the grid missed a higher point), so that every
     certificate holds at its own w_i strictly; a certificate that holds at beta holds at every larger beta, so
-    raising beta keeps the earlier intervals. Returns (beta, intervals, complete, steps, the largest mu_i and
-    its w).
+    raising beta keeps the earlier intervals. With ``converge`` (see :func:`_certify_at`), beta rises to the
+    local maximum of the converged bound between the ``grid`` points around w_i. Returns (beta, intervals,
+    complete, steps, the largest mu_i and its w).
     """
     sys_z = _state_space_of_Z(cl, complex_eps)
+    peak_near = None
+    if converge and grid is not None and len(grid) > 1:
+        # at most once a frequency (each attempt at w asks again)
+        peak_near = functools.cache(
+            functools.partial(_local_peak, cl, grid=np.asarray(grid), real=real, reps=reps, complex_eps=complex_eps)
+        )
     reach, out, steps, top, w_top, warm, jump = 0.0, [], 0, 0.0, float("nan"), None, 0.0
     while steps < max_steps:
         w = reach * (1.0 + jump) if reach > 0 else 0.0
-        got = _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps, refine, COVER_ROOM)
+        got = _certify_at(cl, sys_z, w, beta, real, complex_eps, slack, warm, reps, COVER_ROOM, converge, peak_near)
         steps += 1
         if got is None:
             return beta, tuple(out), False, steps, top, w_top
@@ -338,6 +381,84 @@ def cover_band(cl: ClosedLFT, lo: float, hi: float, *, beta: float = 1.0, slack:
     return gaps, steps, top, w_top
 
 
+def _local_peak(cl: ClosedLFT, w: float, *, grid, real, reps, complex_eps: float) -> float:
+    """The local maximum of the converged D-G bound over frequency around w: bounded Brent (to 1e-7 relative in
+    frequency) over the three grid intervals around w, each value converged by semidefinite programs
+    (:func:`~robust_hsv.analysis.dg_sdp.dg_converged`). Its search points depend on the grid only, so two
+    coverage points that fall anywhere near the same missed peak find the same maximum. Returns the larger of
+    that maximum and the converged bound at w itself (where the bracket holds more than one peak)."""
+    from scipy.optimize import minimize_scalar
+
+    from robust_hsv.analysis.dg_sdp import dg_converged  # dg_sdp builds on this layer's bound
+
+    last = []  # the last converged scaling: a start close to the next point's optimum (the result is converged)
+
+    @functools.cache
+    def value(x):
+        Z = complex_companion(_N_at(cl, x), complex_eps)
+        start = None
+        if last:
+            b = float(certificate_bound(Z[None], *last[-1])[0])
+            start = (b, *last[-1]) if np.isfinite(b) else None
+        sol = dg_converged(Z, real, reps, start=start, max_programs=CONVERGE_PROGRAMS)
+        if _valid_scaling(sol.d, sol.ghat):
+            last.append((sol.d, sol.ghat))
+        return float(sol.upper)
+
+    k = int(np.searchsorted(grid, w))
+    lo = float(grid[max(k - 2, 0)])
+    hi = float(grid[k + 1]) if k + 1 < len(grid) else 2.0 * max(w, float(grid[-1]))
+    res = minimize_scalar(lambda x: -value(float(x)), bounds=(lo, hi), method="bounded", options={"xatol": 1e-7 * hi})
+    return max(-float(res.fun), value(float(w)))
+
+
+def _converged_peak(Z, d_osb, bound, certs, real, reps, floor):
+    """The grid's peak of the converged D-G bound, where it is above ``floor``: (peak, its index, programs).
+
+    The grid pass's bounds are quasi-Newton ones, above the converged bound by an amount that moves with
+    rounding. Here the points are taken highest first (at most :data:`CONVERGE_POINTS`); each is minimized a
+    little from the converged scaling of the peak so far (a neighbour's scaling is close), and where it is still
+    above that peak, converged by semidefinite programs (:func:`~robust_hsv.analysis.dg_sdp.dg_converged`, which
+    stops early once it is below the peak). Every bound is above its converged value, so once no point's bound is
+    above the highest converged value, none of the rest can be higher: that value is the grid's converged peak,
+    whatever path the quasi-Newton minimizations took. ``bound`` is lowered in place."""
+    from robust_hsv.analysis.dg_sdp import dg_converged  # dg_sdp builds on this layer's bound
+
+    peak, i_peak, points, programs, top = floor, None, 0, 0, None
+    while points < CONVERGE_POINTS:
+        i = int(np.argmax(np.where(np.isfinite(bound), bound, -np.inf)))
+        if not bound[i] > peak or i in certs and certs[i] is None:
+            break
+        points += 1
+        start = certs.get(i)
+        if top is not None and abs(i - i_peak) <= 2:  # from the peak's converged scaling (a neighbour's is close)
+            near = dg_bound(Z[i], real, top[1], top[2], reps=reps, maxiter=30, target=peak)
+            if _valid_scaling(near[1], near[2]) and (start is None or near[0] < start[0]):
+                start = near
+        # on from its certificate, or from its Osborne balancing where the grid pass never minimized it, until it
+        # is below the peak (then it cannot be the peak, whatever its converged value)
+        more = dg_bound(Z[i], real, *((start[1], start[2]) if start else (d_osb[i],)), reps=reps, target=peak)
+        if _valid_scaling(more[1], more[2]) and (start is None or more[0] < start[0]):
+            start = more
+        if start is None or start[0] > peak:
+            sol = dg_converged(Z[i], real, reps, start=start, max_programs=CONVERGE_PROGRAMS, target=peak)
+            programs += sol.programs
+            start = (sol.upper, sol.d, sol.ghat) if start is None or sol.upper < start[0] else start
+        bound[i] = min(bound[i], start[0])
+        certs[i] = None  # converged: not taken again
+        if start is not None:  # its scaling bounds every other point too: those it proves below the peak drop out
+            live = np.flatnonzero(bound > max(peak, bound[i]))
+            if live.size:
+                bound[live] = np.minimum(bound[live], certificate_bound(Z[live], start[1], start[2]))
+        if bound[i] > peak:
+            peak, i_peak, top = float(bound[i]), i, start
+    if points >= CONVERGE_POINTS:  # not every point above the peak was converged: the highest bound stands
+        j = int(np.argmax(bound))
+        if bound[j] > peak:
+            peak, i_peak = float(bound[j]), j
+    return peak, i_peak, programs
+
+
 @one_blas_thread()  # small dense matrices: BLAS threads only cost (parallel.one_blas_thread); a no-op when nested
 def mu_lower_margin(
     cl: ClosedLFT,
@@ -350,7 +471,7 @@ def mu_lower_margin(
     slack: float = 0.005,
     max_steps: int = 200,
     beta_min: float = 1e-3,
-    refine: bool = False,
+    converge: bool = True,
 ) -> MuBound:
     """A certified mu upper bound over every frequency w >= 0: its peak, and the margin 1 / peak it proves.
 
@@ -378,14 +499,16 @@ def mu_lower_margin(
     margin that is worth proving (1 / beta_min; a loop that mu barely sees would otherwise ask for a
     certificate at beta near 0).
 
-    With ``refine``, the D-G bound is also converged by semidefinite programs
-    (:func:`~robust_hsv.analysis.dg_sdp.dg_converged`, from :func:`dg_bound`'s certificate, at most
-    :data:`REFINE_PROGRAMS` programs each) at the grid's highest points (at most :data:`REFINE_POINTS`, the
-    highest first, until the highest is converged) and at every coverage point whose quasi-Newton bound would
-    raise beta. The quasi-Newton bound stops before it converges (0.2-0.4 % above the converged one at the
-    reference designs' peaks) and moves with the BLAS kernel's rounding (up to 3e-3 measured on the peak of
-    tuned_robust_scheduled at Mach 10); the converged one moves by 1e-9 there. Measured on the reference
-    designs' structural loops: 2-3x the time.
+    With ``converge`` (the default), the peak the coverage starts from is the grid's highest *converged* D-G
+    bound (:func:`_converged_peak`: semidefinite programs with a dual proof of a 1e-5 gap,
+    :func:`~robust_hsv.analysis.dg_sdp.dg_converged`), and the coverage raises beta only by a converged bound
+    above it by more than :data:`COVER_MIN_ROOM` (a peak the grid missed). The quasi-Newton bound stops before
+    it converges, 0.2-3 % above the converged one at the reference designs' peaks, at a point that moves with
+    the BLAS kernel's rounding; so did the margin, by up to 6e-3 between kernels. Converged, it is the same on
+    the reference designs' structural loops to 3e-8 (the default kernel against ``OPENBLAS_CORETYPE=SandyBridge``),
+    and up to 0.65 % higher (a tighter bound), at about 1.4x the time. What it cannot make reproducible: a peak
+    the grid misses by less than ``slack`` and more than COVER_MIN_ROOM, which a coverage point may or may not
+    land on (none on the reference loops).
     """
     if solver not in ("dg", "ab13md"):
         raise InputError(f"solver={solver!r}: expected 'dg' (the D-G bound minimized here) or 'ab13md' (slycot)")
@@ -410,31 +533,13 @@ def mu_lower_margin(
     reps = tuple(cl.reps) if complex_eps <= 0 else None
     bound, d_osb = scaled_norm_bound(Z)
     done = np.zeros(grid.size, dtype=bool)
-    converged = np.zeros(grid.size, dtype=bool)
     certs = {}
     peak, w_peak, calls = 0.0, float("nan"), 0
     while True:
         cand = np.where(done, -np.inf, bound)
         i = int(np.argmax(cand))
         if not np.isfinite(cand[i]) or cand[i] <= max(peak, floor) or (max_calls is not None and calls >= max_calls):
-            if not refine:
-                break
-            # the highest minimized point, converged (a proven gap) where it is not yet: it may lower the peak
-            j = int(np.argmax(np.where(done, bound, -np.inf)))
-            if not done[j] or converged[j] or converged.sum() >= REFINE_POINTS or j not in certs:
-                break
-            from robust_hsv.analysis.dg_sdp import dg_converged  # dg_sdp builds on this layer's bound
-
-            converged[j] = True
-            sol = dg_converged(Z[j], real, reps, start=certs[j], max_programs=REFINE_PROGRAMS)
-            if sol.upper < bound[j]:
-                bound[j] = sol.upper
-                live = np.flatnonzero(~done & (bound > sol.upper))
-                if live.size:
-                    bound[live] = np.minimum(bound[live], certificate_bound(Z[live], sol.d, sol.ghat))
-            top = np.where(done, bound, -np.inf)
-            peak, w_peak = float(top.max()), float(grid[int(np.argmax(top))])
-            continue
+            break
         if solver == "ab13md":
             mu, d, gh = ab13md_bound(Z[i], nblock, itype)
             if _valid_scaling(d, gh):
@@ -458,9 +563,17 @@ def mu_lower_margin(
             live = np.flatnonzero(~done & (bound > peak))
             if live.size:
                 bound[live] = np.minimum(bound[live], certificate_bound(Z[live], d, gh))
+    programs, i_peak = 0, None
+    if converge and np.max(bound) > max(floor, beta_min):  # points left above the floor (a budget of calls too)
+        peak, i_peak, programs = _converged_peak(Z, d_osb, bound, certs, real, reps, max(floor, beta_min))
+    if converge:  # where no point's converged bound is above the floor, no frequency is the peak's
+        w_peak = float(grid[i_peak]) if i_peak is not None else float("nan")
+    beta0 = max(peak, floor, beta_min) * (1.0 + slack)
     beta, intervals, complete, steps, top, w_top = _cover(
-        cl, max(peak, floor, beta_min) * (1.0 + slack), real, complex_eps, slack, max_steps, reps, refine
+        cl, beta0, real, complex_eps, slack, max_steps, reps, converge, grid
     )
-    if top > peak:
+    if top > peak and (not converge or beta > beta0):
         w_peak = w_top
-    return MuBound(float(beta), w_peak, complete, intervals, int(grid.size), calls + steps, grid, bound.copy())
+    return MuBound(
+        float(beta), w_peak, complete, intervals, int(grid.size), calls + steps, grid, bound.copy(), programs
+    )

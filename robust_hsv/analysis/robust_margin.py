@@ -73,7 +73,10 @@ class RobustMargin:
         That delta (normalized, in units of the k = 1 ranges).
     params : tuple of str
     peak_freq_rad_s : float
-        Where the mu bound peaks.
+        The critical frequency, rad/s: where the mu bound peaks above 1 / upper (the converged peak,
+        :class:`~robust_hsv.analysis.mu.MuBound`); where no frequency's bound is above it, the frequency of the
+        root that crosses the imaginary axis at the destabilizing delta (mu reaches 1 / upper there). NaN for
+        the exact one-parameter margin.
     found_by : str
         Which search found ``delta`` (``'ray'``, ``'worst vertex'``, ``'inside the box'``, ``'centre'``, or
         ``'gradient ascent'``: :func:`interior_search`, run where the interval is still wider than
@@ -139,7 +142,7 @@ def robust_margin(
     slack: float = 0.005,
     max_cover_steps: int = 200,
     bnb_steps: int = 40,
-    mu_refine: bool = False,
+    mu_converge: bool = True,
 ) -> RobustMargin:
     """The robust stability margin interval of controller K over the uncertain system ``unc`` (an UncertainLFT).
 
@@ -162,10 +165,10 @@ def robust_margin(
         A budget of refinements for the grid pass of the mu bound (:func:`~robust_hsv.analysis.mu.mu_lower_margin`).
     slack, max_cover_steps : float, int
         The certified coverage's room and budget (:func:`~robust_hsv.analysis.mu.mu_lower_margin`).
-    mu_refine : bool
-        Converge the D-G bound by semidefinite programs at the grid's highest points and wherever the coverage
-        would raise beta (``refine`` of :func:`~robust_hsv.analysis.mu.mu_lower_margin`): a lower end that
-        does not move with the BLAS kernel's rounding where the peak is met on the grid, at 2-3x the time.
+    mu_converge : bool
+        Start the coverage from the grid's converged peak and raise beta only by converged bounds (``converge``
+        of :func:`~robust_hsv.analysis.mu.mu_lower_margin`): a lower end that does not move with the BLAS
+        kernel's rounding (False: the quasi-Newton bounds alone, faster, and looser by up to 0.65 %).
     bnb_steps : int
         Where the interval is still wider than :data:`DECIDED_RATIO` after the bound and the searches (the
         interior one included, :func:`interior_search`): the D-G minimizations branch-and-bound may spend
@@ -201,7 +204,7 @@ def robust_margin(
         slack=slack,
         max_steps=max_cover_steps,
         beta_min=1.0 / k_search,
-        refine=mu_refine,
+        converge=mu_converge,
     )
     lower = mb.margin
     if mb.certified and lower > 0 and upper > DECIDED_RATIO * lower and np.isfinite(mb.peak_freq_rad_s):
@@ -235,7 +238,7 @@ def robust_margin(
         "k_search": k_search,
         "certified_intervals": len(mb.intervals),
         "slack": slack,
-        "mu_refine": mu_refine,
+        "mu_converge": mu_converge,
     }
     if proof is not None:
         notes["branch_and_bound"] = {
@@ -250,12 +253,15 @@ def robust_margin(
             f"robust_margin: proven lower bound {lower:.6g} above a destabilizing delta of size "
             f"{upper:.6g} (a bug in the certificate or the search)"
         )
+    w_crit = mb.peak_freq_rad_s
+    if not np.isfinite(w_crit) and delta is not None:
+        w_crit = _crossing_frequency(cl, delta)
     return RobustMargin(
         float(lower),
         float(upper),
         delta,
         tuple(p.name for p in unc.params),
-        mb.peak_freq_rad_s,
+        float(w_crit),
         notes,
         how,
         mb.certified,
@@ -329,6 +335,12 @@ def one_parameter_margin(cl: ClosedLFT, *, real_rtol: float = 1e-2):
         if d is not None
     ]
     return float(min(abs(r) for r in refined)), cands
+
+
+def _crossing_frequency(cl: ClosedLFT, delta) -> float:
+    """|Im| of the rightmost closed-loop root at ``delta`` (a destabilizing point: the root on the axis), rad/s."""
+    lam = np.linalg.eigvals(cl.A_at(np.asarray(delta, float)[None])[0])
+    return float(abs(lam[np.argmax(lam.real)].imag))
 
 
 def _refine_crossing(cl: ClosedLFT, d: float, rtol: float = 1e-13) -> float:

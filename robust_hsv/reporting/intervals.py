@@ -45,7 +45,9 @@ def interval_rows(reports) -> list:
     lower end was proven (the exact one-parameter margin, the mu bound certified over frequency, or
     branch-and-bound on the box), ``branch_and_bound`` what branch-and-bound came to where it ran, ``decided``
     whether the interval decides the requirement (:meth:`~robust_hsv.analysis.robust_margin.RobustMargin.decided`).
-    The critical frequency is where the mu bound peaks (NaN for the exact one-parameter margin, which has no mu bound).
+    The critical frequency is where the mu bound peaks above 1 / upper, else where the root crosses at the
+    destabilizing delta (:class:`~robust_hsv.analysis.robust_margin.RobustMargin`; NaN for the exact
+    one-parameter margin, which has no mu bound).
     """
     rows = []
     for r in _reports(reports):

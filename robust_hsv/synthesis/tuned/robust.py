@@ -74,10 +74,10 @@ def _worst_at(task) -> list:
 
 def _peak_frequency(cl) -> float:
     """Where the mu bound peaks (rad/s): the grid pass of :func:`mu_lower_margin` (8 D-G minimizations, each
-    certificate bounding the rest of the grid) and one step of its coverage, not the whole certified coverage,
-    which would take several seconds more and prove nothing the tuner uses. 0 where there is no peak (a loop
-    unstable at the centre)."""
-    w = mu_lower_margin(cl, max_calls=8, max_steps=1).peak_freq_rad_s
+    certificate bounding the rest of the grid, not converged) and one step of its coverage, not the whole
+    certified coverage, which would take several seconds more and prove nothing the tuner uses. 0 where there
+    is no peak (a loop unstable at the centre)."""
+    w = mu_lower_margin(cl, max_calls=8, max_steps=1, converge=False).peak_freq_rad_s
     return float(w) if np.isfinite(w) else 0.0
 
 
