@@ -342,13 +342,15 @@ def test_the_converged_margin_does_not_depend_on_where_the_quasi_newton_minimiza
     import functools
 
     import robust_hsv.analysis.mu as mu
+    import robust_hsv.analysis.mu_peak as mu_peak
 
     unc = _oscillators((1.0, 1.0, 1.0)).lft()
     cl = lft_closed_loop(unc, ct.ss([], [], [], [[-gain]], inputs=["y"], outputs=["u"]))
     original = mu.dg_bound
     margins = {True: [], False: []}
     for maxiter in (100, 20, 8):
-        monkeypatch.setattr(mu, "dg_bound", functools.partial(original, maxiter=maxiter))
+        for module in (mu, mu_peak):  # the grid pass and coverage, and the converged peak's own minimizations
+            monkeypatch.setattr(module, "dg_bound", functools.partial(original, maxiter=maxiter))
         for converge in (True, False):
             mb = mu.mu_lower_margin(cl, converge=converge)
             assert mb.certified
@@ -378,7 +380,8 @@ def test_the_local_peak_is_the_maximum_of_the_converged_bound_against_dense_samp
     converged bound is solved to (1e-5), and the densest sample comes within 1e-3 of it (it is a maximum there,
     not a bound far above)."""
     from robust_hsv.analysis.dg_sdp import dg_converged
-    from robust_hsv.analysis.mu import _local_peak, mu_grid, mu_lower_margin
+    from robust_hsv.analysis.mu import mu_grid, mu_lower_margin
+    from robust_hsv.analysis.mu_peak import _local_peak
 
     unc = _oscillators((1.0, 1.0, 1.0)).lft()
     cl = lft_closed_loop(unc, ct.ss([], [], [], [[-0.6]], inputs=["y"], outputs=["u"]))
