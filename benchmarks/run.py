@@ -225,14 +225,20 @@ def compare_stages(also_serial: bool, cache_dir):
     runs = [("cold", []), ("warm", [])] + ([("serial", ["--jobs", "1", "--no-cache"])] if also_serial else [])
     env = {**os.environ, "ROBUST_HSV_CACHE_DIR": str(cache_dir)}
     for key, args in runs:
-        wall, rows = _compare_wall(args, env)
+        wall, rows, page_mb = _compare_wall(args, env)
         by = {}
         for row in rows:
             if row["design"]:
                 d = by.setdefault(row["design"], {})
                 d[row["stage"]] = d.get(row["stage"], 0.0) + float(row["seconds"])
         per = {name: sum(st.values()) for name, st in by.items()}
-        res[key] = {"wall_s": wall, "stages_s": _stages(rows), "per_design_s": per, "per_design_stages_s": by}
+        res[key] = {
+            "wall_s": wall,
+            "stages_s": _stages(rows),
+            "per_design_s": per,
+            "per_design_stages_s": by,
+            "page_mb": page_mb,
+        }
         what = {
             "cold": "default (worker processes), empty run cache",
             "warm": "default again, every design from the run cache",
@@ -414,7 +420,8 @@ def structural_margin_times() -> dict:
 
 
 def _compare_wall(args, env=None) -> tuple:
-    """One ``robust-hsv compare`` in a child process: (wall s, its timings.csv rows)."""
+    """One ``robust-hsv compare`` in a child process: (wall s, its timings.csv rows, the size of its
+    report/index.html in MB, NaN where it wrote none)."""
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "robust_hsv.cli", "compare", "--out", str(Path(tmp) / "rep"), *args]
         t0 = time.perf_counter()
@@ -422,7 +429,9 @@ def _compare_wall(args, env=None) -> tuple:
         wall = time.perf_counter() - t0
         if r.returncode != 0:
             raise SystemExit(f"compare {' '.join(args)} failed: {r.stderr[-2000:]}")
-        return wall, list(csv.DictReader(open(Path(tmp) / "rep" / "timings.csv")))
+        page = Path(tmp) / "rep" / "index.html"
+        mb = page.stat().st_size / 1e6 if page.exists() else float("nan")
+        return wall, list(csv.DictReader(open(Path(tmp) / "rep" / "timings.csv"))), mb
 
 
 def _stages(rows, design=None) -> dict:
@@ -440,14 +449,15 @@ TARGETS = (
         "the structural margin, median over the reference designs and Mach numbers (as the validation computes it, "
         "one process)",
         1.0,
-        "summed over the 22 margins (NOTES.md, the D-G bound): the certified coverage's D-G minimizations 40 %, "
-        "the destabilizing search's stacked eigenvalue problems 24 %, branch-and-bound and the interior search 29 % "
-        "(both only on the three margins the bound and the search leave apart), the grid pass 7 %. Each "
-        "coverage certificate is a sequential quasi-Newton minimization (0.15-0.3 ms an evaluation, mostly "
-        "numpy's per-call cost on 16 x 16 matrices). Tried and slower: minimizing a lockstep batch of coverage "
-        "points at once (the chain's next point depends on the last interval: speculative points tripled the "
-        "minimizations). Next: certificates that reach further each, the search's eigenvalue problems shared "
-        "between its stages",
+        "summed over the 22 margins (NOTES.md, the D-G bound): the grid pass with its converged peak 31 % (the "
+        "semidefinite programs that make the lower end the same on every machine, 0.2-0.3 s each), the certified "
+        "coverage's D-G minimizations 30 %, the destabilizing search's stacked eigenvalue problems 19 %, "
+        "branch-and-bound and the interior search 21 % (both only on the three margins the bound and the search "
+        "leave apart). Each coverage certificate is a sequential quasi-Newton minimization (0.15-0.3 ms an "
+        "evaluation, mostly numpy's per-call cost on 16 x 16 matrices). Tried and slower: a lockstep batch of "
+        "coverage points at once, a local maximum of the converged bound at every grid peak (13-23 programs a "
+        "peak). Next: a converged D-G solve cheaper than Clarabel's 0.2 s a program (a method of centres on the "
+        "generalized eigenvalue form, 35 variables), the search's eigenvalue problems shared between its stages",
     ),
     ("structural_max", "the structural margin, slowest reference design and Mach number", 2.0, "as above"),
     (
@@ -500,7 +510,7 @@ def targets(suite: bool, cache_dir):
     slowest = max((d for d in per if d), key=lambda d: per[d])
     single = {}
     for name in ("lqr_m6", slowest):
-        wall, rows = _compare_wall(["--designs", name, "--no-cache"], env)
+        wall, rows, _ = _compare_wall(["--designs", name, "--no-cache"], env)
         single[name] = {"wall_s": wall, "stages_s": _stages(rows, name)}
     got |= {
         "single": (
@@ -526,7 +536,8 @@ def targets(suite: bool, cache_dir):
         "stages summed over designs: "
         + ", ".join(f"{k} {v:.0f} s" for k, v in cold["stages_s"].items())
         + f"; baseline, every design from the run cache: "
-        f"{OUT['compare']['warm']['wall_s']:.1f} s",
+        f"{OUT['compare']['warm']['wall_s']:.1f} s; its report/index.html {cold['page_mb']:.2f} MB "
+        "(asked: at most 3 MB)",
     )
     got["lmi_full"] = (_stages_of(cold, "lmi_full").get("synthesis", float("nan")), "in the cold compare")
     syn = {d: _stages_of(cold, d).get("synthesis", 0.0) for d in per if d.startswith("tuned")}

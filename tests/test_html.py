@@ -269,6 +269,32 @@ def test_compare_writes_one_self_contained_page(compare_run):
         assert d["verdict"].split(":")[0].lower() in section["class"].split()
 
 
+def test_each_figure_is_embedded_with_a_palette_smaller_than_its_file_and_close_to_it(compare_run):
+    """The page carries each figure re-encoded with at most PALETTE_COLOURS colours: the same width and height as
+    the PNG file beside it, fewer bytes (together under half the files'), and the same picture to the eye: the
+    mean difference per channel under 1 % of full scale and 99 % of pixels within 10 % (measured on these runs:
+    0.1-0.3 % and above 99.8 %)."""
+    import base64
+    import io
+
+    from PIL import Image
+
+    from robust_hsv.reporting.html import PALETTE_COLOURS
+
+    tags = _parse((compare_run / "index.html").read_text(encoding="utf-8"))
+    embedded = total = 0
+    for _, a in (ta for ta in tags if ta[0] == "img"):
+        data = base64.b64decode(a["src"].split(",", 1)[1])
+        original = (compare_run / a["data-name"]).read_bytes()
+        embedded, total = embedded + len(data), total + len(original)
+        with Image.open(io.BytesIO(data)) as im, Image.open(io.BytesIO(original)) as ref:
+            assert im.size == ref.size
+            assert im.mode == "P" and len(im.getcolors(maxcolors=256)) <= PALETTE_COLOURS
+            diff = np.abs(np.asarray(im.convert("RGB"), float) - np.asarray(ref.convert("RGB"), float)) / 255.0
+        assert diff.mean() < 0.01 and np.mean(diff.max(axis=-1) <= 0.1) >= 0.99, a["data-name"]
+    assert embedded < 0.5 * total, (embedded, total)
+
+
 @pytest.mark.skipif(
     chromium_path() is None,
     reason="no Chromium on PATH (Debian: apt-get install chromium; .ci/run installs it where apt-get is there)",

@@ -3,15 +3,17 @@
 :func:`render_html` gives the page as text, :func:`write_html_report` writes it atomically. The page is made
 from the Jinja2 templates in ``robust_hsv/reporting/templates`` (autoescaped: a design name or a finding's
 text cannot break the markup), with its CSS and the few lines of script that sort the summary table inline,
-and every figure embedded as a base64 ``data:`` URI, so that the one file can be opened from the folder or sent
-by mail. It holds the summary table, one section per design (its spec, verdict, findings, robust-margin bars
-and figures), the family's figures and the run manifest.
+and every figure embedded as a base64 ``data:`` URI (re-encoded with a palette of :data:`PALETTE_COLOURS`
+colours, about a third of the PNG's size), so that the one file can be opened from the folder or sent by mail.
+It holds the summary table, one section per design (its spec, verdict, findings, robust-margin bars and
+figures), the family's figures and the run manifest.
 """
 
 from __future__ import annotations
 
 import base64
 import dataclasses
+import io
 import json
 import math
 import re
@@ -20,6 +22,7 @@ from pathlib import Path
 
 import jinja2
 import markupsafe
+from PIL import Image
 
 from robust_hsv._io import atomic_write_text
 from robust_hsv.errors import InputError
@@ -47,6 +50,10 @@ _IMAGE_TYPES = {
     ".jpeg": ("image/jpeg", b"\xff\xd8\xff"),
     ".svg": ("image/svg+xml", b""),
 }
+
+#: Colours of the figures the page embeds (:func:`_palette_png`): 96 keeps the reference run's page under 3 MB,
+#: with every design's colour and its anti-aliasing distinct; the PNG files keep all of theirs.
+PALETTE_COLOURS = 96
 
 #: The k axis of the robust-margin bars (log scale), around the requirement k = 1.
 _K_AXIS = (0.1, 10.0)
@@ -122,7 +129,26 @@ def _data_uri(path: Path) -> str:
     mime, magic = kind
     if not data or not data.startswith(magic):
         raise InputError(f"figure {path}: not a valid {mime} file ({len(data)} bytes, starting {data[:8]!r})")
+    if mime == "image/png":
+        data = _palette_png(data)
     return f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
+
+
+def _palette_png(data: bytes) -> bytes:
+    """A PNG re-encoded with at most :data:`PALETTE_COLOURS` colours (median cut, no dithering), where that is
+    smaller: the figures are line plots on white, whose anti-aliasing is most of their colours. The file on disk
+    keeps its own; the page embeds this one (3.3 times smaller on the reference run's 47 figures)."""
+    try:
+        with Image.open(io.BytesIO(data)) as im:
+            small = im.convert("RGB").quantize(
+                colors=PALETTE_COLOURS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+            )
+            buf = io.BytesIO()
+            small.save(buf, "PNG", optimize=True)
+    except (OSError, ValueError):  # a PNG Pillow cannot read is embedded as it is (the browser may still)
+        return data
+    out = buf.getvalue()
+    return out if len(out) < len(data) else data
 
 
 def _figure(path: Path) -> dict:
