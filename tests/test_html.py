@@ -474,3 +474,25 @@ def test_robust_margin_bars_follow_the_intervals(ref_reports, reference_run):
                 want.append("met" if m.lower >= need else "missed" if m.upper < need else "undecided")
     assert len(want) == 4 * len(reports)  # two Mach numbers, two uncertainty sets
     assert [a["class"].split()[1] for a in bars] == want
+
+
+def test_the_robust_margin_figure_draws_the_requirements_and_keeps_every_bar_on_its_axis(ref_reports, reference_run):
+    """robust_margins.png: a line at the structural requirement (1.2 by default), and an x axis that holds every
+    interval's ends, the smallest proven one (lqg_hinf_state_m6's 0.072 at Mach 10) included."""
+    import matplotlib.pyplot as plt
+
+    from robust_hsv.reporting.robust_plots import robust_margin_bars
+
+    reports = [ref_reports[s.name] for s in reference_run["specs"]]
+    fig = robust_margin_bars(reports)
+    try:
+        ax = fig.axes[0]
+        lo, hi = ax.get_xlim()
+        ends = [v for r in reports for m in (*r.robust.values(), *r.structural.values()) for v in (m.lower, m.upper)]
+        ends = [v for v in ends if np.isfinite(v) and v > 0]
+        assert lo < min(ends) and max(ends) < hi, (lo, hi, min(ends), max(ends))
+        lines = {float(ln.get_xdata()[0]) for ln in ax.lines}
+        assert reports[0].requirements.structural_margin in lines and 1.0 in lines
+        assert [t.get_text() for t in ax.get_yticklabels()] == [r.design.name for r in reports]
+    finally:
+        plt.close(fig)

@@ -61,8 +61,27 @@ def robust_margin_bars(reports):
             y += 0.4
     ax.axvline(1.0, color="k", ls="--", lw=1)
     ax.text(1.0, -0.35, " k = 1: alpha0 -1..3 deg (and the structural ranges)", fontsize=8)
+    # the requirements the verdicts use, each a line of its own (k a0's is the k = 1 line where it is 1)
+    reqs = {}
+    for r in reports:
+        reqs.setdefault(("k struct", float(r.requirements.structural_margin)), "tab:green")
+        if r.requirements.robust_margin != 1.0:
+            reqs.setdefault(("k a0", float(r.requirements.robust_margin)), "tab:olive")
+    for (name, k), c in reqs.items():
+        ax.axvline(k, color=c, ls="-.", lw=1.2)
+        ax.text(k, y - 0.1, f" required {name} >= {k:g}", color=c, fontsize=8, va="top")
+    # every bar on the axis: from below the smallest proven end (or requirement) to beyond the largest end,
+    # with room on the right for the interval's label
+    ends = [
+        v
+        for r in reports
+        for m in (*r.robust.values(), *r.structural.values())
+        for v in (m.lower, m.upper if np.isfinite(m.upper) else max(m.lower * 1.5, 10))
+    ]
+    ends = [v for v in ends if v > 0] + [k for _, k in reqs] + [1.0]
     ax.set_yticks(ticks, labels)
     ax.set_xscale("log")
+    ax.set_xlim(min(ends) / 2.0, max(ends) * 6.0)
     ax.invert_yaxis()
     ax.set_xlabel("robust stability margin k (every range about its middle, times k)")
     handles = [
