@@ -496,3 +496,21 @@ def test_the_robust_margin_figure_draws_the_requirements_and_keeps_every_bar_on_
         assert [t.get_text() for t in ax.get_yticklabels()] == [r.design.name for r in reports]
     finally:
         plt.close(fig)
+
+
+def test_a_synthesis_status_shows_with_its_message_and_no_word_where_nothing_is_wrong(lqr_report):
+    """The design's facts line names the synthesis status only where it is not 'optimal', and then with the
+    design's own message (the tuned designs are 'inaccurate' because a tuning target was not all met: saying
+    only the word told the reader nothing)."""
+    import dataclasses
+
+    from robust_hsv.reporting.html import render_html
+    from robust_hsv.synthesis.design import Status
+
+    assert lqr_report.design.status is Status.OPTIMAL
+    tags = _parse(render_html([lqr_report]))
+    assert not [a for t, a in tags if t == "span" and a.get("class") == "status"]
+    msg = "tuning targets not all met: worst shortfall 3 % (delay_margin)"
+    design = dataclasses.replace(lqr_report.design, status=Status.INACCURATE, message=msg)
+    page = render_html([dataclasses.replace(lqr_report, design=design)])
+    assert f"<b>synthesis</b> inaccurate: {msg}</span>" in page

@@ -287,6 +287,7 @@ def _design_section(report, row, figures) -> dict:
         "measures": list(d.measures),
         "controller_states": d.controller.nstates if d.controller is not None else 0,
         "status": d.status.value,
+        "status_message": d.message,
         "n_members": len(report.members),
         "level": j.level.value,
         "findings": [_finding(f, d.name) for f in row.get("findings", j.findings)],
