@@ -514,3 +514,25 @@ def test_a_synthesis_status_shows_with_its_message_and_no_word_where_nothing_is_
     design = dataclasses.replace(lqr_report.design, status=Status.INACCURATE, message=msg)
     page = render_html([dataclasses.replace(lqr_report, design=design)])
     assert f"<b>synthesis</b> inaccurate: {msg}</span>" in page
+
+
+def test_the_spec_panel_is_collapsed_and_long_values_summarised(lqr_report):
+    """The spec sits in a closed <details> (read without JavaScript, one click to open), and a long value is
+    summarised: 50 worst-case points (as robust tuning writes them) become one line that counts them, under
+    SPEC_LINE_MAX and its prefix, instead of thousands of characters."""
+    import dataclasses
+
+    from robust_hsv.reporting.html import SPEC_LINE_MAX, render_html
+
+    points = [
+        {"name": f"p{i}", "mach": 10.0, "delta": {f"stiffness_eta{j}": 0.123456 for j in range(1, 8)}}
+        for i in range(50)
+    ]
+    spec = {**lqr_report.design.spec, "robust": {"k": 1.3, "points": points}}
+    design = dataclasses.replace(lqr_report.design, spec=spec)
+    page = render_html([dataclasses.replace(lqr_report, design=design)])
+    tags = _parse(page)
+    details = [a for t, a in tags if t == "details" and "spec" in a.get("class", "").split()]
+    assert len(details) == 1 and "open" not in details[0]
+    line = next(ln for ln in page.splitlines() if "points = " in ln)
+    assert "50 entries" in line and len(line) < SPEC_LINE_MAX + 200, len(line)

@@ -55,6 +55,11 @@ _IMAGE_TYPES = {
 #: with every design's colour and its anti-aliasing distinct; the PNG files keep all of theirs.
 PALETTE_COLOURS = 96
 
+#: The spec panel's longest line (characters) and most lines a key: longer values are summarised
+#: (tuned_robust_scheduled's robust.points was 12,275 characters, about 6,000 px of page).
+SPEC_LINE_MAX = 240
+SPEC_LINES_MAX = 12
+
 #: The k axis of the robust-margin bars (log scale), around the requirement k = 1.
 _K_AXIS = (0.1, 10.0)
 _K_TICKS = (0.1, 0.3, 1.0, 3.0, 10.0)
@@ -177,20 +182,34 @@ def _spec_text(v) -> str:
     return _number(v)
 
 
+def _spec_line(v) -> str:
+    """:func:`_spec_text`, summarised where longer than :data:`SPEC_LINE_MAX` characters: a list by its count and
+    first entry, anything else cut (the design's spec file holds it whole)."""
+    text = _spec_text(v)
+    if len(text) <= SPEC_LINE_MAX:
+        return text
+    if isinstance(v, (list, tuple)) and v:
+        first = _spec_text(v[0])
+        first = first if len(first) <= SPEC_LINE_MAX // 2 else first[: SPEC_LINE_MAX // 2] + " ..."
+        return f"{len(v)} entries (the spec file has them all), the first: {first}"
+    return text[:SPEC_LINE_MAX] + " ... (the spec file has it all)"
+
+
 def _spec_items(design) -> list:
     """(key, lines) pairs of a design's spec, its name and method left out (the section shows them), and empty
     entries; a list of tables (a tuned design's stages) gives one line per table, a table of lists (its gains as
-    [start, lower, upper]) one line per key."""
+    [start, lower, upper]) one line per key; each line summarised where long (:func:`_spec_line`)."""
     out = []
     for k, v in (design.spec or {}).items():
         if k in ("name", "method") or (isinstance(v, (str, list, tuple, Mapping)) and len(v) == 0):
             continue
         if isinstance(v, (list, tuple)) and all(isinstance(x, Mapping) for x in v):
-            out.append((k, [_spec_text(x) for x in v]))
+            lines = [_spec_line(x) for x in v]
+            out.append((k, lines if len(lines) <= SPEC_LINES_MAX else [_spec_line(list(v))]))
         elif isinstance(v, Mapping) and any(isinstance(x, (list, tuple, Mapping)) for x in v.values()):
-            out.append((k, [f"{kk} = {_spec_text(x)}" for kk, x in v.items()]))
+            out.append((k, [f"{kk} = {_spec_line(x)}" for kk, x in v.items()]))
         else:
-            out.append((k, [_spec_text(v)]))
+            out.append((k, [_spec_line(v)]))
     return out
 
 
