@@ -380,11 +380,14 @@ def test_flags_where_weights_belong():
     """A TOML `true` is not a weight: float(True) would have taken it as 1.0."""
     from robust_hsv.synthesis.lqr import LQRSpec, design_lqr
 
-    m = rh.family(machs=[6], alpha0s=[2]).at(6, 2)
-    with pytest.raises(SynthesisInputError, match=r"Q and R must be numbers, got \{'theta': True\}"):
-        design_lqr([m], LQRSpec(name="flag", Q={"theta": True}))
+    # refused when the spec is built (the file read), before a design starts; R at the synthesis
+    with pytest.raises(SynthesisInputError, match=r"Q's weights must be numbers >= 0, got \{'theta': True\}"):
+        LQRSpec(name="flag", Q={"theta": True})
     with pytest.raises(SynthesisInputError, match="must be numbers"):
-        design_lqr([m], LQRSpec(name="text", Q={"theta": "100"}))
+        LQRSpec(name="text", Q={"theta": "100"})
+    m = rh.family(machs=[6], alpha0s=[2]).at(6, 2)
+    with pytest.raises(SynthesisInputError, match="R must be a positive number"):
+        design_lqr([m], LQRSpec(name="flag", R=True))
 
 
 def test_the_central_path_solver_keeps_its_time_limit():
@@ -819,6 +822,38 @@ def test_a_weight_table_given_as_true_is_refused(method):
 
     with pytest.raises(SpecFileError, match=r"t\.toml: spec 'x': Q must be a table of state weights .*got True"):
         spec_from_dict({"name": "x", "method": method, "Q": True}, "t.toml")
+
+
+@pytest.mark.parametrize("method", ["lqr", "hinf_state", "lmi"])
+@pytest.mark.parametrize(
+    ("Q", "needle"),
+    [
+        ({"thetaa": 1.0}, r"Q names 'thetaa', not states of the 21-state model; they are h, theta, "),
+        ({"theta": True}, r"Q's weights must be numbers >= 0, got \{'theta': True\}"),
+        ({"theta": -1.0}, r"Q's weights must be numbers >= 0"),
+    ],
+)
+def test_a_weight_table_with_a_misspelled_state_or_a_non_number_is_refused_when_read(method, Q, needle):
+    """When the spec file is read (compare and design load every spec before they start), naming the file: not
+    after the run has started, at the synthesis of that one design."""
+    from robust_hsv.synthesis.specs import SpecFileError, spec_from_dict
+
+    with pytest.raises(SpecFileError, match=r"t\.toml: spec 'x': " + needle):
+        spec_from_dict({"name": "x", "method": method, "Q": Q}, "t.toml")
+
+
+def test_a_misspelled_q_state_stops_compare_before_it_starts(tmp_path, capsys):
+    """The CLI reads every spec first: a spec with 'thetaa' in Q exits 2 naming the file, before any design is
+    synthesized."""
+    from robust_hsv.synthesis.specs import default_designs_dir
+
+    folder = tmp_path / "designs"
+    folder.mkdir()
+    text = (default_designs_dir() / "lqr_m6.toml").read_text()
+    assert "theta = " in text
+    (folder / "lqr_m6.toml").write_text(text.replace("theta = ", "thetaa = ", 1))
+    rc, out, err = _cli(["compare", "--designs-dir", str(folder), "--out", str(tmp_path / "r")], capsys)
+    assert rc == 2 and "lqr_m6.toml" in err and "thetaa" in err and "synthesizing" not in err + out
 
 
 def test_plants_out_naming_a_file_is_refused_before_the_tables(tmp_path, capsys):

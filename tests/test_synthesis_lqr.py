@@ -70,8 +70,8 @@ def test_bad_specs():
         design_lqr(FAM, LQRSpec(R=0.0))
     with pytest.raises(SynthesisInputError, match="Q must be a table of state weights"):
         design_lqr(FAM, LQRSpec(Q=5.0))
-    with pytest.raises(SynthesisInputError, match="Q and R must be numbers"):
-        design_lqr(FAM, LQRSpec(Q={"theta": "ten"}))
+    with pytest.raises(SynthesisInputError, match=r"Q's weights must be numbers >= 0, got \{'theta': 'ten'\}"):
+        LQRSpec(Q={"theta": "ten"})  # refused when the spec is built, before any design
     with pytest.raises(SynthesisInputError, match="not detectable"):
         design_lqr(FAM, LQRSpec(Q={"a1": 1.0}, elastic_modes=()))
     with pytest.raises(SynthesisInputError, match="design_point .* is not among the members"):

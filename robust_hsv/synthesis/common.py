@@ -9,6 +9,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from robust_hsv.errors import InputError
+from robust_hsv.model.plant import STATE_NAMES
 from robust_hsv.scaling import balancing_scaling
 from robust_hsv.synthesis._cvxpy import SOLVER_NAMES
 from robust_hsv.synthesis.design import DesignModelInfo, Design
@@ -271,6 +272,18 @@ def check_common_fields(spec) -> None:
         if k in fields and getattr(spec, k) is not None and not isinstance(getattr(spec, k), dict):
             what = "state weights {state name = weight, ...}" if k == "Q" else "weight parameters {name = number, ...}"
             raise SynthesisInputError(f"{where}: {k} must be a table of {what}, got {getattr(spec, k)!r}")
+    if "Q" in fields and isinstance(spec.Q, dict):
+        # when the spec is read, not after the run has started: a misspelled state, or a weight that is no number
+        # (TOML's 'theta = true' would pass as 1.0)
+        unknown = [k for k in spec.Q if k not in STATE_NAMES]
+        if unknown:
+            raise SynthesisInputError(
+                f"{where}: Q names {', '.join(map(repr, unknown))}, not states of the 21-state model; they are "
+                f"{', '.join(STATE_NAMES)}"
+            )
+        bad = {k: v for k, v in spec.Q.items() if not _is_number(v) or v < 0}
+        if bad:
+            raise SynthesisInputError(f"{where}: Q's weights must be numbers >= 0, got {bad!r}")
     if "solver" in fields:
         own = getattr(type(spec), "OWN_SOLVERS", ())  # solvers of the workbench's own, not cvxpy's
         if not isinstance(spec.solver, str) or (spec.solver.upper() not in SOLVER_NAMES and spec.solver not in own):
