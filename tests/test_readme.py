@@ -50,6 +50,16 @@ def test_the_api_lines_name_what_the_package_has():
         assert hasattr(rh, name), name
 
 
+def test_the_api_example_finds_its_spec_from_any_folder(tmp_path, monkeypatch):
+    """The example's spec line works outside the checkout (the shipped designs, not a path relative to it)."""
+    block = re.search(r"```python\n(.*?)```", README, re.S).group(1)
+    line = next(ln for ln in block.splitlines() if ln.startswith("spec = "))
+    monkeypatch.chdir(tmp_path)
+    scope = {"rh": rh}
+    exec(line, scope)
+    assert scope["spec"].name == "hinf_m10_x735"
+
+
 def test_the_layout_names_files_that_exist():
     """Every top-level entry of the layout tree, and every module or package named under robust_hsv/, exists."""
     tree = re.search(r"## Layout\n\n```\n(.*?)```", README, re.S).group(1)
