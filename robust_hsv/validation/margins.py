@@ -379,8 +379,8 @@ class MarginsMetric(Metric):
 
     name = "margins"
     columns = (
-        Column("gain_margin_db", "GM (dB)", "{:.1f}"),
-        Column("phase_margin_deg", "PM (deg)", "{:.0f}"),
+        Column("gain_margin_db", "crossing GM (dB)", "{:.1f}"),
+        Column("phase_margin_deg", "crossing PM (deg)", "{:.0f}"),
         Column("exact_gain_margin_db", "exact GM (dB)", "{:.1f}"),
         Column("exact_phase_margin_deg", "exact PM (deg)", "{:.0f}"),
         Column("exact_limited_by", "exact limited by", "{}"),
