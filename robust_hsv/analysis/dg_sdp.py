@@ -434,33 +434,34 @@ def dg_converged(
     prog = _Program.of(Y, blocks, reps)
     gamma = ghat_bound * float(np.linalg.norm(Y, 2))
     N, lower, res, programs = np.eye(m), 0.0, float("nan"), 0
+
+    def primal(t):
+        """The program at t: the bound its (D, G) certify (inf where LAPACK cannot form it), that certificate,
+        and the normalization for the next program (the last D, scaled to trace m and made PSD)."""
+        _, D, G, _, _ = prog.solve(t, N, gamma=gamma)
+        try:
+            d1, g1 = _scaled_certificate(D, G, s, blocks)
+            b1 = float(certificate_bound(Z[None], d1, g1)[0])
+        except np.linalg.LinAlgError:
+            return float("inf"), None, None, None
+        if not np.isfinite(b1):
+            return float("inf"), None, None, None
+        N1 = 0.5 * (D + D.conj().T) * (m / max(np.real(np.trace(D)), 1e-300))
+        return b1, d1, g1, N1 + max(0.0, -np.linalg.eigvalsh(N1)[0]) * np.eye(m)
+
     if target is not None and best > target and max_programs > 0:
         # the program at the target itself: where the bound is below it, one program proves it
         programs += 1
-        _, D, G, _, _ = prog.solve(float(target) ** 2, N, gamma=gamma)
-        try:
-            d1, g1 = _scaled_certificate(D, G, s, blocks)
-            b1 = float(certificate_bound(Z[None], d1, g1)[0])
-        except np.linalg.LinAlgError:
-            b1 = float("inf")
-        if np.isfinite(b1) and b1 < best:
-            best, d, gh = b1, d1, g1
-            N = 0.5 * (D + D.conj().T) * (m / max(np.real(np.trace(D)), 1e-300))
-            N = N + max(0.0, -np.linalg.eigvalsh(N)[0]) * np.eye(m)
+        b1, d1, g1, N1 = primal(float(target) ** 2)
+        if b1 < best:
+            best, d, gh, N = b1, d1, g1, N1
     while programs < max_programs and not (target is not None and best <= target):
         programs += 1
-        _, D, G, _, _ = prog.solve(best**2, N, gamma=gamma)
-        try:
-            d1, g1 = _scaled_certificate(D, G, s, blocks)
-            b1 = float(certificate_bound(Z[None], d1, g1)[0])
-        except np.linalg.LinAlgError:
-            b1 = float("inf")
-        improved = np.isfinite(b1) and b1 < best
+        b1, d1, g1, N1 = primal(best**2)
+        improved = b1 < best
         if improved:
             step = (best - b1) / best
-            best, d, gh = b1, d1, g1
-            N = 0.5 * (D + D.conj().T) * (m / max(np.real(np.trace(D)), 1e-300))
-            N = N + max(0.0, -np.linalg.eigvalsh(N)[0]) * np.eye(m)
+            best, d, gh, N = b1, d1, g1, N1
         if target is not None and best <= target:
             break
         if improved and step > rtol / 4:

@@ -45,18 +45,18 @@ def _local_peak(cl: ClosedLFT, w: float, *, grid, real, reps, complex_eps: float
     (:func:`~robust_hsv.analysis.dg_sdp.dg_converged`). Its search points depend on the grid only, so two
     coverage points that fall anywhere near the same missed peak find the same maximum. Returns the larger of
     that maximum and the converged bound at w itself (where the bracket holds more than one peak)."""
-    last = []  # the last converged scaling: a start close to the next point's optimum (the result is converged)
+    last = {}  # the last converged scaling: a start close to the next point's optimum (the result is converged)
 
     @functools.cache
     def value(x):
         Z = complex_companion(_N_at(cl, x), complex_eps)
         start = None
         if last:
-            b = float(certificate_bound(Z[None], *last[-1])[0])
-            start = (b, *last[-1]) if np.isfinite(b) else None
+            b = float(certificate_bound(Z[None], last["d"], last["ghat"])[0])
+            start = (b, last["d"], last["ghat"]) if np.isfinite(b) else None
         sol = dg_converged(Z, real, reps, start=start, max_programs=CONVERGE_PROGRAMS)
         if _valid_scaling(sol.d, sol.ghat):
-            last.append((sol.d, sol.ghat))
+            last.update(d=sol.d, ghat=sol.ghat)
         return float(sol.upper)
 
     k = int(np.searchsorted(grid, w))
